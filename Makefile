@@ -1,0 +1,47 @@
+# yaw_predictor: every environment step lives here, so a fresh machine needs only make.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+# DDS stays on this machine in every target.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: venv run predict test lint bench clean
+
+$(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -r requirements-dev.txt
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	@# An editable install skips setup.py's data_files: lay the ament index entry,
+	@# package.xml and config/ into the venv prefix as colcon would.
+	mkdir -p $(VENV)/share/ament_index/resource_index/packages $(VENV)/share/yaw_predictor
+	cp resource/yaw_predictor $(VENV)/share/ament_index/resource_index/packages/
+	cp package.xml $(VENV)/share/yaw_predictor/
+	cp -r config $(VENV)/share/yaw_predictor/
+	@# ros2 run looks in <prefix>/lib/<pkg>/: link the entry points there too.
+	mkdir -p $(VENV)/lib/yaw_predictor
+	for exe in $$(ls $(BIN) | grep -E '^(yaw_predictor_node|flight_simulator_node)$$'); do \
+	  ln -sf ../../bin/$$exe $(VENV)/lib/yaw_predictor/$$exe; done
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# The main job on the embedded default case.
+run: venv
+	$(BIN)/yaw-predictor predict -o out/prediction.csv
+
+predict: run
+
+# Every test (unit, physics references, lint, ROS integration).
+test: venv
+	$(BIN)/python -m pytest -q test
+
+lint: venv
+	$(BIN)/python -m pytest -q test/test_flake8.py test/test_pep257.py test/test_copyright.py
+
+bench: venv
+	$(BIN)/python benchmarks/bench_wkb.py
+
+clean:
+	rm -rf $(VENV) build install log out *.egg-info

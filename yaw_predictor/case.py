@@ -1,0 +1,127 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""Case files: one prediction problem (vehicle, atmosphere, trajectory, initial yaw)."""
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .physics.atmosphere import atmosphere_from_mapping
+from .physics.errors import InputError
+from .physics.trajectory import BallisticCoast, StraightPath
+from .physics.vehicle import load_vehicle, load_yaml, vehicle_from_mapping
+
+CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name')
+STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
+BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin')
+YAW_KEYS = ('alpha_deg', 'beta_deg', 'alpha_rate_deg_s', 'beta_rate_deg_s')
+OUTPUT_KEYS = ('until_altitude', 'points')
+
+
+@dataclass
+class Case:
+    name: str
+    vehicle: object
+    atmosphere: object
+    path: object
+    xi0: complex          # beta + i alpha at the start, rad
+    xi_rate0: complex     # d(beta + i alpha)/dt at the start, rad/s
+    until_altitude: float
+    points: int
+
+    @property
+    def dxi0_ds(self):
+        """Return the initial yaw rate per metre of path (rad/m)."""
+        return self.xi_rate0 / float(self.path.state(0.0).speed)
+
+
+def _num(section, data, key, default=None, required=True):
+    if key not in data:
+        if required and default is None:
+            raise InputError(f'{section}: missing key {key}')
+        return default
+    v = data[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise InputError(f'{section}.{key}: expected a finite number, got {v!r}')
+    return float(v)
+
+
+def _check_keys(section, data, allowed):
+    if not isinstance(data, dict):
+        raise InputError(f'{section}: expected a mapping')
+    unknown = set(data) - set(allowed)
+    if unknown:
+        raise InputError(f'{section}: unknown key(s) {sorted(unknown)} '
+                         f'(expected {", ".join(allowed)})')
+
+
+def case_from_mapping(data, base_dir, name='case'):
+    """Validate a case mapping; relative vehicle paths resolve against base_dir."""
+    _check_keys('case', data, CASE_KEYS)
+    if 'vehicle' not in data:
+        raise InputError('case: missing key vehicle')
+    veh = data['vehicle']
+    if isinstance(veh, str):
+        vehicle = load_vehicle(Path(base_dir) / veh)
+    else:
+        vehicle = vehicle_from_mapping(veh, source='vehicle')
+    atmosphere = atmosphere_from_mapping(data.get('atmosphere'))
+    out = data.get('output', {}) or {}
+    _check_keys('output', out, OUTPUT_KEYS)
+    until = _num('output', out, 'until_altitude', 120000.0)
+    points = out.get('points', 2000)
+    if isinstance(points, bool) or not isinstance(points, int) or not 3 <= points <= 10**7:
+        raise InputError(f'output.points: expected an integer >= 3, got {points!r}')
+
+    traj = data.get('trajectory')
+    if not isinstance(traj, dict) or 'model' not in traj:
+        raise InputError('trajectory: missing (expected a mapping with model: straight or '
+                         'ballistic)')
+    if traj['model'] == 'straight':
+        _check_keys('trajectory', traj, STRAIGHT_KEYS)
+        h0 = _num('trajectory', traj, 'altitude0')
+        path = StraightPath(h0, _num('trajectory', traj, 'speed'),
+                            math.radians(_num('trajectory', traj, 'gamma_deg')),
+                            _num('trajectory', traj, 'roll_rate', 0.0), until)
+    elif traj['model'] == 'ballistic':
+        _check_keys('trajectory', traj, BALLISTIC_KEYS)
+        h0 = _num('trajectory', traj, 'altitude0')
+        path = BallisticCoast(vehicle, atmosphere, h0, _num('trajectory', traj, 'speed0'),
+                              math.radians(_num('trajectory', traj, 'gamma0_deg')),
+                              _num('trajectory', traj, 'roll_rate0', 0.0),
+                              spin=traj.get('spin', 'constant_p_over_v'),
+                              until_altitude=until)
+    else:
+        raise InputError(f'trajectory.model: unknown model {traj["model"]!r} (expected '
+                         'straight or ballistic)')
+
+    yaw = data.get('initial_yaw', {}) or {}
+    _check_keys('initial_yaw', yaw, YAW_KEYS)
+    y = {k: _num('initial_yaw', yaw, k, 0.0, required=False) for k in YAW_KEYS}
+    xi0 = complex(math.radians(y['beta_deg']), math.radians(y['alpha_deg']))
+    rate0 = complex(math.radians(y['beta_rate_deg_s']), math.radians(y['alpha_rate_deg_s']))
+    if xi0 == 0 and rate0 == 0:
+        raise InputError('initial_yaw: all zero, so the predicted motion is identically zero')
+    return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
+                path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points)
+
+
+def load_case(path):
+    """Load and validate a case YAML file."""
+    path = Path(path)
+    data = load_yaml(path)
+    if not isinstance(data, dict):
+        raise InputError(f'{path}: expected a mapping of case keys')
+    return case_from_mapping(data, path.resolve().parent, name=path.stem)
+
+
+def default_case_path():
+    """Return the embedded default case (representative 9-inch sounding rocket)."""
+    return Path(__file__).resolve().parent / 'data' / 'default_case.yaml'
+
+
+def sample_distances(case):
+    """`points` distances evenly spaced in S from 0 to the end of the path (m)."""
+    return np.linspace(0.0, case.path.s_end, case.points)

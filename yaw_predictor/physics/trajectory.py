@@ -1,0 +1,136 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Flight paths parameterised by S, the distance flown along the path (m).
+
+- `StraightPath`: the paper's Eq. 2 and 6, h = h0 + S sin(gamma), constant speed and p/V.
+- `BallisticCoast`: a point-mass coast with drag (the vehicle's CD over Mach) and
+  inverse-square gravity over a spherical non-rotating earth, integrated with S as the
+  independent variable so that every quantity is a smooth function of S:
+
+      dt/dS = 1/V,  dh/dS = sin(gamma),
+      dV/dS = -rho V A CD / (2 m) - g sin(gamma) / V,
+      dgamma/dS = -(g / V^2 - 1 / (R + h)) cos(gamma),   g = g0 (R / (R + h))^2.
+
+  The coast ends at apogee (gamma = 0), at `until_altitude`, at the ground when
+  descending, or where the speed falls below `MIN_SPEED` (a vertical shot).
+Both give `state(s)`, vectorised over s.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import InputError
+
+G0 = 9.80665              # m/s^2
+EARTH_RADIUS = 6371000.0  # m, mean
+MIN_SPEED = 10.0          # m/s: below this S stops being a useful independent variable
+
+
+@dataclass
+class PathState:
+    """Samples along a path; each field an array (or scalar) over s (m)."""
+
+    s: np.ndarray
+    time: np.ndarray       # s
+    altitude: np.ndarray   # m
+    speed: np.ndarray      # m/s
+    gamma: np.ndarray      # rad, flight-path angle above the local horizontal
+    roll_rate: np.ndarray  # rad/s
+
+
+def _check_positive(value, key):
+    if not np.isfinite(value) or value <= 0:
+        raise InputError(f'{key}: must be positive and finite, got {value!r}')
+
+
+class StraightPath:
+    """Straight line at constant speed and roll rate (so p/V is constant), Eq. 2 and 6."""
+
+    def __init__(self, altitude0, speed, gamma, roll_rate, until_altitude):
+        _check_positive(speed, 'trajectory.speed')
+        if not np.isfinite(gamma) or not 0 < gamma <= np.pi / 2:
+            raise InputError('trajectory.gamma_deg: a straight path must climb '
+                             f'(0 < gamma <= 90 deg), got {np.degrees(gamma)!r}')
+        if not until_altitude > altitude0:
+            raise InputError(f'output.until_altitude: {until_altitude!r} m is not above '
+                             f'the start altitude {altitude0!r} m')
+        self.altitude0, self.speed0, self.gamma0 = altitude0, speed, gamma
+        self.roll_rate0 = roll_rate
+        self.s_end = (until_altitude - altitude0) / np.sin(gamma)
+        self.end_reason = 'until_altitude'
+
+    def state(self, s):
+        s = np.asarray(s, dtype=float)
+        one = np.ones_like(s)
+        return PathState(s=s, time=s / self.speed0,
+                         altitude=self.altitude0 + s * np.sin(self.gamma0),
+                         speed=self.speed0 * one, gamma=self.gamma0 * one,
+                         roll_rate=self.roll_rate0 * one)
+
+
+class BallisticCoast:
+    """Point-mass coast with gravity and drag (see the module docstring)."""
+
+    def __init__(self, vehicle, atmosphere, altitude0, speed0, gamma0, roll_rate0,
+                 spin='constant_p_over_v', until_altitude=np.inf, max_s=3.0e6):
+        _check_positive(speed0, 'trajectory.speed0')
+        if not np.isfinite(gamma0) or abs(gamma0) > np.pi / 2:
+            raise InputError('trajectory.gamma0_deg: must be within [-90, 90] deg')
+        if spin not in ('constant_p_over_v', 'constant_p'):
+            raise InputError(f'trajectory.spin: {spin!r} is not constant_p_over_v or '
+                             'constant_p')
+        self.vehicle, self.atmosphere = vehicle, atmosphere
+        self.altitude0, self.speed0, self.gamma0 = altitude0, speed0, gamma0
+        self.roll_rate0, self.spin = roll_rate0, spin
+        drag = vehicle.reference_area / (2.0 * vehicle.mass)
+
+        def rhs(s, y):
+            _, h, v, gam = y
+            rho = atmosphere.density(h)
+            mach = v / atmosphere.speed_of_sound(h)
+            r = EARTH_RADIUS + h
+            g = G0 * (EARTH_RADIUS / r) ** 2
+            return [1.0 / v, np.sin(gam),
+                    -rho * v * drag * vehicle.aero['CD'](mach) - g * np.sin(gam) / v,
+                    -(g / v ** 2 - 1.0 / r) * np.cos(gam)]
+
+        def apogee(s, y):
+            return y[3]
+        apogee.terminal, apogee.direction = True, -1
+
+        def top(s, y):
+            return y[1] - until_altitude
+        top.terminal, top.direction = True, 1
+
+        def ground(s, y):
+            return y[1]
+        ground.terminal, ground.direction = True, -1
+
+        def slow(s, y):
+            return y[2] - MIN_SPEED
+        slow.terminal, slow.direction = True, -1
+
+        events = [apogee, top, ground, slow]
+        sol = solve_ivp(rhs, (0.0, max_s), [0.0, altitude0, speed0, gamma0],
+                        method='DOP853', rtol=1e-10, atol=[1e-9, 1e-6, 1e-8, 1e-12],
+                        dense_output=True, events=events)
+        if sol.status < 0:
+            raise InputError(f'trajectory: the coast could not be integrated ({sol.message})')
+        self._sol = sol.sol
+        self.s_end = float(sol.t[-1])
+        names = ['apogee', 'until_altitude', 'ground', 'min_speed']
+        hit = [names[i] for i, e in enumerate(sol.t_events) if len(e)]
+        self.end_reason = hit[0] if hit else 'max_s'
+        if self.s_end <= 0:
+            raise InputError('trajectory: the coast ends where it starts (check gamma0_deg '
+                             'and until_altitude)')
+
+    def state(self, s):
+        s = np.asarray(s, dtype=float)
+        t, h, v, gam = self._sol(np.clip(s, 0.0, self.s_end))
+        p = self.roll_rate0 * (v / self.speed0 if self.spin == 'constant_p_over_v' else 1.0)
+        return PathState(s=s, time=t, altitude=h, speed=v, gamma=gam,
+                         roll_rate=p * np.ones_like(v))

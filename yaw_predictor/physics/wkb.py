@@ -1,0 +1,278 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The WKB solution of Eq. 3 along an arbitrary path (Eqs. 23-29, 42, 43, 66).
+
+Derivation (checked in test/test_wkb.py against the numerical solution of Eq. 3).
+Eq. 3 reads xi'' + P xi' + Q xi = 0 with P = rho D - i G, Q = -rho (M + i G T).
+Writing xi = U exp(-1/2 Int P dS) gives the normal form U'' + F U = 0 with
+
+    F = u^2 = Q - P^2/4 - P'/2
+      = G^2/4 + rho (k D/2 - M - i G T + i G D/2) - rho^2 D^2/4 - rho D'/2 + i G'/2,
+
+using rho' = -k rho. The paper prints k D instead of k D/2 (Eq. 24 and everything
+after it); `printed=True` reproduces the paper where a test needs it. The WKB
+solutions U = u^(-1/2) exp(+-i Int u dS) give the two modes
+
+    xi_n = exp(-1/2 Int rho D dS + i/2 Int G dS + i Int u dS) / u^(1/2)   (nutation)
+    xi_p = exp(-1/2 Int rho D dS + i/2 Int G dS - i Int u dS) / u^(1/2)   (precession)
+
+with the branch of u = v + i w chosen so that sign(v) = sign(G): the nutation rate
+G/2 + v tends to G in vacuum and the precession rate G/2 - v to 0 (Eq. 42). The
+Magnus part w damps one mode and drives the other (Eq. 66: K0 with -Int w, K1 with
++Int w in this sign convention). The WKB error (Eq. 28) in terms of F is
+delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2).
+
+Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
+took 0.32 ms here, a complex sqrt 0.24 ms), so the hot path works on real and
+imaginary parts with real sqrt/exp/cos/sin.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .quadrature import cumulative_integral
+
+REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = 0, 1, 2
+REGIME_NAMES = ('convergent', 'divergent', 'non-oscillatory')
+_TINY = 1e-300
+
+
+def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False):
+    """
+    u^2 of the normal form (corrected Eq. 24/26) as (real, imag) parts, 1/m^2.
+
+    rho density (kg/m^3), k = -d(ln rho)/dS (1/m), D, M, T (Eq. 4), G (1/m),
+    dD_ds, dG_ds their derivatives along S. printed=True uses the paper's k D.
+    """
+    kd = (1.0 if printed else 0.5) * k * D
+    re = 0.25 * G * G + rho * (kd - M) - 0.25 * (rho * D) ** 2 - 0.5 * rho * dD_ds
+    im = rho * G * (0.5 * D - T) + 0.5 * dG_ds
+    return re, im
+
+
+def complex_sqrt(re, im):
+    """Principal square root (v, w) of re + i im, with v >= 0, from real functions."""
+    mod = np.sqrt(re * re + im * im)
+    v = np.sqrt(np.maximum(0.5 * (mod + re), 0.0))
+    w = np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im)
+    return v, w
+
+
+def modal_u(re, im, G):
+    """
+    Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
+
+    Returns (v, w, sign) where sign = +-1 multiplies the principal root.
+    """
+    v, w = complex_sqrt(re, im)
+    sign = np.where(np.sum(np.broadcast_to(G, np.shape(re)), axis=-1, keepdims=True) >= 0,
+                    1.0, -1.0) if np.ndim(re) else (1.0 if np.sum(G) >= 0 else -1.0)
+    return sign * v, sign * w, sign
+
+
+def inverse_sqrt_phase(v, w, sign):
+    """
+    exp(-i arg(u)/2) on a branch continuous along the path, as (cos, sin) parts.
+
+    Uses the principal root u_p = sign * u (Re u_p >= 0, so its square root has no
+    branch cut on the path); the constant factor from `sign` is absorbed by K0, K1.
+    """
+    a, b = complex_sqrt(sign * v, sign * w)
+    norm = np.maximum(np.sqrt(a * a + b * b), _TINY)
+    return a / norm, -b / norm
+
+
+def _derivative(y, s):
+    """
+    d/ds along the last axis: central differences inside, second-order one-sided ends.
+
+    s has shape (n,) or the shape of y.
+    """
+    y = np.asarray(y)
+    s = np.broadcast_to(np.asarray(s, dtype=float), y.shape)
+    n = y.shape[-1]
+    out = np.empty(y.shape, dtype=np.result_type(y, float))
+    if n < 3:
+        out[...] = 0.0 if n < 2 else ((y[..., 1] - y[..., 0])
+                                      / (s[..., 1] - s[..., 0]))[..., None]
+        return out
+    h0 = s[..., 1:-1] - s[..., :-2]
+    h1 = s[..., 2:] - s[..., 1:-1]
+    # Second-order central difference on uneven steps.
+    out[..., 1:-1] = (h0 * h0 * y[..., 2:] + (h1 * h1 - h0 * h0) * y[..., 1:-1]
+                      - h1 * h1 * y[..., :-2]) / (h0 * h1 * (h0 + h1))
+    a, b = s[..., 1] - s[..., 0], s[..., 2] - s[..., 1]
+    out[..., 0] = (-(2 * a + b) / (a * (a + b)) * y[..., 0] + (a + b) / (a * b) * y[..., 1]
+                   - a / (b * (a + b)) * y[..., 2])
+    a, b = s[..., -2] - s[..., -3], s[..., -1] - s[..., -2]
+    out[..., -1] = (b / (a * (a + b)) * y[..., -3] - (a + b) / (a * b) * y[..., -2]
+                    + (a + 2 * b) / (b * (a + b)) * y[..., -1])
+    return out
+
+
+def wkb_delta(F, s):
+    """Eq. 28 from samples of F = u^2 (complex) over s: 5F'^2/(16F^3) - F''/(4F^2)."""
+    F1 = _derivative(F, s)
+    F2 = _derivative(F1, s)
+    F = np.where(np.abs(F) < _TINY, _TINY, F)
+    return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
+
+
+@dataclass
+class WKBResult:
+    """The WKB motion along a path; arrays over s. Rates in rad/m, amplitudes in rad."""
+
+    s: np.ndarray
+    u: np.ndarray                 # complex, 1/m
+    nutation_rate: np.ndarray     # G/2 + Re u, rad/m (Eq. 42, + sign)
+    precession_rate: np.ndarray   # G/2 - Re u, rad/m (Eq. 42, - sign)
+    nutation_amp: np.ndarray      # |K0 xi_n|, rad
+    precession_amp: np.ndarray    # |K1 xi_p|, rad
+    lower: np.ndarray             # | |K0 xi_n| - |K1 xi_p| |, rad
+    upper: np.ndarray             # |K0 xi_n| + |K1 xi_p|, rad
+    xi: np.ndarray                # complex total motion beta + i alpha (None if not asked)
+    delta: np.ndarray             # complex Eq. 28
+    delta_max: np.ndarray         # running max of |delta|
+    oscillatory: np.ndarray       # bool: Re(u^2) > 0
+    regime: np.ndarray            # int codes into REGIME_NAMES
+    K0: complex
+    K1: complex
+    int_rho_D: np.ndarray         # Int rho D dS
+    int_G: np.ndarray             # Int G dS
+    int_u: np.ndarray             # Int u dS (complex)
+    mode_start: tuple = None      # ((xi, dxi/dS) of K0 xi_n, same of K1 xi_p) at fit_index
+
+    @property
+    def regime_names(self):
+        return np.asarray(REGIME_NAMES)[self.regime]
+
+
+def mode_log_derivatives(rho, D, G, F, dF_ds, u):
+    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point."""
+    common = -0.5 * rho * D + 0.5j * G - dF_ds / (4.0 * F)
+    return common + 1j * u, common - 1j * u
+
+
+def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
+    """
+    K0, K1 such that K0 xi_n + K1 xi_p matches xi and dxi/dS at one point.
+
+    mode_n, mode_p: the mode values there; r_n, r_p: their log-derivatives.
+    """
+    det = r_n - r_p
+    bad = (np.abs(det) < _TINY) | (np.abs(mode_n) < _TINY) | (np.abs(mode_p) < _TINY)
+    if np.ndim(bad) == 0 and bad:
+        raise ValueError('the two WKB modes coincide here (u = 0): amplitudes undefined')
+    # Array case (parameter grids): degenerate cases get K = 0, and are flagged by
+    # their non-oscillatory regime.
+    det = np.where(bad, 1.0, det)
+    K0 = np.where(bad, 0.0, (dxi_ds - r_p * xi) / (np.where(bad, 1.0, mode_n) * det))
+    K1 = np.where(bad, 0.0, (r_n * xi - dxi_ds) / (np.where(bad, 1.0, mode_p) * det))
+    return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
+
+
+def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False):
+    """
+    WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
+
+    xi0 (rad) and dxi0_ds (rad/m) are complex: beta + i alpha and its S-derivative
+    (a time rate divided by the speed). The arrays of `c` may carry leading axes
+    (a grid of cases, shape (..., n)); xi0, dxi0_ds then broadcast to (...).
+    motion=False skips the phase of the total motion (xi), which is most of the cost,
+    when only bounds and rates are wanted.
+    """
+    s, rho = c.s, c.density
+    re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed)
+    v, w, sign = modal_u(re, im, c.G)
+    u = v + 1j * w
+    F = re + 1j * im
+    int_rho_D = cumulative_integral(rho * c.D, s)
+    int_G = cumulative_integral(c.G, s)
+    int_v = cumulative_integral(v, s)
+    int_w = cumulative_integral(w, s)
+    # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
+    mod_f = np.maximum(np.sqrt(re * re + im * im), _TINY)
+    log_base = -0.5 * int_rho_D - 0.25 * np.log(mod_f)
+    log_amp_n = log_base - int_w
+    log_amp_p = log_base + int_w
+    dF = _derivative(F, s)
+    delta = wkb_delta(F, s)
+
+    j = fit_index
+
+    def at(a):
+        return np.broadcast_to(a, re.shape)[..., j]
+
+    r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
+                                    u[..., j])
+    pc, ps = inverse_sqrt_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
+                                if np.ndim(sign) else sign)
+    half = pc + 1j * ps
+    mode_n = np.exp(log_amp_n[..., j] + 1j * (0.5 * int_G[..., j] + int_v[..., j])) * half
+    mode_p = np.exp(log_amp_p[..., j] + 1j * (0.5 * int_G[..., j] - int_v[..., j])) * half
+    K0, K1 = fit_amplitudes(np.asarray(xi0, complex), np.asarray(dxi0_ds, complex),
+                            mode_n, mode_p, r_n, r_p)
+    k0 = np.asarray(K0)[..., None] if np.ndim(K0) else K0
+    k1 = np.asarray(K1)[..., None] if np.ndim(K1) else K1
+
+    amp_n = np.abs(k0) * np.exp(log_amp_n)
+    amp_p = np.abs(k1) * np.exp(log_amp_p)
+    upper = amp_n + amp_p
+    lower = np.abs(amp_n - amp_p)
+    xi = None
+    if motion:
+        # Real cos/sin instead of complex exp (see the module docstring).
+        pc, ps = inverse_sqrt_phase(v, w, sign)
+        g_half = 0.5 * int_G
+        cg, sg, cv, sv = np.cos(g_half), np.sin(g_half), np.cos(int_v), np.sin(int_v)
+        a_n = k0 * np.exp(log_amp_n)
+        a_p = k1 * np.exp(log_amp_p)
+        # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv), times e^{-i arg(u)/2}.
+        rot_n = (cg * cv - sg * sv) + 1j * (sg * cv + cg * sv)
+        rot_p = (cg * cv + sg * sv) + 1j * (sg * cv - cg * sv)
+        xi = (a_n * rot_n + a_p * rot_p) * (pc + 1j * ps)
+
+    oscillatory = re > 0.0
+    # Growth rate of each mode, d ln|xi_mode|/dS, then of the upper bound.
+    common = -0.5 * rho * c.D - np.real(dF / np.where(np.abs(F) < _TINY, _TINY, F)) / 4.0
+    growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
+    regime = np.where(growth > 0.0, REGIME_DIVERGENT, REGIME_CONVERGENT)
+    regime = np.where(oscillatory, regime, REGIME_NON_OSCILLATORY).astype(np.int8)
+    dabs = np.abs(delta)
+    return WKBResult(
+        s=s, u=u, nutation_rate=0.5 * c.G + v, precession_rate=0.5 * c.G - v,
+        nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
+        delta=delta, delta_max=np.maximum.accumulate(dabs), oscillatory=oscillatory,
+        regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
+        int_u=int_v + 1j * int_w,
+        mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)))
+
+
+def eq43_amplitude_ratio(rho, k, D, M, G, printed=False):
+    """
+    Eq. 43, E / E_vacuum in the exponential atmosphere, with the k D/2 correction.
+
+    exp(rho D / 2k) / {1 + 4 rho (k D/2 - M) / G^2 - rho^2 D^2 / G^2}^(1/4);
+    valid where the complex spin term G (T - D/2) is negligible and G != 0.
+    """
+    kd = (1.0 if printed else 0.5) * k * D
+    return np.exp(rho * D / (2.0 * k)) / (
+        1.0 + 4.0 * rho * (kd - M) / G ** 2 - (rho * D / G) ** 2) ** 0.25
+
+
+def vacuum_amplitude_ratio(result, c):
+    """
+    E / E_vacuum of each mode along a general path (the generalisation of Eq. 43).
+
+    E(S) / E_vac = exp(+1/2 Int_S^inf rho D dS) |F(S)|^(-1/4) / |G_vac / 2|^(-1/2)
+    (Magnus growth excluded, as in Eq. 43); the tail beyond the end of the path is the
+    exponential one, rho_end D_end / k_end.
+    """
+    tail = c.density[-1] * c.D[-1] / max(c.k[-1], 1e-12)
+    rest = result.int_rho_D[-1] + tail - result.int_rho_D
+    re, im = normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds)
+    mod_f = np.sqrt(re * re + im * im)
+    g_vac = abs(c.G[-1])
+    return np.exp(0.5 * rest) * (0.25 * g_vac ** 2 / np.maximum(mod_f, _TINY)) ** 0.25
