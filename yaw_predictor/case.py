@@ -13,9 +13,11 @@ from .physics.errors import InputError
 from .physics.trajectory import BallisticCoast, StraightPath
 from .physics.vehicle import load_vehicle, load_yaml, vehicle_from_mapping
 
-CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name')
+CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
+             'simulation')
 STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
-BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin')
+BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin',
+                  'roll_decay_time_s')
 YAW_KEYS = ('alpha_deg', 'beta_deg', 'alpha_rate_deg_s', 'beta_rate_deg_s')
 OUTPUT_KEYS = ('until_altitude', 'points')
 
@@ -30,6 +32,7 @@ class Case:
     xi_rate0: complex     # d(beta + i alpha)/dt at the start, rad/s
     until_altitude: float
     points: int
+    simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
 
     @property
     def dxi0_ds(self):
@@ -92,7 +95,9 @@ def case_from_mapping(data, base_dir, name='case'):
                               math.radians(_num('trajectory', traj, 'gamma0_deg')),
                               _num('trajectory', traj, 'roll_rate0', 0.0),
                               spin=traj.get('spin', 'constant_p_over_v'),
-                              until_altitude=until)
+                              until_altitude=until,
+                              roll_decay_time=_num('trajectory', traj, 'roll_decay_time_s',
+                                                   30.0))
     else:
         raise InputError(f'trajectory.model: unknown model {traj["model"]!r} (expected '
                          'straight or ballistic)')
@@ -105,7 +110,8 @@ def case_from_mapping(data, base_dir, name='case'):
     if xi0 == 0 and rate0 == 0:
         raise InputError('initial_yaw: all zero, so the predicted motion is identically zero')
     return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
-                path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points)
+                path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points,
+                simulation=data.get('simulation'))
 
 
 def load_case(path):

@@ -27,6 +27,9 @@ from .errors import InputError
 G0 = 9.80665              # m/s^2
 EARTH_RADIUS = 6371000.0  # m, mean
 MIN_SPEED = 10.0          # m/s: below this S stops being a useful independent variable
+# Spin models: canted fins hold p/V (Eq. 2); constant p; or p decaying exponentially in
+# time with roll_decay_time (s), as roll damping does once the fins stop driving it.
+SPIN_MODELS = ('constant_p_over_v', 'constant_p', 'decaying')
 
 
 @dataclass
@@ -75,13 +78,16 @@ class BallisticCoast:
     """Point-mass coast with gravity and drag (see the module docstring)."""
 
     def __init__(self, vehicle, atmosphere, altitude0, speed0, gamma0, roll_rate0,
-                 spin='constant_p_over_v', until_altitude=np.inf, max_s=3.0e6):
+                 spin='constant_p_over_v', until_altitude=np.inf, max_s=3.0e6,
+                 roll_decay_time=30.0):
         _check_positive(speed0, 'trajectory.speed0')
         if not np.isfinite(gamma0) or abs(gamma0) > np.pi / 2:
             raise InputError('trajectory.gamma0_deg: must be within [-90, 90] deg')
-        if spin not in ('constant_p_over_v', 'constant_p'):
-            raise InputError(f'trajectory.spin: {spin!r} is not constant_p_over_v or '
-                             'constant_p')
+        if spin not in SPIN_MODELS:
+            raise InputError(f'trajectory.spin: {spin!r} is not one of '
+                             f'{", ".join(SPIN_MODELS)}')
+        _check_positive(roll_decay_time, 'trajectory.roll_decay_time_s')
+        self.roll_decay_time = float(roll_decay_time)
         self.vehicle, self.atmosphere = vehicle, atmosphere
         self.altitude0, self.speed0, self.gamma0 = altitude0, speed0, gamma0
         self.roll_rate0, self.spin = roll_rate0, spin
@@ -131,6 +137,11 @@ class BallisticCoast:
     def state(self, s):
         s = np.asarray(s, dtype=float)
         t, h, v, gam = self._sol(np.clip(s, 0.0, self.s_end))
-        p = self.roll_rate0 * (v / self.speed0 if self.spin == 'constant_p_over_v' else 1.0)
+        if self.spin == 'constant_p_over_v':
+            p = self.roll_rate0 * v / self.speed0
+        elif self.spin == 'decaying':
+            p = self.roll_rate0 * np.exp(-t / self.roll_decay_time)
+        else:
+            p = self.roll_rate0 * np.ones_like(v)
         return PathState(s=s, time=t, altitude=h, speed=v, gamma=gam,
                          roll_rate=p * np.ones_like(v))
