@@ -110,7 +110,8 @@ class SimulatedFlight:
 
 
 def simulate(case, config=None, progress=None):
-    """Fly `case` and sample its topics (see the module docstring).
+    """
+    Fly `case` and sample its topics (see the module docstring).
 
     progress(fraction, text) is called on long steps when given.
     """
