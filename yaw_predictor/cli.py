@@ -32,6 +32,10 @@ def cmd_predict(args):
         out.parent.mkdir(parents=True, exist_ok=True)
     cols, summary = predict(case, method=args.method)
     write_csv(out, cols)
+    if args.plot:
+        from .plots import plot_prediction
+        plot_prediction(cols, summary, args.plot,
+                        title=f'{case.name}: {case.vehicle.name}, {args.method}')
     if not args.quiet:
         print(f'yaw-predictor predict: {case.name} ({case.vehicle.name}), '
               f'atmosphere {case.atmosphere.name}, method {args.method}')
@@ -51,7 +55,8 @@ def cmd_predict(args):
               f'{summary["end_reason"]}; wkb_delta_max {summary["wkb_delta_max"]:.2e}'
               + (' (above 0.1: approximation not trusted at the end)'
                  if summary['wkb_delta_max'] > 0.1 else ''))
-        print(f'wrote {len(cols["s_m"])} rows to {out}')
+        print(f'wrote {len(cols["s_m"])} rows to {out}'
+              + (f' and the plot to {args.plot}' if args.plot else ''))
     return 0
 
 
@@ -69,6 +74,8 @@ def build_parser():
                     '(default: %(default)s)')
     pr.add_argument('--method', choices=('wkb', 'exact'), default='wkb',
                     help='wkb: closed form (default); exact: numerical solution of Eq. 3')
+    pr.add_argument('--plot', metavar='PNG', help='also write a PNG of bounds, frequencies '
+                    'and WKB error over altitude')
     pr.add_argument('-q', '--quiet', action='store_true', help='no table on stdout')
     pr.set_defaults(func=cmd_predict)
     return p
