@@ -4,7 +4,8 @@
 Atmospheres: density, its logarithmic slope and the speed of sound over altitude.
 
 Two models share one small interface (`density`, `log_density_slope`,
-`speed_of_sound`, `altitude_at_density`), all vectorised over altitude in metres:
+`log_density_curvature`, `speed_of_sound`, `altitude_at_density`), all vectorised over
+altitude in metres:
 
 - `ExponentialAtmosphere`: the paper's Eq. 5, rho = rho0 exp(-h / H).
 - `US76Atmosphere`: US Standard Atmosphere 1976 from the `ambiance` package (ICAO 1993,
@@ -69,6 +70,10 @@ class ExponentialAtmosphere:
         return np.full(np.shape(h), -1.0 / self.scale_height) if np.ndim(h) else \
             -1.0 / self.scale_height
 
+    def log_density_curvature(self, h):
+        """d^2(ln rho)/dh^2 (1/m^2): zero in this model."""
+        return np.zeros(np.shape(h)) if np.ndim(h) else 0.0
+
     def speed_of_sound(self, h):
         """Speed of sound (m/s), constant in this model."""
         return np.full(np.shape(h), self.sound_speed) if np.ndim(h) else self.sound_speed
@@ -102,6 +107,7 @@ class US76Atmosphere:
         self._ln_rho = np.concatenate([ln_low, upper(high)])
         self._slope = np.concatenate([slope_low, upper(high, 1)])
         self._a = np.concatenate([a_low, np.full(high.shape, a_low[-1])])
+        self._curv = np.gradient(self._slope, self._h)
 
     def density(self, h):
         """Density (kg/m^3) at altitude h (m); held at the table ends outside -5..1000 km."""
@@ -110,6 +116,10 @@ class US76Atmosphere:
     def log_density_slope(self, h):
         """d(ln rho)/dh (1/m)."""
         return np.interp(h, self._h, self._slope)
+
+    def log_density_curvature(self, h):
+        """d^2(ln rho)/dh^2 (1/m^2), from the smoothed slope table."""
+        return np.interp(h, self._h, self._curv)
 
     def speed_of_sound(self, h):
         """Speed of sound (m/s)."""

@@ -26,13 +26,15 @@ class PathCoefficients:
     G: np.ndarray
     dD_ds: np.ndarray
     dG_ds: np.ndarray
+    dk_ds: np.ndarray = None   # 1/m^2, from the atmosphere model (see coefficients_from_state)
 
     def __len__(self):
         return len(self.s)
 
     def subset(self, index):
         """Return the same samples restricted to `index` (a slice or an index array)."""
-        return PathCoefficients(**{f.name: getattr(self, f.name)[index]
+        return PathCoefficients(**{f.name: (None if getattr(self, f.name) is None
+                                            else getattr(self, f.name)[index])
                                    for f in fields(self)})
 
 
@@ -42,29 +44,64 @@ def _gradient(y, s):
     return np.gradient(y, s, edge_order=2)
 
 
-def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma, roll_rate):
-    """Sample the atmosphere and Eq. 4 at given path states (arrays over s)."""
+def _smooth_gradient(y, s, length=1000.0):
+    """d/ds of y after a moving average over about `length` metres of path (1-D only)."""
+    if y.ndim != 1 or len(s) < 5:
+        return _gradient(y, s)
+    step = max((s[-1] - s[0]) / (len(s) - 1), 1e-9)
+    n = int(min(max(3, length / step), len(s) // 2)) | 1
+    pad = n // 2
+    ker = np.ones(n) / n
+    ys = np.convolve(np.pad(y, pad, mode='edge'), ker, mode='valid')
+    return _gradient(ys, s)
+
+
+def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma, roll_rate,
+                            dgamma_ds=None, smooth_derivatives=False):
+    """
+    Sample the atmosphere and Eq. 4 at given path states (arrays over s).
+
+    dk/dS = -(d^2 ln rho/dh^2) sin^2(gamma) - (d ln rho/dh) cos(gamma) dgamma/dS comes from
+    the atmosphere model, not from differencing samples, so it stays smooth on measured
+    data; dgamma_ds defaults to the coast's gravity turn, -(g/V^2 - 1/(R+h)) cos(gamma).
+    smooth_derivatives: dD/dS and dG/dS from samples smoothed over about 1 km of path
+    (for noisy measured data; sensor noise would otherwise dominate the i G'/2 term).
+    """
+    from .trajectory import EARTH_RADIUS, G0
     s = np.asarray(s, dtype=float)
     rho = atmosphere.density(altitude)
-    k = -atmosphere.log_density_slope(altitude) * np.sin(gamma)
+    slope = atmosphere.log_density_slope(altitude)
+    k = -slope * np.sin(gamma)
+    if dgamma_ds is None:
+        r = EARTH_RADIUS + np.asarray(altitude, float)
+        g = G0 * (EARTH_RADIUS / r) ** 2
+        dgamma_ds = -(g / np.asarray(speed, float) ** 2 - 1.0 / r) * np.cos(gamma)
+    dk_ds = (-atmosphere.log_density_curvature(altitude) * np.sin(gamma) ** 2
+             - slope * np.cos(gamma) * dgamma_ds)
     mach = speed / atmosphere.speed_of_sound(altitude)
     par = vehicle.parameters(mach, roll_rate, speed)
     D = np.broadcast_to(par.D, s.shape).astype(float)
     G = np.broadcast_to(par.G, s.shape).astype(float)
+    if smooth_derivatives:
+        dD_ds, dG_ds = _smooth_gradient(D, s), _smooth_gradient(G, s)
+    else:
+        dD_ds, dG_ds = _gradient(D, s), _gradient(G, s)
     return PathCoefficients(
         s=s, time=np.asarray(time, float), altitude=np.asarray(altitude, float),
         speed=np.asarray(speed, float), gamma=np.asarray(gamma, float),
         roll_rate=np.asarray(roll_rate, float) * np.ones_like(s), density=rho, k=k,
         mach=mach, D=D, M=np.broadcast_to(par.M, s.shape).astype(float),
         T=np.broadcast_to(par.T, s.shape).astype(float), G=G,
-        dD_ds=_gradient(D, s), dG_ds=_gradient(G, s))
+        dD_ds=dD_ds, dG_ds=dG_ds, dk_ds=np.broadcast_to(dk_ds, s.shape).astype(float))
 
 
 def sample_path(path, vehicle, atmosphere, s):
     """Sample Eq. 3's coefficients at distances `s` (m) along `path`."""
     st = path.state(s)
+    dgamma = getattr(path, 'dgamma_ds', None)
     return coefficients_from_state(vehicle, atmosphere, st.s, st.time, st.altitude,
-                                   st.speed, st.gamma, st.roll_rate)
+                                   st.speed, st.gamma, st.roll_rate,
+                                   dgamma_ds=None if dgamma is None else dgamma(st))
 
 
 def coefficient_function(path, vehicle, atmosphere):

@@ -65,6 +65,10 @@ class StraightPath:
         self.s_end = (until_altitude - altitude0) / np.sin(gamma)
         self.end_reason = 'until_altitude'
 
+    def dgamma_ds(self, state):
+        """Return dgamma/dS along the path (1/m): zero, the path is straight."""
+        return np.zeros_like(state.s)
+
     def state(self, s):
         s = np.asarray(s, dtype=float)
         one = np.ones_like(s)

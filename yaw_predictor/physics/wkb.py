@@ -120,6 +120,30 @@ def wkb_delta(F, s):
     return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
 
 
+def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
+    """
+    Eq. 28 from the local state alone, for measured (noisy) paths.
+
+    F = G^2/4 + rho A - rho^2 D^2/4 with A = c k D - M - i G T + i G D/2 (c = 1/2, or 1 as
+    printed); rho' = -k rho, rho'' = (k^2 - k') rho, A' = c k' D; D, M, T, G treated as
+    locally constant (their slow variation is left out of delta, not out of u):
+        F'  = rho' A + rho A' - rho rho' D^2/2
+        F'' = rho'' A + 2 rho' A' - (rho'^2 + rho rho'') D^2/2
+    then delta = 5 F'^2/(16 F^3) - F''/(4 F^2). Returns complex delta.
+    """
+    c = 1.0 if printed else 0.5
+    a = c * k * D - M + 1j * G * (0.5 * D - T)
+    a1 = c * dk_ds * D
+    r1 = -k * rho
+    r2 = (k * k - dk_ds) * rho
+    d2 = D * D
+    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
+    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
+    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
+    F = np.where(np.abs(F) < _TINY, _TINY, F)
+    return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
+
+
 @dataclass
 class WKBResult:
     """The WKB motion along a path; arrays over s. Rates in rad/m, amplitudes in rad."""
@@ -173,7 +197,7 @@ def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
     return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
 
 
-def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False):
+def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='numeric'):
     """
     WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
 
@@ -181,7 +205,9 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False):
     (a time rate divided by the speed). The arrays of `c` may carry leading axes
     (a grid of cases, shape (..., n)); xi0, dxi0_ds then broadcast to (...).
     motion=False skips the phase of the total motion (xi), which is most of the cost,
-    when only bounds and rates are wanted.
+    when only bounds and rates are wanted. delta='numeric' differentiates the sampled
+    F twice (every variation along a smooth path included); delta='local' uses
+    local_delta (needs c.dk_ds), which stays meaningful on noisy measured paths.
     """
     s, rho = c.s, c.density
     re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed)
@@ -198,7 +224,10 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False):
     log_amp_n = log_base - int_w
     log_amp_p = log_base + int_w
     dF = _derivative(F, s)
-    delta = wkb_delta(F, s)
+    if delta == 'local':
+        delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
+    else:
+        delta = wkb_delta(F, s)
 
     j = fit_index
 
