@@ -1,0 +1,218 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Offline re-prediction of a recorded flight, vectorised (pure: no rclpy, no file I/O).
+
+Input: per-topic sample series (time in s, values) as yaw_predictor.simulation makes and
+as the MCAP reader returns: altitude (m), velocity (ENU m/s), roll_rate (rad/s),
+optional yaw_measured (beta, alpha rad).
+
+The flown path is rebuilt at the velocity samples (each gives speed and flight-path
+angle): altitude and roll rate are interpolated linearly to those instants (the node
+uses the latest sample; both agree to the sampling error), S is the trapezoid integral
+of speed. Along that path the WKB integrals are exactly those of the batch theory
+(wkb.evaluate), so the whole flight costs a few array passes: the same physics as the
+streaming node, without its per-sample Python overhead.
+
+Mode amplitudes: fitted by linear least squares of xi_measured ~ K0 xi_n + K1 xi_p over
+the first `fit_window` seconds after yaw_measured appears, then frozen, so the rest is
+a true prediction; without yaw_measured, the configured initial disturbance at the
+first sample. Invalid samples (NaN, inf, non-positive speed, time going backwards) are
+dropped and counted.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from ..physics import critical, wkb
+from ..physics.coefficients import coefficients_from_state
+from ..physics.errors import InputError
+
+REQUIRED_TOPICS = ('altitude', 'velocity', 'roll_rate')
+TRUSTED_DELTA = 0.1   # the paper's |delta| <~ 0.1, applied to the running maximum
+
+
+@dataclass
+class OfflinePrediction:
+    """Predicted quantities at the update instants (arrays over `time`)."""
+
+    time: np.ndarray
+    coefficients: object          # PathCoefficients of the flown path
+    result: object                # wkb.WKBResult
+    lower: np.ndarray             # rad
+    upper: np.ndarray             # rad
+    peak_ahead: np.ndarray        # rad: max of upper over the rest of the flight
+    nutation_rate: np.ndarray     # rad/s
+    precession_rate: np.ndarray   # rad/s
+    critical_density: np.ndarray  # kg/m^3, NaN where none
+    critical_altitude_m: float    # first crossing, None if none
+    fit: dict                     # how the amplitudes were obtained
+    rejected: dict = field(default_factory=dict)   # topic -> count of dropped samples
+
+
+def _clean(topic, t, vals, rejected):
+    """Drop NaN/inf samples and samples whose time does not increase; count them."""
+    t = np.asarray(t, dtype=float)
+    vals = np.asarray(vals, dtype=float).reshape(len(t), -1)
+    ok = np.isfinite(t) & np.all(np.isfinite(vals), axis=1)
+    if topic == 'velocity':
+        ok &= np.linalg.norm(vals, axis=1) > 0.0
+    t, vals = t[ok], vals[ok]
+    # Keep only strictly increasing stamps (out-of-order and duplicate samples dropped).
+    if len(t):
+        keep = t > np.concatenate([[-np.inf], np.maximum.accumulate(t)[:-1]])
+        t, vals = t[keep], vals[keep]
+    rejected[topic] = int(len(ok) - len(t))
+    return t, vals
+
+
+def unit_modes(c, r):
+    """Unit-amplitude WKB modes xi_n, xi_p along the path, normalised as wkb.evaluate."""
+    v, w = r.u.real, r.u.imag
+    re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds)
+    log_base = -0.5 * r.int_rho_D - 0.25 * np.log(np.maximum(np.hypot(re, im), 1e-300))
+    sign = 1.0 if np.sum(c.G) >= 0 else -1.0
+    pc, ps = wkb.inverse_sqrt_phase(v, w, sign)
+    ph = pc + 1j * ps
+    iv, iw = r.int_u.real, r.int_u.imag
+    xn = np.exp(log_base - iw + 1j * (0.5 * r.int_G + iv)) * ph
+    xp = np.exp(log_base + iw + 1j * (0.5 * r.int_G - iv)) * ph
+    return xn, xp
+
+
+def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
+                   initial_yaw_rate=0.0, fit_window=2.0):
+    """Re-predict a flight from its sample series (see the module docstring)."""
+    missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
+    if missing:
+        raise InputError(f'flight: no samples on required topic(s) {", ".join(missing)}')
+    rejected = {}
+    th, h = _clean('altitude', series['altitude'].time, series['altitude'].values, rejected)
+    tv, vel = _clean('velocity', series['velocity'].time, series['velocity'].values,
+                     rejected)
+    tp, p = _clean('roll_rate', series['roll_rate'].time, series['roll_rate'].values,
+                   rejected)
+    if min(len(th), len(tv), len(tp)) < 2:
+        raise InputError('flight: fewer than two valid samples on a required topic')
+    # Update instants: velocity samples once every input has started.
+    t0 = max(th[0], tv[0], tp[0])
+    sel = tv >= t0
+    t, vel = tv[sel], vel[sel]
+    if len(t) < 3:
+        raise InputError('flight: fewer than three velocity samples after all inputs start')
+    speed = np.linalg.norm(vel, axis=1)
+    gamma = np.arcsin(np.clip(vel[:, 2] / speed, -1.0, 1.0))
+    alt = np.interp(t, th, h[:, 0])
+    roll = np.interp(t, tp, p[:, 0])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
+    c = coefficients_from_state(vehicle, atmosphere, s, t, alt, speed, gamma, roll,
+                                smooth_derivatives=True)
+
+    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    ym = series.get('yaw_measured')
+    if ym is not None and len(ym.time) > 0:
+        ty, y = _clean('yaw_measured', ym.time, ym.values, rejected)
+    else:
+        ty = np.empty(0)
+    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
+                     delta='local')
+    if len(ty) >= 4:
+        xn, xp = unit_modes(c, r)
+        start = max(ty[0], t[0])
+        win = (ty >= start) & (ty <= start + fit_window)
+        if np.count_nonzero(win) < 4:
+            raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
+                             f'{fit_window:g} s fit window')
+        xm = y[win, 0] + 1j * y[win, 1]
+        a = np.stack([np.interp(ty[win], t, xn.real) + 1j * np.interp(ty[win], t, xn.imag),
+                      np.interp(ty[win], t, xp.real) + 1j * np.interp(ty[win], t, xp.imag)],
+                     axis=1)
+        (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
+        amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
+        fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
+               'window_start_s': float(start), 'window_end_s': float(start + fit_window),
+               'samples': int(np.count_nonzero(win)), 'K0': [k0.real, k0.imag],
+               'K1': [k1.real, k1.imag],
+               'residual_rms_rad': float(np.sqrt(np.mean(np.abs(xm - a @ [k0, k1]) ** 2)))}
+    else:
+        amp_n, amp_p = r.nutation_amp, r.precession_amp
+    upper = amp_n + amp_p
+    lower = np.abs(amp_n - amp_p)
+    peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
+    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)))
+    cross = critical.first_crossing(s, c.density, rho_cr)
+    crit_alt = None
+    if cross is not None:
+        s_cr, i = cross
+        crit_alt = float(np.interp(s_cr, s[i:i + 2], alt[i:i + 2]))
+    return OfflinePrediction(
+        time=t, coefficients=c, result=r, lower=lower, upper=upper, peak_ahead=peak_ahead,
+        nutation_rate=r.nutation_rate * speed, precession_rate=r.precession_rate * speed,
+        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=fit, rejected=rejected)
+
+
+def local_peak(t, x, period):
+    """Max of x over [t - P/2, t + P/2] at each sample, P = period(t) in s."""
+    lo = np.searchsorted(t, t - 0.5 * period, side='left')
+    hi = np.searchsorted(t, t + 0.5 * period, side='right')
+    out = np.empty_like(x)
+    for i in range(len(x)):
+        out[i] = x[lo[i]:hi[i]].max()
+    return out
+
+
+def flight_metrics(series, pred):
+    """Compare predicted bounds with measured |xi| (the spec's metrics.json fields)."""
+    out = {'samples': 0, 'coverage': None, 'upper_bound_ratio_median': None,
+           'critical_altitude_m': pred.critical_altitude_m,
+           'fit_window_s': pred.fit.get('window_s', 0.0),
+           'rejected_samples': pred.rejected, 'fit': pred.fit}
+    ym = series.get('yaw_measured')
+    if ym is None or len(ym.time) == 0:
+        out['note'] = 'no yaw_measured: nothing to compare with'
+        return out
+    ty = np.asarray(ym.time, float)
+    y = np.asarray(ym.values, float)
+    ok = np.isfinite(ty) & np.all(np.isfinite(y), axis=1) & (ty >= pred.time[0]) & \
+        (ty <= pred.time[-1])
+    ty, y = ty[ok], y[ok]
+    mag = np.hypot(y[:, 0], y[:, 1])
+    lower = np.interp(ty, pred.time, pred.lower)
+    upper = np.interp(ty, pred.time, pred.upper)
+    nut = np.interp(ty, pred.time, pred.nutation_rate)
+    prec = np.interp(ty, pred.time, pred.precession_rate)
+    # One beat of the two arms: |xi| swings between lower and upper at |w_n - w_p|.
+    beat = 2.0 * math.pi / np.maximum(np.abs(nut - prec), 1e-3)
+    first_cycle = ty[0] + 2.0 * math.pi / max(abs(nut[0]), 1e-3)
+    start = max(first_cycle, pred.fit.get('window_end_s', ty[0]))
+    m = ty > start
+    if np.count_nonzero(m) == 0:
+        out['note'] = 'no measured samples after the fit window and first nutation cycle'
+        return out
+    # Local peaks: samples that are the maximum of |xi| within one beat around them;
+    # the ratio compares the upper bound with the measured motion at those peaks.
+    peak = local_peak(ty, mag, np.minimum(beat, 0.5 * (ty[-1] - ty[0])))
+    at_peak = m & (mag >= peak) & (mag > 0)
+    if np.count_nonzero(at_peak) == 0:
+        at_peak = m
+    inside = (mag >= lower * (1 - 1e-9)) & (mag <= upper * (1 + 1e-9))
+    ratio = upper[at_peak] / np.maximum(mag[at_peak], 1e-12)
+    dmax = np.interp(ty, pred.time, pred.result.delta_max)
+    trusted = m & (dmax <= TRUSTED_DELTA)
+    out.update({
+        'samples': int(np.count_nonzero(m)),
+        'coverage': float(np.mean(inside[m])),
+        'coverage_trusted': float(np.mean(inside[trusted])) if trusted.any() else None,
+        'trusted_samples': int(np.count_nonzero(trusted)),
+        'trusted_delta_max': TRUSTED_DELTA,
+        'peaks': int(np.count_nonzero(at_peak)),
+        'upper_bound_ratio_median': float(np.median(ratio)),
+        'upper_bound_ratio_p05': float(np.percentile(ratio, 5)),
+        'upper_bound_ratio_p95': float(np.percentile(ratio, 95)),
+        'metrics_start_s': float(start),
+        'measured_peak_rad': float(mag[m].max()),
+        'predicted_peak_rad': float(upper[m].max()),
+    })
+    return out
