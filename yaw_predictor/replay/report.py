@@ -94,7 +94,7 @@ def plot_density(pred, path):
 
 
 def plot_delta(pred, path):
-    """The WKB error (Eq. 28) and its running maximum over altitude."""
+    """Plot the WKB error (Eq. 28) and its running maximum over altitude."""
     plt = _pyplot()
     c = pred.coefficients
     h = c.altitude / 1000.0
