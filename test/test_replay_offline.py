@@ -1,0 +1,104 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Offline re-prediction of simulated flights against their truth.
+
+The truth is the simulator's yaw_measured: Eq. 3 integrated numerically along the
+flown coast (reference.solve_numerical), an independent reference for the WKB bounds.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from yaw_predictor.case import default_case_path, load_case
+from yaw_predictor.physics.errors import InputError
+from yaw_predictor.replay.offline import flight_metrics, predict_flight
+from yaw_predictor.simulation import simulate, simulation_config_from_mapping, TopicSeries
+
+
+@pytest.fixture(scope='module')
+def case():
+    return load_case(default_case_path())
+
+
+@pytest.fixture(scope='module')
+def clean_flight(case):
+    return simulate(case)
+
+
+def test_bounds_contain_truth_where_trusted(case, clean_flight):
+    """
+    Where wkb_delta_max <= 0.1 the exact motion stays inside the predicted bounds.
+
+    Measured on the default case: coverage 0.999 there, and the upper bound within
+    0.3 % of the measured peaks (median 1.0002). The thresholds discriminate: with
+    CM_alpha off by -5 % / +5 % the same flight gave coverage 0.94 / 0.85 and ratio
+    0.993 / 0.973, with the damping 5 % too strong 0.63 and 0.87.
+    """
+    pred = predict_flight(clean_flight.series, case.vehicle, case.atmosphere)
+    m = flight_metrics(clean_flight.series, pred)
+    assert m['coverage_trusted'] >= 0.99
+    assert 1.0 <= m['upper_bound_ratio_median'] <= 1.02
+    assert m['samples'] > 10000
+    # The bounds' minimum sits at the critical altitude (Table 1: convergent below,
+    # divergent above), to within the 2 km that the flat minimum allows.
+    i = np.argmin(pred.upper)
+    assert abs(pred.coefficients.altitude[i] - m['critical_altitude_m']) < 2000.0
+
+
+def test_noisy_flight_with_dropouts_is_predicted(case):
+    """Sensor noise, bias and dropouts degrade the fit only by the noise level."""
+    cfg = simulation_config_from_mapping({
+        'noise': {'altitude': 2.0, 'velocity': 0.2, 'roll_rate': 0.02, 'yaw_measured': 2e-6},
+        'dropout': {'velocity': 0.05, 'roll_rate': 0.2, 'yaw_measured': 0.05},
+        'seed': 7})
+    flight = simulate(case, cfg)
+    pred = predict_flight(flight.series, case.vehicle, case.atmosphere)
+    m = flight_metrics(flight.series, pred)
+    for arr in (pred.lower, pred.upper, pred.nutation_rate, pred.precession_rate,
+                pred.result.delta_max):
+        assert np.all(np.isfinite(arr))
+    assert m['coverage_trusted'] >= 0.9
+    assert 0.98 <= m['upper_bound_ratio_median'] <= 1.05
+    # The same seed gives the same flight.
+    again = simulate(case, cfg)
+    assert np.array_equal(again.series['yaw_measured'].values,
+                          flight.series['yaw_measured'].values)
+
+
+def test_bad_samples_are_dropped_and_counted(case, clean_flight):
+    series = dict(clean_flight.series)
+    v = series['velocity']
+    vals = v.values.copy()
+    vals[10] = np.nan
+    vals[20] = 0.0
+    t = v.time.copy()
+    t[30] = t[29] - 0.5   # out of order
+    series['velocity'] = TopicSeries(time=t, values=vals)
+    a = series['altitude']
+    av = a.values.copy()
+    av[5] = np.inf
+    series['altitude'] = TopicSeries(time=a.time, values=av)
+    pred = predict_flight(series, case.vehicle, case.atmosphere)
+    assert pred.rejected['velocity'] == 3
+    assert pred.rejected['altitude'] == 1
+    assert np.all(np.isfinite(pred.upper))
+
+
+def test_missing_topic_is_a_clear_error(case, clean_flight):
+    series = {k: v for k, v in clean_flight.series.items() if k != 'roll_rate'}
+    with pytest.raises(InputError, match='roll_rate'):
+        predict_flight(series, case.vehicle, case.atmosphere)
+
+
+def test_without_measurement_uses_initial_disturbance(case, clean_flight):
+    """No yaw_measured: the configured disturbance at the first sample sets K0, K1."""
+    series = {k: v for k, v in clean_flight.series.items() if k != 'yaw_measured'}
+    pred = predict_flight(series, case.vehicle, case.atmosphere,
+                          initial_yaw=complex(0.0, math.radians(2.0)))
+    assert pred.fit['method'] == 'initial_disturbance'
+    assert pred.upper[0] == pytest.approx(math.radians(2.0), rel=0.01)
+    m = flight_metrics(series, pred)
+    assert m['coverage'] is None and 'no yaw_measured' in m['note']
