@@ -1,0 +1,28 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Record to and read from rosbag2-style MCAP files (no rclpy node needed).
+
+- :class:`McapRecorder` / :func:`record_message` (``writer``): off-thread recording
+  with a bounded crash loss, never overwriting a file.
+- :class:`FlightReader` / :func:`read_messages` / :func:`bag_info` (``reader``):
+  log-time-ordered reading that survives truncated and damaged files.
+- ``schemas`` (full ros2msg definitions, type hashes) and ``qos``
+  (``offered_qos_profiles`` YAML).
+"""
+
+from .qos import DEFAULT_QOS, offered_qos_yaml, OfferedQos, SENSOR_DATA_QOS
+from .reader import (
+    bag_info, BagInfo, ChannelInfo, FlightReader, format_bag_info, MessageDecoder,
+    parse_remap, read_messages, ReadReport, RecordedMessage, RecordingOpenError,
+    TopicInfo)
+from .schemas import DefinitionNotFoundError, message_definition, type_hash, type_name_of
+from .writer import McapRecorder, record_message, RecorderStatus
+
+__all__ = [
+    'BagInfo', 'ChannelInfo', 'DEFAULT_QOS', 'DefinitionNotFoundError', 'FlightReader',
+    'McapRecorder', 'MessageDecoder', 'OfferedQos', 'ReadReport', 'RecordedMessage',
+    'RecorderStatus', 'RecordingOpenError', 'SENSOR_DATA_QOS', 'TopicInfo', 'bag_info',
+    'format_bag_info', 'message_definition', 'offered_qos_yaml', 'parse_remap',
+    'read_messages', 'record_message', 'type_hash', 'type_name_of',
+]
