@@ -1,0 +1,116 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""The fast CDR codecs of replay.flight_io against rclpy's own (de)serializer."""
+
+from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, NavSatFix
+from std_msgs.msg import Float64
+
+from yaw_predictor.replay import flight_io
+from yaw_predictor.simulation import SimulatedFlight, SimulationConfig, TopicSeries
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+frame = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/', max_size=13)
+stamp = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
+
+
+def _header(msg, t, frame_id):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = t
+    msg.header.frame_id = frame_id
+    return t[0] + t[1] * 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(finite, finite, finite, stamp, frame)
+def test_decoders_match_rclpy_layouts(x, y, z, t, frame_id):
+    """Every supported input type decodes to the fields rclpy serialized."""
+    v3 = Vector3Stamped()
+    ts = _header(v3, t, frame_id)
+    v3.vector.x, v3.vector.y, v3.vector.z = x, y, z
+    assert flight_io._vector3_stamped(serialize_message(v3)) == (ts, (x, y, z))
+    tw = TwistStamped()
+    _header(tw, t, frame_id)
+    tw.twist.linear.x, tw.twist.linear.y, tw.twist.linear.z = x, y, z
+    tw.twist.angular.x = 1.5
+    assert flight_io._vector3_stamped(serialize_message(tw)) == (ts, (x, y, z))
+    nav = NavSatFix()
+    _header(nav, t, frame_id)
+    nav.status.status, nav.status.service = -1, 3
+    nav.latitude, nav.longitude, nav.altitude = y, z, x
+    assert flight_io._navsatfix_altitude(serialize_message(nav)) == (ts, (x,))
+    pt = PointStamped()
+    _header(pt, t, frame_id)
+    pt.point.x, pt.point.y, pt.point.z = y, y, x
+    assert flight_io._point_stamped_z(serialize_message(pt)) == (ts, (x,))
+    imu = Imu()
+    _header(imu, t, frame_id)
+    imu.orientation.w = 0.5
+    imu.orientation_covariance[8] = 7.0
+    imu.angular_velocity.x, imu.angular_velocity.y = x, y
+    assert flight_io._imu_roll(serialize_message(imu)) == (ts, (x,))
+    assert flight_io._float64(serialize_message(Float64(data=x))) == (None, (x,))
+
+
+@settings(max_examples=60, deadline=None)
+@given(finite, finite, finite, st.integers(0, 2**62), frame)
+def test_encoders_match_rclpy(x, y, z, ns, frame_id):
+    v3 = Vector3Stamped()
+    v3.header.stamp.sec, v3.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    if v3.header.stamp.sec >= 2**31:
+        return
+    v3.header.frame_id = frame_id
+    v3.vector.x, v3.vector.y, v3.vector.z = x, y, z
+    # rclpy leaves whatever was in memory in CDR padding bytes, so compare by decoding
+    # with rclpy, and the bytes outside the padding.
+    ours = flight_io.encode_vector3_stamped(ns, frame_id, x, y, z)
+    assert deserialize_message(ours, Vector3Stamped) == v3
+    theirs = serialize_message(v3)
+    assert len(ours) == len(theirs) and ours[-24:] == theirs[-24:]
+    assert flight_io.encode_float64(x) == serialize_message(Float64(data=x))
+
+
+def test_write_then_read_round_trip(tmp_path):
+    """A flight written to MCAP reads back sample for sample, and never overwrites."""
+    t = np.arange(0.0, 2.0, 0.01)
+    series = {'altitude': TopicSeries(t[::5], (1000 + 900 * t[::5])[:, None]),
+              'velocity': TopicSeries(t, np.stack([0 * t, 10 + t, 900 + 0 * t], 1)),
+              'roll_rate': TopicSeries(t, (18.0 - t)[:, None]),
+              'yaw_measured': TopicSeries(t, np.stack([np.sin(t), np.cos(t)], 1) * 1e-2)}
+    flight = SimulatedFlight(series=series, config=SimulationConfig(start_stamp_s=50.0),
+                             duration_s=2.0, truth_time=t, truth_xi=None)
+    p1 = flight_io.write_flight(flight, tmp_path / 'f.mcap')
+    p2 = flight_io.write_flight(flight, tmp_path / 'f.mcap')
+    assert p1 != p2 and p1.exists() and p2.exists()
+    back, report = flight_io.read_flight(p1)
+    assert report.complete
+    for key, ser in series.items():
+        np.testing.assert_allclose(back[key].time, ser.time + 50.0, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(back[key].values, ser.values)
+    # Remapping a foreign topic name onto ours.
+    back2, _ = flight_io.read_flight(p1, remap=['/roll_rate:=/spin'])
+    assert 'roll_rate' not in back2 and len(back2['velocity'].time) == len(t)
+
+
+def test_unsupported_type_is_refused(tmp_path):
+    from yaw_predictor.physics.errors import InputError
+    from yaw_predictor.recording.writer import McapRecorder
+    from std_msgs.msg import String
+    rec = McapRecorder(tmp_path / 'x.mcap')
+    rec.write('/altitude', 'std_msgs/msg/String', serialize_message(String(data='hi')), 1, 1)
+    rec.close()
+    with pytest.raises(InputError, match='std_msgs/msg/String'):
+        flight_io.read_flight(tmp_path / 'x.mcap')
+
+
+def test_records_are_in_time_order():
+    t = np.arange(0.0, 1.0, 0.1)
+    series = {'altitude': TopicSeries(t[::2], t[::2, None]),
+              'roll_rate': TopicSeries(t + 0.05, t[:, None])}
+    flight = SimulatedFlight(series=series, config=SimulationConfig(start_stamp_s=0.0),
+                             duration_s=1.0, truth_time=t, truth_xi=None)
+    stamps = [r[0] for r in flight_io.flight_records(flight)]
+    assert stamps == sorted(stamps) and len(stamps) == 15
