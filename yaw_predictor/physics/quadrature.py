@@ -28,8 +28,15 @@ def cumulative_integral(f, s):
     if n > 2:
         df = np.empty(out.shape, dtype=out.dtype)
         df[..., 1:-1] = (f[..., 2:] - f[..., :-2]) / (s[..., 2:] - s[..., :-2])
-        df[..., 0] = (f[..., 1] - f[..., 0]) / h[..., 0]
-        df[..., -1] = (f[..., -1] - f[..., -2]) / h[..., -1]
+        # Second-order one-sided end derivatives: a first-order one here (as before)
+        # leaves an O(h^3) error in each end interval, so the whole integral was only
+        # third order and not exact for quadratics.
+        a, b = h[..., 0], h[..., 1]
+        df[..., 0] = (-(2.0 * a + b) / (a * (a + b)) * f[..., 0]
+                      + (a + b) / (a * b) * f[..., 1] - a / (b * (a + b)) * f[..., 2])
+        a, b = h[..., -2], h[..., -1]
+        df[..., -1] = (b / (a * (a + b)) * f[..., -3] - (a + b) / (a * b) * f[..., -2]
+                       + (a + 2.0 * b) / (b * (a + b)) * f[..., -1])
         piece = piece - h * h * (df[..., 1:] - df[..., :-1]) / 12.0
     np.cumsum(piece, axis=-1, out=out[..., 1:])
     return out
