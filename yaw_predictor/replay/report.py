@@ -13,6 +13,23 @@ from ..plots import _pyplot
 DEG = 180.0 / math.pi
 
 
+def _decimate(x, y, bins=2000):
+    """Min/max per bin: keeps a fast oscillation's envelope with 2 * bins points."""
+    n = len(x)
+    if x is None or n <= 2 * bins:
+        return x, y
+    m = n // bins
+    xs = np.asarray(x)[:m * bins].reshape(bins, m)
+    ys = np.asarray(y)[:m * bins].reshape(bins, m)
+    lo, hi = ys.argmin(axis=1), ys.argmax(axis=1)
+    first = np.minimum(lo, hi)
+    second = np.maximum(lo, hi)
+    rows = np.arange(bins)
+    xo = np.stack([xs[rows, first], xs[rows, second]], axis=1).ravel()
+    yo = np.stack([ys[rows, first], ys[rows, second]], axis=1).ravel()
+    return xo, yo
+
+
 def _measured(series):
     ym = series.get('yaw_measured')
     if ym is None or len(ym.time) == 0:
@@ -27,18 +44,22 @@ def plot_bounds(series, pred, path):
     c = pred.coefficients
     ty, mag = _measured(series)
     fig, ax = plt.subplots(1, 2, figsize=(13, 5))
+    t0 = pred.time[0]
     for a, x_pred, x_meas, label in (
-            (ax[0], pred.time, ty, 'time (s)'),
+            (ax[0], pred.time - t0, None if ty is None else ty - t0,
+             'time since the first update (s)'),
             (ax[1], c.altitude / 1000.0,
              None if ty is None else np.interp(ty, pred.time, c.altitude) / 1000.0,
              'altitude (km)')):
         if ty is not None:
-            a.plot(x_meas, mag * DEG, color='0.55', lw=0.5, label='measured |xi|')
-        a.plot(x_pred, pred.upper * DEG, 'C3', lw=1.2, label='predicted upper')
-        a.plot(x_pred, pred.lower * DEG, 'C0', lw=1.2, label='predicted lower')
+            a.plot(*_decimate(x_meas, mag * DEG), color='0.55', lw=0.5, label='measured |xi|')
+        a.plot(*_decimate(x_pred, pred.upper * DEG, 1000), 'C3', lw=1.2,
+               label='predicted upper')
+        a.plot(*_decimate(x_pred, pred.lower * DEG, 1000), 'C0', lw=1.2,
+               label='predicted lower')
         if pred.fit.get('window_end_s'):
             if a is ax[0]:
-                a.axvspan(pred.fit['window_start_s'], pred.fit['window_end_s'],
+                a.axvspan(pred.fit['window_start_s'] - t0, pred.fit['window_end_s'] - t0,
                           color='C2', alpha=0.15, label='fit window')
         if pred.critical_altitude_m is not None and a is ax[1]:
             a.axvline(pred.critical_altitude_m / 1000.0, color='k', ls='--', lw=0.8,
@@ -99,8 +120,8 @@ def plot_delta(pred, path):
     c = pred.coefficients
     h = c.altitude / 1000.0
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    ax.semilogy(h, np.maximum(np.abs(pred.result.delta), 1e-12), color='0.6', lw=0.6,
-                label='|delta|')
+    ax.semilogy(*_decimate(h, np.maximum(np.abs(pred.result.delta), 1e-12)), color='0.6',
+                lw=0.6, label='|delta|')
     ax.semilogy(h, np.maximum(pred.result.delta_max, 1e-12), 'C1', label='running max')
     ax.axhline(0.1, color='C3', ls=':', label='0.1 (paper)')
     ax.set_xlabel('altitude (km)')
