@@ -179,7 +179,8 @@ def write_flight(flight, path, progress=None):
 
     total = sum(len(st.time) for st in flight.series.values())
     # A large queue: this producer is far faster than any sensor, and must lose nothing.
-    rec = McapRecorder(path, queue_size=max(total + 16, 1024))
+    # Chunks of 128 KiB: a damaged file loses little more than the chunk it was cut in.
+    rec = McapRecorder(path, queue_size=max(total + 16, 1024), chunk_size=128 << 10)
     for key in flight.series:
         rec.register_topic(TOPIC_NAMES[key], TYPE_OF[key], qos=qos_profile_sensor_data)
     for i, (t, key, data) in enumerate(flight_records(flight)):
