@@ -60,6 +60,125 @@ def cmd_predict(args):
     return 0
 
 
+def cmd_map(args):
+    import numpy as np
+
+    from . import maps
+    from .case import default_case_path, load_case
+
+    sweeps = [maps.parse_sweep(s) for s in args.sweep]
+    case = load_case(Path(args.case) if args.case else default_case_path())
+    if args.points is not None:
+        if not 3 <= args.points <= 10**6:
+            raise InputError(f'--points: expected 3 to 1000000, got {args.points}')
+        case.points = args.points
+    grid = maps.build_grid(case, sweeps)
+    spots = [maps.parse_index(e, len(grid.shape)) for e in args.exact or []]
+    for index in spots:
+        grid.flat(index)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = None if args.quiet else maps.stderr_progress()
+    result = maps.evaluate_grid(case, sweeps, progress=progress)
+    maps.write_map_csv(out / 'map.csv', result)
+    written = [out / 'map.csv']
+    if spots:
+        rows = maps.exact_spot_checks(case, result, spots)
+        maps.write_rows_csv(out / 'exact.csv', rows)
+        written.append(out / 'exact.csv')
+    if not args.no_plots:
+        written += maps.plot_maps(result, str(out))
+    if not args.quiet:
+        c = result.columns
+        print(f'yaw-predictor map: {case.name}, {result.grid.size} cases x {case.points} '
+              f'points in {result.seconds:.2f} s; trusted (wkb_delta_max <= '
+              f'{maps.TRUST_LIMIT:g}) at {int(c["trusted"].sum())}; critical altitude at '
+              f'{int(np.isfinite(c["critical_altitude_m"]).sum())}; non-oscillatory '
+              f'somewhere at {int(c["non_oscillatory"].sum())}')
+        for r in rows if spots else []:
+            idx = ','.join(str(r[k]) for k in ('i', 'j') if k in r)
+            print(f'  exact at [{idx}]: peak amplification wkb '
+                  f'{r["wkb_peak_amplification"]:.5g} exact '
+                  f'{r["exact_peak_amplification"]:.5g} ({100 * r["peak_rel_diff"]:+.3f} %), '
+                  f'wkb_delta_max {r["wkb_delta_max"]:.3g}')
+        print('wrote ' + ', '.join(str(p) for p in written))
+    return 0
+
+
+def cmd_simulate(args):
+    from .case import default_case_path, load_case
+    from .replay.flight_io import write_flight
+    from .replay.pipeline import Progress
+    from .simulation import simulate, simulation_config_from_mapping
+
+    case = load_case(Path(args.case) if args.case else default_case_path())
+    cfg = simulation_config_from_mapping(case.simulation)
+    if args.seed is not None:
+        cfg.seed = args.seed
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    flight = simulate(case, cfg)
+    prog = Progress('writing', quiet=args.quiet)
+    path = write_flight(flight, out, progress=prog)
+    prog.done()
+    if not args.quiet:
+        counts = ', '.join(f'{k} {len(v.time)}' for k, v in flight.series.items())
+        print(f'simulated {flight.duration_s:.1f} s of coast ({case.path.end_reason}); '
+              f'messages: {counts}')
+        if path != out:
+            print(f'{out} exists: not overwritten')
+        print(f'wrote {path}')
+    return 0
+
+
+def _vehicle_and_atmosphere(args):
+    from .physics.atmosphere import atmosphere_from_mapping
+    from .physics.vehicle import default_vehicle_path, load_vehicle
+
+    vehicle = load_vehicle(Path(args.vehicle) if args.vehicle else default_vehicle_path())
+    if args.atmosphere == 'exponential':
+        atm = atmosphere_from_mapping({'model': 'exponential'})
+    else:
+        atm = atmosphere_from_mapping({'model': 'us76'})
+    return vehicle, atm
+
+
+def cmd_replay(args):
+    if args.live:
+        from .replay.live import run_live
+        return run_live(args)
+    if not args.report:
+        raise InputError('replay: give --report DIR (offline) or --live')
+    from .recording.reader import RecordingOpenError
+    from .replay.pipeline import replay
+
+    if args.fit_window <= 0 or not math.isfinite(args.fit_window):
+        raise InputError(f'--fit-window: must be positive, got {args.fit_window}')
+    vehicle, atm = _vehicle_and_atmosphere(args)
+    try:
+        res = replay(args.flight, args.report, vehicle, atm, remap=args.remap,
+                     fit_window=args.fit_window,
+                     initial_yaw=complex(0.0, math.radians(args.initial_yaw_deg)),
+                     quiet=args.quiet)
+    except RecordingOpenError as e:
+        raise InputError(str(e)) from None
+    m = res.metrics
+    if not args.quiet:
+        rp = m['replay']
+        print(f'replayed {rp["flight_duration_s"]:.1f} s of flight in '
+              f'{rp["wall_time_s"]:.2f} s ({rp["flight_duration_s"] / rp["wall_time_s"]:.0f}x '
+              f'real time); {res.read_message}')
+
+        def fmt(v):
+            return 'n/a' if v is None else f'{v:.3f}'
+        print(f'coverage {fmt(m.get("coverage"))} (where trusted '
+              f'{fmt(m.get("coverage_trusted"))}), upper/peak median '
+              f'{fmt(m.get("upper_bound_ratio_median"))}, critical altitude '
+              f'{_fmt_alt(m.get("critical_altitude_m"))}')
+        print(f'report: {res.report_path}\npredictions: {res.predictions_path}')
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(
         prog='yaw-predictor',
@@ -78,7 +197,54 @@ def build_parser():
                     'and WKB error over altitude')
     pr.add_argument('-q', '--quiet', action='store_true', help='no table on stdout')
     pr.set_defaults(func=cmd_predict)
+    mp = sub.add_parser('map', help='stability maps: sweep one or two parameters (CSV, PNG)')
+    mp.add_argument('case', nargs='?', help='case YAML (default: the embedded case)')
+    mp.add_argument('--sweep', action='append', required=True, metavar='NAME=START:STOP:N',
+                    help='parameter to sweep, N values from START to STOP; once or twice. '
+                    'NAME: roll_rate, gamma_deg, altitude0, speed0, CM_alpha, '
+                    'CMq_plus_CMalphadot, CMp_alpha')
+    mp.add_argument('-o', '--output', default='out/map', help='directory to write '
+                    '(default: %(default)s)')
+    mp.add_argument('--exact', action='append', metavar='I[,J]', help='also solve grid '
+                    'point I,J with the numerical reference (exact.csv); repeatable')
+    mp.add_argument('--points', type=int, help='points per case (default: output.points '
+                    'of the case)')
+    mp.add_argument('--no-plots', action='store_true', help='write map.csv only')
+    mp.add_argument('-q', '--quiet', action='store_true', help='no progress or summary')
+    mp.set_defaults(func=cmd_map)
+    _add_simulate_replay(sub)
     return p
+
+
+def _add_simulate_replay(sub):
+    sm = sub.add_parser('simulate', help='simulate a reference flight to MCAP (node inputs '
+                        'plus the true yaw_measured)')
+    sm.add_argument('case', nargs='?', help='case YAML (default: the embedded case); its '
+                    'optional simulation: section sets rates, noise, bias, dropouts, seed')
+    sm.add_argument('-o', '--output', default='out/flight.mcap', help='MCAP to write '
+                    '(never overwritten; default: %(default)s)')
+    sm.add_argument('--seed', type=int, help='override the random seed')
+    sm.add_argument('-q', '--quiet', action='store_true')
+    sm.set_defaults(func=cmd_simulate)
+    rp = sub.add_parser('replay', help='re-run the predictor on a recorded flight and '
+                        'compare (offline report, or live playback with /clock)')
+    rp.add_argument('flight', help='flight MCAP (ours or a foreign rosbag2 MCAP)')
+    rp.add_argument('--report', metavar='DIR', help='offline: write DIR/metrics.json, '
+                    'DIR/report.md with plots, DIR/predictions.mcap')
+    rp.add_argument('--vehicle', help='vehicle YAML (default: the embedded vehicle)')
+    rp.add_argument('--atmosphere', choices=('us76', 'exponential'), default='us76')
+    rp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO',
+                    help='topic remaps, e.g. /imu/roll:=/roll_rate')
+    rp.add_argument('--fit-window', type=float, default=2.0, metavar='SECONDS',
+                    help='fit the mode amplitudes to the measured yaw in the first SECONDS '
+                    'after it appears, then predict (default: %(default)s)')
+    rp.add_argument('--initial-yaw-deg', type=float, default=2.0,
+                    help='initial disturbance when the flight has no yaw_measured')
+    rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
+                    '/clock for a running node (use_sim_time:=true)')
+    rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
+    rp.add_argument('-q', '--quiet', action='store_true')
+    rp.set_defaults(func=cmd_replay)
 
 
 def main(argv=None):
