@@ -273,7 +273,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     return WKBResult(
         s=s, u=u, nutation_rate=0.5 * c.G + v, precession_rate=0.5 * c.G - v,
         nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
-        delta=delta, delta_max=np.maximum.accumulate(dabs), oscillatory=oscillatory,
+        delta=delta, delta_max=np.maximum.accumulate(dabs, axis=-1), oscillatory=oscillatory,
         regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
         int_u=int_v + 1j * int_w,
         mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)))
