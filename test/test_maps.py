@@ -1,0 +1,318 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Stability maps: the vectorised grid against independent per-case evaluations.
+
+References: predict() per grid point (a scalar case through sample_path, the
+trajectory classes and wkb.evaluate), trajectory.BallisticCoast (DOP853) for the
+vectorised RK4 coasts, and the numerical solution of Eq. 3 for the spot checks.
+"""
+
+import csv
+import os
+from pathlib import Path
+import subprocess
+
+import numpy as np
+import pytest
+
+from yaw_predictor import maps
+from yaw_predictor.case import case_from_mapping
+from yaw_predictor.physics import wkb
+from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
+from yaw_predictor.physics.coefficients import PathCoefficients
+from yaw_predictor.physics.errors import InputError
+from yaw_predictor.physics.trajectory import BallisticCoast
+from yaw_predictor.physics.vehicle import default_vehicle_path
+from yaw_predictor.predict import predict
+
+ROOT = Path(__file__).resolve().parents[1]
+EXE = ROOT / '.venv' / 'bin' / 'yaw-predictor'
+
+
+def _straight(**traj):
+    t = {'model': 'straight', 'altitude0': 15000.0, 'speed': 1200.0, 'gamma_deg': 80.0,
+         'roll_rate': 18.85}
+    t.update(traj)
+    return case_from_mapping({
+        'vehicle': str(default_vehicle_path()), 'atmosphere': {'model': 'us76'},
+        'trajectory': t, 'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
+        'output': {'until_altitude': 60000.0, 'points': 400}}, '/')
+
+
+def _ballistic(spin='constant_p_over_v', until=80000.0):
+    return case_from_mapping({
+        'vehicle': str(default_vehicle_path()), 'atmosphere': {'model': 'us76'},
+        'trajectory': {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0,
+                       'gamma0_deg': 82.0, 'roll_rate0': 18.85, 'spin': spin},
+        'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
+        'output': {'until_altitude': until, 'points': 400}}, '/')
+
+
+def _sweeps(*texts):
+    return [maps.parse_sweep(t) for t in texts]
+
+
+# --- parsing and validation ---------------------------------------------------------
+
+def test_parse_sweep_values():
+    sw = maps.parse_sweep('CM_alpha=-30:-10:5')
+    assert sw.name == 'CM_alpha'
+    np.testing.assert_allclose(sw.values, [-30, -25, -20, -15, -10])
+    assert list(maps.parse_sweep('roll_rate=7:7:1').values) == [7.0]
+
+
+@pytest.mark.parametrize('text, words', [
+    ('spin_rate=0:1:3', ['unknown parameter', 'spin_rate', 'roll_rate', 'CMp_alpha']),
+    ('roll_rate=0:1:0', ['empty range', 'N = 0']),
+    ('roll_rate=0:1:-2', ['empty range']),
+    ('roll_rate=5:5:3', ['empty range', 'START = STOP']),
+    ('roll_rate=nan:1:3', ['finite']),
+    ('roll_rate=0:inf:3', ['finite']),
+    ('roll_rate=0:1', ['START:STOP:N']),
+    ('roll_rate=a:1:3', ['numbers']),
+    ('roll_rate=0:1:2.5', ['integer']),
+    ('roll_rate', ['NAME=START:STOP:N']),
+])
+def test_parse_sweep_errors(text, words):
+    with pytest.raises(InputError) as e:
+        maps.parse_sweep(text)
+    for w in words:
+        assert w in str(e.value)
+
+
+@pytest.mark.parametrize('sweeps, word', [
+    (['gamma_deg=0:60:3'], 'gamma'),
+    (['gamma_deg=60:95:3'], 'gamma'),
+    (['speed0=-10:100:3'], 'positive'),
+    (['altitude0=0:70000:3'], 'until_altitude'),
+    (['roll_rate=0:1:2', 'roll_rate=0:2:2'], 'twice'),
+    (['roll_rate=0:1:2', 'CM_alpha=0:2:2', 'CMp_alpha=0:1:2'], 'one or two'),
+])
+def test_grid_rejects_bad_sweeps(sweeps, word):
+    with pytest.raises(InputError, match=word):
+        maps.build_grid(_straight(), _sweeps(*sweeps))
+
+
+# --- the grid against per-case predictions --------------------------------------------
+
+def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_alt=1e-6):
+    r = maps.evaluate_grid(case, sweeps)
+    c = r.columns
+    assert r.grid.size == int(np.prod([len(s.values) for s in sweeps]))
+    for f in range(r.grid.size):
+        ci = maps.case_at(case, r.grid, f)
+        cols, s = predict(ci)
+        ref = abs(ci.xi0)
+        assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_rad'] / ref,
+                                                           rel=rtol_final)
+        assert c['final_amplification'][f] == pytest.approx(s['final_upper_rad'] / ref,
+                                                            rel=rtol_final)
+        assert c['wkb_delta_max'][f] == pytest.approx(s['wkb_delta_max'], rel=rtol_delta)
+        if s['critical_altitude_m'] is None:
+            assert np.isnan(c['critical_altitude_m'][f])
+        else:
+            assert c['critical_altitude_m'][f] == pytest.approx(s['critical_altitude_m'],
+                                                                abs=atol_alt)
+        assert maps.REGIMES[c['regime_start'][f]] == cols['regime'][0]
+        assert maps.REGIMES[c['regime_end'][f]] == cols['regime'][-1]
+        assert c['non_oscillatory_fraction'][f] == pytest.approx(
+            s['non_oscillatory_rows'] / ci.points)
+        assert c['trusted'][f] == (s['wkb_delta_max'] <= maps.TRUST_LIMIT)
+    return r
+
+
+def test_straight_path_sweeps_match_predict():
+    # Analytic paths: the grid and predict() must agree to rounding.
+    _compare_with_predict(_straight(), _sweeps('gamma_deg=40:90:5', 'speed0=600:1600:4'))
+    r = _compare_with_predict(_straight(), _sweeps('CM_alpha=-25:5:5', 'CMp_alpha=-20:20:4'))
+    # The sweep reaches statically unstable vehicles: some must be non-oscillatory.
+    assert r.columns['non_oscillatory'].any() and not r.columns['non_oscillatory'].all()
+
+
+def test_shared_coast_sweeps_match_predict():
+    # Roll rate and aero coefficients share one coast (sampled once).
+    _compare_with_predict(_ballistic(), _sweeps('roll_rate=5:40:5',
+                                                'CMq_plus_CMalphadot=-800:0:4'))
+    _compare_with_predict(_ballistic('constant_p'), _sweeps('roll_rate=-10:40:4'))
+
+
+def test_per_case_coasts_match_predict():
+    # Vectorised RK4 coasts against BallisticCoast's DOP853 inside predict(). Measured
+    # here: amplifications within 2e-5, wkb_delta_max (a second derivative of the
+    # coefficients) within 3 %, critical altitude within 1 mm.
+    _compare_with_predict(_ballistic(), _sweeps('gamma_deg=50:85:5', 'speed0=800:1600:4'),
+                          rtol_final=1e-4, rtol_delta=0.05, atol_alt=0.05)
+
+
+def test_grid_metrics_equal_wkb_evaluate():
+    # grid_metrics re-evaluates the WKB solution with real arithmetic; compare it with
+    # wkb.evaluate on the same coefficients (a Magnus-driven, partly unstable set).
+    case = _straight()
+    grid = maps.build_grid(case, _sweeps('CM_alpha=-25:5:4', 'CMp_alpha=-40:40:3'))
+    arr = maps._case_arrays(case, grid)
+    n = case.points
+    s = (45000.0 / np.sin(case.path.gamma0)) * np.linspace(0.0, 1.0, n)[None]
+    table = maps.AtmosphereTable(case.atmosphere, 0.0, 60000.0)
+    veh = maps.replace(case.vehicle, aero={**case.vehicle.aero,
+                                           **{k: maps._PerCase(v) for k, v in arr.aero.items()}})
+    c = maps._coefficients(veh, table, s, s[:, 1:2] - s[:, :1],
+                           15000.0 + s * np.sin(case.path.gamma0), 1200.0,
+                           case.path.gamma0, 18.85)
+    m = grid.size
+    b = {k: np.broadcast_to(getattr(c, k), (m, n)) for k in
+         ('s', 'altitude', 'density', 'k', 'D', 'M', 'T', 'G', 'dD_ds', 'dG_ds')}
+    zeros = np.zeros((m, n))
+    pc = PathCoefficients(time=zeros, speed=zeros + 1200.0, gamma=zeros, roll_rate=zeros,
+                          mach=zeros, **b)
+    dxi = np.full(m, case.dxi0_ds)
+    ref = wkb.evaluate(pc, case.xi0, dxi, motion=False)
+    got = maps.grid_metrics(c, case.xi0, dxi)
+    np.testing.assert_allclose(got['peak_upper_rad'], ref.upper.max(axis=-1), rtol=1e-11)
+    np.testing.assert_allclose(got['final_upper_rad'], ref.upper[:, -1], rtol=1e-11)
+    np.testing.assert_allclose(got['wkb_delta_max'], ref.delta_max[:, -1], rtol=1e-9)
+    np.testing.assert_array_equal(got['regime_start'], ref.regime[:, 0])
+    np.testing.assert_array_equal(got['regime_end'], ref.regime[:, -1])
+    np.testing.assert_allclose(got['non_oscillatory_fraction'],
+                               np.mean(~ref.oscillatory, axis=-1))
+    assert 0 < np.mean(got['non_oscillatory_fraction'] > 0) < 1
+
+
+def test_coast_integrator_against_ballistic_coast():
+    # The RK4 coasts sampled at their own points against BallisticCoast (DOP853,
+    # rtol 1e-10). Measured: s_end within 2e-6, altitude within 0.11 m, speed within
+    # 1.6e-5, gamma within 4e-5 rad. (Near-vertical shots turn over at apogee within
+    # less than a step and are less accurate there: 8 m and 2 % at 88 deg, 1600 m/s.)
+    case = _ballistic(until=120000.0)
+    h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0])
+    v0 = np.array([1500.0, 900.0, 300.0, 2500.0])
+    g0 = np.radians([82.0, 60.0, 45.0, 89.9])
+    table = maps.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    nodes = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
+    s, h, v, gam = nodes.sample(np.arange(len(h0)), 1000)
+    for i in range(len(h0)):
+        bc = BallisticCoast(case.vehicle, case.atmosphere, h0[i], v0[i], g0[i], 0.0,
+                            until_altitude=120000.0)
+        assert nodes.end_reason[i] == bc.end_reason
+        assert nodes.s_end[i] == pytest.approx(bc.s_end, rel=1e-5)
+        st = bc.state(s[i])
+        np.testing.assert_allclose(h[i], st.altitude, atol=0.5)
+        np.testing.assert_allclose(v[i], st.speed, rtol=5e-5)
+        np.testing.assert_allclose(gam[i], st.gamma, atol=1e-4)
+    assert list(nodes.end_reason) == ['apogee', 'apogee', 'apogee', 'until_altitude']
+
+
+@pytest.mark.parametrize('atm', [us76(), ExponentialAtmosphere(1.225, 6700.0, 300.0)])
+def test_atmosphere_table_reproduces_the_atmosphere(atm):
+    h = np.random.default_rng(1).uniform(-100.0, 150000.0, 5000)
+    rho, slope, a = maps.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
+    np.testing.assert_allclose(rho, atm.density(h), rtol=1e-12)
+    np.testing.assert_allclose(slope, atm.log_density_slope(h), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(a, atm.speed_of_sound(h), rtol=1e-12)
+
+
+def test_progress_reports_chunks():
+    seen = []
+    maps.evaluate_grid(_straight(), _sweeps('roll_rate=0:40:9', 'CM_alpha=-20:-5:7'),
+                       progress=lambda d, t: seen.append((d, t)), chunk_points=4000)
+    assert len(seen) > 3 and seen[-1] == (63, 63)
+    assert all(b[0] > a[0] for a, b in zip(seen, seen[1:]))
+
+
+# --- exact spot checks ----------------------------------------------------------------
+
+def test_exact_spot_checks_agree_where_trusted():
+    # Low damping makes the yaw grow after the critical altitude, so the peak is not the
+    # start. Measured on this grid (400 points, 20-60 km): |wkb/exact - 1| was 0.07 %
+    # at wkb_delta_max 0.009, 0.47 % at 0.015 and 1.08 % at 0.045 (at most 0.31 times
+    # wkb_delta_max): the tolerance is 0.5 * wkb_delta_max, 2.5 % at the trust limit.
+    case = _straight(altitude0=20000.0)
+    r = maps.evaluate_grid(case, _sweeps('CMq_plus_CMalphadot=-400:0:3',
+                                         'CM_alpha=-10:-5:2'))
+    rows = maps.exact_spot_checks(case, r, [(0, 0), (1, 1), (2, 0), (2, 1)])
+    assert len(rows) == 4
+    checked = 0
+    for row in rows:
+        assert row['exact_peak_amplification'] > 1.02  # the yaw grows: a real test
+        if row['wkb_delta_max'] < maps.TRUST_LIMIT:
+            assert abs(row['peak_rel_diff']) <= 0.5 * row['wkb_delta_max']
+            checked += 1
+    assert checked >= 3
+
+
+# --- command line -----------------------------------------------------------------------
+
+def _run(*args):
+    env = dict(os.environ, MPLBACKEND='Agg')
+    return subprocess.run([str(EXE), *args], capture_output=True, text=True, env=env,
+                          timeout=120)
+
+
+@pytest.mark.parametrize('sweep, words', [
+    ('spin=0:1:3', ['unknown parameter', 'roll_rate, gamma_deg']),
+    ('roll_rate=0:10:0', ['empty range']),
+])
+def test_cli_bad_sweep_exits_2_with_one_line(tmp_path, sweep, words):
+    p = _run('map', '--sweep', sweep, '-o', str(tmp_path / 'm'))
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('yaw-predictor: error:')
+    for w in words:
+        assert w in lines[0]
+    assert not (tmp_path / 'm').exists()
+
+
+def test_cli_map_writes_csv_and_plots(tmp_path):
+    out = tmp_path / 'm'
+    p = _run('map', '--sweep', 'roll_rate=5:40:5', '--sweep', 'CM_alpha=-30:-5:4',
+             '--points', '400', '-o', str(out))
+    assert p.returncode == 0, p.stderr
+    assert '20/20 cases (100 %)' in p.stderr
+    with open(out / 'map.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 20
+    assert list(rows[0])[:4] == ['i', 'j', 'roll_rate', 'CM_alpha']
+    assert float(rows[-1]['roll_rate']) == 40.0 and float(rows[-1]['CM_alpha']) == -5.0
+    for r in rows:
+        assert r['trusted'] in ('0', '1')
+        assert float(r['peak_amplification']) >= 1.0
+    for name in maps.PLOTS + ('overview',):
+        png = out / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_cli_one_d_sweep_and_exact(tmp_path):
+    case = tmp_path / 'case.yaml'
+    case.write_text(f"""
+vehicle: {default_vehicle_path()}
+atmosphere: {{model: us76}}
+trajectory: {{model: straight, altitude0: 20000.0, speed: 1200.0, gamma_deg: 80.0,
+             roll_rate: 18.85}}
+initial_yaw: {{alpha_deg: 2.0}}
+output: {{until_altitude: 60000.0, points: 300}}
+""")
+    out = tmp_path / 'm'
+    p = _run('map', str(case), '--sweep', 'CMq_plus_CMalphadot=-400:0:5', '--exact', '4',
+             '--no-plots', '-o', str(out))
+    assert p.returncode == 0, p.stderr
+    with open(out / 'map.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 5 and 'j' not in rows[0]
+    with open(out / 'exact.csv', newline='') as f:
+        ex = list(csv.DictReader(f))
+    assert len(ex) == 1 and ex[0]['i'] == '4'
+    assert float(ex[0]['exact_peak_amplification']) > 1.5
+    assert abs(float(ex[0]['peak_rel_diff'])) < 0.5 * float(ex[0]['wkb_delta_max'])
+    assert 'exact at [4]' in p.stdout
+    p = _run('map', str(case), '--sweep', 'CMq_plus_CMalphadot=-400:0:5', '--exact', '5',
+             '-o', str(out))
+    assert p.returncode == 2 and 'outside the grid' in p.stderr
+
+
+def test_one_d_plots(tmp_path):
+    r = maps.evaluate_grid(_straight(), _sweeps('CM_alpha=-25:5:7'))
+    assert r.columns['non_oscillatory'].any()
+    paths = maps.plot_maps(r, str(tmp_path))
+    assert len(paths) == len(maps.PLOTS) + 1
+    for p in paths:
+        assert Path(p).read_bytes()[:4] == b'\x89PNG'
