@@ -584,7 +584,9 @@ class FlightReader:
         channels = self._channels
         out = []
         unresolved = []
+        disorder = False
         if ref.inline is not None:
+            disorder = True  # few and rare: just sort
             for channel_id, log_ns, pub_ns, data in ref.inline:
                 ch = channels.get(channel_id) or self._resolve_channel(channel_id)
                 if ch is None:
@@ -613,7 +615,9 @@ class FlightReader:
             unpack_head = _BQ.unpack_from
             unpack_msg = _MSG_HEAD.unpack_from
             append = out.append
-            make = RecordedMessage
+            new = tuple.__new__  # a NamedTuple without the Python-level __new__ frame
+            cls = RecordedMessage
+            last = -1
             while p < n:
                 if p + 9 > n:
                     raise _Damage('record header cut inside chunk')
@@ -634,8 +638,11 @@ class FlightReader:
                             p = e
                             continue
                     if wanted is None or ch.topic in wanted:
-                        append(make(ch.topic, ch.type_name, buf[q + 22:e], log_ns, pub_ns,
-                                    ch))
+                        append(new(cls, (ch.topic, ch.type_name, buf[q + 22:e], log_ns,
+                                         pub_ns, ch)))
+                        if log_ns < last:
+                            disorder = True
+                        last = log_ns
                 elif op == OP_SCHEMA:
                     self._add_schema(*_parse_schema(buf, q, e))
                 elif op == OP_CHANNEL:
@@ -643,10 +650,9 @@ class FlightReader:
                 p = e
         if unresolved:
             out.extend(self._late_channels(unresolved))
-        for i in range(1, len(out)):
-            if out[i].log_time_ns < out[i - 1].log_time_ns:
-                out.sort(key=_log_time)
-                break
+            disorder = True
+        if disorder:
+            out.sort(key=_log_time)  # stable: file order among equal times
         return out
 
     def _late_channels(self, unresolved):

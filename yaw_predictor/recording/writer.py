@@ -185,6 +185,8 @@ class McapRecorder:
         self._ros_distro = ros_distro
 
         self._queue: 'queue.SimpleQueue' = queue.SimpleQueue()
+        self._qsize = self._queue.qsize  # bound once: write() is on the callback path
+        self._put = self._queue.put
         self._drop_lock = threading.Lock()
         self._dropped = 0
         self._rejected = 0
@@ -267,12 +269,12 @@ class McapRecorder:
         Never blocks on I/O and never raises for I/O or queue problems: a full queue,
         a closed recorder or an earlier error count the message as dropped.
         """
-        if self._refuse or self._queue.qsize() >= self._queue_size:
+        if self._refuse or self._qsize() >= self._queue_size:
             with self._drop_lock:
                 self._dropped += 1
             return False
-        self._queue.put((topic, type_name, data, log_time_ns,
-                         log_time_ns if publish_time_ns is None else publish_time_ns))
+        self._put((topic, type_name, data, log_time_ns,
+                   log_time_ns if publish_time_ns is None else publish_time_ns))
         return True
 
     def flush(self, timeout: Optional[float] = 10.0) -> bool:

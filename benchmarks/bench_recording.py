@@ -1,0 +1,188 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Benchmark the MCAP recorder and reader against plain mcap in the same run.
+
+1. Write rate of small 1 kHz-style messages (std_msgs/Float64, 16 bytes of CDR):
+   McapRecorder (queue + background thread + rosbag2 metadata, until close() has
+   finalised the file) beside a bare ``mcap.writer.Writer`` loop, same chunk size
+   and no compression. Also the caller's cost per ``write()`` call.
+2. Read rate of a 600 s flight-sized file (roll rate 1 kHz as Float64, velocity
+   100 Hz as TwistStamped, altitude 20 Hz as NavSatFix: 672,000 messages):
+   FlightReader.messages() beside ``mcap.reader.make_reader(f).iter_messages()``
+   (log-time order, the I/O floor for replay) and rosbags' reader.
+
+Usage: .venv/bin/python benchmarks/bench_recording.py [--repeat 5] [--seconds 600]
+Prints medians over the repeats and the ratios.
+"""
+
+import argparse
+import os
+from pathlib import Path
+import statistics
+import sys
+import tempfile
+import time
+
+from geometry_msgs.msg import TwistStamped
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import Reader as RosbagsReader
+from sensor_msgs.msg import NavSatFix
+from std_msgs.msg import Float64
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from yaw_predictor.recording import schemas  # noqa: E402
+from yaw_predictor.recording.reader import FlightReader  # noqa: E402
+from yaw_predictor.recording.writer import McapRecorder  # noqa: E402
+
+T0 = 1_700_000_000_000_000_000
+
+
+def bench_write(n, tmp):
+    data = serialize_message(Float64(data=1.0))
+    name = 'std_msgs/msg/Float64'
+    path = tmp / 'w.mcap'
+    if path.exists():
+        path.unlink()
+    t0 = time.perf_counter()
+    rec = McapRecorder(path, queue_size=n + 10, fsync=True)
+    write = rec.write
+    t1 = time.perf_counter()
+    for i in range(n):
+        write('/roll_rate', name, data, T0 + i * 1000000)
+    t2 = time.perf_counter()
+    status = rec.close()
+    t3 = time.perf_counter()
+    assert status.written == n and status.dropped == 0, status
+    os.unlink(rec.path)
+    ours_total = t3 - t0
+    caller = (t2 - t1) / n
+
+    raw_path = tmp / 'raw.mcap'
+    t0 = time.perf_counter()
+    with open(raw_path, 'wb') as f:
+        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
+        w.start(profile='ros2', library='bench')
+        sid = w.register_schema(name, 'ros2msg',
+                                schemas.message_definition(name).encode())
+        cid = w.register_channel('/roll_rate', 'cdr', sid)
+        add = w.add_message
+        for i in range(n):
+            add(cid, T0 + i * 1000000, data, T0 + i * 1000000)
+        w.finish()
+    t1 = time.perf_counter()
+    os.unlink(raw_path)
+    return n / ours_total, n / (t1 - t0), caller
+
+
+def make_flight(path, seconds):
+    """Record a flight-sized file at 1 kHz / 100 Hz / 20 Hz; return the message count."""
+    roll = serialize_message(Float64(data=60.0))
+    vel = TwistStamped()
+    vel.header.frame_id = 'base_link'
+    vel.twist.linear.x = 300.0
+    vel = serialize_message(vel)
+    fix = NavSatFix()
+    fix.header.frame_id = 'gps'
+    fix.altitude = 1200.0
+    fix = serialize_message(fix)
+    rec = McapRecorder(path, queue_size=1 << 21)
+    n = 0
+    for ms in range(seconds * 1000):
+        t = T0 + ms * 1000000
+        rec.write('/roll_rate', 'std_msgs/msg/Float64', roll, t)
+        n += 1
+        if ms % 10 == 0:
+            rec.write('/velocity', 'geometry_msgs/msg/TwistStamped', vel, t + 1)
+            n += 1
+        if ms % 50 == 0:
+            rec.write('/altitude', 'sensor_msgs/msg/NavSatFix', fix, t + 2)
+            n += 1
+    status = rec.close()
+    assert status.written == n, status
+    return rec.path, n
+
+
+def read_ours(path):
+    count = 0
+    nbytes = 0
+    with FlightReader(path) as reader:
+        for m in reader.messages():
+            count += 1
+            nbytes += len(m.data)
+        assert reader.report.complete, reader.report.message
+    return count
+
+
+def read_mcap(path):
+    count = 0
+    nbytes = 0
+    with open(path, 'rb') as f:
+        for _schema, _channel, message in make_reader(f).iter_messages():
+            count += 1
+            nbytes += len(message.data)
+    return count
+
+
+def read_rosbags(path):
+    count = 0
+    nbytes = 0
+    with RosbagsReader(path) as reader:
+        for _c, _t, raw in reader.messages():
+            count += 1
+            nbytes += len(raw)
+    return count
+
+
+def timed(fn, *args):
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return time.perf_counter() - t0, out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    parser.add_argument('--repeat', type=int, default=5)
+    parser.add_argument('--seconds', type=int, default=600)
+    parser.add_argument('--write-messages', type=int, default=100000)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        ours, raw, caller = [], [], []
+        for _ in range(args.repeat):
+            a, b, c = bench_write(args.write_messages, tmp)
+            ours.append(a)
+            raw.append(b)
+            caller.append(c)
+        mo, mr = statistics.median(ours), statistics.median(raw)
+        print('write %d Float64 messages (median of %d):' % (args.write_messages, args.repeat))
+        print('  McapRecorder (queue + thread, to close): %10.0f msg/s' % mo)
+        print('  raw mcap.writer.Writer loop:             %10.0f msg/s' % mr)
+        print('  ratio recorder / raw:                    %10.2f' % (mo / mr))
+        print('  caller cost per write():                 %10.2f us'
+              % (statistics.median(caller) * 1e6))
+        print('  headroom at 1.12 kHz (flight rate):      %10.0fx' % (mo / 1120.0))
+
+        t_make, (path, n) = timed(make_flight, tmp / 'flight.mcap', args.seconds)
+        size = os.path.getsize(path)
+        print('flight file: %d s, %d messages, %.1f MiB, recorded in %.2f s'
+              % (args.seconds, n, size / 2**20, t_make))
+        results = {}
+        for name, fn in (('FlightReader', read_ours), ('mcap iter_messages', read_mcap),
+                         ('rosbags Reader', read_rosbags)):
+            times = []
+            for _ in range(args.repeat):
+                dt, count = timed(fn, path)
+                assert count == n, (name, count, n)
+                times.append(dt)
+            results[name] = statistics.median(times)
+        floor = results['mcap iter_messages']
+        for name, dt in results.items():
+            print('  %-20s %7.3f s  %10.0f msg/s  %7.0fx real time  %5.2fx the mcap time'
+                  % (name, dt, n / dt, args.seconds / dt, dt / floor))
+
+
+if __name__ == '__main__':
+    main()
