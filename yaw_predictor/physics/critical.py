@@ -37,9 +37,9 @@ def eq22(k, D):
 def quadratic_coefficients(k, D, M, G=0.0, printed=False):
     """(a2, a1, a0) of the critical-density quadratic (Eq. 36 for G = 0, Eq. 41)."""
     if printed:
-        return (0.5 * D ** 3, 2.0 * D * M - 2.5 * k * D ** 2,
+        return (0.5 * D * D * D, 2.0 * D * M - 2.5 * k * D ** 2,
                 k * k * D - k * M - 0.5 * D * G ** 2)
-    return (0.5 * D ** 3, 2.0 * D * M - 1.5 * k * D ** 2,
+    return (0.5 * D * D * D, 2.0 * D * M - 1.5 * k * D ** 2,
             0.5 * k * k * D - k * M - 0.5 * D * G ** 2)
 
 
