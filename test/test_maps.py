@@ -316,3 +316,19 @@ def test_one_d_plots(tmp_path):
     assert len(paths) == len(maps.PLOTS) + 1
     for p in paths:
         assert Path(p).read_bytes()[:4] == b'\x89PNG'
+
+
+def test_uniform_cumulative_equals_quadrature():
+    from yaw_predictor.physics.quadrature import cumulative_integral
+    s = np.linspace(0.0, 3.0e4, 500)
+    f = np.stack([np.exp(-s / 7000.0), np.sin(s / 900.0) + 0.1 * (s / 1e4) ** 3])
+    got = maps._uniform_cumulative(f, np.array([[s[1] - s[0]]]))
+    np.testing.assert_allclose(got, cumulative_integral(f, s), rtol=1e-12, atol=1e-9)
+
+
+def test_threads_give_the_same_map():
+    case, sweeps = _ballistic(), _sweeps('gamma_deg=60:85:4', 'roll_rate=5:30:5')
+    a = maps.evaluate_grid(case, sweeps, workers=1, chunk_points=2000).columns
+    b = maps.evaluate_grid(case, sweeps, workers=2, chunk_points=2000).columns
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])

@@ -42,9 +42,11 @@ nodes of the US76 table, which interpolates linearly between them, and exact for
 exponential model): np.interp's search cost 30 ns a point, the table lookup a few.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 import csv
 from dataclasses import dataclass, replace
 import math
+import os
 import sys
 import time
 
@@ -52,7 +54,6 @@ import numpy as np
 
 from .physics import critical, wkb
 from .physics.errors import InputError
-from .physics.quadrature import cumulative_integral
 from .physics.trajectory import (BallisticCoast, EARTH_RADIUS, G0, MIN_SPEED,
                                  StraightPath)
 
@@ -393,9 +394,13 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     Returns CoastNodes; see the module docstring for the method.
     """
     h0, v0, g0 = (np.asarray(x, dtype=float) for x in (altitude0, speed0, gamma0))
-    # First guess of the path length: the straight climb to until_altitude or the
-    # vacuum flat-earth V^2 / g, whichever is shorter, with a margin.
-    length = 1.25 * np.minimum((until_altitude - h0) / np.sin(g0), v0 * v0 / G0)
+    # First guess of the path length: the straight climb to until_altitude or the arc
+    # of the vacuum flat-earth parabola to its apogee, whichever is shorter, plus 10 %.
+    vx, vy = v0 * np.cos(g0), v0 * np.sin(g0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        tail = np.where(vx > 1e-9 * v0, vx * vx * np.arcsinh(vy / vx), 0.0)
+    arc = (vy * v0 + tail) / (2.0 * G0)
+    length = 1.1 * np.minimum((until_altitude - h0) / np.sin(g0), arc)
     todo = np.arange(len(h0))
     m = len(h0)
     ys = np.empty((steps + 1, 3, m))
@@ -444,6 +449,24 @@ class _Chunk:
     dG_ds: np.ndarray
 
 
+def _uniform_cumulative(f, h):
+    """
+    quadrature.cumulative_integral on an even grid of step h, in closed form.
+
+    The end-corrected trapezoid rule h (f_i + f_i+1)/2 - h^2 (f'_i+1 - f'_i)/12 summed
+    from 0 to j telescopes to h (C_j - (f_0 + f_j)/2) - h^2 (f'_j - f'_0)/12, with
+    C the running sum of f and f' the same differences (one cumsum, few passes).
+    """
+    df = _uniform_derivative(f, h)
+    out = np.cumsum(f, axis=-1)
+    out -= 0.5 * (f + f[..., :1])
+    out *= h
+    df -= df[..., :1]
+    df *= h * h / 12.0
+    out -= df
+    return out
+
+
 def _derivative_or_zero(y, step):
     y = np.asarray(y, dtype=float)
     return np.zeros(y.shape) if y.ndim == 0 or y.shape[-1] == 1 else \
@@ -478,11 +501,12 @@ def grid_metrics(c, xi0, dxi0_ds):
     m = shape[0]
     v, w, sign = wkb.modal_u(re, im, np.broadcast_to(G, shape))
     rho_d = rho * D
-    int_w = cumulative_integral(w, c.s)
+    int_w = _uniform_cumulative(w, c.step)
     mod2 = re * re + im * im
     inv2 = 1.0 / np.maximum(mod2, _TINY)
     # exp(-1/2 Int rho D) |F|^(-1/4): the envelope of both unit modes without Magnus.
-    base = np.exp(-0.5 * cumulative_integral(rho_d, c.s)) / np.sqrt(np.sqrt(np.sqrt(
+    rho_d = np.broadcast_to(rho_d, shape)
+    base = np.exp(-0.5 * _uniform_cumulative(rho_d, c.step)) / np.sqrt(np.sqrt(np.sqrt(
         np.maximum(mod2, _TINY))))
     dre, dim = _uniform_derivative(re, c.step), _uniform_derivative(im, c.step)
     # Fit K0, K1 at the first sample (the integrals vanish there).
@@ -511,8 +535,9 @@ def grid_metrics(c, xi0, dxi0_ds):
     common = -0.5 * rho_d - 0.25 * (dre * re + dim * im) * inv2
     growth = amp_n * (common - w) + amp_p * (common + w)
     oscillatory = re > 0.0
-    regime = np.where(growth > 0.0, wkb.REGIME_DIVERGENT, wkb.REGIME_CONVERGENT)
-    regime = np.where(oscillatory, regime, wkb.REGIME_NON_OSCILLATORY).astype(np.int8)
+    regime = np.where(growth > 0.0, np.int8(wkb.REGIME_DIVERGENT),
+                      np.int8(wkb.REGIME_CONVERGENT))
+    regime[~oscillatory] = wkb.REGIME_NON_OSCILLATORY
     # Critical density (Eq. 41) and where the path first crosses it.
     rho_b = np.broadcast_to(rho, shape)
     rho_cr = critical.physical_root(c.k, D, c.M, G, c.T,
@@ -571,12 +596,47 @@ def regime_overall(start, end, changes):
     return np.where(changes > 1, 'mixed', out).astype(str)
 
 
-def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS):
+_METRIC_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
+                'regime_start', 'regime_end', 'regime_changes', 'non_oscillatory_fraction',
+                'non_oscillatory_altitude_m', 'wkb_delta_max', 'end_altitude_m',
+                'peak_amplification', 'final_amplification')
+
+
+def _straight_or_shared(case, arr, shared, idx, n):
+    """Path arrays (s, step, h, v, gamma, roll rate) of cases idx: shared or straight."""
+    if shared is not None:
+        s, step, h, v, gam, fac = shared
+        return s, step, h, v, gam, arr.roll_rate0[idx, None] * fac
+    h0, v0 = arr.altitude0[idx, None], arr.speed0[idx, None]
+    g0 = arr.gamma0[idx, None]
+    s = ((case.until_altitude - h0) / np.sin(g0)) * np.linspace(0.0, 1.0, n)
+    return s, s[:, 1:2] - s[:, 0:1], h0 + s * np.sin(g0), v0, g0, arr.roll_rate0[idx, None]
+
+
+def _run_tasks(task, chunks, workers, report):
+    """Run task(idx) for each chunk of case indices, on `workers` threads."""
+    if workers <= 1 or len(chunks) < 2:
+        for idx in chunks:
+            task(idx)
+            report(len(idx))
+        return
+    # numpy releases the GIL inside its array loops, so chunks overlap on two cores.
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        futures = [(len(idx), ex.submit(task, idx)) for idx in chunks]
+        for count, fut in futures:
+            fut.result()
+            report(count)
+
+
+def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, workers=None):
     """
     Evaluate the WKB theory over the grid of `sweeps` (Sweep objects) for `case`.
 
-    progress(done, total) is called after each chunk. Returns a MapResult.
+    progress(done, total) is called after each chunk; workers: threads (default
+    min(2, CPUs)). Returns a MapResult.
     """
+    if workers is None:
+        workers = min(2, os.cpu_count() or 1)
     t_start = time.perf_counter()
     grid = build_grid(case, sweeps)
     arr = _case_arrays(case, grid)
@@ -598,7 +658,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS):
         shared = (s[None], np.array([[s[1] - s[0]]]), st.altitude[None], st.speed[None],
                   st.gamma[None], _spin_factor(spin, st.speed, case.path.speed0)[None])
 
-    def run(idx, path):
+    def run(idx, path, into):
         s, step, h, v, gam, roll = path
         veh = case.vehicle
         if arr.aero:
@@ -611,11 +671,20 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS):
         out['peak_amplification'] = out['peak_upper_rad'] / ref
         out['final_amplification'] = out['final_upper_rad'] / ref
         for key, val in out.items():
-            if key not in cols:
-                cols[key] = np.empty(total, dtype=val.dtype)
-            cols[key][idx] = val
+            into[key][idx] = val
 
+    # Columns are allocated up front so that worker threads only fill their rows.
+    for key in _METRIC_KEYS:
+        cols[key] = np.empty(total, dtype=np.int8 if key in ('regime_start', 'regime_end')
+                             else np.int32 if key == 'regime_changes' else float)
     done = 0
+
+    def report(count):
+        nonlocal done
+        done += count
+        if progress:
+            progress(done, total)
+
     if model == 'ballistic' and path_swept:
         keys = np.stack([arr.altitude0, arr.speed0, arr.gamma0], axis=1)
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -627,33 +696,20 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS):
                                      uniq[b0:b1, 2], case.until_altitude)
             lo, hi = np.searchsorted(inverse[order], [b0, b1])
             cases = order[lo:hi]
-            for c0 in range(0, len(cases), chunk):
-                idx = cases[c0:c0 + chunk]
-                local = inverse[idx] - b0
-                s, h, v, gam = nodes.sample(local, n)
+
+            def task(idx, nodes=nodes, b0=b0):
+                s, h, v, gam = nodes.sample(inverse[idx] - b0, n)
                 step = (s[:, 1] - s[:, 0])[:, None]
                 roll = arr.roll_rate0[idx, None] * _spin_factor(spin, v,
                                                                 arr.speed0[idx, None])
-                run(idx, (s, step, h, v, gam, roll))
-                done += len(idx)
-                if progress:
-                    progress(done, total)
+                run(idx, (s, step, h, v, gam, roll), cols)
+            _run_tasks(task, [cases[c0:c0 + chunk] for c0 in range(0, len(cases), chunk)],
+                       workers, report)
     else:
-        for c0 in range(0, total, chunk):
-            idx = np.arange(c0, min(total, c0 + chunk))
-            if shared is not None:
-                s, step, h, v, gam, fac = shared
-                path = (s, step, h, v, gam, arr.roll_rate0[idx, None] * fac)
-            else:
-                h0, v0 = arr.altitude0[idx, None], arr.speed0[idx, None]
-                g0 = arr.gamma0[idx, None]
-                s = ((case.until_altitude - h0) / np.sin(g0)) * np.linspace(0.0, 1.0, n)
-                path = (s, s[:, 1:2] - s[:, 0:1], h0 + s * np.sin(g0), v0, g0,
-                        arr.roll_rate0[idx, None])
-            run(idx, path)
-            done += len(idx)
-            if progress:
-                progress(done, total)
+        def task(idx):
+            run(idx, _straight_or_shared(case, arr, shared, idx, n), cols)
+        _run_tasks(task, [np.arange(c0, min(total, c0 + chunk))
+                          for c0 in range(0, total, chunk)], workers, report)
     cols['regime_overall'] = regime_overall(cols['regime_start'], cols['regime_end'],
                                             cols['regime_changes'])
     cols['trusted'] = cols['wkb_delta_max'] <= TRUST_LIMIT
