@@ -932,18 +932,28 @@ class _Plotter:
         self._finish(ax, handles, 'Critical altitude (envelope stops converging)')
 
     def peak_amplification(self, ax):
+        from matplotlib.patches import Patch
         z = self._field('peak_amplification')
-        norm = _amplification_norm(z)
+        # Where the motion is not oscillatory the "bounds" are exponential growth, not
+        # an oscillation's envelope (Re u^2 <= 0): shown apart, off the colour scale.
+        non = self._field('non_oscillatory_fraction') > 0
+        zo = np.where(non, np.nan, z)
+        norm = _amplification_norm(zo)
         handles = []
         if self.two_d:
-            m = self._mesh(ax, np.ma.masked_invalid(z), cmap='RdBu_r', norm=norm)
+            if non.any():
+                self._mesh(ax, np.ma.masked_where(~non, np.ones(z.shape)), cmap='Greys',
+                           vmin=0, vmax=2.5)
+                handles.append(Patch(facecolor=(0.55, 0.55, 0.55), label='not oscillatory '
+                                     'somewhere on the path (no envelope)'))
+            m = self._mesh(ax, np.ma.masked_invalid(zo), cmap='RdBu_r', norm=norm)
             ax.figure.colorbar(m, ax=ax, label='peak upper bound / initial yaw')
             sx, sy = self.r.grid.sweeps
-            if np.nanmin(z) < 1.0 < np.nanmax(z):
-                ax.contour(sx.values, sy.values, z.T, levels=[1.0], colors='k',
+            if np.nanmin(zo) < 1.0 < np.nanmax(zo):
+                ax.contour(sx.values, sy.values, zo.T, levels=[1.0], colors='k',
                            linewidths=0.8)
         else:
-            sw, y = self._line_x(z)
+            sw, y = self._line_x(zo)
             ax.semilogy(sw.values, y, '.-', color='tab:red')
             ax.axhline(1.0, color='k', linewidth=0.6)
             ax.set_ylabel('peak upper bound / initial yaw')
