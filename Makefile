@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # DDS stays on this machine in every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv run predict test lint bench clean
+.PHONY: venv run predict test lint bench clean validate-6dof
 
 $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -42,6 +42,11 @@ lint: venv
 
 bench: venv
 	$(BIN)/python benchmarks/bench_wkb.py
+
+# Optional: Stone's theory against the RocketPy 6-DOF simulator (installs the extra).
+validate-6dof: venv
+	$(BIN)/pip install --quiet -r requirements-rocketpy.txt
+	$(BIN)/python validation/validate_6dof.py
 
 clean:
 	rm -rf $(VENV) build install log out *.egg-info
