@@ -143,6 +143,7 @@ def plot_case(out, path):
     ax[0].legend(fontsize=7, loc='upper left', ncol=2)
     top = ax[0].secondary_xaxis('top', functions=(
         lambda x: np.interp(x, t, h_km), lambda y: np.interp(y, h_km, t)))
+    top.set_xticks(np.arange(10 * math.ceil(h_km[0] / 10), h_km[-1], 10))
     top.set_xlabel('altitude (km)', fontsize=8)
 
     m, r = a['modal'], a['fit'].result
