@@ -31,10 +31,16 @@ def cumulative_integral(f, s):
         # Second-order one-sided end derivatives: a first-order one here (as before)
         # leaves an O(h^3) error in each end interval, so the whole integral was only
         # third order and not exact for quadratics.
+        # (Weights as Python floats when s is 1-D: numpy-scalar arithmetic costs about
+        # 1 us an operation, which is most of the cost of these few.)
         a, b = h[..., 0], h[..., 1]
+        if np.ndim(a) == 0:
+            a, b = float(a), float(b)
         df[..., 0] = (-(2.0 * a + b) / (a * (a + b)) * f[..., 0]
                       + (a + b) / (a * b) * f[..., 1] - a / (b * (a + b)) * f[..., 2])
         a, b = h[..., -2], h[..., -1]
+        if np.ndim(a) == 0:
+            a, b = float(a), float(b)
         df[..., -1] = (b / (a * (a + b)) * f[..., -3] - (a + b) / (a * b) * f[..., -2]
                        + (a + 2.0 * b) / (b * (a + b)) * f[..., -1])
         piece = piece - h * h * (df[..., 1:] - df[..., :-1]) / 12.0

@@ -112,12 +112,27 @@ def _derivative(y, s):
     return out
 
 
-def wkb_delta(F, s):
-    """Eq. 28 from samples of F = u^2 (complex) over s: 5F'^2/(16F^3) - F''/(4F^2)."""
-    F1 = _derivative(F, s)
+def wkb_delta(F, s, F1=None, F_safe=None):
+    """
+    Eq. 28 from samples of F = u^2 (complex) over s: 5F'^2/(16F^3) - F''/(4F^2).
+
+    F1 (= _derivative(F, s)) and F_safe (F with |F| < 1e-300 replaced) may be passed
+    when the caller already has them.
+    """
+    if F1 is None:
+        F1 = _derivative(F, s)
     F2 = _derivative(F1, s)
-    F = np.where(np.abs(F) < _TINY, _TINY, F)
-    return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
+    if F_safe is None:
+        F_safe = np.where(np.abs(F) < _TINY, _TINY, F)
+    return 5.0 * F1 * F1 / (16.0 * F_safe ** 3) - F2 / (4.0 * F_safe * F_safe)
+
+
+def _complex(x, y):
+    """Return x + i y without the complex multiply and add of `x + 1j * y` (same values)."""
+    z = np.empty(np.broadcast_shapes(np.shape(x), np.shape(y)), dtype=complex)
+    z.real = x
+    z.imag = y
+    return z
 
 
 def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
@@ -212,22 +227,28 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     s, rho = c.s, c.density
     re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed)
     v, w, sign = modal_u(re, im, c.G)
-    u = v + 1j * w
-    F = re + 1j * im
-    int_rho_D = cumulative_integral(rho * c.D, s)
-    int_G = cumulative_integral(c.G, s)
-    int_v = cumulative_integral(v, s)
-    int_w = cumulative_integral(w, s)
+    u = _complex(v, w)
+    F = _complex(re, im)
+    rho_d = rho * c.D
+    if np.shape(rho_d) == np.shape(c.G) == np.shape(v):
+        # One pass over the four integrands (the same arithmetic, row by row).
+        int_rho_D, int_G, int_v, int_w = cumulative_integral(np.stack((rho_d, c.G, v, w)), s)
+    else:
+        int_rho_D = cumulative_integral(rho_d, s)
+        int_G = cumulative_integral(c.G, s)
+        int_v = cumulative_integral(v, s)
+        int_w = cumulative_integral(w, s)
     # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
     mod_f = np.maximum(np.sqrt(re * re + im * im), _TINY)
     log_base = -0.5 * int_rho_D - 0.25 * np.log(mod_f)
     log_amp_n = log_base - int_w
     log_amp_p = log_base + int_w
     dF = _derivative(F, s)
+    F_safe = np.where(np.abs(F) < _TINY, _TINY, F)   # shared by delta and the growth rate
     if delta == 'local':
         delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
     else:
-        delta = wkb_delta(F, s)
+        delta = wkb_delta(F, s, F1=dF, F_safe=F_safe)
 
     j = fit_index
 
@@ -246,26 +267,29 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     k0 = np.asarray(K0)[..., None] if np.ndim(K0) else K0
     k1 = np.asarray(K1)[..., None] if np.ndim(K1) else K1
 
-    amp_n = np.abs(k0) * np.exp(log_amp_n)
-    amp_p = np.abs(k1) * np.exp(log_amp_p)
+    e_n, e_p = np.exp(log_amp_n), np.exp(log_amp_p)
+    amp_n = np.abs(k0) * e_n
+    amp_p = np.abs(k1) * e_p
     upper = amp_n + amp_p
     lower = np.abs(amp_n - amp_p)
     xi = None
     if motion:
-        # Real cos/sin instead of complex exp (see the module docstring).
+        # Real cos/sin instead of complex exp (see the module docstring), and the
+        # complex products written out in real parts.
         pc, ps = inverse_sqrt_phase(v, w, sign)
         g_half = 0.5 * int_G
         cg, sg, cv, sv = np.cos(g_half), np.sin(g_half), np.cos(int_v), np.sin(int_v)
-        a_n = k0 * np.exp(log_amp_n)
-        a_p = k1 * np.exp(log_amp_p)
         # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv), times e^{-i arg(u)/2}.
-        rot_n = (cg * cv - sg * sv) + 1j * (sg * cv + cg * sv)
-        rot_p = (cg * cv + sg * sv) + 1j * (sg * cv - cg * sv)
-        xi = (a_n * rot_n + a_p * rot_p) * (pc + 1j * ps)
+        p_, q_, r_, t_ = cg * cv, sg * sv, sg * cv, cg * sv
+        rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
+        k0r, k0i, k1r, k1i = np.real(k0), np.imag(k0), np.real(k1), np.imag(k1)
+        x_re = e_n * (k0r * rn - k0i * in_) + e_p * (k1r * rp - k1i * ip)
+        x_im = e_n * (k0r * in_ + k0i * rn) + e_p * (k1r * ip + k1i * rp)
+        xi = _complex(x_re * pc - x_im * ps, x_re * ps + x_im * pc)
 
     oscillatory = re > 0.0
     # Growth rate of each mode, d ln|xi_mode|/dS, then of the upper bound.
-    common = -0.5 * rho * c.D - np.real(dF / np.where(np.abs(F) < _TINY, _TINY, F)) / 4.0
+    common = -0.5 * rho * c.D - np.real(dF / F_safe) / 4.0
     growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
     regime = np.where(growth > 0.0, REGIME_DIVERGENT, REGIME_CONVERGENT)
     regime = np.where(oscillatory, regime, REGIME_NON_OSCILLATORY).astype(np.int8)
@@ -275,7 +299,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
         delta=delta, delta_max=np.maximum.accumulate(dabs, axis=-1), oscillatory=oscillatory,
         regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
-        int_u=int_v + 1j * int_w,
+        int_u=_complex(int_v, int_w),
         mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)))
 
 
