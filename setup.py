@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             'yaw-predictor = yaw_predictor.cli:main',
+            'yaw_predictor_node = yaw_predictor.node.predictor_node:main',
         ],
     },
 )

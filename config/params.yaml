@@ -1,0 +1,36 @@
+# Parameters of yaw_predictor_node with their defaults (ROS 2 params-file format):
+#   ros2 run yaw_predictor yaw_predictor_node --ros-args --params-file config/params.yaml
+# Every one is declared with a description and range (ros2 param describe), validated
+# when set, and applied live. test/test_node.py checks this file against the node.
+yaw_predictor_node:
+  ros__parameters:
+    # Vehicle YAML file; '' = the embedded representative 9-inch sounding rocket.
+    vehicle_file: ''
+    # us76 (US Standard 1976, extended to 1000 km) or exponential (the paper's Eq. 5).
+    atmosphere: us76
+    rho0: 1.225                 # kg/m^3, exponential model only
+    scale_height: 6700.0        # m, exponential model only
+    speed_of_sound: 300.0       # m/s, exponential model only
+    # Initial disturbance at the first sample: total yaw (on alpha), deg ...
+    initial_yaw_deg: 2.0
+    # ... split into nutation arm f and precession arm 1 - f (in phase);
+    # negative: zero initial yaw rate instead (the case-file convention).
+    initial_nutation_fraction: -1.0
+    yaw_fit_window: 0.5         # s of yaw_measured used for each least-squares re-fit
+    record_path: ''             # MCAP recording; '' = none
+    stale_timeout: 0.5          # s
+    update_rate: 0.0            # Hz; 0 = one update per input sample
+    forecast_rate: 10.0         # Hz; 0 = no forecast
+    forecast_spin: constant_p_over_v   # or constant_p
+    forecast_until_altitude: 120000.0  # m (or apogee)
+    forecast_step: 1000.0       # m of altitude per forecast RK4 step
+    forecast_in_thread: true    # forecast on a worker thread, off the input callbacks
+    derivative_spacing: 50.0    # m of path averaged before differencing
+    min_speed: 10.0             # m/s
+    delta_warn: 0.1             # WARN above this max WKB error |delta|
+    resonance_band: 0.2         # WARN when |p / omega_pitch - 1| is below this
+    diagnostic_period: 1.0      # s
+    frame_id: base_link
+    altitude_msg_type: std_msgs/msg/Float64            # | sensor_msgs/msg/NavSatFix | geometry_msgs/msg/PointStamped
+    velocity_msg_type: geometry_msgs/msg/Vector3Stamped  # | geometry_msgs/msg/TwistStamped
+    roll_rate_msg_type: std_msgs/msg/Float64           # | sensor_msgs/msg/Imu

@@ -1,0 +1,471 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+yaw_predictor_node in-process over real DDS (rclpy), launch-free.
+
+Each test has its own rclpy Context with the node under test and a driver node in one
+SingleThreadedExecutor (the pattern of ros2/rclpy test_time_source.py). The driver
+publishes /clock (use_sim_time: deterministic and much faster than real time) and
+the inputs of a ballistic coast from the physics library, and listens to the outputs.
+"""
+
+import math
+from pathlib import Path
+import time
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float64, Float64MultiArray
+import yaml
+
+from yaw_predictor.node import params
+from yaw_predictor.node.predictor_node import PredictorNode, STATUS_NAME
+from yaw_predictor.physics.vehicle import default_vehicle_path, load_yaml
+
+NS = '/yaw_predictor_node/'
+REPO = Path(__file__).resolve().parent.parent
+# The node's bounds against predict() of the same flight (inputs every 40 ms of sim
+# time): measured 9e-4 of the upper bound (1.8e-4 at 100 Hz in test_streaming); the
+# node integrates by the trapezoid rule over 60 m steps, the batch rows are 48 m
+# apart and interpolated here.
+NODE_BOUND_RTOL = 2e-3
+# Predicted crossing time (diagnostics stamp + 'time to critical') against the batch
+# crossing of the same flight: measured 0.0014 s (RK4 forecast at 1 km steps).
+TTG_TOL_S = 0.05
+
+
+def ns_of(t):
+    return int(round(t * 1e9))
+
+
+def stamp(t_ns):
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+class Rig:
+    """The node under test, a driver node, one executor and one context."""
+
+    def __init__(self, overrides=(), args=None, stamped=True):
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, args=args)
+        ov = {'use_sim_time': True}
+        if stamped:   # stamped types for every input, so that the test sets every stamp
+            ov.update(altitude_msg_type='geometry_msgs/msg/PointStamped',
+                      roll_rate_msg_type='sensor_msgs/msg/Imu')
+        ov.update(overrides)
+        ov = [Parameter(k, value=v) for k, v in ov.items()]
+        self.node = PredictorNode(context=self.ctx, parameter_overrides=ov)
+        self.drv = rclpy.create_node('test_driver', context=self.ctx)
+        d = self.drv
+        self.pub_clock = d.create_publisher(Clock, '/clock', 10)
+        self.pubs = {}
+        self.bounds, self.modal, self.diags, self.forecasts = [], [], [], []
+        d.create_subscription(Vector3Stamped, NS + 'yaw_bounds', self.bounds.append, 1000)
+        d.create_subscription(Vector3Stamped, NS + 'modal_frequencies', self.modal.append,
+                              1000)
+        d.create_subscription(Float64MultiArray, NS + 'forecast', self.forecasts.append, 100)
+        d.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 100)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(d)
+        self.t_ns = 0
+
+    def pub(self, topic, cls):
+        key = (topic, cls)
+        if key not in self.pubs:
+            self.pubs[key] = self.drv.create_publisher(cls, topic, qos_profile_sensor_data)
+            self.spin_until(lambda: self.pubs[key].get_subscription_count() > 0)
+        return self.pubs[key]
+
+    def spin_until(self, cond, timeout=5.0):
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                raise AssertionError('timed out waiting')
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def spin(self, n=5):
+        for _ in range(n):
+            self.ex.spin_once(timeout_sec=0.002)
+
+    def clock(self, t_ns):
+        self.t_ns = t_ns
+        self.pub_clock.publish(Clock(clock=stamp(t_ns)))
+        self.spin_until(lambda: self.node.get_clock().now().nanoseconds == t_ns)
+
+    def send(self, topic, value, t_ns, cls=None, wait=True):
+        """Publish one input sample stamped t_ns; wait until the node has taken it."""
+        cls = cls or {'altitude': PointStamped, 'velocity': Vector3Stamped,
+                      'roll_rate': Imu}[topic]
+        m = cls()
+        if cls is PointStamped:
+            m.point.z = value
+        elif cls is Vector3Stamped:
+            m.vector.x, m.vector.y, m.vector.z = value
+        elif cls is TwistStamped:
+            m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = value
+        elif cls is Imu:
+            m.angular_velocity.x = value
+        elif cls is Float64:
+            m.data = value
+        if hasattr(m, 'header'):
+            m.header.stamp = stamp(t_ns)
+        n0 = self.received()
+        self.pub(topic, cls).publish(m)
+        if wait:
+            self.spin_until(lambda: self.received() > n0)
+
+    def received(self):
+        f = self.node.fusion
+        return (sum(f.accepted.values()) + sum(f.rejected.values())
+                + self.node.waiting_for_clock)
+
+    def tick(self, flight, i, t_ns=None):
+        """
+        Send sample i of a flight (stamp t + 1 s) with /clock; wait until it is taken.
+
+        Velocity carries the newest stamp: whichever order the executor takes the three
+        in, the update at that stamp has the fresh velocity (altitude and roll rate
+        1 ms older, or those of the tick before: the difference is far below the
+        tolerances).
+        """
+        t, h, vx, vy, vz, p = flight.sample(i)
+        t_ns = ns_of(t) + 1_000_000_000 if t_ns is None else t_ns
+        self.t_ns = t_ns
+        n0 = self.received()
+        self.pub_clock.publish(Clock(clock=stamp(t_ns)))
+        self.send('altitude', h, t_ns - 1_000_000, wait=False)
+        self.send('roll_rate', p, t_ns - 1_000_000, wait=False)
+        self.send('velocity', (vx, vy, vz), t_ns, wait=False)
+        self.spin_until(lambda: self.received() == n0 + 3
+                        and self.node.get_clock().now().nanoseconds == t_ns)
+
+    def drain(self):
+        """Spin until every output the node published has arrived."""
+        self.spin_until(lambda: len(self.bounds) == len(self.modal) == self.node.published)
+
+    def status(self):
+        return self.diags[-1].status[0]
+
+    def close(self):
+        self.node.close()
+        self.node.destroy_node()
+        self.drv.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def rig(request):
+    overrides = getattr(request, 'param', ())
+    r = Rig(overrides)
+    yield r
+    r.close()
+
+
+def values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def all_finite(msgs):
+    return all(math.isfinite(m.vector.x) and math.isfinite(m.vector.y)
+               and math.isfinite(m.vector.z) for m in msgs)
+
+
+def fly(rig, flight, start, stop, step=1):
+    for i in range(start, stop, step):
+        rig.tick(flight, i)
+    rig.spin_until(lambda: rig.node.last_estimate is not None
+                   and rig.node.last_stamp_ns == rig.t_ns)
+    rig.drain()
+
+
+@pytest.fixture(scope='module')
+def flight25(default_case, make_flight):
+    return make_flight(default_case.path, 25.0, t_end=25.0)
+
+
+@pytest.mark.parametrize('rig', [(('forecast_in_thread', False),)], indirect=True)
+def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
+        rig, flight25, default_batch):
+    """(a) bounds = batch predict() of the same flight; (b) the warning is on time."""
+    cols, summary = default_batch
+    n = len(flight25)
+    fly(rig, flight25, 0, n)
+    # Outputs of the velocity-triggered update of each tick (stamp = t + 1 s epoch).
+    rows = [(b.header.stamp.sec + b.header.stamp.nanosec * 1e-9 - 1.0, b.vector.x,
+             b.vector.y, b.vector.z, m.vector.x, m.vector.y, m.vector.z)
+            for b, m in zip(rig.bounds, rig.modal) if b.header.stamp.nanosec % 1_000_000 == 0
+            and (b.header.stamp.nanosec // 1_000_000) % 40 == 0]
+    assert all_finite(rig.bounds) and all_finite(rig.modal)
+    assert all(b.header.stamp == m.header.stamp for b, m in zip(rig.bounds, rig.modal))
+    arr = np.array(rows)
+    t = arr[:, 0]
+    assert len(arr) == n and t[-1] == pytest.approx(flight25.t[-1], abs=1e-6)
+    for j, col in ((1, 'yaw_lower_rad'), (2, 'yaw_upper_rad')):
+        ref = np.interp(t, cols['time_s'], cols[col])
+        up = np.interp(t, cols['time_s'], cols['yaw_upper_rad'])
+        err = np.abs(arr[:, j] - ref) / up
+        print(f'{col}: max relative error {err.max():.2e}')
+        assert err.max() < NODE_BOUND_RTOL, (col, err.max(), t[np.argmax(err)])
+    for j, col in ((4, 'nutation_rate_rad_s'), (5, 'precession_rate_rad_s')):
+        ref = np.interp(t, cols['time_s'], cols[col])
+        assert np.max(np.abs(arr[:, j] - ref) / np.abs(ref)) < NODE_BOUND_RTOL
+    # z of the bounds: the forecast peak ahead, never below the current upper bound.
+    assert np.all(arr[:, 3] >= arr[:, 2])
+    # The forecast topic: 4 labelled rows.
+    fc = rig.forecasts[-1]
+    assert fc.layout.dim[0].label == 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
+    assert fc.layout.dim[0].size == 4 and fc.layout.dim[1].label.startswith('points t0=')
+    data = np.array(fc.data).reshape(4, -1)
+    assert np.all(np.isfinite(data)) and np.all(np.diff(data[1]) > 0)
+
+    # (b) The warning: present before the crossing, with the right time to go.
+    t_cross = float(np.interp(summary['critical_altitude_m'], cols['altitude_m'][:1000],
+                              cols['time_s'][:1000]))
+    warned = []
+    for d in rig.diags:
+        st = d.status[0]
+        assert st.name == STATUS_NAME
+        assert isinstance(st.level, bytes)
+        t_d = d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 - 1.0
+        if 'critical density in' in st.message:
+            ttg = float(values(st)['time to critical [s]'])
+            warned.append((t_d, ttg, st.level, st.message))
+    assert warned, 'no critical-density warning'
+    first = warned[0]
+    assert first[0] < t_cross - 10.0
+    assert first[2] in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+    assert 'at 27.6 km: motion diverges above' in first[3]
+    errors = [abs(t_d + ttg - t_cross) for t_d, ttg, _, _ in warned]
+    print(f'warnings: {len(warned)}, first {t_cross - first[0]:.2f} s ahead, time-to-go '
+          f'error max {max(errors):.4f} s')
+    assert max(errors) < TTG_TOL_S, max(errors)
+    assert all(t_d < t_cross for t_d, _, _, _ in warned)
+    # After the crossing: no warning; divergent regime is an ERROR.
+    late = [d.status[0] for d in rig.diags if d.header.stamp.sec - 1.0 > t_cross + 1.0]
+    assert late and all('critical density in' not in st.message for st in late)
+    assert all(st.level == DiagnosticStatus.ERROR and 'divergent' in st.message
+               for st in late if values(st)['regime'] == 'divergent')
+    v = values(late[-1])
+    for key in ('regime', 'density [kg/m^3]', 'critical density [kg/m^3]',
+                'critical altitude [m]', 'time to critical [s]', 'wkb delta',
+                'pitch natural frequency [rad/s]', 'pitch damping ratio',
+                'roll-resonance margin', 'age altitude [s]', 'age velocity [s]',
+                'age roll_rate [s]'):
+        assert key in v
+    assert 0.0 <= float(v['age velocity [s]']) <= 0.05
+
+
+def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
+    """(c) NaN, inf, zero/negative speed, out-of-order stamp, a missing topic."""
+    fly(rig, flight25, 0, 10)
+    node = rig.node
+    i = 10
+
+    def check(reason_part, bad):
+        nonlocal i
+        nb, nd = node.published, len(rig.diags)
+        t_ns = ns_of(flight25.t[i]) + 1_000_000_000
+        rig.clock(t_ns)
+        bad(t_ns)
+        rig.spin_until(lambda: len(rig.diags) > nd)
+        st = rig.status()
+        assert st.level == DiagnosticStatus.ERROR, st.message
+        assert 'invalid input' in st.message and reason_part in st.message, st.message
+        assert node.published == nb   # nothing published from the bad sample
+        # The node keeps working.
+        i += 1
+        rig.tick(flight25, i)
+        rig.spin_until(lambda: node.published > nb)
+        i += 1
+
+    check('altitude: non-finite value nan', lambda t: rig.send('altitude', math.nan, t))
+    check('velocity: non-finite', lambda t: rig.send('velocity', (math.inf, 0.0, 1.0), t))
+    check('zero speed', lambda t: rig.send('velocity', (0.0, 0.0, 0.0), t))
+    f = flight25
+    check('negative speed along the path', lambda t: rig.send(
+        'velocity', (-float(f.vx[i]), -float(f.vy[i]), -float(f.vz[i])), t))
+    check('velocity: out-of-order stamp', lambda t: rig.send(
+        'velocity', (float(f.vx[i]), float(f.vy[i]), float(f.vz[i])), t - 500_000_000))
+    check('roll_rate: non-finite', lambda t: rig.send('roll_rate', math.inf, t))
+    rej = dict(node.fusion.rejected)
+    assert rej == {('altitude', 'non-finite'): 1, ('velocity', 'non-finite'): 1,
+                   ('velocity', 'zero-speed'): 1, ('velocity', 'negative-speed'): 1,
+                   ('velocity', 'out-of-order'): 1, ('roll_rate', 'non-finite'): 1}
+    v = values(rig.status())
+    assert v['rejected velocity zero-speed'] == '1'
+
+    # A missing topic: roll_rate stops. Its age passes stale_timeout (0.5 s): STALE,
+    # and nothing is published from the stale data.
+    nb = node.published
+    for j in range(i, i + 25):
+        t, h, vx, vy, vz, p = f.sample(j)
+        t_ns = ns_of(t) + 1_000_000_000
+        rig.clock(t_ns)
+        rig.send('velocity', (vx, vy, vz), t_ns)
+        rig.send('altitude', h, t_ns)
+    published = node.published - nb
+    assert 0 < published <= 13   # 0.5 s of ticks at 25 Hz, then nothing
+    stale = [d.status[0] for d in rig.diags if d.status[0].level == DiagnosticStatus.STALE]
+    assert stale and 'stale input: roll_rate' in stale[-1].message
+    assert node.diagnose().level == DiagnosticStatus.STALE
+    # It comes back when roll_rate does.
+    nb = node.published
+    rig.tick(f, i + 25)
+    rig.spin_until(lambda: node.published > nb)
+    assert node.diagnose().level != DiagnosticStatus.STALE
+    rig.drain()
+    assert all_finite(rig.bounds) and all_finite(rig.modal)
+
+
+def test_before_the_first_clock_nothing_is_used(rig):
+    """use_sim_time: now() = 0 until /clock; unstamped inputs wait for it."""
+    rig.node.set_parameters([Parameter('altitude_msg_type', value='std_msgs/msg/Float64')])
+    rig.send('altitude', 9000.0, 0, cls=Float64)
+    assert rig.node.waiting_for_clock == 1
+    st = rig.node.diagnose()
+    assert st.level == DiagnosticStatus.STALE and '/clock' in st.message
+    assert rig.node.fusion.latest['altitude'] is None
+    rig.clock(5_000_000_000)
+    rig.send('altitude', 9000.0, 0, cls=Float64)   # stamped with the node clock now
+    assert rig.node.fusion.latest['altitude'][1] == 9000.0
+    assert rig.node.diagnose().message.startswith('waiting for input: velocity, roll_rate')
+
+
+def _param_client(rig):
+    client = AsyncParameterClient(rig.drv, 'yaw_predictor_node')
+    rig.spin_until(lambda: client.services_are_ready(), timeout=10.0)
+    return client
+
+
+def _set(rig, client, **kw):
+    """Set parameters over the service, atomically; return the list of one result."""
+    fut = client.set_parameters_atomically([Parameter(k, value=v) for k, v in kw.items()])
+    rig.spin_until(fut.done, timeout=10.0)
+    return [fut.result().result]
+
+
+def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
+    """(d) Over the parameter service: accepted, refused with a reason, applied live."""
+    node = rig.node
+    client = _param_client(rig)
+    fly(rig, flight25, 0, 40)
+    before = rig.modal[-1].vector.x
+
+    # Refused: a bad atmosphere name, a negative stale_timeout, an unreadable vehicle.
+    for kw, part in ((dict(atmosphere='mars'), "'mars' is not one of us76, exponential"),
+                     (dict(stale_timeout=-1.0), 'stale_timeout out of range'),
+                     (dict(vehicle_file=str(tmp_path / 'none.yaml')), 'cannot read'),
+                     (dict(roll_rate_msg_type='std_msgs/msg/Float32'), 'not one of'),
+                     (dict(record_path=str(tmp_path / 'no' / 'x.mcap')), 'does not exist')):
+        (res,) = _set(rig, client, **kw)
+        assert not res.successful and part in res.reason, res.reason
+    assert node.get_parameter('atmosphere').value == 'us76'
+    assert node.get_parameter('stale_timeout').value == 0.5
+    assert node.config['stale_timeout'] == 0.5 and node.atmosphere.name == 'us76'
+    bad = load_yaml(default_vehicle_path())
+    del bad['mass']
+    (tmp_path / 'bad.yaml').write_text(yaml.safe_dump(bad))
+    (res,) = _set(rig, client, vehicle_file=str(tmp_path / 'bad.yaml'))
+    assert not res.successful and 'missing key mass' in res.reason
+
+    # Accepted and applied: a new vehicle file (stiffer static moment: faster nutation).
+    data = load_yaml(default_vehicle_path())
+    data['name'] = 'stiffer'
+    data['aero']['CM_alpha'] = -40.0
+    (tmp_path / 'stiff.yaml').write_text(yaml.safe_dump(data))
+    (res,) = _set(rig, client, vehicle_file=str(tmp_path / 'stiff.yaml'))
+    assert res.successful, res.reason
+    assert node.vehicle.name == 'stiffer' and node.predictor.vehicle is node.vehicle
+    rig.tick(flight25, 40)
+    rig.spin_until(lambda: rig.modal[-1].header.stamp.nanosec
+                   == (ns_of(flight25.t[40]) + 1_000_000_000) % 1_000_000_000)
+    assert rig.modal[-1].vector.x > 1.2 * before
+    assert node.diagnose().hardware_id == 'stiffer'
+
+    # Another input type: refused while this process still publishes the old type
+    # on that topic (one DDS participant, one type per topic) ...
+    (res,) = _set(rig, client, velocity_msg_type='geometry_msgs/msg/TwistStamped')
+    assert not res.successful and 'cannot subscribe to velocity' in res.reason
+    assert node.config['velocity_msg_type'] == 'geometry_msgs/msg/Vector3Stamped'
+    # ... accepted once it does not, and the subscription is re-created.
+    rig.drv.destroy_publisher(rig.pubs.pop(('velocity', Vector3Stamped)))
+    (res,) = _set(rig, client, velocity_msg_type='geometry_msgs/msg/TwistStamped')
+    assert res.successful, res.reason
+    t, h, vx, vy, vz, p = flight25.sample(41)
+    t_ns = ns_of(t) + 1_000_000_000
+    rig.clock(t_ns)
+    nb = len(rig.bounds)
+    rig.send('velocity', (vx, vy, vz), t_ns, cls=TwistStamped)
+    rig.spin_until(lambda: len(rig.bounds) > nb)
+    assert rig.bounds[-1].header.stamp == stamp(t_ns)
+
+    # Accepted: the exponential atmosphere with its constants, as one change.
+    (res,) = _set(rig, client, atmosphere='exponential', rho0=1.2, scale_height=7000.0)
+    assert res.successful and node.atmosphere.name == 'exponential'
+    assert node.predictor.atmosphere.scale_height == 7000.0
+    # Accepted: the initial disturbance split, re-fitted at the first sample.
+    (res,) = _set(rig, client, initial_nutation_fraction=1.0)
+    assert res.successful
+    rig.send('altitude', h, t_ns + 1_000_000)
+    assert node.last_estimate.precession_amp == 0.0
+    (res,) = _set(rig, client, forecast_rate=0.0, record_path=str(tmp_path / 'r.mcap'))
+    assert res.successful and node._forecast_timer is None
+
+
+def test_params_yaml_matches_the_declared_parameters():
+    with open(REPO / 'config' / 'params.yaml', encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    ros = data['yaw_predictor_node']['ros__parameters']
+    assert ros == params.DEFAULTS
+    rig = Rig(stamped=False)
+    try:
+        node = rig.node
+        for spec in params.SPECS:
+            (d,) = node.describe_parameters([spec.name])
+            assert d.description, spec.name
+            if isinstance(spec.default, float):
+                assert len(d.floating_point_range) == 1, spec.name
+            assert node.get_parameter(spec.name).value == spec.default
+    finally:
+        rig.close()
+
+
+def test_params_file_is_read_at_start(tmp_path):
+    data = {'yaw_predictor_node': {'ros__parameters': {'stale_timeout': 2.5,
+                                                       'atmosphere': 'exponential'}}}
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump(data))
+    r = Rig(args=['--ros-args', '--params-file', str(path)])
+    try:
+        assert r.node.config['stale_timeout'] == 2.5
+        assert r.node.atmosphere.name == 'exponential'
+    finally:
+        r.close()
+
+
+def test_yaw_measured_refits_the_modes(rig, flight25):
+    fly(rig, flight25, 0, 20)
+    pub = rig.pub('yaw_measured', Vector3Stamped)
+    node = rig.node
+    for i in range(20, 30):
+        rig.tick(flight25, i)
+        m = Vector3Stamped()
+        m.header.stamp = stamp(rig.t_ns)
+        m.vector.x, m.vector.y = 0.001 * math.cos(i), 0.001 * math.sin(i)
+        pub.publish(m)
+        rig.spin_until(lambda: node._stamp_ns['yaw_measured'] == rig.t_ns)
+    assert node.predictor.fit_source == 'measured'
+    assert values(node.diagnose())['fit source'] == 'measured'
+    assert node.last_estimate.upper < 0.01   # fitted to 1 mrad, not the initial 2 deg

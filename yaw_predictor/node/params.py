@@ -1,0 +1,194 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node's parameters: one table (name, default, description, range or choices).
+
+`declare(node)` declares them all with ParameterDescriptors (rclpy enforces the
+ranges itself); `validate(changes, config)` is the cross-field check of the node's
+set-parameters callback: it returns (reason, loaded), reason None when the change is
+accepted, `loaded` holding the objects built while checking (a vehicle read from a
+new vehicle_file, an atmosphere), so that the node swaps them in without reading
+the file twice. config/params.yaml holds the same defaults (a test checks that).
+"""
+
+import math
+import os
+from pathlib import Path
+from typing import NamedTuple, Optional, Tuple
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from .adapters import ADAPTERS, DEFAULT_TYPES
+from ..physics.atmosphere import ExponentialAtmosphere, us76
+from ..physics.errors import InputError
+from ..physics.forecast import SPIN_MODELS
+from ..physics.vehicle import default_vehicle_path, load_vehicle
+
+
+class Spec(NamedTuple):
+    name: str
+    default: object
+    description: str
+    range: Optional[Tuple[float, float]] = None
+    choices: Optional[Tuple[str, ...]] = None
+
+
+ATMOSPHERES = ('us76', 'exponential')
+
+SPECS = (
+    Spec('vehicle_file', '', 'Vehicle YAML file (spec.md format); empty: the embedded '
+         'representative 9-inch sounding rocket. Loaded and checked when set; applied '
+         'live (the flown path is re-evaluated with it).'),
+    Spec('atmosphere', 'us76', 'Atmosphere model: us76 (US Standard 1976, extended) or '
+         'exponential (rho0, scale_height, speed_of_sound).', choices=ATMOSPHERES),
+    Spec('rho0', 1.225, 'Exponential atmosphere: density at altitude 0, kg/m^3.',
+         (1e-6, 100.0)),
+    Spec('scale_height', 6700.0, 'Exponential atmosphere: scale height 1/beta, m.',
+         (100.0, 1.0e6)),
+    Spec('speed_of_sound', 300.0, 'Exponential atmosphere: constant speed of sound, m/s.',
+         (1.0, 1.0e4)),
+    Spec('initial_yaw_deg', 2.0, 'Initial disturbance at the first sample: total yaw '
+         '(put on alpha), deg.', (0.0, 90.0)),
+    Spec('initial_nutation_fraction', -1.0, 'Split of initial_yaw_deg into the nutation '
+         'arm f and the precession arm 1 - f, in phase (so the first upper bound is the '
+         'initial yaw). Negative: no split given, the yaw starts with zero yaw rate '
+         '(the case-file convention), which fixes the split by the modal rates.',
+         (-1.0, 1.0)),
+    Spec('yaw_fit_window', 0.5, 'yaw_measured: the mode amplitudes are re-fitted by least '
+         'squares to the measurements of the last this many seconds, s.', (0.001, 60.0)),
+    Spec('record_path', '', 'MCAP recording of inputs and outputs; empty: none. The '
+         'directory must exist; an existing file is never overwritten (the recorder '
+         'chooses a new name).'),
+    Spec('stale_timeout', 0.5, 'An input older than this (relative to the newest input, '
+         'and to the node clock in the periodic diagnostics) is stale: status STALE and '
+         'no output, s.', (0.001, 3600.0)),
+    Spec('update_rate', 0.0, 'Prediction updates per second; 0: one per input sample that '
+         'advances the newest stamp, Hz.', (0.0, 10000.0)),
+    Spec('forecast_rate', 10.0, 'Refresh rate of the forecast over the rest of the coast; '
+         '0: no forecast, Hz.', (0.0, 100.0)),
+    Spec('forecast_spin', 'constant_p_over_v', 'Roll rate along the forecast: '
+         'constant_p_over_v (canted fins) or constant_p.', choices=SPIN_MODELS),
+    Spec('forecast_until_altitude', 120000.0, 'The forecast ends here (or at apogee), m.',
+         (1000.0, 1.0e6)),
+    Spec('forecast_step', 1000.0, 'Forecast resolution: altitude change per RK4 step, m.',
+         (50.0, 20000.0)),
+    Spec('forecast_in_thread', True, 'Compute the forecast on a worker thread, off the '
+         'input callbacks (false: in the forecast timer callback).'),
+    Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
+         'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
+    Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
+    Spec('delta_warn', 0.1, 'WARN when the running max of the WKB error |delta| exceeds '
+         'this (the paper: 0.1 for engineering accuracy).', (0.0, 1.0e6)),
+    Spec('resonance_band', 0.2, 'WARN when |roll rate / pitch frequency - 1| is below '
+         'this (coning risk near resonance).', (0.0, 10.0)),
+    Spec('diagnostic_period', 1.0, 'Period of /diagnostics (node clock), s; changes of '
+         'level are published at once as well.', (0.01, 3600.0)),
+    Spec('frame_id', 'base_link', 'header.frame_id of the outputs.'),
+    Spec('altitude_msg_type', DEFAULT_TYPES['altitude'], 'Message type of altitude.',
+         choices=tuple(ADAPTERS['altitude'])),
+    Spec('velocity_msg_type', DEFAULT_TYPES['velocity'], 'Message type of velocity (ENU).',
+         choices=tuple(ADAPTERS['velocity'])),
+    Spec('roll_rate_msg_type', DEFAULT_TYPES['roll_rate'], 'Message type of roll_rate.',
+         choices=tuple(ADAPTERS['roll_rate'])),
+)
+SPEC = {s.name: s for s in SPECS}
+DEFAULTS = {s.name: s.default for s in SPECS}
+# Changes of these re-build the predictor over the flown path.
+REBUILD_KEYS = ('vehicle_file', 'atmosphere', 'rho0', 'scale_height', 'speed_of_sound',
+                'derivative_spacing', 'min_speed')
+
+
+def descriptor(spec):
+    """Return the ParameterDescriptor of a Spec."""
+    text = spec.description
+    if spec.choices:
+        text += ' One of: ' + ', '.join(spec.choices) + '.'
+    d = ParameterDescriptor(description=text)
+    if spec.range is not None:
+        lo, hi = spec.range
+        if isinstance(spec.default, int) and not isinstance(spec.default, bool):
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)]
+    return d
+
+
+def declare(node):
+    """Declare every parameter on `node`; return {name: value}."""
+    out = {}
+    for spec in SPECS:
+        out[spec.name] = node.declare_parameter(spec.name, spec.default,
+                                                descriptor(spec)).value
+    return out
+
+
+def build_atmosphere(config):
+    """Build the atmosphere of a config mapping (raises InputError)."""
+    if config['atmosphere'] == 'us76':
+        return us76()
+    return ExponentialAtmosphere(config['rho0'], config['scale_height'],
+                                 config['speed_of_sound'])
+
+
+def vehicle_path(value):
+    """Return the vehicle file a vehicle_file value names (the embedded one for '')."""
+    return Path(value) if value else default_vehicle_path()
+
+
+def check_record_path(value):
+    """Return why a record_path is unusable, or None."""
+    if not value:
+        return None
+    p = Path(value).expanduser()
+    if p.is_dir():
+        return f'record_path: {value!r} is a directory (expected a file name)'
+    parent = p.parent if str(p.parent) else Path('.')
+    if not parent.is_dir():
+        return f'record_path: directory {str(parent)!r} does not exist'
+    if not os.access(parent, os.W_OK):
+        return f'record_path: directory {str(parent)!r} is not writable'
+    return None
+
+
+def validate(changes, config):
+    """
+    Check proposed parameter values against each other and the files they name.
+
+    changes: {name: value} of the parameters being set (ours only); config: the
+    values in force. Returns (reason, loaded): reason None if accepted; loaded has
+    'vehicle' and/or 'atmosphere' when those were (re)built.
+    """
+    new = dict(config)
+    new.update(changes)
+    loaded = {}
+    for name, value in changes.items():
+        spec = SPEC[name]
+        if isinstance(spec.default, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f'{name}: expected a number, got {value!r}', loaded
+            if not math.isfinite(value):
+                return f'{name}: must be finite, got {value!r}', loaded
+        elif not isinstance(value, type(spec.default)):
+            return (f'{name}: expected a {type(spec.default).__name__}, got '
+                    f'{value!r}'), loaded
+        if spec.choices and value not in spec.choices:
+            return (f'{name}: {value!r} is not one of {", ".join(spec.choices)}'), loaded
+        if spec.range is not None and not spec.range[0] <= value <= spec.range[1]:
+            return (f'{name}: {value!r} is outside [{spec.range[0]:g}, '
+                    f'{spec.range[1]:g}]'), loaded
+    if 'vehicle_file' in changes:
+        try:
+            loaded['vehicle'] = load_vehicle(vehicle_path(new['vehicle_file']))
+        except InputError as e:
+            return f'vehicle_file: {e}', loaded
+    if {'atmosphere', 'rho0', 'scale_height', 'speed_of_sound'} & set(changes):
+        try:
+            loaded['atmosphere'] = build_atmosphere(new)
+        except InputError as e:
+            return str(e), loaded
+    if 'record_path' in changes:
+        reason = check_record_path(new['record_path'])
+        if reason:
+            return reason, loaded
+    return None, loaded

@@ -1,0 +1,671 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+yaw_predictor_node: the streaming yaw predictor on ROS 2 (a thin rclpy layer).
+
+Inputs (sensor-data QoS): altitude, velocity (ENU), roll_rate, and optionally
+yaw_measured, their message types chosen per `<name>_msg_type` through the one table
+of adapters.py. Every sample is validated and fused (physics.streaming.InputFusion):
+the latest of each input by stamp; an unstamped message (std_msgs/Float64) is stamped
+with its receive time on the node clock, so with use_sim_time the samples received
+before the first /clock (time 0) are not used. Each sample that advances the newest
+stamp triggers one StreamingPredictor update (or a timer does, at `update_rate`).
+
+Outputs (reliable QoS), each stamped with the newest input stamp used:
+  ~/yaw_bounds         geometry_msgs/Vector3Stamped: x lower, y upper bound of the
+                       total yaw (rad), z peak upper bound forecast over the rest of
+                       the coast (rad; the current upper bound before a forecast)
+  ~/modal_frequencies  geometry_msgs/Vector3Stamped: x nutation, y precession (rad/s),
+                       z running max of the WKB error |delta|
+  ~/forecast           std_msgs/Float64MultiArray, 4 x n row-major: dim[0] labelled
+                       'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad', dim[1]
+                       'points t0=<sec>.<nanosec>' (the message has no header: the
+                       stamp of its start is carried in that label)
+  /diagnostics         diagnostic_msgs/DiagnosticArray, status 'yaw_predictor: stability'
+
+Nothing is published from stale data (an input older than stale_timeout relative to
+the newest one) and nothing non-finite is published.
+
+The forecast (physics.forecast, a few ms) runs at `forecast_rate` from a timer that
+only snapshots the state; with `forecast_in_thread` (default) a worker thread does
+the work so that the input callbacks are not held up behind it.
+
+Parameters (params.py; all in config/params.yaml) are validated in the set-parameters
+callback, a refused value keeps the old one, and accepted ones apply at once: a new
+vehicle file or atmosphere re-builds the prediction over the flown path, a new
+`*_msg_type` re-creates that subscription, new rates re-create their timers.
+
+Recording hook (the MCAP recorder is a separate component): set the module attribute
+RECORDER_FACTORY to a callable (node, path) -> tap; when record_path is non-empty the
+node calls it and adds the tap. Any object can also be added with `add_tap(tap)`.
+A tap has on_message(direction, topic, type_name, msg, time_ns) -- direction 'in'
+for every received input (before validation, time_ns its receive time on the node
+clock) and 'out' for every published output (time_ns the output stamp) -- and
+close(). Taps are called in the executor thread (the forecast from its worker).
+"""
+
+from functools import partial
+import math
+import sys
+import threading
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from . import adapters, params
+from ..physics.forecast import forecast
+from ..physics.streaming import InputFusion, StreamingPredictor
+
+NODE_NAME = 'yaw_predictor_node'
+STATUS_NAME = 'yaw_predictor: stability'
+INPUTS = ('altitude', 'velocity', 'roll_rate')
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
+                          DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+FORECAST_ROWS = 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
+IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics per second
+# The worker thread must give the GIL back quickly when a message arrives
+# (the default switch interval is 5 ms).
+WORKER_SWITCH_INTERVAL_S = 0.0005
+RECORDER_FACTORY = None
+
+
+def _fmt(x, spec='.6g'):
+    return 'none' if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+        else format(x, spec)
+
+
+class _ForecastWorker(threading.Thread):
+    """A worker thread that runs the newest submitted job (older ones are skipped)."""
+
+    def __init__(self, run, logger):
+        super().__init__(name='yaw_predictor_forecast', daemon=True)
+        self._run, self._logger = run, logger
+        self._cv = threading.Condition()
+        self._job = None
+        self._stopping = False
+        self.busy = False
+
+    def submit(self, job):
+        with self._cv:
+            self._job = job
+            self._cv.notify()
+
+    def stop(self):
+        with self._cv:
+            self._stopping = True
+            self._cv.notify()
+        self.join(timeout=5.0)
+
+    def run(self):
+        while True:
+            with self._cv:
+                while self._job is None and not self._stopping:
+                    self._cv.wait()
+                if self._stopping:
+                    return
+                job, self._job = self._job, None
+                self.busy = True
+            try:
+                self._run(job)
+            except Exception as e:  # a failed forecast must not kill the node
+                self._logger.error(f'forecast failed: {e!r}', throttle_duration_sec=5.0)
+            finally:
+                self.busy = False
+
+
+class PredictorNode(Node):
+    """The ROS 2 node around StreamingPredictor (see the module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self._ready = False
+        self._loaded = {}
+        self.config = dict(params.DEFAULTS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        params.declare(self)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._taps = []
+        self.recorder = None
+
+        self.vehicle = self._loaded.pop('vehicle')
+        self.atmosphere = self._loaded.pop('atmosphere')
+        self.fusion = InputFusion(self.config['min_speed'])
+        self.predictor = self._new_predictor()
+        self.last_estimate = None
+        self.forecast_result = None
+        self.forecast_stamp_ns = 0
+        self.forecasts_failed = 0
+        self.suppressed_nonfinite = 0
+        self.published = 0
+        self.waiting_for_clock = 0
+        self.measure_status = None
+        self._epoch_ns = None
+        self._stamp_ns = dict.fromkeys(INPUTS + ('yaw_measured',))
+        self._stale_inputs = []
+        self.rejections = 0
+        self.last_rejection = None
+        self._rejected_seen = 0
+        self._last_level = None
+        self._last_immediate_ns = 0
+
+        frame = self.config['frame_id']
+        self._bounds_msg = Vector3Stamped()
+        self._modal_msg = Vector3Stamped()
+        self._bounds_msg.header.frame_id = self._modal_msg.header.frame_id = frame
+        self.pub_bounds = self.create_publisher(Vector3Stamped, '~/yaw_bounds', 10)
+        self.pub_modal = self.create_publisher(Vector3Stamped, '~/modal_frequencies', 10)
+        self.pub_forecast = self.create_publisher(Float64MultiArray, '~/forecast', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+        self._subs = {}
+        for topic in INPUTS + ('yaw_measured',):
+            self._subscribe(topic)
+        self._update_timer = self._forecast_timer = self._diag_timer = None
+        self._worker = None
+        self._make_update_timer()
+        self._make_forecast_timer()
+        self._make_diag_timer()
+        # Immediate diagnostics held back by the rate limit go out from here (steady
+        # clock: also while a replay's /clock is paused).
+        self._diag_pending = False
+        self._pending_timer = self.create_timer(IMMEDIATE_DIAGNOSTIC_GAP_NS * 1e-9,
+                                                self._on_pending_timer, clock=self._steady)
+        self._open_recorder(self.config['record_path'])
+        self._ready = True
+        self.get_logger().info(
+            f'vehicle {self.vehicle.name!r}, atmosphere {self.atmosphere.name}; inputs '
+            + ', '.join(f'{t} ({self._msg_type(t)})' for t in INPUTS))
+
+    # -- parameters -----------------------------------------------------------------
+
+    def _on_set_parameters(self, parameters):
+        changes = {p.name: p.value for p in parameters if p.name in params.SPEC}
+        if not changes:
+            return SetParametersResult(successful=True)
+        reason, loaded = params.validate(changes, self.config)
+        if reason is None and self._ready:
+            reason = self._swap_subscriptions(changes)
+        if reason is not None:
+            if self._ready:
+                self.get_logger().warn(f'parameter refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        self._loaded.update(loaded)
+        return SetParametersResult(successful=True)
+
+    def _swap_subscriptions(self, changes):
+        """
+        Re-create the subscriptions of changed *_msg_type; return why not, or None.
+
+        Done while validating, so that a type the middleware refuses (one participant
+        cannot have a topic with two types: another endpoint in this process still
+        uses the old one) refuses the parameter; the old subscriptions are restored.
+        """
+        done = []
+        for topic in INPUTS:
+            new = changes.get(f'{topic}_msg_type')
+            if new is None or new == self._msg_type(topic):
+                continue
+            try:
+                self._subscribe(topic, new)
+                done.append(topic)
+            except RuntimeError as e:   # rclpy's RCLError
+                for t in done + [topic]:
+                    self._subscribe(t, self._msg_type(t))
+                return (f'{topic}_msg_type: cannot subscribe to {topic} as {new} '
+                        f'({str(e).split(", at ")[0]})')
+        return None
+
+    def _post_set_parameters(self, parameters):
+        changes = {p.name: p.value for p in parameters if p.name in params.SPEC}
+        self.config.update(changes)
+        if self._ready and changes:
+            self._apply(changes)
+
+    def _new_predictor(self):
+        c = self.config
+        yaw = complex(0.0, math.radians(c['initial_yaw_deg']))
+        f = c['initial_nutation_fraction']
+        return StreamingPredictor(self.vehicle, self.atmosphere, initial_yaw=yaw,
+                                  nutation_fraction=None if f < 0 else f,
+                                  derivative_spacing=c['derivative_spacing'],
+                                  min_speed=c['min_speed'])
+
+    def _apply(self, changes):
+        """Apply accepted parameter values live."""
+        c = self.config
+        log = self.get_logger()
+        if 'vehicle' in self._loaded:
+            self.vehicle = self._loaded.pop('vehicle')
+        if 'atmosphere' in self._loaded:
+            self.atmosphere = self._loaded.pop('atmosphere')
+        if set(changes) & set(params.REBUILD_KEYS):
+            self.fusion.min_speed = c['min_speed']
+            old = self.predictor
+            old.min_speed = c['min_speed']
+            # Built aside and swapped in one assignment.
+            self.predictor = old.rebuilt(self.vehicle, self.atmosphere,
+                                         c['derivative_spacing'])
+            self.forecast_result = None
+            log.info(f'prediction re-built over {old.samples} samples with vehicle '
+                     f'{self.vehicle.name!r}, atmosphere {self.atmosphere.name}')
+        if {'initial_yaw_deg', 'initial_nutation_fraction'} & set(changes):
+            f = c['initial_nutation_fraction']
+            self.predictor.set_initial_disturbance(
+                complex(0.0, math.radians(c['initial_yaw_deg'])), 0j,
+                None if f < 0 else f)
+        for topic in INPUTS:
+            if f'{topic}_msg_type' in changes:
+                log.info(f'{topic}: now {c[topic + "_msg_type"]}')
+        if 'update_rate' in changes:
+            self._make_update_timer()
+        if {'forecast_rate', 'forecast_in_thread'} & set(changes):
+            self._make_forecast_timer()
+        if 'diagnostic_period' in changes:
+            self._make_diag_timer()
+        if 'frame_id' in changes:
+            self._bounds_msg.header.frame_id = c['frame_id']
+            self._modal_msg.header.frame_id = c['frame_id']
+        if 'record_path' in changes:
+            self._open_recorder(c['record_path'])
+
+    # -- subscriptions and timers ----------------------------------------------------
+
+    def _msg_type(self, topic):
+        return self.config.get(f'{topic}_msg_type', adapters.DEFAULT_TYPES[topic])
+
+    def _subscribe(self, topic, type_name=None):
+        type_name = type_name or self._msg_type(topic)
+        ad = adapters.adapter(topic, type_name)
+        old = self._subs.pop(topic, None)
+        if old is not None:
+            self.destroy_subscription(old)
+        cb = (partial(self._on_measured, ad, type_name) if topic == 'yaw_measured'
+              else partial(self._on_input, topic, ad, type_name))
+        self._subs[topic] = self.create_subscription(ad.msg_class, topic, cb,
+                                                     qos_profile_sensor_data)
+
+    def _make_update_timer(self):
+        if self._update_timer is not None:
+            self.destroy_timer(self._update_timer)
+            self._update_timer = None
+        rate = self.config['update_rate']
+        if rate > 0:
+            self._update_timer = self.create_timer(1.0 / rate, self._step)
+
+    def _make_forecast_timer(self):
+        if self._forecast_timer is not None:
+            self.destroy_timer(self._forecast_timer)
+            self._forecast_timer = None
+        rate = self.config['forecast_rate']
+        want_thread = rate > 0 and self.config['forecast_in_thread']
+        if want_thread and self._worker is None:
+            sys.setswitchinterval(WORKER_SWITCH_INTERVAL_S)
+            self._worker = _ForecastWorker(self._run_forecast, self.get_logger())
+            self._worker.start()
+        elif not want_thread and self._worker is not None:
+            self._worker.stop()
+            self._worker = None
+        if rate > 0:
+            self._forecast_timer = self.create_timer(1.0 / rate, self._on_forecast_timer)
+
+    def _make_diag_timer(self):
+        if self._diag_timer is not None:
+            self.destroy_timer(self._diag_timer)
+        self._diag_timer = self.create_timer(self.config['diagnostic_period'],
+                                             self.publish_diagnostics)
+
+    # -- taps (recorder hook) -----------------------------------------------------------
+
+    def add_tap(self, tap):
+        """Add an object with on_message(direction, topic, type_name, msg, time_ns)."""
+        self._taps = self._taps + [tap]
+
+    def remove_tap(self, tap):
+        self._taps = [t for t in self._taps if t is not tap]
+
+    def _tap(self, direction, topic, type_name, msg, time_ns):
+        for tap in self._taps:
+            try:
+                tap.on_message(direction, topic, type_name, msg, time_ns)
+            except Exception as e:
+                self.get_logger().error(f'recorder tap failed: {e!r}',
+                                        throttle_duration_sec=5.0)
+
+    def _open_recorder(self, path):
+        if self.recorder is not None:
+            self.remove_tap(self.recorder)
+            self.recorder.close()
+            self.recorder = None
+        if not path:
+            return
+        if RECORDER_FACTORY is None:
+            self.get_logger().warn(f'record_path {path!r} set, but no recorder is '
+                                   'installed in this node: not recording')
+            return
+        self.recorder = RECORDER_FACTORY(self, path)
+        self.add_tap(self.recorder)
+
+    # -- inputs ----------------------------------------------------------------------
+
+    def _stamp(self, ad, msg):
+        """Return the sample's stamp in ns (the header's, else the node clock's), 0: none."""
+        ns = adapters.stamp_ns(msg) if ad.has_header else 0
+        if ns == 0:
+            ns = self.get_clock().now().nanoseconds
+        return ns
+
+    def _rel(self, ns):
+        if self._epoch_ns is None:
+            self._epoch_ns = ns - ns % 1_000_000_000
+        return (ns - self._epoch_ns) * 1e-9
+
+    def _on_input(self, topic, ad, type_name, msg):
+        if self._taps:
+            self._tap('in', self._subs[topic].topic_name, type_name, msg,
+                      self.get_clock().now().nanoseconds)
+        ns = self._stamp(ad, msg)
+        if ns == 0:
+            self.waiting_for_clock += 1
+            return
+        reason = self.fusion.offer(topic, self._rel(ns), ad.extract(msg))
+        if reason is not None:
+            self._bad_input(reason)
+            return
+        self._stamp_ns[topic] = ns
+        if self._update_timer is None:
+            self._step()
+
+    def _on_measured(self, ad, type_name, msg):
+        if self._taps:
+            self._tap('in', self._subs['yaw_measured'].topic_name, type_name, msg,
+                      self.get_clock().now().nanoseconds)
+        ns = self._stamp(ad, msg)
+        if ns == 0:
+            self.waiting_for_clock += 1
+            return
+        beta, alpha = ad.extract(msg)
+        self._stamp_ns['yaw_measured'] = ns
+        before = sum(self.predictor.rejected.values())
+        self.measure_status = self.predictor.measure(self._rel(ns), beta, alpha,
+                                                     window=self.config['yaw_fit_window'])
+        if sum(self.predictor.rejected.values()) != before:
+            self._bad_input(f'yaw_measured: {self.measure_status}')
+        elif self.measure_status is not None and self.measure_status.startswith(
+                'yaw_measured stamp'):
+            self._bad_input(self.measure_status)
+
+    def _bad_input(self, reason):
+        self.rejections += 1
+        self.last_rejection = reason
+        self.get_logger().warn(f'input refused: {reason}', throttle_duration_sec=1.0)
+        self._maybe_publish_now()
+
+    # -- the update --------------------------------------------------------------------
+
+    def _newest_ns(self):
+        return max(self._stamp_ns[t] for t in INPUTS)
+
+    def _step(self):
+        f = self.fusion
+        if not f.advanced():
+            return
+        stale = f.stale(f.newest(), self.config['stale_timeout'])
+        if stale:
+            if stale != self._stale_inputs:
+                self._stale_inputs = stale
+                self._maybe_publish_now()
+            return
+        self._stale_inputs = []
+        est = self.predictor.update(*f.sample())
+        if est is None:
+            self._bad_input(self.predictor.last_rejection)
+            return
+        if not est.finite:
+            self.suppressed_nonfinite += 1
+            return
+        ns = self._newest_ns()
+        peak = est.upper
+        fc = self.forecast_result
+        if fc is not None:
+            peak = max(peak, fc.peak_after(est.t))
+        b = self._bounds_msg
+        stamp = b.header.stamp
+        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+        vec = b.vector
+        vec.x, vec.y, vec.z = est.lower, est.upper, peak
+        self.pub_bounds.publish(b)
+        m = self._modal_msg
+        m.header.stamp = stamp
+        vec = m.vector
+        vec.x, vec.y, vec.z = est.nutation_rate, est.precession_rate, est.delta_max
+        self.pub_modal.publish(m)
+        self.published += 1
+        self.last_estimate = est
+        self.last_stamp_ns = ns
+        if self._taps:
+            self._tap('out', self.pub_bounds.topic_name, 'geometry_msgs/msg/Vector3Stamped',
+                      b, ns)
+            self._tap('out', self.pub_modal.topic_name, 'geometry_msgs/msg/Vector3Stamped',
+                      m, ns)
+        if self._level_key(est) != self._last_level:
+            self._maybe_publish_now()
+
+    # -- the forecast -------------------------------------------------------------------
+
+    def _on_forecast_timer(self):
+        p = self.predictor
+        if self.last_estimate is None or p.estimate is None or self._stale_inputs:
+            return
+        c = self.config
+        job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max,
+               c['forecast_spin'], c['forecast_until_altitude'], c['forecast_step'],
+               self.last_stamp_ns)
+        if self._worker is not None:
+            self._worker.submit(job)
+        else:
+            self._run_forecast(job)
+
+    def _run_forecast(self, job):
+        vehicle, atmosphere, state, arms, rho_max, spin, until, dh, ns = job
+        try:
+            fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh)
+        except (ValueError, ArithmeticError) as e:
+            self.forecasts_failed += 1
+            self.get_logger().warn(f'forecast failed: {e}', throttle_duration_sec=5.0)
+            return
+        rows = fc.rows()
+        if not bool(rows.size) or not math.isfinite(float(rows.sum())):
+            self.forecasts_failed += 1
+            return
+        self.forecast_result = fc
+        self.forecast_stamp_ns = ns
+        msg = Float64MultiArray()
+        n = rows.shape[1]
+        sec, nsec = divmod(ns, 1_000_000_000)
+        msg.layout.dim = [MultiArrayDimension(label=FORECAST_ROWS, size=4, stride=4 * n),
+                          MultiArrayDimension(label=f'points t0={sec}.{nsec:09d}', size=n,
+                                              stride=n)]
+        msg.data = rows.ravel().tolist()
+        self.pub_forecast.publish(msg)
+        if self._taps:
+            self._tap('out', self.pub_forecast.topic_name, 'std_msgs/msg/Float64MultiArray',
+                      msg, ns)
+
+    # -- diagnostics ------------------------------------------------------------------
+
+    def _level_key(self, est):
+        return (est.regime, self.forecast_result is not None
+                and self.forecast_result.crossing is not None,
+                est.delta_max > self.config['delta_warn'])
+
+    def _maybe_publish_now(self):
+        """Publish /diagnostics now, or within IMMEDIATE_DIAGNOSTIC_GAP_NS (rate limit)."""
+        now = self._steady.now().nanoseconds
+        if now - self._last_immediate_ns >= IMMEDIATE_DIAGNOSTIC_GAP_NS:
+            self._last_immediate_ns = now
+            self._diag_pending = False
+            self.publish_diagnostics()
+        else:
+            self._diag_pending = True
+
+    def _on_pending_timer(self):
+        if self._diag_pending:
+            self._last_immediate_ns = self._steady.now().nanoseconds
+            self._diag_pending = False
+            self.publish_diagnostics()
+
+    def diagnose(self):
+        """Return the DiagnosticStatus of the node now."""
+        c = self.config
+        now_ns = self.get_clock().now().nanoseconds
+        levels, msgs = [OK], []
+        missing = [t for t in INPUTS if self._stamp_ns[t] is None]
+        ages = {t: (None if self._stamp_ns[t] is None else (now_ns - self._stamp_ns[t]) * 1e-9)
+                for t in self._stamp_ns}
+        if now_ns == 0:
+            levels.append(STALE)
+            msgs.append('waiting for /clock (use_sim_time)')
+        elif missing:
+            levels.append(STALE)
+            msgs.append('waiting for input: ' + ', '.join(missing))
+        else:
+            old = [t for t in INPUTS if ages[t] > c['stale_timeout']]
+            old += [t for t in self._stale_inputs if t not in old]
+            if old:
+                levels.append(STALE)
+                msgs.append('stale input: ' + ', '.join(
+                    f'{t} ({ages[t]:.3g} s)' for t in old)
+                    + f' older than stale_timeout {c["stale_timeout"]:g} s: no output')
+        if self.rejections > self._rejected_seen:
+            levels.append(ERROR)
+            msgs.append(f'invalid input: {self.rejections - self._rejected_seen} sample(s) '
+                        f'refused since the last report, last: {self.last_rejection}')
+            self._rejected_seen = self.rejections
+        est = self.last_estimate
+        fc = self.forecast_result
+        crossing = fc.crossing if fc is not None else None
+        ttg = None
+        if est is not None:
+            if crossing is not None:
+                # From now on the node clock (the newest input if the clock is not usable).
+                t_now = est.t if now_ns == 0 or self._epoch_ns is None else \
+                    (now_ns - self._epoch_ns) * 1e-9
+                ttg = crossing.time - t_now
+                if ttg > 0:
+                    levels.append(WARN)
+                    msgs.append(fc.warning(now=t_now))
+            if est.regime == 'non-oscillatory':
+                levels.append(ERROR)
+                msgs.append('non-oscillatory motion (Re u^2 <= 0): the WKB bounds do not '
+                            'apply')
+            elif est.regime == 'divergent':
+                levels.append(ERROR)
+                msgs.append('divergent regime: the yaw envelope is growing')
+            if est.delta_max > c['delta_warn']:
+                levels.append(WARN)
+                msgs.append(f'WKB accuracy degrading: max |delta| {est.delta_max:.3g} > '
+                            f'{c["delta_warn"]:g}')
+            m = est.resonance_margin
+            if m is not None and abs(m - 1.0) < c['resonance_band']:
+                levels.append(WARN)
+                msgs.append(f'roll rate near the pitch frequency (margin {m:.3f})')
+        level = max(levels)
+        st = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
+                              name=STATUS_NAME, hardware_id=self.vehicle.name)
+        st.message = '; '.join(msgs) if msgs else 'ok'
+        e = est
+
+        def g(name):
+            return None if e is None else getattr(e, name)
+
+        values = [
+            ('regime', g('regime') or 'none'),
+            ('density [kg/m^3]', _fmt(g('density'))),
+            ('critical density [kg/m^3]', _fmt(g('critical_density'))),
+            ('critical altitude [m]', _fmt(crossing.altitude if crossing else None, '.1f')),
+            ('time to critical [s]', _fmt(ttg if ttg is not None and ttg > 0 else None,
+                                          '.3f')),
+            ('wkb delta', _fmt(g('delta'))),
+            ('wkb delta max', _fmt(g('delta_max'))),
+            ('pitch natural frequency [rad/s]', _fmt(g('pitch_frequency'))),
+            ('pitch damping ratio', _fmt(g('damping_ratio'))),
+            ('roll-resonance margin', _fmt(g('resonance_margin'))),
+            ('yaw lower [rad]', _fmt(g('lower'))),
+            ('yaw upper [rad]', _fmt(g('upper'))),
+            ('forecast peak upper [rad]', _fmt(fc.peak_upper if fc else None)),
+            ('altitude [m]', _fmt(g('altitude'), '.1f')),
+            ('speed [m/s]', _fmt(g('speed'), '.2f')),
+            ('mach', _fmt(g('mach'), '.4g')),
+            ('fit source', g('fit_source') or 'none'),
+            ('yaw_measured fit', self.measure_status or 'ok'),
+            ('samples', str(self.predictor.samples)),
+            ('outputs published', str(self.published)),
+            ('suppressed non-finite outputs', str(self.suppressed_nonfinite)),
+            ('samples before /clock', str(self.waiting_for_clock)),
+            ('forecasts failed', str(self.forecasts_failed)),
+            ('recording', self.config['record_path'] if self.recorder else 'off'),
+        ]
+        values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
+        values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
+                   sorted(self.fusion.rejected.items())]
+        values += [(f'rejected {k}', str(n)) for k, n in sorted(self.predictor.rejected.items())]
+        st.values = [KeyValue(key=k, value=v) for k, v in values]
+        return st
+
+    def publish_diagnostics(self):
+        """Publish /diagnostics now."""
+        st = self.diagnose()
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+        if self._taps:
+            self._tap('out', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', arr,
+                      self.get_clock().now().nanoseconds)
+        if self.last_estimate is not None:
+            self._last_level = self._level_key(self.last_estimate)
+        return st
+
+    def close(self):
+        """Stop the forecast worker and the recorder (before destroy_node)."""
+        if self._worker is not None:
+            self._worker.stop()
+            self._worker = None
+        if self.recorder is not None:
+            self.remove_tap(self.recorder)
+            self.recorder.close()
+            self.recorder = None
+
+
+def main(args=None):
+    """Run the node until SIGINT or SIGTERM; exit status 0 (2 for a bad parameter)."""
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = PredictorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except rclpy.exceptions.InvalidParameterValueException as e:
+        print(f'yaw_predictor_node: {e}', file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
