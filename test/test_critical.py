@@ -112,7 +112,7 @@ def test_non_rolling_root_beats_eq22(runs):
 
 
 def test_rolling_printed_root_is_further_where_resolvable(runs):
-    """f = 0.8: the printed Eq. 41 root misses the numerical extremum 3x more (8x seen)."""
+    """Show the printed Eq. 41 root misses the extremum 3x more at f = 0.8 (8x seen)."""
     r = runs['f=0.8, a=-1000']
     assert abs(r['num'] / r['printed'] - 1.0) > 3.0 * abs(r['num'] / r['root'] - 1.0)
     assert abs(r['wkb'] / r['printed'] - 1.0) > 1e-3  # not the WKB envelope's extremum

@@ -96,7 +96,7 @@ def test_wkb_motion_within_its_own_bounds(params, y):
 @settings(max_examples=15, deadline=None)
 @given(cases=st.lists(case, min_size=2, max_size=4), y=yaw0)
 def test_stacked_evaluate_equals_per_case(cases, y):
-    """evaluate over a (cases, n) grid gives each row's own evaluate, to 1e-12."""
+    """Evaluating a (cases, n) grid gives each row its own evaluate result, to 1e-12."""
     singles = [_coefficients(p) for p in cases]
     stacked = PathCoefficients(**{
         name: (singles[0].s if name == 's' else
