@@ -10,13 +10,26 @@ path with its two mode amplitudes fitted to the first --fit-window seconds of th
 6-DOF yaw, and score the prediction against the 6-DOF total angle of attack. Two
 theory variants are scored: Eq. 3 as the library implements it, and the same with
 gravity's share of V'/V put back into the damping (compare.with_gravity_deceleration).
-Writes docs/img/sixdof_<case>.png and prints a Markdown table of the figures.
+The same flight is also re-predicted by replay's offline pipeline
+(replay.offline.predict_flight, the code behind `yaw-predictor replay`) and scored by
+its own metrics; with --mcap-dir it is written as a flight MCAP with the node's input
+topics, next to the converted vehicle file, for `yaw-predictor replay`.
+
+Identification (yaw_predictor.identify): from the 6-DOF yaw with white noise added
+(IDENTIFY_NOISE), starting from a deliberately wrong prior (CM_alpha x 0.8, pitch
+damping x 1.5, CMp_alpha = 3), D, M and T are fitted and compared with the converted
+vehicle's, which are RocketPy's own equivalent values.
+
+Writes docs/img/sixdof_<case>.png (and sixdof_identify_<case>.png) and prints Markdown
+tables of the figures.
 
 Usage: python validation/validate_6dof.py [--cases A.yaml ...] [--no-plots]
-       [--no-gravity] [--fit-window 1.5] [--vehicle-dir DIR] [--json FILE]
+       [--no-gravity] [--fit-window 1.5] [--vehicle-dir DIR] [--mcap-dir DIR]
+       [--json FILE]
 """
 
 import argparse
+import copy
 import json
 import math
 from pathlib import Path
@@ -37,6 +50,8 @@ from yaw_predictor.sixdof.rocketpy_io import (  # noqa: E402
     EnvironmentAtmosphere, flight_from_rocketpy, flight_states, vehicle_mapping_from_rocket,
     yaw_at_nodes)
 
+IDENTIFY_NOISE = 1e-4      # rad (0.006 deg) per axis, added to the 6-DOF yaw
+IDENTIFY_WINDOWS = ((0.0, 15.0), None)   # s after burnout; None: the whole record
 VARIANTS = (('eq3', 'Eq. 3 (library)'), ('eq3_gravity', "Eq. 3 + gravity in V'/V"))
 
 
@@ -116,8 +131,46 @@ def analyse(case_path, fit_window, gravity_off=False):
         results[key] = {'c': c, 'fit': fit, 'modal': modal, 'modal_wkb': modal_wkb,
                         'metrics': m, 'ratio': ratio, 'ratio_meas': ratio_meas,
                         'exact': exact}
+    from yaw_predictor.replay.offline import flight_metrics, predict_flight
+    pred = predict_flight(sim.series, vehicle, atm, fit_window=fit_window)
+    replay_metrics = flight_metrics(sim.series, pred)
+    gravity = float(case.data.get('environment', {}).get('gravity', 9.80665))
+    ident = identify_case(sim, mapping, vehicle, atm, gravity)
     return {'case': case, 'mapping': mapping, 'vehicle': vehicle, 'sim': sim, 'xi': xi,
-            'checks': checks, 'results': results}
+            'checks': checks, 'results': results, 'replay': replay_metrics,
+            'identify': ident}
+
+
+def wrong_prior(mapping):
+    """Return the converted vehicle mapping with CM_alpha x 0.8, damping x 1.5, Magnus."""
+    m = copy.deepcopy(mapping)
+    for key, factor in (('CM_alpha', 0.8), ('CMq_plus_CMalphadot', 1.5)):
+        m['aero'][key]['value'] = [factor * v for v in m['aero'][key]['value']]
+    m['aero']['CMp_alpha'] = 3.0
+    return m
+
+
+def identify_case(sim, mapping, vehicle, atm, gravity):
+    """Identify D, M, T from the noisy 6-DOF yaw, starting from a wrong prior."""
+    from yaw_predictor.identify import identify
+    from yaw_predictor.simulation import SimulatedFlight, TopicSeries
+
+    y = sim.series['yaw_measured']
+    rng = np.random.default_rng(6)
+    series = dict(sim.series)
+    series['yaw_measured'] = TopicSeries(
+        time=y.time, values=y.values + IDENTIFY_NOISE * rng.standard_normal(y.values.shape))
+    noisy = SimulatedFlight(series=series, config=sim.config, duration_s=sim.duration_s,
+                            truth_time=sim.truth_time, truth_xi=sim.truth_xi)
+    prior = vehicle_from_mapping(wrong_prior(mapping))
+    out = []
+    for g in (None, gravity):
+        for window in IDENTIFY_WINDOWS:
+            res = identify(noisy, prior, atmosphere=atm, gravity=g, window=window)
+            ref = vehicle.parameters(res.reference_mach, 0.0, 1.0)
+            truth = {'D': float(ref.D), 'M': float(ref.M), 'T': float(ref.T)}
+            out.append({'gravity': g, 'window': window, 'result': res, 'truth': truth})
+    return out
 
 
 def plot_case(out, path):
@@ -181,6 +234,23 @@ def plot_case(out, path):
     plt.close(fig)
 
 
+def identify_table(outs):
+    lines = ['| case | gravity term | window (s) | Mach ref | D fit / RocketPy | '
+             'M fit / RocketPy | T fit / RocketPy | prior / RocketPy (D, M, T) | '
+             'residual / noise |', '|' + '---|' * 9]
+    for o in outs:
+        for row in o['identify']:
+            r, tr = row['result'], row['truth']
+            win = 'all' if row['window'] is None else f'{row["window"][0]:g}-{row["window"][1]:g}'
+            cells = [f'{r.values[n] / tr[n]:.5f} +- {r.sigma[n] / abs(tr[n]):.1g}'
+                     for n in ('D', 'M', 'T')]
+            prior = ', '.join(f'{r.prior[n] / tr[n]:.2f}' for n in ('D', 'M', 'T'))
+            lines.append(f'| {o["case"].name} | {"yes" if row["gravity"] else "no"} | {win} | '
+                         f'{r.reference_mach:.2f} | ' + ' | '.join(cells) + f' | {prior} | '
+                         f'{r.residual_rms / (math.sqrt(2) * r.noise_rms):.1f} |')
+    return '\n'.join(lines)
+
+
 def table(outs):
     rows = [
         ('RocketPy run (s)', lambda o, m: f'{o["checks"]["rocketpy_run_s"]:.1f}'),
@@ -205,6 +275,9 @@ def table(outs):
         ('precession amp. 6-DOF/WKB, median', lambda o, m:
          f'{m["precession_amp_ratio_median"]:.3f}'),
         ('WKB max |delta|', lambda o, m: f'{m["delta_max"]:.3g}'),
+        ('replay (offline): coverage', lambda o, m: f'{o["replay"]["coverage"]:.1%}'),
+        ('replay (offline): upper / peak, median',
+         lambda o, m: f'{o["replay"]["upper_bound_ratio_median"]:.3f}'),
     ]
     cols = [(o, key) for o in outs for key, _ in VARIANTS]
     head = '| | ' + ' | '.join(f'{o["case"].name}: {dict(VARIANTS)[k]}' for o, k in cols) + ' |'
@@ -227,6 +300,8 @@ def main(argv=None):
     ap.add_argument('--img-dir', type=Path, default=ROOT / 'docs' / 'img')
     ap.add_argument('--vehicle-dir', type=Path, default=None,
                     help='also write each converted vehicle mapping here as YAML')
+    ap.add_argument('--mcap-dir', type=Path, default=None,
+                    help='also write each flight as an MCAP of the node inputs (for replay)')
     ap.add_argument('--json', type=Path, default=None, help='write the figures as JSON')
     args = ap.parse_args(argv)
     outs = []
@@ -238,23 +313,37 @@ def main(argv=None):
               f'{ck["altitude_range_m"][0]:.0f}-{ck["altitude_range_m"][1]:.0f} m, total AoA '
               f'vs RocketPy\'s angle_of_attack max {ck["aoa_vs_rocketpy_max_deg"]:.1e} deg, '
               f'|q|-1 max {ck["quaternion_norm_drift"]:.1e}', flush=True)
-        if args.vehicle_dir:
-            import yaml
-            args.vehicle_dir.mkdir(parents=True, exist_ok=True)
-            with open(args.vehicle_dir / f'{out["case"].name}.yaml', 'w') as f:
-                yaml.safe_dump(out['mapping'], f, sort_keys=False)
+        for folder in (args.vehicle_dir, args.mcap_dir):
+            if folder:
+                import yaml
+                folder.mkdir(parents=True, exist_ok=True)
+                with open(folder / f'{out["case"].name}_vehicle.yaml', 'w') as f:
+                    yaml.safe_dump(out['mapping'], f, sort_keys=False)
+        if args.mcap_dir:
+            from yaw_predictor.replay.flight_io import write_flight
+            mcap = write_flight(out['sim'], args.mcap_dir / f'{out["case"].name}.mcap')
+            print(f'  wrote {mcap}')
         if not args.no_plots:
             args.img_dir.mkdir(parents=True, exist_ok=True)
             png = args.img_dir / f'sixdof_{out["case"].name}.png'
             plot_case(out, png)
-            print(f'  wrote {png.relative_to(ROOT) if png.is_relative_to(ROOT) else png} '
-                  f'({png.stat().st_size / 1024:.0f} kB)')
+            from yaw_predictor.identify import plot
+            ident = args.img_dir / f'sixdof_identify_{out["case"].name}.png'
+            plot(out['identify'][2]['result'], ident)
+            for p in (png, ident):
+                print(f'  wrote {p.relative_to(ROOT) if p.is_relative_to(ROOT) else p} '
+                      f'({p.stat().st_size / 1024:.0f} kB)')
     print()
     print(table(outs))
+    print()
+    print(identify_table(outs))
     if args.json:
-        data = {o['case'].name: {'checks': o['checks'],
-                                 **{k: o['results'][k]['metrics'] for k, _ in VARIANTS}}
-                for o in outs}
+        data = {o['case'].name: {
+            'checks': o['checks'], 'replay': o['replay'],
+            'identify': [{'gravity': row['gravity'], 'window': row['window'],
+                          'truth': row['truth'], **row['result'].summary()}
+                         for row in o['identify']],
+            **{k: o['results'][k]['metrics'] for k, _ in VARIANTS}} for o in outs}
         args.json.write_text(json.dumps(data, indent=1))
     return 0
 

@@ -303,7 +303,7 @@ def plot(result, path):
     import matplotlib.pyplot as plt
 
     t = result.time
-    fig, ax = plt.subplots(3, 1, figsize=(7.5, 7.5), dpi=90, sharex=True)
+    fig, ax = plt.subplots(3, 1, figsize=(7.5, 7.5), dpi=80, sharex=True)
     for k, (part, lab) in enumerate(((np.real, 'beta'), (np.imag, 'alpha'))):
         ax[k].plot(t, np.degrees(part(result.measured)), '.', ms=1.5, color='0.4',
                    label='measured')
