@@ -1,12 +1,12 @@
-# Case (a): a fin-stabilised 6-inch sounding-rocket stage spinning about 4 Hz from
-# canted fins, disturbed at burnout by a pitch rate (tip-off), coasting from 3 km.
+# Case (a): a fin-stabilised 6-inch sounding-rocket stage spinning 4-5 Hz from canted
+# fins, disturbed at burnout by a pitch rate (tip-off), coasting from 12 km to 61 km.
 # Representative numbers chosen for this validation, not a real vehicle. A burnt-out
 # GenericMotor is attached so that the converter's "motor after burnout" path is used.
 name: fin_spin_4hz
 description: >-
-  Fin-stabilised 6-inch rocket, 4 fins canted 0.25 deg (about 4 Hz at burnout), static
-  margin about 5 calibres, Ix/I = 0.004; pitch-rate disturbance 1.2 rad/s at burnout,
-  Mach 2.7 at 3 km, 30 s of coast to about 17 km.
+  Fin-stabilised 6-inch rocket, 3 m, 90 kg after burnout, 4 fins canted 0.5 deg
+  (4-5 Hz), static margin 3.3-5 calibres, Ix/I = 0.004; pitch-rate disturbance
+  1.2 rad/s at burnout, Mach 4.7 at 12 km, 45 s of coast to about 61 km.
 environment:
   gravity: 9.80665
   max_expected_height: 80000.0

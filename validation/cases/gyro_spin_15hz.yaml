@@ -6,8 +6,9 @@
 name: gyro_spin_15hz
 description: >-
   Stubby finned 9.4-inch vehicle, length 1.1 m, Ix/I = 0.10, 4 fins canted 1.4 deg,
-  spinning 15 Hz at burnout; pitch-rate disturbance 1.5 rad/s at burnout, Mach 4.3
-  at 22 km, 45 s of coast to about 68 km.
+  spinning 15 Hz at burnout (12.7 Hz at the end), static margin 0.6-1 calibre;
+  pitch-rate disturbance 1.5 rad/s at burnout, Mach 4.4 at 22 km, 45 s of coast to
+  about 67 km.
 environment:
   gravity: 9.80665
   max_expected_height: 80000.0

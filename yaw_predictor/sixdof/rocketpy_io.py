@@ -31,7 +31,7 @@ the flow (no downwash delay at the fins, no body alpha-dot term), so CMalphadot 
 and CMq_plus_CMalphadot = CMq. Neglected by Eq. 3 although RocketPy has it: the
 normal force of the pitch rate, CNq = sum_i CN_i z_i / l per (q l / V), which moves the
 centre of mass; in Eq. 3 it only scales the static term by about
-1 + rho A l CNq / (2 m) (0.3 % at sea level for the cases here).
+1 + rho A l CNq / (2 m) (0.01 % at burnout in the validation cases).
 
 Magnus: RocketPy has no Magnus force or moment, so CMp_alpha = 0. T of Eq. 4 is then
 (A/2m)(CN_alpha - CD), the lift-turns-the-velocity part of the spin coupling, which
