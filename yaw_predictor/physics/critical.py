@@ -64,8 +64,16 @@ def roots(k, D, M, G=0.0, printed=False):
     return r1, r2
 
 
-def physical_root(k, D, M, G=0.0, T=0.0, rho_max=np.inf, printed=False):
-    """Choose the physical critical density (kg/m^3), NaN where none (module doc)."""
+RHO_MAX_AIR = 2.0   # kg/m^3: above US76's -5 km density (1.93); no flight sees more
+
+
+def physical_root(k, D, M, G=0.0, T=0.0, rho_max=RHO_MAX_AIR, printed=False):
+    """
+    Choose the physical critical density (kg/m^3), NaN where none (module doc).
+
+    rho_max: the densest air the flight sees (default RHO_MAX_AIR); the other root,
+    of order -4M/D^2, is hundreds of kg/m^3 and must not pass as physical.
+    """
     r1, r2 = roots(k, D, M, G, printed)
     best = np.full(np.broadcast(r1, rho_max).shape, np.nan)
     for r in (r1, r2):

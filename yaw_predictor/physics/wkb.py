@@ -56,8 +56,13 @@ def complex_sqrt(re, im):
     """Principal square root (v, w) of re + i im, with v >= 0, from real functions."""
     mod = np.sqrt(re * re + im * im)
     v = np.sqrt(np.maximum(0.5 * (mod + re), 0.0))
-    w = np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im)
-    return v, w
+    # w = im / (2 v) keeps its digits where |im| << re (the usual small Magnus term);
+    # the other form, sqrt((mod - re)/2), is the accurate one where re < 0.
+    with np.errstate(divide='ignore', invalid='ignore'):
+        w = np.where(re >= 0.0, np.asarray(im) / np.where(v > 0, 2.0 * v, 1.0),
+                     np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im))
+    w = np.where(v > 0, w, np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im))
+    return (v, w) if np.ndim(w) else (v, float(w))
 
 
 def modal_u(re, im, G):
@@ -287,7 +292,10 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         x_im = e_n * (k0r * in_ + k0i * rn) + e_p * (k1r * ip + k1i * rp)
         xi = _complex(x_re * pc - x_im * ps, x_re * ps + x_im * pc)
 
-    oscillatory = re > 0.0
+    # A non-rolling statically unstable body never oscillates, whatever the sign of
+    # u^2 (its real solutions have at most one zero; test_table1 checks it): the WKB
+    # form's u^2 > 0 there (k D/2 > M) is an artefact, with |delta| >= 0.7.
+    oscillatory = (re > 0.0) & ~((c.G == 0.0) & (c.M > 0.0))
     # Growth rate of each mode, d ln|xi_mode|/dS, then of the upper bound.
     common = -0.5 * rho * c.D - np.real(dF / F_safe) / 4.0
     growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
