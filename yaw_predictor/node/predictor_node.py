@@ -54,6 +54,7 @@ from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -74,6 +75,10 @@ IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics p
 # (the default switch interval is 5 ms).
 WORKER_SWITCH_INTERVAL_S = 0.0005
 RECORDER_FACTORY = None
+
+
+def _no_pub_events():
+    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def _fmt(x, spec='.6g'):
@@ -145,6 +150,7 @@ class PredictorNode(Node):
         self.forecasts_failed = 0
         self.suppressed_nonfinite = 0
         self.published = 0
+        self.inputs_merged = 0
         self.waiting_for_clock = 0
         self.measure_status = None
         self._epoch_ns = None
@@ -160,10 +166,16 @@ class PredictorNode(Node):
         self._bounds_msg = Vector3Stamped()
         self._modal_msg = Vector3Stamped()
         self._bounds_msg.header.frame_id = self._modal_msg.header.frame_id = frame
-        self.pub_bounds = self.create_publisher(Vector3Stamped, '~/yaw_bounds', 10)
-        self.pub_modal = self.create_publisher(Vector3Stamped, '~/modal_frequencies', 10)
-        self.pub_forecast = self.create_publisher(Float64MultiArray, '~/forecast', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # No default QoS-event handlers (incompatible-QoS warnings): rclpy's executor
+        # polls every handler in every wait, which at 1 kHz input is measurable.
+        self.pub_bounds = self.create_publisher(Vector3Stamped, '~/yaw_bounds', 10,
+                                                event_callbacks=_no_pub_events())
+        self.pub_modal = self.create_publisher(Vector3Stamped, '~/modal_frequencies', 10,
+                                               event_callbacks=_no_pub_events())
+        self.pub_forecast = self.create_publisher(Float64MultiArray, '~/forecast', 10,
+                                                  event_callbacks=_no_pub_events())
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
+                                              event_callbacks=_no_pub_events())
 
         self._subs = {}
         for topic in INPUTS + ('yaw_measured',):
@@ -173,11 +185,10 @@ class PredictorNode(Node):
         self._make_update_timer()
         self._make_forecast_timer()
         self._make_diag_timer()
-        # Immediate diagnostics held back by the rate limit go out from here (steady
-        # clock: also while a replay's /clock is paused).
-        self._diag_pending = False
-        self._pending_timer = self.create_timer(IMMEDIATE_DIAGNOSTIC_GAP_NS * 1e-9,
-                                                self._on_pending_timer, clock=self._steady)
+        # Immediate diagnostics held back by the rate limit go out from a one-shot
+        # timer (steady clock: also while a replay's /clock is paused), created only
+        # then: every timer is one more entity in each executor wait.
+        self._pending_timer = None
         self._open_recorder(self.config['record_path'])
         self._ready = True
         self.get_logger().info(
@@ -289,8 +300,9 @@ class PredictorNode(Node):
             self.destroy_subscription(old)
         cb = (partial(self._on_measured, ad, type_name) if topic == 'yaw_measured'
               else partial(self._on_input, topic, ad, type_name))
-        self._subs[topic] = self.create_subscription(ad.msg_class, topic, cb,
-                                                     qos_profile_sensor_data)
+        self._subs[topic] = self.create_subscription(
+            ad.msg_class, topic, cb, qos_profile_sensor_data,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
     def _make_update_timer(self):
         if self._update_timer is not None:
@@ -416,6 +428,7 @@ class PredictorNode(Node):
     def _step(self):
         f = self.fusion
         if not f.advanced():
+            self.inputs_merged += 1   # taken, used by the next update
             return
         stale = f.stale(f.newest(), self.config['stale_timeout'])
         if stale:
@@ -511,16 +524,17 @@ class PredictorNode(Node):
         now = self._steady.now().nanoseconds
         if now - self._last_immediate_ns >= IMMEDIATE_DIAGNOSTIC_GAP_NS:
             self._last_immediate_ns = now
-            self._diag_pending = False
             self.publish_diagnostics()
-        else:
-            self._diag_pending = True
+        elif self._pending_timer is None:
+            self._pending_timer = self.create_timer(IMMEDIATE_DIAGNOSTIC_GAP_NS * 1e-9,
+                                                    self._on_pending_timer,
+                                                    clock=self._steady)
 
     def _on_pending_timer(self):
-        if self._diag_pending:
-            self._last_immediate_ns = self._steady.now().nanoseconds
-            self._diag_pending = False
-            self.publish_diagnostics()
+        self.destroy_timer(self._pending_timer)
+        self._pending_timer = None
+        self._last_immediate_ns = self._steady.now().nanoseconds
+        self.publish_diagnostics()
 
     def diagnose(self):
         """Return the DiagnosticStatus of the node now."""
@@ -608,6 +622,8 @@ class PredictorNode(Node):
             ('yaw_measured fit', self.measure_status or 'ok'),
             ('samples', str(self.predictor.samples)),
             ('outputs published', str(self.published)),
+            ('inputs accepted', str(sum(self.fusion.accepted.values()))),
+            ('inputs merged', str(self.inputs_merged)),
             ('suppressed non-finite outputs', str(self.suppressed_nonfinite)),
             ('samples before /clock', str(self.waiting_for_clock)),
             ('forecasts failed', str(self.forecasts_failed)),
