@@ -34,7 +34,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -263,10 +262,19 @@ def run_phase(name, args, tmp):
         'last_tenth_p50_ms': percentile(last10, 50),
         'cpu_fraction': (cpu1 - cpu0) / (wall1 - wall0) if cpu0 is not None else math.nan,
         'publisher': info, 'node_exit': node_proc.returncode,
-        'node_counters': {k: counters[k] for k in ('samples', 'outputs published',
-                                                  'inputs accepted', 'inputs merged',
-                                                  'forecasts failed') if k in counters},
+        'node_counters': {k: counters[k] for k in (
+            'samples', 'outputs published', 'inputs accepted', 'inputs merged',
+            'forecasts failed') if k in counters},
     }
+    # Where the inputs without an output went (over the whole run, warm-up included):
+    # lost before the node (sensor-data QoS keeps 5), merged into the next update
+    # (taken when not the newest: a backlog), or lost after it (node -> receiver).
+    total_sent = sum(info['counts'].values())
+    if 'inputs accepted' in counters:
+        res['lost_before_node'] = total_sent - int(counters['inputs accepted'])
+        res['lost_after_node'] = int(counters['outputs published']) - len(recv_ns)
+    else:
+        res['lost_before_node'] = res['lost_after_node'] = None
     return res
 
 
@@ -306,7 +314,8 @@ def main():
                   f'of {r["sent"]} sent ({r["inputs_without_output"]} without an output)  '
                   f'cpu {r["cpu_fraction"]:.3f}  p50 first/last tenth '
                   f'{r["first_tenth_p50_ms"]:.3f}/{r["last_tenth_p50_ms"]:.3f}', flush=True)
-            print(f'   publisher {r["publisher"]}  node {r["node_counters"]}  '
+            print(f'   publisher {r["publisher"]}  node {r["node_counters"]}  lost before '
+                  f'the node {r["lost_before_node"]}, after it {r["lost_after_node"]}  '
                   f'exit {r["node_exit"]}', flush=True)
     echo = next((r for r in results if r['phase'] == 'echo'), None)
     if echo:
