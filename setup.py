@@ -32,6 +32,7 @@ setup(
         'console_scripts': [
             'yaw-predictor = yaw_predictor.cli:main',
             'yaw_predictor_node = yaw_predictor.node.predictor_node:main',
+            'flight_simulator_node = yaw_predictor.node.simulator_node:main',
         ],
     },
 )

@@ -1,0 +1,62 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node's recorder: a tap that hands every input and output to an McapRecorder.
+
+The node calls on_message(direction, topic, type_name, msg, time_ns) for each received
+input and each published output. The message is serialized here (the node reuses its
+output message objects, so it cannot wait) and queued; all file I/O happens on the
+recorder's thread, so recording never blocks a callback on the disk. log_time is the
+node-clock time given by the node (sim time during replay).
+
+Inputs are recorded with the QoS the node subscribes with (sensor data), outputs with
+the node's reliable default, so `ros2 bag play` offers them the same way.
+"""
+
+from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.serialization import serialize_message
+
+from .writer import McapRecorder
+
+
+class RecorderTap:
+    """Record every message the node sees; status() for /diagnostics."""
+
+    def __init__(self, node, path, **recorder_options):
+        self.node = node
+        self.recorder = McapRecorder(path, **recorder_options)
+        self._known = set()
+        self._reliable = QoSProfile(depth=10)
+        requested = str(path)
+        if self.recorder.path is not None and str(self.recorder.path) != requested:
+            node.get_logger().warn(f'{requested} exists: recording to {self.recorder.path} '
+                                   'instead (never overwritten)')
+        node.get_logger().info(f'recording to {self.recorder.path}')
+
+    @property
+    def path(self):
+        return self.recorder.path
+
+    def on_message(self, direction, topic, type_name, msg, time_ns):
+        key = (topic, type_name)
+        if key not in self._known:
+            self._known.add(key)
+            self.recorder.register_topic(
+                topic, type_name,
+                qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
+        self.recorder.write(topic, type_name, serialize_message(msg), time_ns, time_ns)
+
+    def status(self):
+        """Return the recorder's RecorderStatus (state, error, counters)."""
+        return self.recorder.status()
+
+    def close(self):
+        status = self.recorder.close()
+        if not status.ok:
+            self.node.get_logger().error(f'recording failed: {status.error}')
+        return status
+
+
+def make_tap(node, path):
+    """Return the node's recorder tap for `path` (the node's RECORDER_FACTORY)."""
+    return RecorderTap(node, path)
