@@ -216,6 +216,15 @@ def build_parser():
     return p
 
 
+def cmd_demo(args):
+    from .demo import run_demo
+    if not args.rate > 0:
+        raise InputError(f'--rate: must be positive, got {args.rate}')
+    status, _, _ = run_demo(out_dir=args.output, rate=args.rate, short=args.short,
+                            quiet=args.quiet)
+    return status
+
+
 def _add_simulate_replay(sub):
     sm = sub.add_parser('simulate', help='simulate a reference flight to MCAP (node inputs '
                         'plus the true yaw_measured)')
@@ -245,6 +254,16 @@ def _add_simulate_replay(sub):
     rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
     rp.add_argument('-q', '--quiet', action='store_true')
     rp.set_defaults(func=cmd_replay)
+    dm = sub.add_parser('demo', help='the embedded default end to end: node + simulator '
+                        'over DDS, live view, recording, replay report')
+    dm.add_argument('-o', '--output', default='out/demo', help='directory for the '
+                    'recording and the report (default: %(default)s)')
+    dm.add_argument('--rate', type=float, default=5.0, help='sim seconds per wall second '
+                    '(default: %(default)s)')
+    dm.add_argument('--short', action='store_true', help='a shorter flight (to 50 km, '
+                    'lighter rates), as CI runs it')
+    dm.add_argument('-q', '--quiet', action='store_true')
+    dm.set_defaults(func=cmd_demo)
 
 
 def main(argv=None):
