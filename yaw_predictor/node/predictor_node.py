@@ -74,7 +74,14 @@ IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics p
 # The worker thread must give the GIL back quickly when a message arrives
 # (the default switch interval is 5 ms).
 WORKER_SWITCH_INTERVAL_S = 0.0005
-RECORDER_FACTORY = None
+
+
+def _recorder_factory(node, path):
+    from ..recording.node_tap import make_tap   # imported only when recording
+    return make_tap(node, path)
+
+
+RECORDER_FACTORY = _recorder_factory
 
 
 def _no_pub_events():
@@ -591,6 +598,14 @@ class PredictorNode(Node):
             if m is not None and abs(m - 1.0) < c['resonance_band']:
                 levels.append(WARN)
                 msgs.append(f'roll rate near the pitch frequency (margin {m:.3f})')
+        if self.recorder is not None:
+            rs = self.recorder.status()
+            if not rs.ok:
+                levels.append(ERROR)
+                msgs.append(f'recording failed ({rs.error}); still predicting')
+            elif rs.dropped:
+                levels.append(WARN)
+                msgs.append(f'recording dropped {rs.dropped} message(s)')
         level = max(levels)
         st = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                               name=STATUS_NAME, hardware_id=self.vehicle.name)
@@ -627,7 +642,7 @@ class PredictorNode(Node):
             ('suppressed non-finite outputs', str(self.suppressed_nonfinite)),
             ('samples before /clock', str(self.waiting_for_clock)),
             ('forecasts failed', str(self.forecasts_failed)),
-            ('recording', self.config['record_path'] if self.recorder else 'off'),
+            ('recording', str(self.recorder.path) if self.recorder else 'off'),
         ]
         values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
         values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
