@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # DDS stays on this machine in every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv run predict test lint bench clean validate-6dof
+.PHONY: venv run demo predict test lint bench clean validate-6dof
 
 $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -27,11 +27,16 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 
 venv: $(STAMP)
 
-# The main job on the embedded default case.
+# The main job: the embedded default end to end (node + simulator over DDS, live
+# view, MCAP recording, replay report), then the batch prediction beside it.
 run: venv
-	$(BIN)/yaw-predictor predict -o out/prediction.csv
+	$(BIN)/yaw-predictor demo -o out/demo
+	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png -q
 
-predict: run
+demo: run
+
+predict: venv
+	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png
 
 # Every test (unit, physics references, lint, ROS integration).
 test: venv
