@@ -9,8 +9,9 @@ One run measures, one after the other and with the same publisher and receiver:
 - `echo`: a minimal rclpy node (SingleThreadedExecutor) that republishes each input's
   header stamp as a Vector3Stamped;
 - `predictor`: yaw_predictor_node (the venv entry point) with the forecast at 10 Hz
-  (worker thread, the default), and any further `--phases` variants
-  (`predictor_inline`: forecast in its timer callback; `predictor_noforecast`).
+  (in its child process, the default), and any further `--phases` variants
+  (`predictor_thread`, `predictor_inline`: the forecast on a worker thread or in its
+  timer callback; `predictor_noforecast`).
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -45,7 +46,8 @@ PREDICTOR_ARGS = ['--ros-args', '-p', 'altitude_msg_type:=geometry_msgs/msg/Poin
 PHASES = {
     'echo': None,
     'predictor': [],
-    'predictor_inline': ['-p', 'forecast_in_thread:=false'],
+    'predictor_thread': ['-p', 'forecast_worker:=thread'],
+    'predictor_inline': ['-p', 'forecast_worker:=inline'],
     'predictor_noforecast': ['-p', 'forecast_rate:=0.0'],
 }
 
@@ -161,10 +163,56 @@ def run_publisher(args):
 
 # -- the receiver and the phases ----------------------------------------------------------
 
-def cpu_seconds(pid):
+def _stat(pid):
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    return int(fields[1]), (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid):
+    """Return (CPU s of the process, CPU s of its child processes now running)."""
+    own = _stat(pid)[1]
+    kids = 0.0
+    for d in os.listdir('/proc'):
+        if d.isdigit() and int(d) != pid:
+            try:
+                ppid, cpu = _stat(int(d))
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                kids += cpu
+    return own, kids
+
+
+def _loadavg():
+    with open('/proc/loadavg') as f:
+        return float(f.read().split()[0])
+
+
+def merge(rounds):
+    """Combine the results of several rounds of one phase."""
+    if len(rounds) == 1:
+        return rounds[0]
+    lat = sorted(v for r in rounds for v in r['_lat'])
+    secs = [r['seconds'] for r in rounds]
+    out = dict(rounds[-1])
+    out.update({
+        '_lat': lat, 'received': len(lat), 'sent': sum(r['sent'] for r in rounds),
+        'inputs_without_output': sum(r['inputs_without_output'] for r in rounds),
+        'p50_ms': percentile(lat, 50), 'p90_ms': percentile(lat, 90),
+        'p99_ms': percentile(lat, 99), 'p999_ms': percentile(lat, 99.9),
+        'max_ms': lat[-1] if lat else math.nan,
+        'cpu_fraction': sum(r['cpu_fraction'] * t for r, t in zip(rounds, secs)) / sum(secs),
+        'cpu_children_fraction': sum(r['cpu_children_fraction'] * t
+                                     for r, t in zip(rounds, secs)) / sum(secs),
+        'loadavg': tuple(x for r in rounds for x in r['loadavg']),
+        'lost_before_node': (None if rounds[0]['lost_before_node'] is None else
+                             sum(r['lost_before_node'] for r in rounds)),
+        'lost_after_node': (None if rounds[0]['lost_after_node'] is None else
+                            sum(r['lost_after_node'] for r in rounds)),
+        'rounds': len(rounds),
+    })
+    return out
 
 
 def percentile(sorted_vals, q):
@@ -188,6 +236,7 @@ def run_phase(name, args, tmp):
         cmd = [str(REPO / '.venv' / 'bin' / 'yaw_predictor_node')] + PREDICTOR_ARGS + \
             PHASES[name] + args.node_arg
         out_topic = '/yaw_predictor_node/yaw_bounds'
+    load0 = _loadavg()
     node_proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                  text=True)
     ctx = Context()
@@ -253,14 +302,18 @@ def run_phase(name, args, tmp):
     if diag:
         counters = {kv.key: kv.value for kv in diag[-1].status[0].values}
     res = {
-        'phase': name, 'received': len(lat), 'sent': len(sent_meas),
+        'phase': name, 'received': len(lat), 'sent': len(sent_meas), '_lat': lat,
+        'loadavg': (load0, _loadavg()), 'seconds': wall1 - wall0 if cpu0 else math.nan,
         'inputs_without_output': missing,
         'p50_ms': percentile(lat, 50), 'p90_ms': percentile(lat, 90),
         'p99_ms': percentile(lat, 99), 'p999_ms': percentile(lat, 99.9),
         'max_ms': lat[-1] if lat else math.nan,
         'first_tenth_p50_ms': percentile(first10, 50),
         'last_tenth_p50_ms': percentile(last10, 50),
-        'cpu_fraction': (cpu1 - cpu0) / (wall1 - wall0) if cpu0 is not None else math.nan,
+        'cpu_fraction': ((cpu1[0] - cpu0[0]) / (wall1 - wall0) if cpu0 is not None
+                         else math.nan),
+        'cpu_children_fraction': ((cpu1[1] - cpu0[1]) / (wall1 - wall0) if cpu0 is not None
+                                  else math.nan),
         'publisher': info, 'node_exit': node_proc.returncode,
         'node_counters': {k: counters[k] for k in (
             'samples', 'outputs published', 'inputs accepted', 'inputs merged',
@@ -289,6 +342,8 @@ def main():
                     help='comma-separated, of ' + ', '.join(PHASES))
     ap.add_argument('--node-arg', action='append', default=[],
                     help='extra argument for the predictor node (repeatable)')
+    ap.add_argument('--rounds', type=int, default=1,
+                    help='split the duration into this many rounds of all phases')
     ap.add_argument('--json', help='also write the results here')
     ap.add_argument('--role', choices=('echo', 'publisher'), help=argparse.SUPPRESS)
     ap.add_argument('--stamps-file', help=argparse.SUPPRESS)
@@ -303,16 +358,26 @@ def main():
     for p in phases:
         if p not in PHASES:
             ap.error(f'unknown phase {p!r}')
-    results = []
+    per_round = argparse.Namespace(**vars(args))
+    per_round.duration = args.duration / args.rounds
+    raw = {p: [] for p in phases}
     with tempfile.TemporaryDirectory() as tmp:
-        for p in phases:
-            print(f'-- {p}: {args.duration:g} s measured after {args.warmup:g} s', flush=True)
-            r = run_phase(p, args, tmp)
-            results.append(r)
+        # Rounds alternate the phases, so that a change of the machine's load (other
+        # jobs) falls on all of them alike.
+        for k in range(args.rounds):
+            for p in phases:
+                print(f'-- {p}: round {k + 1}/{args.rounds}, {per_round.duration:g} s '
+                      f'measured after {args.warmup:g} s', flush=True)
+                raw[p].append(run_phase(p, per_round, tmp))
+        results = [merge(raw[p]) for p in phases]
+        for r in results:
+            print(f'== {r["phase"]} (load average during the rounds: '
+                  f'{", ".join(f"{x:.2f}" for x in r["loadavg"])})', flush=True)
             print(f'   p50 {r["p50_ms"]:.3f} ms  p90 {r["p90_ms"]:.3f}  p99 {r["p99_ms"]:.3f}  '
                   f'p99.9 {r["p999_ms"]:.3f}  max {r["max_ms"]:.2f}  received {r["received"]} '
                   f'of {r["sent"]} sent ({r["inputs_without_output"]} without an output)  '
-                  f'cpu {r["cpu_fraction"]:.3f}  p50 first/last tenth '
+                  f'cpu {r["cpu_fraction"]:.3f} (+{r["cpu_children_fraction"]:.3f} in '
+                  f'child processes)  p50 first/last tenth '
                   f'{r["first_tenth_p50_ms"]:.3f}/{r["last_tenth_p50_ms"]:.3f}', flush=True)
             print(f'   publisher {r["publisher"]}  node {r["node_counters"]}  lost before '
                   f'the node {r["lost_before_node"]}, after it {r["lost_after_node"]}  '
@@ -324,10 +389,13 @@ def main():
                 continue
             print(f'{r["phase"]}: p99 / echo p99 = {r["p99_ms"] / echo["p99_ms"]:.2f} '
                   f'(goal <= 1.5), p50 / echo p50 = {r["p50_ms"] / echo["p50_ms"]:.2f}, '
-                  f'cpu {r["cpu_fraction"]:.2f} core (goal < 0.5), inputs without output '
+                  f'cpu {r["cpu_fraction"]:.2f} core + {r["cpu_children_fraction"]:.2f} in '
+                  f'its forecast process (goal < 0.5; echo {echo["cpu_fraction"]:.2f}), '
+                  f'inputs without output '
                   f'{r["inputs_without_output"]} (echo {echo["inputs_without_output"]})')
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
+        Path(args.json).write_text(json.dumps(
+            [{k: v for k, v in r.items() if k != '_lat'} for r in results], indent=2))
     return 0
 
 

@@ -195,7 +195,7 @@ def flight25(default_case, make_flight):
     return make_flight(default_case.path, 25.0, t_end=25.0)
 
 
-@pytest.mark.parametrize('rig', [(('forecast_in_thread', False),)], indirect=True)
+@pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'),)], indirect=True)
 def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
         rig, flight25, default_batch):
     """(a) bounds = batch predict() of the same flight; (b) the warning is on time."""
@@ -317,8 +317,10 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
         rig.send('altitude', h, t_ns)
     published = node.published - nb
     assert 0 < published <= 13   # 0.5 s of ticks at 25 Hz, then nothing
+    rig.spin_until(lambda: any(d.status[0].level == DiagnosticStatus.STALE
+                               for d in rig.diags))
     stale = [d.status[0] for d in rig.diags if d.status[0].level == DiagnosticStatus.STALE]
-    assert stale and 'stale input: roll_rate' in stale[-1].message
+    assert 'stale input: roll_rate' in stale[-1].message
     assert node.diagnose().level == DiagnosticStatus.STALE
     # It comes back when roll_rate does.
     nb = node.published

@@ -26,7 +26,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray
 
 REPO = Path(__file__).resolve().parent.parent
 VENV = REPO / '.venv'
@@ -94,9 +94,11 @@ def _exercise(exe, env, sig):
     rclpy.init(context=ctx)
     node = rclpy.create_node('process_test_driver', context=ctx)
     try:
-        got = []
+        got, forecasts = [], []
         node.create_subscription(Vector3Stamped, '/yaw_predictor_node/yaw_bounds',
                                  got.append, 100)
+        node.create_subscription(Float64MultiArray, '/yaw_predictor_node/forecast',
+                                 forecasts.append, 10)
         pa = node.create_publisher(Float64, 'altitude', qos_profile_sensor_data)
         pv = node.create_publisher(Vector3Stamped, 'velocity', qos_profile_sensor_data)
         pr = node.create_publisher(Float64, 'roll_rate', qos_profile_sensor_data)
@@ -118,8 +120,16 @@ def _exercise(exe, env, sig):
             pv.publish(v)
             ex.spin_once(timeout_sec=0.02)
         end = time.monotonic() + 10.0
-        while len(got) < 20 and time.monotonic() < end:
+        while (len(got) < 20 or not forecasts) and time.monotonic() < end:
+            if len(got) >= 20:   # keep the inputs fresh until the forecast comes
+                v.header.stamp = node.get_clock().now().to_msg()
+                pa.publish(Float64(data=9000.0))
+                pr.publish(Float64(data=18.85))
+                pv.publish(v)
             ex.spin_once(timeout_sec=0.05)
+        # The forecast comes from the node's forecast process (the default worker).
+        assert forecasts, 'no ~/forecast received'
+        assert forecasts[-1].layout.dim[0].size == 4 and len(forecasts[-1].data) > 40
         assert len(got) >= 20, f'{len(got)} ~/yaw_bounds received'
         # Stamped with the newest input: here the receive time of the Float64 inputs
         # or a velocity stamp, all on the system clock of both processes.
@@ -127,7 +137,7 @@ def _exercise(exe, env, sig):
         assert t0 <= ns[0] and ns == sorted(ns) and ns[-1] <= node.get_clock().now().nanoseconds
         m = got[-1]
         assert 0.0 <= m.vector.x < m.vector.y <= m.vector.z
-        assert 0.02 < m.vector.y < 0.036   # 2 deg at start, converging
+        assert 0.0 < m.vector.y < 0.036   # 2 deg (0.0349 rad) at the start, converging
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)

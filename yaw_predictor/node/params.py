@@ -19,7 +19,7 @@ from typing import NamedTuple, Optional, Tuple
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from .adapters import ADAPTERS, DEFAULT_TYPES
-from ..physics.atmosphere import ExponentialAtmosphere, us76
+from ..physics.atmosphere import atmosphere_from_mapping
 from ..physics.errors import InputError
 from ..physics.forecast import SPIN_MODELS
 from ..physics.vehicle import default_vehicle_path, load_vehicle
@@ -72,8 +72,10 @@ SPECS = (
          (1000.0, 1.0e6)),
     Spec('forecast_step', 1000.0, 'Forecast resolution: altitude change per RK4 step, m.',
          (50.0, 20000.0)),
-    Spec('forecast_in_thread', True, 'Compute the forecast on a worker thread, off the '
-         'input callbacks (false: in the forecast timer callback).'),
+    Spec('forecast_worker', 'process', 'Where the forecast is computed: process (a child '
+         'process: no GIL shared with the input callbacks, the lowest latency), thread (a '
+         'worker thread that yields often) or inline (in the forecast timer callback).',
+         choices=('process', 'thread', 'inline')),
     Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
@@ -125,10 +127,16 @@ def declare(node):
 
 def build_atmosphere(config):
     """Build the atmosphere of a config mapping (raises InputError)."""
+    return atmosphere_from_mapping(atmosphere_mapping(config))
+
+
+def atmosphere_mapping(config):
+    """Return the atmosphere of a config as an atmosphere_from_mapping mapping."""
     if config['atmosphere'] == 'us76':
-        return us76()
-    return ExponentialAtmosphere(config['rho0'], config['scale_height'],
-                                 config['speed_of_sound'])
+        return {'model': 'us76'}
+    return {'model': 'exponential', 'rho0': config['rho0'],
+            'scale_height': config['scale_height'],
+            'speed_of_sound': config['speed_of_sound']}
 
 
 def vehicle_path(value):

@@ -26,9 +26,13 @@ Outputs (reliable QoS), each stamped with the newest input stamp used:
 Nothing is published from stale data (an input older than stale_timeout relative to
 the newest one) and nothing non-finite is published.
 
-The forecast (physics.forecast, a few ms) runs at `forecast_rate` from a timer that
-only snapshots the state; with `forecast_in_thread` (default) a worker thread does
-the work so that the input callbacks are not held up behind it.
+The forecast (physics.forecast, ~3 ms) runs at `forecast_rate` from a timer that only
+snapshots the state; `forecast_worker` says where the work is done: 'process' (the
+default: a child process, forecast_worker.py, so that it never holds this process's
+GIL while an input waits), 'thread' (a worker thread that sleeps briefly every
+~0.1 ms of work to hand the GIL over) or 'inline' (in the timer callback, holding up
+the inputs behind it). Measured p99 latency (benchmarks/bench_node_latency.py) is
+what decided the default.
 
 Parameters (params.py; all in config/params.yaml) are validated in the set-parameters
 callback, a refused value keeps the old one, and accepted ones apply at once: a new
@@ -48,6 +52,7 @@ from functools import partial
 import math
 import sys
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
@@ -61,6 +66,7 @@ from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import adapters, params
+from .forecast_worker import ForecastProcess
 from ..physics.forecast import forecast
 from ..physics.streaming import InputFusion, StreamingPredictor
 
@@ -71,9 +77,11 @@ OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
                           DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
 FORECAST_ROWS = 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
 IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics per second
-# The worker thread must give the GIL back quickly when a message arrives
-# (the default switch interval is 5 ms).
-WORKER_SWITCH_INTERVAL_S = 0.0005
+# The forecast worker thread sleeps this long every ~0.1 ms of its work, so that the
+# executor thread gets the GIL at once when a message arrives (the interpreter would
+# otherwise make it wait for the switch interval, 5 ms); the interval itself is left
+# alone, so that a callback is never interrupted by the worker.
+WORKER_PAUSE_S = 50e-6
 
 
 def _recorder_factory(node, path):
@@ -82,6 +90,10 @@ def _recorder_factory(node, path):
 
 
 RECORDER_FACTORY = _recorder_factory
+
+
+def _worker_pause():
+    time.sleep(WORKER_PAUSE_S)
 
 
 def _no_pub_events():
@@ -189,6 +201,7 @@ class PredictorNode(Node):
             self._subscribe(topic)
         self._update_timer = self._forecast_timer = self._diag_timer = None
         self._worker = None
+        self._worker_mode = 'inline'
         self._make_update_timer()
         self._make_forecast_timer()
         self._make_diag_timer()
@@ -284,7 +297,7 @@ class PredictorNode(Node):
                 log.info(f'{topic}: now {c[topic + "_msg_type"]}')
         if 'update_rate' in changes:
             self._make_update_timer()
-        if {'forecast_rate', 'forecast_in_thread'} & set(changes):
+        if {'forecast_rate', 'forecast_worker'} & set(changes):
             self._make_forecast_timer()
         if 'diagnostic_period' in changes:
             self._make_diag_timer()
@@ -324,16 +337,23 @@ class PredictorNode(Node):
             self.destroy_timer(self._forecast_timer)
             self._forecast_timer = None
         rate = self.config['forecast_rate']
-        want_thread = rate > 0 and self.config['forecast_in_thread']
-        if want_thread and self._worker is None:
-            sys.setswitchinterval(WORKER_SWITCH_INTERVAL_S)
+        mode = self.config['forecast_worker'] if rate > 0 else 'inline'
+        if self._worker is not None and self._worker_mode != mode:
+            self._stop_worker()
+        if self._worker is None and mode == 'thread':
             self._worker = _ForecastWorker(self._run_forecast, self.get_logger())
             self._worker.start()
-        elif not want_thread and self._worker is not None:
-            self._worker.stop()
-            self._worker = None
+        elif self._worker is None and mode == 'process':
+            self._worker = ForecastProcess(self._forecast_ready, self._forecast_error)
+        self._worker_mode = mode if self._worker is not None else 'inline'
         if rate > 0:
             self._forecast_timer = self.create_timer(1.0 / rate, self._on_forecast_timer)
+
+    def _stop_worker(self):
+        if self._worker is not None:
+            (self._worker.close if self._worker_mode == 'process' else self._worker.stop)()
+            self._worker = None
+            self._worker_mode = 'inline'
 
     def _make_diag_timer(self):
         if self._diag_timer is not None:
@@ -485,21 +505,38 @@ class PredictorNode(Node):
         if self.last_estimate is None or p.estimate is None or self._stale_inputs:
             return
         c = self.config
+        if self._worker_mode == 'process':
+            self._worker.submit(self.vehicle, params.atmosphere_mapping(c),
+                                self.last_stamp_ns, p.state(), p.arms(), p.rho_max,
+                                c['forecast_spin'], c['forecast_until_altitude'],
+                                c['forecast_step'])
+            return
         job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max,
                c['forecast_spin'], c['forecast_until_altitude'], c['forecast_step'],
                self.last_stamp_ns)
-        if self._worker is not None:
+        if self._worker_mode == 'thread':
             self._worker.submit(job)
         else:
             self._run_forecast(job)
 
     def _run_forecast(self, job):
         vehicle, atmosphere, state, arms, rho_max, spin, until, dh, ns = job
+        pause = _worker_pause if threading.current_thread() is self._worker else None
         try:
-            fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh)
+            fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh,
+                          pause=pause)
         except (ValueError, ArithmeticError) as e:
-            self.forecasts_failed += 1
-            self.get_logger().warn(f'forecast failed: {e}', throttle_duration_sec=5.0)
+            self._forecast_error(ns, str(e))
+            return
+        self._forecast_ready(ns, fc)
+
+    def _forecast_error(self, ns, text):
+        self.forecasts_failed += 1
+        self.get_logger().warn(f'forecast failed: {text}', throttle_duration_sec=5.0)
+
+    def _forecast_ready(self, ns, fc):
+        """Take a finished forecast (executor, worker or reader thread) and publish it."""
+        if not self.context.ok():   # shutting down (SIGINT) while it was computed
             return
         rows = fc.rows()
         if not bool(rows.size) or not math.isfinite(float(rows.sum())):
@@ -666,9 +703,7 @@ class PredictorNode(Node):
 
     def close(self):
         """Stop the forecast worker and the recorder (before destroy_node)."""
-        if self._worker is not None:
-            self._worker.stop()
-            self._worker = None
+        self._stop_worker()
         if self.recorder is not None:
             self.remove_tap(self.recorder)
             self.recorder.close()

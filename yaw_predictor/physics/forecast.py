@@ -37,6 +37,7 @@ SPIN_MODELS = ('constant_p_over_v', 'constant_p')
 # The regime just past a critical crossing is decided by a growth rate that is zero
 # at the crossing itself: report the one a little further on.
 REGIME_BEYOND_M = 3000.0
+PAUSE_EVERY = 8   # RK4 steps between calls of `pause` (~0.1 ms of work here)
 
 
 class _ScalarTable:
@@ -75,13 +76,14 @@ class PropagatedPath:
 
 def propagate(vehicle, atmosphere, t0, s0, altitude0, speed0, gamma0, roll_rate0,
               spin='constant_p_over_v', until_altitude=120000.0, dh=1000.0, ds_max=5000.0,
-              max_points=2000):
+              max_points=2000, pause=None):
     """
     Fly the coast from (t0, s0, altitude0, speed0, gamma0) to its end; PropagatedPath.
 
     End: apogee (gamma = 0, when climbing), `until_altitude` (climbing), the ground
     (h = 0, when descending), the speed MIN_SPEED, or `max_points` steps ('max_points').
     The roll rate follows `spin`: p/V held ('constant_p_over_v') or p held.
+    pause: called every PAUSE_EVERY steps (a worker thread gives the GIL away there).
     """
     if spin not in SPIN_MODELS:
         raise ValueError(f'spin: {spin!r} is not one of {", ".join(SPIN_MODELS)}')
@@ -129,7 +131,9 @@ def propagate(vehicle, atmosphere, t0, s0, altitude0, speed0, gamma0, roll_rate0
     if climbing and altitude0 >= until_altitude:
         reason = 'until_altitude'
     else:
-        for _ in range(max_points):
+        for n in range(max_points):
+            if pause is not None and n % PAUSE_EVERY == PAUSE_EVERY - 1:
+                pause()
             ds = min(ds_max, dh / max(abs(sin(y[3])), 0.05))
             y1 = step(y, ds)
             hit = [(name, f) for name, f in events if f(y1) <= 0.0]
@@ -235,6 +239,10 @@ def first_crossing_log(s, rho, rho_cr):
     return float(s[i] + f * (s[i + 1] - s[i])), i, f
 
 
+def _no_pause():
+    pass
+
+
 def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
     """Return the regime `distance` metres of path beyond a crossing (or at the end)."""
     j = min(int(np.searchsorted(s, s_cross + distance)), len(s) - 1)
@@ -242,18 +250,23 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
 
 
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
-             until_altitude=120000.0, dh=1000.0, printed=False):
+             until_altitude=120000.0, dh=1000.0, printed=False, pause=None):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
     state: (t, s, altitude, speed, gamma, roll_rate) (StreamingPredictor.state());
     arms: ((m_n, dm_n/dS), (m_p, dm_p/dS)) (StreamingPredictor.arms()); rho_max: the
     densest air met so far (kg/m^3), for the choice of the physical critical root.
+    pause: called between stages and every few RK4 steps (see `propagate`).
     """
+    pause = pause or _no_pause
     t0, s0, h0, v0, g0, p0 = state
-    path = propagate(vehicle, atmosphere, t0, s0, h0, v0, g0, p0, spin, until_altitude, dh)
+    path = propagate(vehicle, atmosphere, t0, s0, h0, v0, g0, p0, spin, until_altitude, dh,
+                     pause=pause)
+    pause()
     c = coefficients_from_state(vehicle, atmosphere, path.s, path.time, path.altitude,
                                 path.speed, path.gamma, path.roll_rate)
+    pause()
     (m_n, dm_n), (m_p, dm_p) = arms
     if len(path.s) >= 2:
         r = wkb.evaluate(c, m_n + m_p, dm_n + dm_p, motion=False, printed=printed)
@@ -264,6 +277,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
         upper = np.array([abs(m_n) + abs(m_p)])
         lower = np.array([abs(abs(m_n) - abs(m_p))])
         regime, delta_max = np.array(['convergent']), 0.0
+    pause()
     rho_top = max(float(rho_max), float(np.max(c.density)))
     rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=rho_top,
                                     printed=printed)
