@@ -18,6 +18,12 @@ frame = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/', max_size=13)
 stamp = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
 
 
+def _dec(name, msg):
+    pkg = {'Float64': 'std_msgs', 'NavSatFix': 'sensor_msgs', 'Imu': 'sensor_msgs'}.get(
+        name, 'geometry_msgs')
+    return flight_io.decode(f'{pkg}/msg/{name}', serialize_message(msg))
+
+
 def _header(msg, t, frame_id):
     msg.header.stamp.sec, msg.header.stamp.nanosec = t
     msg.header.frame_id = frame_id
@@ -31,28 +37,28 @@ def test_decoders_match_rclpy_layouts(x, y, z, t, frame_id):
     v3 = Vector3Stamped()
     ts = _header(v3, t, frame_id)
     v3.vector.x, v3.vector.y, v3.vector.z = x, y, z
-    assert flight_io._vector3_stamped(serialize_message(v3)) == (ts, (x, y, z))
+    assert _dec('Vector3Stamped', v3) == (ts, (x, y, z))
     tw = TwistStamped()
     _header(tw, t, frame_id)
     tw.twist.linear.x, tw.twist.linear.y, tw.twist.linear.z = x, y, z
     tw.twist.angular.x = 1.5
-    assert flight_io._vector3_stamped(serialize_message(tw)) == (ts, (x, y, z))
+    assert _dec('TwistStamped', tw) == (ts, (x, y, z))
     nav = NavSatFix()
     _header(nav, t, frame_id)
     nav.status.status, nav.status.service = -1, 3
     nav.latitude, nav.longitude, nav.altitude = y, z, x
-    assert flight_io._navsatfix_altitude(serialize_message(nav)) == (ts, (x,))
+    assert _dec('NavSatFix', nav) == (ts, (x,))
     pt = PointStamped()
     _header(pt, t, frame_id)
     pt.point.x, pt.point.y, pt.point.z = y, y, x
-    assert flight_io._point_stamped_z(serialize_message(pt)) == (ts, (x,))
+    assert _dec('PointStamped', pt) == (ts, (x,))
     imu = Imu()
     _header(imu, t, frame_id)
     imu.orientation.w = 0.5
     imu.orientation_covariance[8] = 7.0
     imu.angular_velocity.x, imu.angular_velocity.y = x, y
-    assert flight_io._imu_roll(serialize_message(imu)) == (ts, (x,))
-    assert flight_io._float64(serialize_message(Float64(data=x))) == (None, (x,))
+    assert _dec('Imu', imu) == (ts, (x,))
+    assert _dec('Float64', Float64(data=x)) == (None, (x,))
 
 
 @settings(max_examples=60, deadline=None)
@@ -104,6 +110,36 @@ def test_unsupported_type_is_refused(tmp_path):
     rec.close()
     with pytest.raises(InputError, match='std_msgs/msg/String'):
         flight_io.read_flight(tmp_path / 'x.mcap')
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.tuples(finite, finite, finite), min_size=1, max_size=20), frame)
+def test_bulk_decode_equals_scalar_decode(rows, frame_id):
+    """The numpy group decoder reads exactly what the scalar decoder reads."""
+    for type_name, cls in (('geometry_msgs/msg/TwistStamped', TwistStamped),
+                           ('sensor_msgs/msg/Imu', Imu), ('sensor_msgs/msg/NavSatFix',
+                                                          NavSatFix),
+                           ('geometry_msgs/msg/PointStamped', PointStamped)):
+        blobs = []
+        for i, (x, y, z) in enumerate(rows):
+            m = cls()
+            m.header.stamp.sec = i
+            m.header.frame_id = frame_id
+            if cls is TwistStamped:
+                m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = x, y, z
+            elif cls is Imu:
+                m.angular_velocity.x = x
+            elif cls is NavSatFix:
+                m.altitude = x
+            else:
+                m.point.z = x
+            blobs.append(serialize_message(m))
+        width = 3 if cls is TwistStamped else 1
+        t, vals = flight_io._bulk_decode(type_name, blobs, np.zeros(len(blobs), np.int64),
+                                         width)
+        for i, b in enumerate(blobs):
+            ts, v = flight_io.decode(type_name, b)
+            assert t[i] == ts and tuple(vals[i]) == v[:width]
 
 
 def test_records_are_in_time_order():

@@ -102,3 +102,15 @@ def test_without_measurement_uses_initial_disturbance(case, clean_flight):
     assert pred.upper[0] == pytest.approx(math.radians(2.0), rel=0.01)
     m = flight_metrics(series, pred)
     assert m['coverage'] is None and 'no yaw_measured' in m['note']
+
+
+def test_local_peak_equals_brute_force():
+    from yaw_predictor.replay.offline import local_peak
+    rng = np.random.default_rng(1)
+    t = np.sort(rng.random(2000)) * 100
+    x = rng.random(2000)
+    period = rng.random(2000) * 5 + 0.01
+    lo = np.searchsorted(t, t - 0.5 * period, 'left')
+    hi = np.searchsorted(t, t + 0.5 * period, 'right')
+    ref = np.array([x[a:b].max() for a, b in zip(lo, hi)])
+    np.testing.assert_array_equal(local_peak(t, x, period), ref)

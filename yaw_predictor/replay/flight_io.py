@@ -3,10 +3,10 @@
 """
 Flights as MCAP files: write a sample series as the node's input topics, read one back.
 
-Reading decodes the few input message types with fixed CDR layouts by offset
-(struct), about a microsecond a message, since replay must run hundreds of times
-faster than real time; any other type is refused with a message naming it. The
-decoders are checked against rclpy's deserializer in test/test_flight_io.py.
+Reading decodes the few input message types by their CDR field offsets (LAYOUTS),
+in bulk with numpy for each group of same-size messages, since replay must run
+hundreds of times faster than real time; any other type is refused with a message
+naming it. The offsets are checked against rclpy's serializer in test/test_flight_io.py.
 
 Times: a sample's time is its header stamp where the type has one, else the
 message's log time (std_msgs/Float64 carries no stamp). Series times are in seconds
@@ -28,57 +28,87 @@ _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 
 
-def _after_header(data):
-    """Return (stamp_s, payload offset just after std_msgs/Header) of a CDR message."""
-    sec, nsec = _STAMP.unpack_from(data, 4)
-    n, = _U32.unpack_from(data, 12)
-    return sec + nsec * 1e-9, 16 + n   # 4-byte encapsulation + stamp + length + chars
-
-
 def _align8(off):
     # CDR aligns relative to the payload, which starts after the 4-byte encapsulation.
     return 4 + ((off - 4 + 7) & ~7)
 
 
-def _float64(data):
-    return None, (_D.unpack_from(data, 4)[0],)
+def _after_header(flen):
+    """Byte offset just after a std_msgs/Header whose frame_id has flen bytes (with NUL)."""
+    return 16 + flen   # 4-byte encapsulation + stamp (8) + length (4) + chars
 
 
-def _vector3_stamped(data):
-    t, off = _after_header(data)
-    return t, _3D.unpack_from(data, _align8(off))
+def _vector3_fields(flen):
+    o = _align8(_after_header(flen))
+    return [o, o + 8, o + 16]
 
 
-def _navsatfix_altitude(data):
-    t, off = _after_header(data)
-    off += 1                             # NavSatStatus.status int8
-    off = 4 + ((off - 4 + 1) & ~1) + 2   # service uint16, 2-aligned
-    off = _align8(off) + 16              # latitude, longitude
-    return t, (_D.unpack_from(data, off)[0],)
+def _point_z_field(flen):
+    return [_align8(_after_header(flen)) + 16]
 
 
-def _point_stamped_z(data):
-    t, off = _after_header(data)
-    return t, (_3D.unpack_from(data, _align8(off))[2],)
+def _navsatfix_altitude_field(flen):
+    off = _after_header(flen) + 1          # NavSatStatus.status int8
+    off = 4 + ((off - 4 + 1) & ~1) + 2     # service uint16, 2-aligned
+    return [_align8(off) + 16]             # after latitude, longitude
 
 
-def _imu_roll(data):
-    t, off = _after_header(data)
-    off = _align8(off) + 32 + 72         # orientation quaternion + covariance[9]
-    return t, (_D.unpack_from(data, off)[0],)
+def _imu_roll_field(flen):
+    return [_align8(_after_header(flen)) + 32 + 72]   # quaternion + covariance[9]
 
 
-# topic key -> {ROS type: decoder(cdr) -> (stamp_s or None, values tuple)}
+# ROS type -> offsets(frame_id length) of the float64 fields read; None: no Header.
+LAYOUTS = {
+    'std_msgs/msg/Float64': None,
+    'geometry_msgs/msg/Vector3Stamped': _vector3_fields,
+    'geometry_msgs/msg/TwistStamped': _vector3_fields,    # twist.linear comes first
+    'geometry_msgs/msg/PointStamped': _point_z_field,
+    'sensor_msgs/msg/NavSatFix': _navsatfix_altitude_field,
+    'sensor_msgs/msg/Imu': _imu_roll_field,
+}
+# topic key -> the ROS types accepted for it
 DECODERS = {
-    'altitude': {'std_msgs/msg/Float64': _float64,
-                 'sensor_msgs/msg/NavSatFix': _navsatfix_altitude,
-                 'geometry_msgs/msg/PointStamped': _point_stamped_z},
-    'velocity': {'geometry_msgs/msg/Vector3Stamped': _vector3_stamped,
-                 'geometry_msgs/msg/TwistStamped': _vector3_stamped},  # linear comes first
-    'roll_rate': {'std_msgs/msg/Float64': _float64, 'sensor_msgs/msg/Imu': _imu_roll},
-    'yaw_measured': {'geometry_msgs/msg/Vector3Stamped': _vector3_stamped},
+    'altitude': ('std_msgs/msg/Float64', 'sensor_msgs/msg/NavSatFix',
+                 'geometry_msgs/msg/PointStamped'),
+    'velocity': ('geometry_msgs/msg/Vector3Stamped', 'geometry_msgs/msg/TwistStamped'),
+    'roll_rate': ('std_msgs/msg/Float64', 'sensor_msgs/msg/Imu'),
+    'yaw_measured': ('geometry_msgs/msg/Vector3Stamped',),
 }
 WIDTH = {'altitude': 1, 'velocity': 3, 'roll_rate': 1, 'yaw_measured': 2}
+
+
+def decode(type_name, data):
+    """Return (stamp in s or None, float64 fields) of one CDR message of a LAYOUTS type."""
+    fields = LAYOUTS[type_name]
+    if fields is None:
+        return None, (_D.unpack_from(data, 4)[0],)
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    flen, = _U32.unpack_from(data, 12)
+    return sec + nsec * 1e-9, tuple(_D.unpack_from(data, o)[0] for o in fields(flen))
+
+
+def _bulk_decode(type_name, blobs, log_ns, width):
+    """
+    Decode many same-size messages of one type at once with numpy, or return None.
+
+    Where their frame_id lengths agree too (the usual case), every field sits at the same
+    offset in all of them and is read as one strided float64 column.
+    """
+    n, size = len(blobs), len(blobs[0])
+    raw = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(n, size)
+    fields = LAYOUTS[type_name]
+    if fields is None:
+        return log_ns * 1e-9, raw[:, 4:12].copy().view('<f8')
+    flen = raw[:, 12:16].copy().view('<u4')[:, 0]
+    if not np.all(flen == flen[0]):
+        return None
+    offs = fields(int(flen[0]))[:width]
+    if offs[-1] + 8 > size:
+        return None
+    cols = [raw[:, o:o + 8].copy().view('<f8')[:, 0] for o in offs]
+    sec = raw[:, 4:8].copy().view('<i4')[:, 0]
+    nsec = raw[:, 8:12].copy().view('<u4')[:, 0]
+    return sec + nsec * 1e-9, np.stack(cols, axis=1)
 
 
 def read_flight(path, remap=None, progress=None):
@@ -87,7 +117,8 @@ def read_flight(path, remap=None, progress=None):
 
     Topics are matched by name after `remap` ({from: to} or ['from:=to']): '/altitude'
     (or 'altitude') etc. A truncated or damaged file is read up to the damage; the
-    report says what happened.
+    report says what happened. Messages are grouped by type and size and decoded in
+    bulk (numpy); a group that does not share one layout is decoded message by message.
     """
     from ..recording.reader import FlightReader
 
@@ -95,35 +126,52 @@ def read_flight(path, remap=None, progress=None):
     for key, name in TOPIC_NAMES.items():
         by_name[name] = key
         by_name[name.lstrip('/')] = key
-    times = {k: [] for k in TOPIC_NAMES}
-    values = {k: [] for k in TOPIC_NAMES}
-    decoders = {}
+    groups = {}
     with FlightReader(path, remap=remap) as reader:
         total = reader.report.messages_in_summary or 0
         for i, m in enumerate(reader.messages()):
             key = by_name.get(m.topic)
             if key is None:
                 continue
-            dec = decoders.get((key, m.type_name))
-            if dec is None:
-                dec = DECODERS[key].get(m.type_name)
-                if dec is None:
+            g = groups.get((key, m.type_name, len(m.data)))
+            if g is None:
+                if m.type_name not in DECODERS[key]:
                     raise InputError(f'{m.topic}: message type {m.type_name} is not supported '
                                      f'for {key} (supported: '
                                      f'{", ".join(DECODERS[key])})')
-                decoders[(key, m.type_name)] = dec
-            try:
-                t, v = dec(m.data)
-            except struct.error:
-                continue   # a short message: skip it, as the node would
-            times[key].append(m.log_time_ns * 1e-9 if t is None else t)
-            values[key].append(v[:WIDTH[key]])
-            if progress is not None and i % 50000 == 0:
+                g = groups[(key, m.type_name, len(m.data))] = ([], [])
+            g[0].append(m.data)
+            g[1].append(m.log_time_ns)
+            if progress is not None and i % 100000 == 0:
                 progress(i, total)
         report = reader.report
-    series = {k: TopicSeries(time=np.asarray(times[k], float),
-                             values=np.asarray(values[k], float).reshape(-1, WIDTH[k]))
-              for k in TOPIC_NAMES if times[k]}
+    times = {k: [] for k in TOPIC_NAMES}
+    values = {k: [] for k in TOPIC_NAMES}
+    for (key, type_name, _), (blobs, log_ns) in groups.items():
+        log_ns = np.asarray(log_ns, dtype=np.int64)
+        out = _bulk_decode(type_name, blobs, log_ns, WIDTH[key]) \
+            if len(blobs[0]) >= 16 else None
+        if out is None:
+            t_list, v_list = [], []
+            for data, ln in zip(blobs, log_ns.tolist()):
+                try:
+                    t, v = decode(type_name, data)
+                except struct.error:
+                    continue   # a short message: skipped, as the node would
+                t_list.append(ln * 1e-9 if t is None else t)
+                v_list.append(v[:WIDTH[key]])
+            out = (np.asarray(t_list, float),
+                   np.asarray(v_list, float).reshape(-1, WIDTH[key]))
+        times[key].append(out[0])
+        values[key].append(out[1])
+    series = {}
+    for k in TOPIC_NAMES:
+        if not times[k]:
+            continue
+        t = np.concatenate(times[k])
+        v = np.concatenate(values[k])
+        order = np.argsort(t, kind='stable')
+        series[k] = TopicSeries(time=t[order], values=v[order])
     return series, report
 
 

@@ -154,12 +154,29 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
 
 
 def local_peak(t, x, period):
-    """Max of x over [t - P/2, t + P/2] at each sample, P = period(t) in s."""
+    """
+    Max of x over [t - P/2, t + P/2] at each sample, P = period(t) in s.
+
+    Range-maximum queries on a sparse table (max over 2^k samples from each start),
+    vectorised: O(n log n) with no Python loop over the samples.
+    """
+    x = np.asarray(x, dtype=float)
+    n = len(x)
     lo = np.searchsorted(t, t - 0.5 * period, side='left')
-    hi = np.searchsorted(t, t + 0.5 * period, side='right')
-    out = np.empty_like(x)
-    for i in range(len(x)):
-        out[i] = x[lo[i]:hi[i]].max()
+    hi = np.searchsorted(t, t + 0.5 * period, side='right')   # exclusive, > lo
+    table = [x]
+    span = 1
+    while 2 * span <= n:
+        prev = table[-1]
+        table.append(np.maximum(prev[:n - 2 * span + 1], prev[span:span + n - 2 * span + 1]))
+        span *= 2
+    width = np.maximum(hi - lo, 1)
+    k = np.floor(np.log2(width)).astype(int)
+    out = np.empty(n)
+    for level in np.unique(k):
+        sel = k == level
+        row = table[level]
+        out[sel] = np.maximum(row[lo[sel]], row[hi[sel] - (1 << level)])
     return out
 
 
