@@ -95,3 +95,17 @@ def test_bad_replay_input_exits_2_with_one_line(flight, tmp_path, args, word):
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if not ln.startswith('reading')]
     assert len(lines) == 1 and word in lines[0] and 'Traceback' not in p.stderr
+
+
+def test_identify_cli(flight, tmp_path):
+    """identify recovers the simulator's M within a few of its sigmas and writes a vehicle."""
+    from yaw_predictor.physics.vehicle import load_vehicle
+    p = run('identify', flight, '-o', tmp_path, '--fit', 'D,M', '--window', '0:20')
+    m = json.loads((tmp_path / 'identify.json').read_text())
+    assert m['fitted'] == ['D', 'M'] and 'residual rms' in p.stdout
+    assert abs(m['values']['M'] - m['prior']['M']) <= 5 * m['sigma']['M'] + 1e-3 * abs(
+        m['prior']['M'])
+    load_vehicle(tmp_path / 'vehicle_identified.yaml')   # a valid vehicle file
+    assert (tmp_path / 'identify.png').stat().st_size > 0
+    bad = run('identify', flight, '-o', tmp_path, '--fit', 'D,X', check=False)
+    assert bad.returncode == 2 and 'D,M,T' in bad.stderr

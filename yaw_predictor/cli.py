@@ -216,6 +216,59 @@ def build_parser():
     return p
 
 
+def cmd_identify(args):
+    import json
+
+    import yaml
+
+    from .identify import identify, plot
+    from .physics.vehicle import default_vehicle_path, load_vehicle
+    from .recording.reader import RecordingOpenError
+    from .replay.flight_io import read_flight
+    from .simulation import SimulatedFlight
+
+    vehicle = load_vehicle(Path(args.vehicle) if args.vehicle else default_vehicle_path())
+    window = None
+    if args.window:
+        try:
+            window = tuple(float(x) for x in args.window.split(':'))
+            assert len(window) == 2 and window[1] > window[0]
+        except (ValueError, AssertionError):
+            raise InputError(f'--window: expected T0:T1 in s with T1 > T0, got '
+                             f'{args.window!r}') from None
+    try:
+        series, report = read_flight(args.flight, remap=args.remap)
+    except RecordingOpenError as e:
+        raise InputError(str(e)) from None
+    t_first = min(ser.time[0] for ser in series.values()) if series else 0.0
+    if window is not None:
+        window = (t_first + window[0], t_first + window[1])
+    flight = SimulatedFlight(series=series, config=None, duration_s=0.0, truth_time=None,
+                             truth_xi=None)
+    res = identify(flight, vehicle, fit=tuple(x.strip() for x in args.fit.split(',') if x),
+                   window=window,
+                   gravity=None if args.gravity == 'none' else args.gravity)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'identify.json').write_text(json.dumps(res.summary(), indent=2, default=float))
+    (out / 'vehicle_identified.yaml').write_text(yaml.safe_dump(res.vehicle_mapping(),
+                                                                sort_keys=False))
+    plot(res, out / 'identify.png')
+    if not args.quiet:
+        print(f'identify: {res.samples} samples, {res.cycles:.1f} cycles, reference Mach '
+              f'{res.reference_mach:.2f}; {report.message}')
+        print(f'{"":3s} {"fitted":>12s} {"1-sigma":>10s} {"prior":>12s}  unit')
+        from .identify import UNITS
+        for n in res.names:
+            print(f'{n:3s} {res.values[n]:12.5g} {res.sigma[n]:10.3g} {res.prior[n]:12.5g}  '
+                  f'{UNITS[n]}')
+        print(f'residual rms {res.residual_rms:.3g} rad (noise {res.noise_rms:.3g} rad)'
+              + (f'; {res.note}' if res.note else ''))
+        print(f'wrote {out / "vehicle_identified.yaml"}, {out / "identify.json"}, '
+              f'{out / "identify.png"}')
+    return 0
+
+
 def cmd_demo(args):
     from .demo import run_demo
     if not args.rate > 0:
@@ -254,6 +307,22 @@ def _add_simulate_replay(sub):
     rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
     rp.add_argument('-q', '--quiet', action='store_true')
     rp.set_defaults(func=cmd_replay)
+    idp = sub.add_parser('identify', help='fit D, M, T (and mode amplitudes) of the WKB '
+                         "motion to a recorded flight's measured yaw")
+    idp.add_argument('flight', help='flight MCAP with yaw_measured')
+    idp.add_argument('--vehicle', help='prior vehicle YAML (default: the embedded vehicle)')
+    idp.add_argument('--fit', default='D,M,T', help='parameters to fit, a subset of D,M,T '
+                     '(default: %(default)s)')
+    idp.add_argument('--window', metavar='T0:T1', help='fit only this window, s after the '
+                     'first sample')
+    idp.add_argument('--gravity', choices=('none', 'inverse-square'), default='none',
+                     help="add gravity's share of V'/V to the damping (for real coasts; "
+                     'the built-in simulator flies Eq. 3 without it)')
+    idp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO')
+    idp.add_argument('-o', '--output', default='out/identify', help='directory for '
+                     'vehicle_identified.yaml, identify.json, identify.png')
+    idp.add_argument('-q', '--quiet', action='store_true')
+    idp.set_defaults(func=cmd_identify)
     dm = sub.add_parser('demo', help='the embedded default end to end: node + simulator '
                         'over DDS, live view, recording, replay report')
     dm.add_argument('-o', '--output', default='out/demo', help='directory for the '
