@@ -505,6 +505,14 @@ class PredictorNode(Node):
         if self.last_estimate is None or p.estimate is None or self._stale_inputs:
             return
         c = self.config
+        if self._worker_mode == 'process' and not self._worker.alive():
+            # E.g. a script on stdin cannot be re-imported by multiprocessing's spawn.
+            self.get_logger().error('the forecast process has died: forecasting on a '
+                                    'worker thread instead')
+            self._stop_worker()
+            self._worker = _ForecastWorker(self._run_forecast, self.get_logger())
+            self._worker.start()
+            self._worker_mode = 'thread'
         if self._worker_mode == 'process':
             self._worker.submit(self.vehicle, params.atmosphere_mapping(c),
                                 self.last_stamp_ns, p.state(), p.arms(), p.rho_max,
