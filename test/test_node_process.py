@@ -119,7 +119,7 @@ def _exercise(exe, env, sig):
             pr.publish(Float64(data=18.85))
             pv.publish(v)
             ex.spin_once(timeout_sec=0.02)
-        end = time.monotonic() + 10.0
+        end = time.monotonic() + 30.0   # generous: a loaded CI machine
         while (len(got) < 20 or not forecasts) and time.monotonic() < end:
             if len(got) >= 20:   # keep the inputs fresh until the forecast comes
                 v.header.stamp = node.get_clock().now().to_msg()
