@@ -182,11 +182,12 @@ def all_finite(msgs):
                and math.isfinite(m.vector.z) for m in msgs)
 
 
-def fly(rig, flight, start, stop, step=1):
+def fly(rig, flight, start, stop, step=1, settle=True):
     for i in range(start, stop, step):
         rig.tick(flight, i)
-    rig.spin_until(lambda: rig.node.last_estimate is not None
-                   and rig.node.last_stamp_ns == rig.t_ns)
+    if settle:   # the update of the last tick is out
+        rig.spin_until(lambda: rig.node.last_estimate is not None
+                       and rig.node.last_stamp_ns == rig.t_ns)
     rig.drain()
 
 
@@ -471,3 +472,21 @@ def test_yaw_measured_refits_the_modes(rig, flight25):
     assert node.predictor.fit_source == 'measured'
     assert values(node.diagnose())['fit source'] == 'measured'
     assert node.last_estimate.upper < 0.01   # fitted to 1 mrad, not the initial 2 deg
+
+
+@pytest.mark.parametrize('rig', [(('update_rate', 5.0),)], indirect=True)
+def test_update_rate_decouples_updates_from_inputs(rig, flight25):
+    """update_rate > 0: a timer (node clock) updates from the latest of each input."""
+    fly(rig, flight25, 0, 50, settle=False)   # 2 s of sim time at 25 Hz
+    node = rig.node
+    assert 8 <= node.published <= 12   # 5 Hz, not 25 Hz
+    assert node.inputs_merged == 0
+    # Each output is stamped with the newest input it used: a tick's velocity stamp.
+    tick_ns = {ns_of(t) + 1_000_000_000 for t in flight25.t[:50]}
+    assert all(b.header.stamp.sec * 10**9 + b.header.stamp.nanosec in tick_ns
+               for b in rig.bounds)
+    (res,) = node.set_parameters([Parameter('update_rate', value=0.0)])
+    assert res.successful and node._update_timer is None
+    n = node.published
+    fly(rig, flight25, 50, 60)
+    assert node.published >= n + 10
