@@ -98,7 +98,7 @@ def test_bad_replay_input_exits_2_with_one_line(flight, tmp_path, args, word):
 
 
 def test_identify_cli(flight, tmp_path):
-    """identify recovers the simulator's M within a few of its sigmas and writes a vehicle."""
+    """The identify command recovers the M of the simulator and writes a vehicle file."""
     from yaw_predictor.physics.vehicle import load_vehicle
     p = run('identify', flight, '-o', tmp_path, '--fit', 'D,M', '--window', '0:20')
     m = json.loads((tmp_path / 'identify.json').read_text())
