@@ -39,13 +39,14 @@ callback, a refused value keeps the old one, and accepted ones apply at once: a 
 vehicle file or atmosphere re-builds the prediction over the flown path, a new
 `*_msg_type` re-creates that subscription, new rates re-create their timers.
 
-Recording hook (the MCAP recorder is a separate component): set the module attribute
-RECORDER_FACTORY to a callable (node, path) -> tap; when record_path is non-empty the
-node calls it and adds the tap. Any object can also be added with `add_tap(tap)`.
-A tap has on_message(direction, topic, type_name, msg, time_ns) -- direction 'in'
-for every received input (before validation, time_ns its receive time on the node
-clock) and 'out' for every published output (time_ns the output stamp) -- and
-close(). Taps are called in the executor thread (the forecast from its worker).
+Recording hook: when record_path is non-empty the node calls the module attribute
+RECORDER_FACTORY(node, path) -> tap (by default the MCAP tap of
+yaw_predictor.recording.node_tap) and adds the tap; any other object can be added
+with `add_tap(tap)`. A tap has on_message(direction, topic, type_name, msg, time_ns)
+-- direction 'in' for every received input (before validation, time_ns its receive
+time on the node clock) and 'out' for every published output (time_ns the output
+stamp) -- and close(). Taps are called in the executor thread, except for ~/forecast,
+which is published (and tapped) from the thread that finished the forecast.
 """
 
 from functools import partial
