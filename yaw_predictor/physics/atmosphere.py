@@ -83,34 +83,38 @@ class ExponentialAtmosphere:
         return self.scale_height * np.log(self.rho0 / np.asarray(rho, dtype=float))
 
 
-class US76Atmosphere:
-    """US Standard Atmosphere 1976, -5 km to 1000 km (see the module docstring)."""
+def smoothed_log_density(h, rho, sigma=SMOOTHING_SIGMA_M):
+    """
+    Return (ln rho, d ln rho/dh) on the grid h with the slope smoothed (Gaussian, sigma m).
 
-    name = 'us76'
+    ln rho is re-integrated from the smoothed slope, so the two stay consistent and the
+    kinks of a layered model (lapse-rate changes) are rounded over about sigma.
+    """
+    step = float(h[1] - h[0])
+    ln = np.log(rho)
+    slope = gaussian_filter1d(np.gradient(ln, h), sigma / step, mode='nearest')
+    return ln[0] + cumulative_trapezoid(slope, h, initial=0.0), slope
 
-    def __init__(self):
-        import ambiance  # imported here: only this model needs it
 
-        low = np.arange(US76_FLOOR_M, 81000.0 + 1.0, 10.0)
-        amb = ambiance.Atmosphere(low)
-        ln_low = np.log(amb.density)
-        slope_low = gaussian_filter1d(np.gradient(ln_low, low), SMOOTHING_SIGMA_M / 10.0,
-                                      mode='nearest')
-        ln_low = ln_low[0] + cumulative_trapezoid(slope_low, low, initial=0.0)
-        a_low = amb.speed_of_sound
-        # Knots for the upper part: ambiance's last few kilometres join the US76 table.
-        knot_h = np.concatenate([low[-1101::100], _US76_UPPER[:, 0]])
-        knot_ln = np.concatenate([ln_low[-1101::100], np.log(_US76_UPPER[:, 1])])
-        upper = PchipInterpolator(knot_h, knot_ln)
-        high = np.arange(81100.0, US76_TOP_M + 1.0, 100.0)
-        self._h = np.concatenate([low, high])
-        self._ln_rho = np.concatenate([ln_low, upper(high)])
-        self._slope = np.concatenate([slope_low, upper(high, 1)])
-        self._a = np.concatenate([a_low, np.full(high.shape, a_low[-1])])
+class TabulatedAtmosphere:
+    """
+    An atmosphere given as tables over altitude, evaluated by linear interpolation.
+
+    h (m, increasing), ln_rho, slope = d ln rho/dh (1/m), a = speed of sound (m/s).
+    Outside the table, values are held at its ends.
+    """
+
+    name = 'tabulated'
+
+    def __init__(self, h, ln_rho, slope, a):
+        self._h = np.asarray(h, float)
+        self._ln_rho = np.asarray(ln_rho, float)
+        self._slope = np.asarray(slope, float)
+        self._a = np.asarray(a, float)
         self._curv = np.gradient(self._slope, self._h)
 
     def density(self, h):
-        """Density (kg/m^3) at altitude h (m); held at the table ends outside -5..1000 km."""
+        """Density (kg/m^3) at altitude h (m)."""
         return np.exp(np.interp(h, self._h, self._ln_rho))
 
     def log_density_slope(self, h):
@@ -118,7 +122,7 @@ class US76Atmosphere:
         return np.interp(h, self._h, self._slope)
 
     def log_density_curvature(self, h):
-        """d^2(ln rho)/dh^2 (1/m^2), from the smoothed slope table."""
+        """d^2(ln rho)/dh^2 (1/m^2), from the slope table."""
         return np.interp(h, self._h, self._curv)
 
     def speed_of_sound(self, h):
@@ -129,6 +133,29 @@ class US76Atmosphere:
         """Altitude (m) where the density is `rho`; NaN outside the table's range."""
         x = -np.log(np.asarray(rho, dtype=float))
         return np.interp(x, -self._ln_rho, self._h, left=np.nan, right=np.nan)
+
+
+class US76Atmosphere(TabulatedAtmosphere):
+    """US Standard Atmosphere 1976, -5 km to 1000 km (see the module docstring)."""
+
+    name = 'us76'
+
+    def __init__(self):
+        import ambiance  # imported here: only this model needs it
+
+        low = np.arange(US76_FLOOR_M, 81000.0 + 1.0, 10.0)
+        amb = ambiance.Atmosphere(low)
+        ln_low, slope_low = smoothed_log_density(low, amb.density)
+        a_low = amb.speed_of_sound
+        # Knots for the upper part: ambiance's last few kilometres join the US76 table.
+        knot_h = np.concatenate([low[-1101::100], _US76_UPPER[:, 0]])
+        knot_ln = np.concatenate([ln_low[-1101::100], np.log(_US76_UPPER[:, 1])])
+        upper = PchipInterpolator(knot_h, knot_ln)
+        high = np.arange(81100.0, US76_TOP_M + 1.0, 100.0)
+        super().__init__(np.concatenate([low, high]),
+                         np.concatenate([ln_low, upper(high)]),
+                         np.concatenate([slope_low, upper(high, 1)]),
+                         np.concatenate([a_low, np.full(high.shape, a_low[-1])]))
 
 
 _US76 = None

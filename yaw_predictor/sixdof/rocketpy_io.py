@@ -50,6 +50,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .frames import nonrolling_yaw, normalise_quaternions, total_angle_of_attack
+from ..physics.atmosphere import smoothed_log_density, TabulatedAtmosphere
 from ..simulation import DEFAULT_RATES_HZ, SimulatedFlight, SimulationConfig, TopicSeries
 
 # Mach grid of the converted tables: RocketPy's fin slope has kinks at 0.8 and 1.1
@@ -220,7 +221,7 @@ def flight_from_rocketpy(flight, config=None, t_start=None, t_end=None):
                            truth_time=truth_t, truth_xi=truth_xi)
 
 
-class EnvironmentAtmosphere:
+class EnvironmentAtmosphere(TabulatedAtmosphere):
     """
     A RocketPy Environment's density and speed of sound as a yaw_predictor atmosphere.
 
@@ -233,33 +234,10 @@ class EnvironmentAtmosphere:
     name = 'rocketpy-environment'
 
     def __init__(self, env, top=80000.0, step=10.0, sigma=200.0):
-        from scipy.integrate import cumulative_trapezoid
-        from scipy.ndimage import gaussian_filter1d
-
         h = np.arange(0.0, top + 0.5 * step, step)
         rho = np.array([env.density.get_value_opt(x) for x in h])
         if np.any(rho <= 0):
             raise ValueError(f'environment density not positive up to {top:.0f} m')
-        ln = np.log(rho)
-        slope = gaussian_filter1d(np.gradient(ln, h), sigma / step, mode='nearest')
-        self._h = h
-        self._ln_rho = ln[0] + cumulative_trapezoid(slope, h, initial=0.0)
-        self._slope = slope
-        self._curv = np.gradient(slope, h)
-        self._a = np.array([env.speed_of_sound.get_value_opt(x) for x in h])
-
-    def density(self, h):
-        return np.exp(np.interp(h, self._h, self._ln_rho))
-
-    def log_density_slope(self, h):
-        return np.interp(h, self._h, self._slope)
-
-    def log_density_curvature(self, h):
-        return np.interp(h, self._h, self._curv)
-
-    def speed_of_sound(self, h):
-        return np.interp(h, self._h, self._a)
-
-    def altitude_at_density(self, rho):
-        x = -np.log(np.asarray(rho, dtype=float))
-        return np.interp(x, -self._ln_rho, self._h, left=np.nan, right=np.nan)
+        ln, slope = smoothed_log_density(h, rho, sigma)
+        super().__init__(h, ln, slope,
+                         np.array([env.speed_of_sound.get_value_opt(x) for x in h]))
