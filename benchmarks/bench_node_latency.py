@@ -49,6 +49,7 @@ PHASES = {
     'predictor_thread': ['-p', 'forecast_worker:=thread'],
     'predictor_inline': ['-p', 'forecast_worker:=inline'],
     'predictor_noforecast': ['-p', 'forecast_rate:=0.0'],
+    'predictor_nofreeze': 'env:YAW_PREDICTOR_NO_GC_FREEZE',
 }
 
 
@@ -229,16 +230,21 @@ def run_phase(name, args, tmp):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
 
-    if PHASES[name] is None:
+    env = dict(os.environ)
+    extra = PHASES[name]
+    if isinstance(extra, str):   # 'env:NAME': the default node with NAME=1
+        env[extra[4:]] = '1'
+        extra = []
+    if extra is None:
         cmd = [sys.executable, __file__, '--role', 'echo']
         out_topic = '/echo_out'
     else:
         cmd = [str(REPO / '.venv' / 'bin' / 'yaw_predictor_node')] + PREDICTOR_ARGS + \
-            PHASES[name] + args.node_arg
+            extra + args.node_arg
         out_topic = '/yaw_predictor_node/yaw_bounds'
     load0 = _loadavg()
     node_proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                 text=True)
+                                 text=True, env=env)
     ctx = Context()
     rclpy.init(context=ctx)
     rx = rclpy.create_node('bench_receiver', context=ctx)

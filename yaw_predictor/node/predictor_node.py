@@ -50,7 +50,9 @@ which is published (and tapped) from the thread that finished the forecast.
 """
 
 from functools import partial
+import gc
 import math
+import os
 import sys
 import threading
 import time
@@ -726,6 +728,12 @@ def main(args=None):
     status = 0
     try:
         node = PredictorNode()
+        if os.environ.get('YAW_PREDICTOR_NO_GC_FREEZE') is None:
+            # Everything allocated so far (modules, tables) lives as long as the node:
+            # keep it out of the collector's full passes, which otherwise walk it all
+            # (milliseconds) now and then on the input path.
+            gc.collect()
+            gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
