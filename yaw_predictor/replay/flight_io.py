@@ -87,6 +87,17 @@ def decode(type_name, data):
     return sec + nsec * 1e-9, tuple(_D.unpack_from(data, o)[0] for o in fields(flen))
 
 
+def _ns_to_s(ns):
+    """
+    Nanoseconds to seconds as a header stamp is converted (sec + nanosec * 1e-9).
+
+    The same rounding as stamped messages, so that equal instants compare equal
+    (1e12 * 1e-9 is not 1000.0 in floating point).
+    """
+    ns = np.asarray(ns, dtype=np.int64)
+    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
+
+
 def _bulk_decode(type_name, blobs, log_ns, width):
     """
     Decode many same-size messages of one type at once with numpy, or return None.
@@ -98,7 +109,7 @@ def _bulk_decode(type_name, blobs, log_ns, width):
     raw = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(n, size)
     fields = LAYOUTS[type_name]
     if fields is None:
-        return log_ns * 1e-9, raw[:, 4:12].copy().view('<f8')
+        return _ns_to_s(log_ns), raw[:, 4:12].copy().view('<f8')
     flen = raw[:, 12:16].copy().view('<u4')[:, 0]
     if not np.all(flen == flen[0]):
         return None
@@ -158,7 +169,7 @@ def read_flight(path, remap=None, progress=None):
                     t, v = decode(type_name, data)
                 except struct.error:
                     continue   # a short message: skipped, as the node would
-                t_list.append(ln * 1e-9 if t is None else t)
+                t_list.append(float(_ns_to_s(np.int64(ln))) if t is None else t)
                 v_list.append(v[:WIDTH[key]])
             out = (np.asarray(t_list, float),
                    np.asarray(v_list, float).reshape(-1, WIDTH[key]))
