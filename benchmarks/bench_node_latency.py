@@ -9,9 +9,9 @@ One run measures, one after the other and with the same publisher and receiver:
 - `echo`: a minimal rclpy node (SingleThreadedExecutor) that republishes each input's
   header stamp as a Vector3Stamped;
 - `predictor`: yaw_predictor_node (the venv entry point) with the forecast at 10 Hz
-  (in its child process, the default), and any further `--phases` variants
-  (`predictor_thread`, `predictor_inline`: the forecast on a worker thread or in its
-  timer callback; `predictor_noforecast`).
+  (on its worker thread, the default), and any further `--phases` variants
+  (`predictor_process`, `predictor_inline`: the forecast in a child process or in its
+  timer callback; `predictor_noforecast`; `predictor_nofreeze`: without gc.freeze).
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -46,7 +46,7 @@ PREDICTOR_ARGS = ['--ros-args', '-p', 'altitude_msg_type:=geometry_msgs/msg/Poin
 PHASES = {
     'echo': None,
     'predictor': [],
-    'predictor_thread': ['-p', 'forecast_worker:=thread'],
+    'predictor_process': ['-p', 'forecast_worker:=process'],
     'predictor_inline': ['-p', 'forecast_worker:=inline'],
     'predictor_noforecast': ['-p', 'forecast_rate:=0.0'],
     'predictor_nofreeze': 'env:YAW_PREDICTOR_NO_GC_FREEZE',

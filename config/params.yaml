@@ -24,7 +24,7 @@ yaw_predictor_node:
     forecast_spin: constant_p_over_v   # or constant_p
     forecast_until_altitude: 120000.0  # m (or apogee)
     forecast_step: 1000.0       # m of altitude per forecast RK4 step
-    forecast_worker: process    # process | thread | inline: where the forecast runs
+    forecast_worker: thread     # thread | process | inline: where the forecast runs
     derivative_spacing: 50.0    # m of path averaged before differencing
     min_speed: 10.0             # m/s
     delta_warn: 0.1             # WARN above this max WKB error |delta|

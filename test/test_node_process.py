@@ -86,9 +86,10 @@ def _env(extra_pythonpath=None, ament_prefix=None):
     return env
 
 
-def _exercise(exe, env, sig):
+def _exercise(exe, env, sig, worker):
     """Start `exe`, feed it over DDS, check its outputs, stop it with `sig`."""
-    proc = subprocess.Popen([exe, '--ros-args', '-p', 'stale_timeout:=5.0'], env=env,
+    proc = subprocess.Popen([exe, '--ros-args', '-p', 'stale_timeout:=5.0',
+                             '-p', f'forecast_worker:={worker}'], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = Context()
     rclpy.init(context=ctx)
@@ -127,7 +128,7 @@ def _exercise(exe, env, sig):
                 pr.publish(Float64(data=18.85))
                 pv.publish(v)
             ex.spin_once(timeout_sec=0.05)
-        # The forecast comes from the node's forecast process (the default worker).
+        # The forecast comes from the node's forecast process or thread.
         assert forecasts, 'no ~/forecast received'
         assert forecasts[-1].layout.dim[0].size == 4 and len(forecasts[-1].data) > 40
         assert len(got) >= 20, f'{len(got)} ~/yaw_bounds received'
@@ -170,10 +171,10 @@ def test_colcon_build_ros2_run_lookup_and_sigint(colcon_install):
     assert where.startswith(str(site))
     assert (prefix / 'share' / PACKAGE / 'config' / 'params.yaml').is_file()
     assert (prefix / 'share' / PACKAGE / 'package.xml').is_file()
-    _exercise(exe, env, signal.SIGINT)
+    _exercise(exe, env, signal.SIGINT, 'process')   # the child process from an install
 
 
 def test_venv_entry_point_and_sigterm():
     exe = find_executable(PACKAGE, EXECUTABLE, str(VENV))
     assert os.path.realpath(exe) == os.path.realpath(VENV / 'bin' / EXECUTABLE)
-    _exercise(str(VENV / 'bin' / EXECUTABLE), _env(), signal.SIGTERM)
+    _exercise(str(VENV / 'bin' / EXECUTABLE), _env(), signal.SIGTERM, 'thread')

@@ -72,10 +72,11 @@ SPECS = (
          (1000.0, 1.0e6)),
     Spec('forecast_step', 1000.0, 'Forecast resolution: altitude change per RK4 step, m.',
          (50.0, 20000.0)),
-    Spec('forecast_worker', 'process', 'Where the forecast is computed: process (a child '
-         'process: no GIL shared with the input callbacks, the lowest latency), thread (a '
-         'worker thread that yields often) or inline (in the forecast timer callback).',
-         choices=('process', 'thread', 'inline')),
+    Spec('forecast_worker', 'thread', 'Where the forecast is computed: thread (a worker '
+         'thread that hands the GIL over every ~0.1 ms of work), process (a child process: '
+         'no GIL shared, for a machine with a core to spare) or inline (in the forecast '
+         'timer callback, delaying the inputs behind it).',
+         choices=('thread', 'process', 'inline')),
     Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),

@@ -27,12 +27,13 @@ Nothing is published from stale data (an input older than stale_timeout relative
 the newest one) and nothing non-finite is published.
 
 The forecast (physics.forecast, ~3 ms) runs at `forecast_rate` from a timer that only
-snapshots the state; `forecast_worker` says where the work is done: 'process' (the
-default: a child process, forecast_worker.py, so that it never holds this process's
-GIL while an input waits), 'thread' (a worker thread that sleeps briefly every
-~0.1 ms of work to hand the GIL over) or 'inline' (in the timer callback, holding up
-the inputs behind it). Measured p99 latency (benchmarks/bench_node_latency.py) is
-what decided the default.
+snapshots the state; `forecast_worker` says where the work is done: 'thread' (the
+default: a worker thread that sleeps briefly every ~0.1 ms of work to hand the GIL
+over), 'process' (a child process, forecast_worker.py, sharing no GIL: better where a
+core is free, but on the 2-core test machine, with publisher and receiver running too,
+its bursts competed for the cores and the tail was worse) or 'inline' (in the timer
+callback, holding up the inputs behind it: p99.9 of a callback 3.9 ms against 0.8).
+Measured with benchmarks/bench_node_latency.py, which decided the default.
 
 Parameters (params.py; all in config/params.yaml) are validated in the set-parameters
 callback, a refused value keeps the old one, and accepted ones apply at once: a new
