@@ -414,11 +414,13 @@ class PredictorNode(Node):
         if self._taps:
             self._tap('in', self._subs[topic].topic_name, type_name, msg,
                       self.get_clock().now().nanoseconds)
+        received = not ad.has_header or adapters.stamp_ns(msg) == 0
         ns = self._stamp(ad, msg)
         if ns == 0:
             self.waiting_for_clock += 1
             return
-        reason = self.fusion.offer(topic, self._rel(ns), ad.extract(msg))
+        reason = self.fusion.offer(topic, self._rel(ns), ad.extract(msg),
+                                   same_stamp_ok=received)
         if reason is not None:
             self._bad_input(reason)
             return

@@ -672,8 +672,15 @@ class InputFusion:
         self.last_rejection = f'{topic}: {reason}'
         return self.last_rejection
 
-    def offer(self, topic, t, value):
-        """Store a sample; return None if accepted, else the reason it was refused."""
+    def offer(self, topic, t, value, same_stamp_ok=False):
+        """
+        Store a sample; return None if accepted, else the reason it was refused.
+
+        same_stamp_ok: the stamp is a receive time (no header stamp), so a sample with
+        the same stamp as the previous one is a newer reading that arrived within one
+        clock tick (under sim time /clock ticks every 10 ms or so): it replaces the
+        previous value instead of being refused as out of order.
+        """
         if not math.isfinite(t):
             return self._reject(topic, 'non-finite', f'non-finite stamp {t!r}')
         if topic == 'velocity':
@@ -697,7 +704,7 @@ class InputFusion:
             if not math.isfinite(value):
                 return self._reject(topic, 'non-finite', f'non-finite value {value!r}')
         last = self.latest[topic]
-        if last is not None and not t > last[0]:
+        if last is not None and not (t > last[0] or (same_stamp_ok and t == last[0])):
             return self._reject(topic, 'out-of-order', f'out-of-order stamp {t:.9f} s '
                                 f'(previous {last[0]:.9f} s)')
         self.latest[topic] = (t, value)
