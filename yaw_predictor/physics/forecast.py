@@ -228,15 +228,11 @@ class Forecast:
 def first_crossing_log(s, rho, rho_cr):
     """Return (s_cross, i, f) of the first sign change of ln rho - ln rho_cr, or None."""
     with np.errstate(invalid='ignore', divide='ignore'):
-        d = np.log(rho) - np.log(rho_cr)
-    ok = np.isfinite(d)
-    sgn = np.sign(d)
-    change = np.nonzero(ok[:-1] & ok[1:] & (sgn[:-1] != sgn[1:]) & (sgn[:-1] != 0))[0]
-    if len(change) == 0:
+        hit = critical.first_crossing(s, np.log(rho), np.log(rho_cr))
+    if hit is None:
         return None
-    i = int(change[0])
-    f = float(d[i] / (d[i] - d[i + 1]))
-    return float(s[i] + f * (s[i + 1] - s[i])), i, f
+    s_cr, i = hit
+    return float(s_cr), i, float((s_cr - s[i]) / (s[i + 1] - s[i]))
 
 
 def _no_pause():
