@@ -55,7 +55,7 @@ def streamed(default_case, default_flight):
     return sp, run(sp, default_flight)
 
 
-def test_streaming_reproduces_batch_predict(default_batch, streamed):
+def test_streaming_reproduces_batch_predict(default_case, default_batch, streamed):
     cols, summary = default_batch
     sp, est = streamed
     t = column(est, 't')
@@ -83,12 +83,17 @@ def test_streaming_reproduces_batch_predict(default_batch, streamed):
     i = np.clip(np.searchsorted(cols['time_s'], t), 0, len(cols['time_s']) - 1)
     agree = np.array([e.regime for e in est]) == cols['regime'][i]
     assert agree.mean() > 0.995
-    # The running max of |delta| rises in steps where |delta| spikes (where the us76
-    # lapse rate changes); the steps come ~0.1 s apart between the two (the knots lag
-    # by 1.5 spacings). On its plateaus, while it is small, it agrees within 10 %
-    # (it is a maximum of a second difference: it depends on where samples fall).
+    # The running max of |delta|: the node evaluates Eq. 28 in its local form (k, k'
+    # from the atmosphere model, wkb.local_delta), as the offline replay does; against
+    # the batch local form on the same path it agrees within 10 % (0.5 % measured) on its plateaus
+    # while it is small (the steps, where |delta| rises near the us76 layer changes,
+    # fall a sample or two apart).
+    c = sample_path(default_case.path, default_case.vehicle, default_case.atmosphere,
+                    cols['s_m'])
+    local = wkb.evaluate(c, default_case.xi0, default_case.dxi0_ds, motion=False,
+                         delta='local')
     dm = column(est, 'delta_max')
-    ref_at = partial(np.interp, xp=cols['time_s'], fp=cols['wkb_delta_max'])
+    ref_at = partial(np.interp, xp=cols['time_s'], fp=local.delta_max)
     dm_ref = ref_at(t)
     plateau = (ref_at(t - 0.5) == ref_at(t + 0.5)) & (dm_ref > 1e-5) & (dm_ref < 0.1)
     assert plateau.sum() > 3000

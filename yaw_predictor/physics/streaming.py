@@ -25,11 +25,12 @@ Per sample, with V = |v| and gamma = asin(v_up / V):
   differencing of the newest, noisiest samples.
 
 Knots. Differences of raw samples at 1 kHz would be dominated by sensor noise, so
-dD/dS, dM/dS, dT/dS, dG/dS and the WKB error of Eq. 28 are taken between block
-means of the samples over at least `derivative_spacing` metres of path: first order
-between two knots, then second order (uneven steps) over the last three. Eq. 28 is
-evaluated at the middle knot of the last three, delta = 5 F'^2/(16 F^3) - F''/(4 F^2),
-and its running maximum is reported (physics.md: the error is carried forward).
+dD/dS, dM/dS, dT/dS, dG/dS are taken between block means of the samples over at
+least `derivative_spacing` metres of path: first order between two knots, then second
+order (uneven steps) over the last three. The WKB error of Eq. 28 is its local form
+(wkb.local_delta, as the offline replay uses): rho' and rho'' from k and dk/dS of the
+atmosphere model and the coast's gravity turn, so no sample is differenced; its
+running maximum is reported (physics.md: the error is carried forward).
 
 Mode amplitudes. K0, K1 come from the configured initial disturbance at the first
 sample (as `wkb.evaluate` with fit_index 0), either as a yaw angle and yaw rate or
@@ -62,7 +63,7 @@ import numpy as np
 
 from . import critical, wkb
 from .atmosphere import ExponentialAtmosphere
-from .trajectory import MIN_SPEED
+from .trajectory import EARTH_RADIUS, G0, MIN_SPEED
 
 REGIME_NAMES = wkb.REGIME_NAMES
 HISTORY_SPACING_M = 100.0     # path kept for re-building the state with a new vehicle
@@ -95,6 +96,9 @@ class ScalarAtmosphere:
         self._ln = array('d', np.log(np.maximum(atmosphere.density(h), _TINY)))
         self._slope = array('d', atmosphere.log_density_slope(h))
         self._a = array('d', atmosphere.speed_of_sound(h))
+        curv = getattr(atmosphere, 'log_density_curvature', None)
+        self._curv = array('d', curv(h) if curv is not None
+                           else np.gradient(np.asarray(self._slope), h))
 
     def at(self, h):
         """Return (density kg/m^3, d ln rho/dh 1/m, speed of sound m/s) at h (m)."""
@@ -112,6 +116,19 @@ class ScalarAtmosphere:
         ln, sl, a = self._ln, self._slope, self._a
         return (math.exp(ln[i] + f * (ln[i + 1] - ln[i])), sl[i] + f * (sl[i + 1] - sl[i]),
                 a[i] + f * (a[i + 1] - a[i]))
+
+    def curvature(self, h):
+        """Return d^2(ln rho)/dh^2 (1/m^2) at h (m)."""
+        if self._exp is not None:
+            return 0.0
+        x = (h - self.FLOOR) / self.STEP
+        if x <= 0.0:
+            return self._curv[0]
+        if x >= self._n - 1:
+            return self._curv[self._n - 1]
+        i = int(x)
+        c = self._curv
+        return c[i] + (x - i) * (c[i + 1] - c[i])
 
     def density_sound(self, h):
         """Return (density kg/m^3, speed of sound m/s) at h (m)."""
@@ -215,6 +232,25 @@ def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False)
             if re > 0.0 and not best >= r:
                 best = r
     return best
+
+
+def _local_delta(rho, k, dk, D, M, T, G, printed=False):
+    """Scalar wkb.local_delta (complex Eq. 28 from the local state), pure Python."""
+    c = 1.0 if printed else 0.5
+    a = complex(c * k * D - M, G * (0.5 * D - T))
+    a1 = c * dk * D
+    r1 = -k * rho
+    r2 = (k * k - dk) * rho
+    d2 = D * D
+    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
+    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
+    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
+    if abs(F) < 1e-60:
+        F = 1e-60
+    try:
+        return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
+    except OverflowError:
+        return complex(1e300)
 
 
 class Knots:
@@ -494,11 +530,19 @@ class StreamingPredictor:
         self.samples += 1
         self._record_raw((t, altitude, vx, vy, vz, roll_rate), s, first)
 
-        if kn.add(s, F, D, M, T, G) and kn.delta is not None:
-            d = abs(kn.delta)
-            self._delta = d = d if d < 1e300 else 1e300
-            if d > self._delta_max:
-                self._delta_max = d
+        kn.add(s, F, D, M, T, G)
+        # Eq. 28 in its local form (wkb.local_delta): rho', rho'' from k and dk/dS of the
+        # atmosphere model and the coast's gravity turn, the same as the offline replay;
+        # differences of measured samples would turn their noise into delta spikes.
+        cg = math.sqrt(max(0.0, 1.0 - sg * sg))
+        r = EARTH_RADIUS + altitude
+        g = G0 * (EARTH_RADIUS / r) ** 2
+        dk = (-self._atm.curvature(altitude) * sg * sg
+              + slope * cg * cg * (g / (V * V) - 1.0 / r))
+        d = abs(_local_delta(rho, k, dk, D, M, T, G, self.printed))
+        self._delta = d = d if d < 1e300 else 1e300
+        if d > self._delta_max:
+            self._delta_max = d
 
         amp_n = _scaled_exp(self.K0, self._log_n)
         amp_p = _scaled_exp(self.K1, self._log_p)
