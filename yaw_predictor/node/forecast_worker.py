@@ -11,7 +11,8 @@ physics.
 
 Protocol over a multiprocessing Pipe (spawn context): the parent sends
 ('vehicle', Vehicle), ('atmosphere', mapping for atmosphere_from_mapping) when they
-change, ('job', key, state, arms, rho_max, spin, until_altitude, dh), or None to stop;
+change, ('job', key, state, arms, rho_max, branch_sign, spin, until_altitude, dh), or
+None to stop;
 the child answers each job with ('result', key, Forecast) or ('error', key, text).
 """
 
@@ -40,10 +41,10 @@ def serve(conn):
         elif kind == 'atmosphere':
             atmosphere = atmosphere_from_mapping(msg[1])
         elif kind == 'job':
-            _, key, state, arms, rho_max, spin, until, dh = msg
+            _, key, state, arms, rho_max, sign, spin, until, dh = msg
             try:
                 out = ('result', key, forecast(vehicle, atmosphere, state, arms, rho_max,
-                                               spin, until, dh))
+                                               spin, until, dh, branch_sign=sign))
             except Exception as e:  # reported to the parent, which logs it
                 out = ('error', key, f'{type(e).__name__}: {e}')
             try:
@@ -85,8 +86,8 @@ class ForecastProcess:
     def alive(self):
         return self._proc.is_alive()
 
-    def submit(self, vehicle, atmosphere_mapping, key, state, arms, rho_max, spin, until,
-               dh):
+    def submit(self, vehicle, atmosphere_mapping, key, state, arms, rho_max, sign, spin,
+               until, dh):
         """Queue a forecast; vehicle/atmosphere are sent only when they change."""
         msgs = []
         if self._sent.get('vehicle') is not vehicle:
@@ -95,7 +96,7 @@ class ForecastProcess:
         if self._sent.get('atmosphere') != atmosphere_mapping:
             msgs.append(('atmosphere', atmosphere_mapping))
             self._sent['atmosphere'] = atmosphere_mapping
-        job = ('job', key, state, arms, rho_max, spin, until, dh)
+        job = ('job', key, state, arms, rho_max, sign, spin, until, dh)
         with self._lock:
             if self._closed:
                 return

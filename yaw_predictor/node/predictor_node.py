@@ -522,10 +522,10 @@ class PredictorNode(Node):
         if self._worker_mode == 'process':
             self._worker.submit(self.vehicle, params.atmosphere_mapping(c),
                                 self.last_stamp_ns, p.state(), p.arms(), p.rho_max,
-                                c['forecast_spin'], c['forecast_until_altitude'],
-                                c['forecast_step'])
+                                p.branch_sign, c['forecast_spin'],
+                                c['forecast_until_altitude'], c['forecast_step'])
             return
-        job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max,
+        job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max, p.branch_sign,
                c['forecast_spin'], c['forecast_until_altitude'], c['forecast_step'],
                self.last_stamp_ns)
         if self._worker_mode == 'thread':
@@ -534,11 +534,11 @@ class PredictorNode(Node):
             self._run_forecast(job)
 
     def _run_forecast(self, job):
-        vehicle, atmosphere, state, arms, rho_max, spin, until, dh, ns = job
+        vehicle, atmosphere, state, arms, rho_max, sign, spin, until, dh, ns = job
         pause = _worker_pause if threading.current_thread() is self._worker else None
         try:
             fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh,
-                          pause=pause)
+                          pause=pause, branch_sign=sign)
         except (ValueError, ArithmeticError) as e:
             self._forecast_error(ns, str(e))
             return

@@ -14,9 +14,11 @@ ground, minimum speed) are located by secant iterations on a re-taken last step.
 test/test_streaming.py checks it against BallisticCoast.
 
 `forecast` evaluates the WKB bounds along the propagated path continuing the
-current modes: wkb.evaluate from xi = m_n + m_p, dxi/dS = m_n r_n + m_p r_p
-(StreamingPredictor.arms) fits the same two arms at the start of the forecast, so
-the bounds continue those of the streaming predictor. It also finds the first
+current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each
+unit mode along the path -- what wkb.evaluate from xi = m_n + m_p,
+dxi/dS = m_n r_n + m_p r_p gives, without re-fitting the arms, and in short pieces
+between which a worker thread can hand the GIL over (wkb.evaluate is one ~0.7 ms
+block; the test compares the result with predict()). It also finds the first
 crossing of the critical density ahead (in ln rho - ln rho_cr, which is nearly
 linear in S, so the crossing is located much better than by interpolating rho).
 """
@@ -29,8 +31,8 @@ from typing import Optional
 import numpy as np
 
 from . import critical, wkb
-from .coefficients import coefficients_from_state
-from .streaming import scalar_atmosphere
+from .quadrature import cumulative_integral
+from .streaming import physical_root_scalar, scalar_atmosphere, ScalarVehicle
 from .trajectory import EARTH_RADIUS, G0, MIN_SPEED
 
 SPIN_MODELS = ('constant_p_over_v', 'constant_p')
@@ -38,6 +40,7 @@ SPIN_MODELS = ('constant_p_over_v', 'constant_p')
 # at the crossing itself: report the one a little further on.
 REGIME_BEYOND_M = 3000.0
 PAUSE_EVERY = 8   # RK4 steps between calls of `pause` (~0.1 ms of work here)
+_TINY = 1e-300
 
 
 class _ScalarTable:
@@ -190,7 +193,6 @@ class Forecast:
     upper: np.ndarray
     regime: np.ndarray          # names
     critical_density: np.ndarray  # NaN: none
-    delta_max: float
     crossing: Optional[Crossing]
     peak_upper: float
     peak_time: float
@@ -245,41 +247,113 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
     return str(regime[j])
 
 
+def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause):
+    """
+    Return Eq. 3's coefficients and the critical density along a propagated path.
+
+    Scalar lookups (streaming.ScalarAtmosphere / ScalarVehicle, checked against the
+    vectorised models in test_streaming) in a loop that can pause: no long numpy block.
+    """
+    atm, veh = scalar_atmosphere(atmosphere), _scalar_vehicle(vehicle)
+    n = len(path.s)
+    rho, k, mach, D, M, T, G = ([0.0] * n for _ in range(7))
+    h, v, gam, p = (x.tolist() for x in
+                    (path.altitude, path.speed, path.gamma, path.roll_rate))
+    gf = veh.g_factor
+    for j in range(n):
+        if j % PAUSE_EVERY == PAUSE_EVERY - 1:
+            pause()
+        r, slope, a = atm.at(h[j])
+        rho[j], k[j], mach[j] = r, -slope * math.sin(gam[j]), v[j] / a
+        D[j], M[j], T[j] = veh.at(mach[j])
+        G[j] = p[j] / v[j] * gf
+    rho_top = max(rho_max, max(rho))
+    rho_cr = [0.0] * n
+    for j in range(n):
+        if j % (2 * PAUSE_EVERY) == 2 * PAUSE_EVERY - 1:
+            pause()
+        rho_cr[j] = physical_root_scalar(k[j], D[j], M[j], G[j], T[j], rho_top, printed)
+    out = {name: np.array(x) for name, x in (('rho', rho), ('k', k), ('mach', mach),
+                                             ('D', D), ('M', M), ('T', T), ('G', G),
+                                             ('rho_cr', rho_cr))}
+    return out
+
+
+_LAST_VEHICLE = [None, None]
+
+
+def _scalar_vehicle(vehicle):
+    """Return the ScalarVehicle of the vehicle of the last call, or a new one."""
+    if _LAST_VEHICLE[0] is not vehicle:
+        _LAST_VEHICLE[:] = [vehicle, ScalarVehicle(vehicle)]
+    return _LAST_VEHICLE[1]
+
+
+def _bounds(c, s, arms, branch_sign, printed, pause=_no_pause):
+    """
+    Continue the two mode arms along the forecast path: (lower, upper, regime).
+
+    |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring):
+    exp(-1/2 Int rho D dS) |F|^(-1/4) exp(-+ Int w dS), relative to the first point; the
+    regime from d ln(upper)/dS as in wkb.evaluate.
+    """
+    (m_n, _), (m_p, _) = arms
+    if len(s) < 3:
+        up = np.full(len(s), abs(m_n) + abs(m_p))
+        return (np.full(len(s), abs(abs(m_n) - abs(m_p))), up,
+                np.full(len(s), wkb.REGIME_NAMES[0]))
+    rho, D, G = c['rho'], c['D'], c['G']
+    dD, dG = np.gradient(D, s, edge_order=2), np.gradient(G, s, edge_order=2)
+    re, im = wkb.normal_form_u2(rho, c['k'], D, c['M'], c['T'], G, dD, dG, printed)
+    v, w = wkb.complex_sqrt(re, im)
+    sign = branch_sign if branch_sign is not None else (1.0 if G[0] >= 0 else -1.0)
+    w = sign * w
+    pause()
+    rho_d = rho * D
+    log_f = 0.5 * np.log(np.maximum(re * re + im * im, _TINY * _TINY))
+    base = -0.5 * cumulative_integral(rho_d, s) - 0.25 * log_f
+    base -= base[0]
+    int_w = cumulative_integral(w, s)
+    amp_n = abs(m_n) * np.exp(np.minimum(base - int_w, 690.0))
+    amp_p = abs(m_p) * np.exp(np.minimum(base + int_w, 690.0))
+    upper = amp_n + amp_p
+    pause()
+    F = re + 1j * im
+    F_safe = np.where(np.abs(F) < _TINY, _TINY, F)
+    dF = np.gradient(F, s, edge_order=2)
+    common = -0.5 * rho_d - np.real(dF / F_safe) / 4.0
+    growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
+    names = np.asarray(wkb.REGIME_NAMES)
+    regime = np.where(re > 0.0, np.where(growth > 0.0, names[1], names[0]), names[2])
+    return np.abs(amp_n - amp_p), upper, regime
+
+
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
-             until_altitude=120000.0, dh=1000.0, printed=False, pause=None):
+             until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
+             branch_sign=None):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
     state: (t, s, altitude, speed, gamma, roll_rate) (StreamingPredictor.state());
     arms: ((m_n, dm_n/dS), (m_p, dm_p/dS)) (StreamingPredictor.arms()); rho_max: the
-    densest air met so far (kg/m^3), for the choice of the physical critical root.
-    pause: called between stages and every few RK4 steps (see `propagate`).
+    densest air met so far (kg/m^3), for the choice of the physical critical root;
+    branch_sign: the sign of Re u that labels the nutation arm (the predictor's,
+    StreamingPredictor.branch_sign; default that of G at the start).
+    pause: called between stages and every few steps (a worker thread yields there);
+    no single stage holds the interpreter for more than ~0.2 ms.
     """
     pause = pause or _no_pause
     t0, s0, h0, v0, g0, p0 = state
     path = propagate(vehicle, atmosphere, t0, s0, h0, v0, g0, p0, spin, until_altitude, dh,
                      pause=pause)
     pause()
-    c = coefficients_from_state(vehicle, atmosphere, path.s, path.time, path.altitude,
-                                path.speed, path.gamma, path.roll_rate)
+    c = _coefficients(vehicle, atmosphere, path, float(rho_max), printed, pause)
     pause()
-    (m_n, dm_n), (m_p, dm_p) = arms
-    if len(path.s) >= 2:
-        r = wkb.evaluate(c, m_n + m_p, dm_n + dm_p, motion=False, printed=printed)
-        lower, upper = r.lower, r.upper
-        regime = np.asarray(wkb.REGIME_NAMES)[r.regime]
-        delta_max = float(r.delta_max[-1])
-    else:
-        upper = np.array([abs(m_n) + abs(m_p)])
-        lower = np.array([abs(abs(m_n) - abs(m_p))])
-        regime, delta_max = np.array(['convergent']), 0.0
+    lower, upper, regime = _bounds(c, path.s, arms, branch_sign, printed, pause)
     pause()
-    rho_top = max(float(rho_max), float(np.max(c.density)))
-    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=rho_top,
-                                    printed=printed)
-    rho_cr = np.broadcast_to(rho_cr, c.s.shape)
+    rho_cr = c['rho_cr']
     crossing = None
-    found = first_crossing_log(c.s, c.density, rho_cr) if len(c.s) >= 2 else None
+    found = first_crossing_log(path.s, c['rho'], rho_cr) if len(path.s) >= 2 else None
     if found is not None:
         _, i, f = found
         t_cr = float((1.0 - f) * path.time[i] + f * path.time[i + 1])
@@ -288,10 +362,10 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
             altitude=float((1.0 - f) * path.altitude[i] + f * path.altitude[i + 1]),
             density=float(math.exp((1.0 - f) * math.log(rho_cr[i])
                                    + f * math.log(rho_cr[i + 1]))),
-            regime_after=_regime_beyond(regime, c.s, found[0]),
+            regime_after=_regime_beyond(regime, path.s, found[0]),
             upward=bool(path.altitude[i + 1] > path.altitude[i]))
     j = int(np.argmax(upper))
     return Forecast(t0=float(t0), path=path, lower=lower, upper=upper, regime=regime,
-                    critical_density=np.asarray(rho_cr, dtype=float), delta_max=delta_max,
+                    critical_density=rho_cr,
                     crossing=crossing, peak_upper=float(upper[j]),
                     peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]))

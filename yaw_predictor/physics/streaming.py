@@ -614,6 +614,11 @@ class StreamingPredictor:
         return e.t, e.s, e.altitude, e.speed, e.gamma, e.roll_rate
 
     @property
+    def branch_sign(self):
+        """Return the sign of Re u labelling the nutation arm (that of the first G)."""
+        return self._sign if self.samples else 1.0
+
+    @property
     def rho_max(self):
         """Return the densest air met so far (kg/m^3)."""
         return self._rho_max if self.samples else 0.0
