@@ -47,6 +47,8 @@ lint: venv
 
 bench: venv
 	$(BIN)/python benchmarks/bench_wkb.py
+	$(BIN)/python benchmarks/bench_replay.py --repeat 3
+	$(BIN)/python benchmarks/bench_recording.py --repeat 3
 
 # Optional: Stone's theory against the RocketPy 6-DOF simulator (installs the extra).
 validate-6dof: venv

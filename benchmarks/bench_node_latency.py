@@ -11,7 +11,8 @@ One run measures, one after the other and with the same publisher and receiver:
 - `predictor`: yaw_predictor_node (the venv entry point) with the forecast at 10 Hz
   (on its worker thread, the default), and any further `--phases` variants
   (`predictor_process`, `predictor_inline`: the forecast in a child process or in its
-  timer callback; `predictor_noforecast`; `predictor_nofreeze`: without gc.freeze).
+  timer callback; `predictor_noforecast`; `predictor_nofreeze`: without gc.freeze;
+  `predictor_record`: recording every topic to MCAP with record_path).
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -50,6 +51,7 @@ PHASES = {
     'predictor_inline': ['-p', 'forecast_worker:=inline'],
     'predictor_noforecast': ['-p', 'forecast_rate:=0.0'],
     'predictor_nofreeze': 'env:YAW_PREDICTOR_NO_GC_FREEZE',
+    'predictor_record': 'record',   # recording every topic to MCAP (record_path)
 }
 
 
@@ -232,7 +234,9 @@ def run_phase(name, args, tmp):
 
     env = dict(os.environ)
     extra = PHASES[name]
-    if isinstance(extra, str):   # 'env:NAME': the default node with NAME=1
+    if extra == 'record':
+        extra = ['-p', f'record_path:={Path(tmp) / (name + ".mcap")}']
+    elif isinstance(extra, str):   # 'env:NAME': the default node with NAME=1
         env[extra[4:]] = '1'
         extra = []
     if extra is None:
