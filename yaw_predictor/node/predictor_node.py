@@ -411,9 +411,16 @@ class PredictorNode(Node):
         return (ns - self._epoch_ns) * 1e-9
 
     def _on_input(self, topic, ad, type_name, msg):
-        if self._taps:
-            self._tap('in', self._subs[topic].topic_name, type_name, msg,
-                      self.get_clock().now().nanoseconds)
+        try:
+            self._take_input(topic, ad, msg)
+        finally:
+            # Recorded after the update it triggered was published: serializing the
+            # message for the recorder is then off the input-to-output path.
+            if self._taps:
+                self._tap('in', self._subs[topic].topic_name, type_name, msg,
+                          self.get_clock().now().nanoseconds)
+
+    def _take_input(self, topic, ad, msg):
         received = not ad.has_header or adapters.stamp_ns(msg) == 0
         ns = self._stamp(ad, msg)
         if ns == 0:
