@@ -100,19 +100,22 @@ class ScalarAtmosphere:
         self._curv = array('d', curv(h) if curv is not None
                            else np.gradient(np.asarray(self._slope), h))
 
+    def _cell(self, h):
+        """Return (i, f): h lies a fraction f from grid point i towards i + 1 (clamped)."""
+        x = (h - self.FLOOR) / self.STEP
+        if x <= 0.0:
+            return 0, 0.0
+        if x >= self._n - 1:
+            return self._n - 2, 1.0
+        i = int(x)
+        return i, x - i
+
     def at(self, h):
         """Return (density kg/m^3, d ln rho/dh 1/m, speed of sound m/s) at h (m)."""
         if self._exp is not None:
             rho0, scale, a = self._exp
             return rho0 * math.exp(-h / scale), -1.0 / scale, a
-        x = (h - self.FLOOR) / self.STEP
-        if x <= 0.0:
-            i, f = 0, 0.0
-        elif x >= self._n - 1:
-            i, f = self._n - 2, 1.0
-        else:
-            i = int(x)
-            f = x - i
+        i, f = self._cell(h)
         ln, sl, a = self._ln, self._slope, self._a
         return (math.exp(ln[i] + f * (ln[i + 1] - ln[i])), sl[i] + f * (sl[i + 1] - sl[i]),
                 a[i] + f * (a[i + 1] - a[i]))
@@ -121,28 +124,16 @@ class ScalarAtmosphere:
         """Return d^2(ln rho)/dh^2 (1/m^2) at h (m)."""
         if self._exp is not None:
             return 0.0
-        x = (h - self.FLOOR) / self.STEP
-        if x <= 0.0:
-            return self._curv[0]
-        if x >= self._n - 1:
-            return self._curv[self._n - 1]
-        i = int(x)
+        i, f = self._cell(h)
         c = self._curv
-        return c[i] + (x - i) * (c[i + 1] - c[i])
+        return c[i] + f * (c[i + 1] - c[i])
 
     def density_sound(self, h):
         """Return (density kg/m^3, speed of sound m/s) at h (m)."""
         if self._exp is not None:
             rho0, scale, a = self._exp
             return rho0 * math.exp(-h / scale), a
-        x = (h - self.FLOOR) / self.STEP
-        if x <= 0.0:
-            i, f = 0, 0.0
-        elif x >= self._n - 1:
-            i, f = self._n - 2, 1.0
-        else:
-            i = int(x)
-            f = x - i
+        i, f = self._cell(h)
         ln, a = self._ln, self._a
         return math.exp(ln[i] + f * (ln[i + 1] - ln[i])), a[i] + f * (a[i + 1] - a[i])
 
@@ -235,16 +226,8 @@ def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False)
 
 
 def _local_delta(rho, k, dk, D, M, T, G, printed=False):
-    """Scalar wkb.local_delta (complex Eq. 28 from the local state), pure Python."""
-    c = 1.0 if printed else 0.5
-    a = complex(c * k * D - M, G * (0.5 * D - T))
-    a1 = c * dk * D
-    r1 = -k * rho
-    r2 = (k * k - dk) * rho
-    d2 = D * D
-    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
-    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
-    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
+    """Scalar wkb.local_delta (complex Eq. 28 from the local state), in pure Python."""
+    F, F1, F2 = wkb.local_delta_terms(rho, k, dk, D, M, T, G, printed)
     if abs(F) < 1e-60:
         F = 1e-60
     try:

@@ -140,6 +140,24 @@ def _complex(x, y):
     return z
 
 
+def local_delta_terms(rho, k, dk_ds, D, M, T, G, printed=False):
+    """
+    Return F = u^2, F' and F'' from the local state (see local_delta); scalars or arrays.
+
+    Plain arithmetic only, so Python floats stay Python floats (the node's hot path).
+    """
+    c = 1.0 if printed else 0.5
+    a = c * k * D - M + 1j * G * (0.5 * D - T)
+    a1 = c * dk_ds * D
+    r1 = -k * rho
+    r2 = (k * k - dk_ds) * rho
+    d2 = D * D
+    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
+    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
+    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
+    return F, F1, F2
+
+
 def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
     """
     Eq. 28 from the local state alone, for measured (noisy) paths.
@@ -151,15 +169,7 @@ def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
         F'' = rho'' A + 2 rho' A' - (rho'^2 + rho rho'') D^2/2
     then delta = 5 F'^2/(16 F^3) - F''/(4 F^2). Returns complex delta.
     """
-    c = 1.0 if printed else 0.5
-    a = c * k * D - M + 1j * G * (0.5 * D - T)
-    a1 = c * dk_ds * D
-    r1 = -k * rho
-    r2 = (k * k - dk_ds) * rho
-    d2 = D * D
-    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
-    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
-    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
+    F, F1, F2 = local_delta_terms(rho, k, dk_ds, D, M, T, G, printed)
     F = np.where(np.abs(F) < _TINY, _TINY, F)
     return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
 
