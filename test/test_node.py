@@ -490,3 +490,24 @@ def test_update_rate_decouples_updates_from_inputs(rig, flight25):
     n = node.published
     fly(rig, flight25, 50, 60)
     assert node.published >= n + 10
+
+
+def test_time_jumping_back_restarts_the_prediction(rig, default_case, make_flight):
+    """A looping bag or a restarted replay: the node predicts the second pass anew."""
+    flight = make_flight(default_case.path, 25.0, t_end=3.0)
+    for i in range(len(flight)):
+        rig.tick(flight, i)
+    rig.drain()
+    first = [(m.header.stamp.sec, m.vector.y) for m in rig.bounds]
+    n_first = len(first)
+    assert n_first > 50
+    for i in range(len(flight)):          # the same flight again, from the same stamps
+        rig.tick(flight, i)
+    rig.drain()
+    second = [(m.header.stamp.sec, m.vector.y) for m in rig.bounds[n_first:]]
+    assert rig.node.flight_restarts == 1
+    assert len(second) >= n_first - 2
+    # The second pass predicts the same flight: the same bounds at the same stamps.
+    a, b = dict(first), dict(second)
+    common = [k for k in a if k in b]
+    assert common and all(abs(a[k] / b[k] - 1.0) < 1e-9 for k in common)

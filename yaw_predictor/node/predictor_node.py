@@ -80,6 +80,9 @@ INPUTS = ('altitude', 'velocity', 'roll_rate')
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
                           DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
 FORECAST_ROWS = 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
+# An input stamped this much before the newest one starts a new flight (a looping
+# bag, a restarted replay) instead of being refused as out of order for ever.
+TIME_JUMP_BACK_NS = 1_000_000_000
 IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics per second
 # The forecast worker thread sleeps this long every ~0.1 ms of its work, so that the
 # executor thread gets the GIL at once when a message arrives (the interpreter would
@@ -177,6 +180,7 @@ class PredictorNode(Node):
         self.waiting_for_clock = 0
         self.measure_status = None
         self._epoch_ns = None
+        self.flight_restarts = 0
         self._stamp_ns = dict.fromkeys(INPUTS + ('yaw_measured',))
         self._stale_inputs = []
         self.rejections = 0
@@ -426,6 +430,11 @@ class PredictorNode(Node):
         if ns == 0:
             self.waiting_for_clock += 1
             return
+        newest = max((v for v in self._stamp_ns.values() if v is not None), default=None)
+        if newest is not None and ns < newest - TIME_JUMP_BACK_NS:
+            self._restart_flight(f'{topic} stamp {(newest - ns) * 1e-9:.3f} s behind the '
+                                 'newest input: time jumped back (a new flight or a '
+                                 'restarted replay), prediction restarted')
         reason = self.fusion.offer(topic, self._rel(ns), ad.extract(msg),
                                    same_stamp_ok=received)
         if reason is not None:
@@ -434,6 +443,21 @@ class PredictorNode(Node):
         self._stamp_ns[topic] = ns
         if self._update_timer is None:
             self._step()
+
+    def _restart_flight(self, why):
+        """Forget the flown path (a bag looped, a replay restarted): predict anew."""
+        self.get_logger().warn(why)
+        old = self.fusion
+        self.fusion = InputFusion(self.config['min_speed'])
+        # Counters stay those since start-up (as /diagnostics reports them).
+        self.fusion.accepted, self.fusion.rejected = old.accepted, old.rejected
+        self.predictor = self._new_predictor()
+        self.last_estimate = None
+        self.forecast_result = None
+        self._epoch_ns = None
+        self._stamp_ns = dict.fromkeys(self._stamp_ns)
+        self._stale_inputs = []
+        self.flight_restarts += 1
 
     def _on_measured(self, ad, type_name, msg):
         if self._taps:
@@ -558,6 +582,9 @@ class PredictorNode(Node):
     def _forecast_ready(self, ns, fc):
         """Take a finished forecast (executor, worker or reader thread) and publish it."""
         if not self.context.ok():   # shutting down (SIGINT) while it was computed
+            return
+        newest = max((v for v in self._stamp_ns.values() if v is not None), default=0)
+        if ns > newest + TIME_JUMP_BACK_NS:   # computed for a flight since restarted
             return
         rows = fc.rows()
         if not bool(rows.size) or not math.isfinite(float(rows.sum())):
@@ -700,6 +727,7 @@ class PredictorNode(Node):
             ('suppressed non-finite outputs', str(self.suppressed_nonfinite)),
             ('samples before /clock', str(self.waiting_for_clock)),
             ('forecasts failed', str(self.forecasts_failed)),
+            ('flight restarts (time jumped back)', str(self.flight_restarts)),
             ('recording', str(self.recorder.path) if self.recorder else 'off'),
         ]
         values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
