@@ -75,6 +75,17 @@ def plot_bounds(series, pred, path):
     plt.close(fig)
 
 
+def _finish_altitude_plot(plt, fig, ax, ylabel, path):
+    """Label a one-panel plot over altitude, write it to `path` and close it."""
+    ax.set_xlabel('altitude (km)')
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def plot_frequencies(pred, path):
     """Predicted nutation and precession frequencies (Hz) and roll rate over altitude."""
     plt = _pyplot()
@@ -84,13 +95,7 @@ def plot_frequencies(pred, path):
     ax.plot(h, pred.nutation_rate / (2 * math.pi), 'C2', label='nutation (Eq. 42, +)')
     ax.plot(h, pred.precession_rate / (2 * math.pi), 'C4', label='precession (Eq. 42, -)')
     ax.plot(h, c.roll_rate / (2 * math.pi), 'k:', label='roll rate')
-    ax.set_xlabel('altitude (km)')
-    ax.set_ylabel('frequency (Hz)')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish_altitude_plot(plt, fig, ax, 'frequency (Hz)', path)
 
 
 def plot_density(pred, path):
@@ -105,13 +110,7 @@ def plot_density(pred, path):
         ax.semilogy(h[ok], pred.critical_density[ok], 'C3', label='critical density')
     if pred.critical_altitude_m is not None:
         ax.axvline(pred.critical_altitude_m / 1000.0, color='k', ls='--', lw=0.8)
-    ax.set_xlabel('altitude (km)')
-    ax.set_ylabel('kg/m^3')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish_altitude_plot(plt, fig, ax, 'kg/m^3', path)
 
 
 def plot_delta(pred, path):
@@ -124,13 +123,7 @@ def plot_delta(pred, path):
                 lw=0.6, label='|delta|')
     ax.semilogy(h, np.maximum(pred.result.delta_max, 1e-12), 'C1', label='running max')
     ax.axhline(0.1, color='C3', ls=':', label='0.1 (paper)')
-    ax.set_xlabel('altitude (km)')
-    ax.set_ylabel('WKB error')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish_altitude_plot(plt, fig, ax, 'WKB error', path)
 
 
 def _fmt(v, fmt='{:.3f}'):
