@@ -14,7 +14,8 @@ from .physics.trajectory import BallisticCoast, StraightPath
 from .physics.vehicle import load_vehicle, load_yaml, vehicle_from_mapping
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
-             'simulation')
+             'simulation', 'theory')
+THEORY_KEYS = ('gravity_damping',)
 STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
 BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin',
                   'roll_decay_time_s')
@@ -33,6 +34,7 @@ class Case:
     until_altitude: float
     points: int
     simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
+    gravity_damping: bool = False   # theory.gravity_damping: P = rho D + pg (wkb.py)
 
     @property
     def dxi0_ds(self):
@@ -102,6 +104,12 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError(f'trajectory.model: unknown model {traj["model"]!r} (expected '
                          'straight or ballistic)')
 
+    theory = data.get('theory', {}) or {}
+    _check_keys('theory', theory, THEORY_KEYS)
+    gravity = theory.get('gravity_damping', False)
+    if not isinstance(gravity, bool):
+        raise InputError(f'theory.gravity_damping: expected true or false, got {gravity!r}')
+
     yaw = data.get('initial_yaw', {}) or {}
     _check_keys('initial_yaw', yaw, YAW_KEYS)
     y = {k: _num('initial_yaw', yaw, k, 0.0, required=False) for k in YAW_KEYS}
@@ -111,7 +119,7 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError('initial_yaw: all zero, so the predicted motion is identically zero')
     return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
                 path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points,
-                simulation=data.get('simulation'))
+                simulation=data.get('simulation'), gravity_damping=gravity)
 
 
 def load_case(path):

@@ -30,11 +30,13 @@ def predict(case, method='wkb'):
     if method not in ('wkb', 'exact'):
         raise ValueError(f'unknown method {method!r}')
     s = sample_distances(case)
-    c = sample_path(case.path, case.vehicle, case.atmosphere, s)
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s,
+                    with_gravity=case.gravity_damping)
     r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
     lower, upper, amp_n, amp_p, xi = r.lower, r.upper, r.nutation_amp, r.precession_amp, r.xi
     if method == 'exact':
-        at = coefficient_function(case.path, case.vehicle, case.atmosphere)
+        at = coefficient_function(case.path, case.vehicle, case.atmosphere,
+                                  with_gravity=case.gravity_damping)
         # Start states of the two fitted WKB modes (they add up to xi0, dxi0_ds).
         m = r.mode_start
         xn, _ = solve_numerical(s, at, m[0][0], m[0][1])
@@ -59,6 +61,7 @@ def predict(case, method='wkb'):
     }
     summary = {
         'method': method,
+        'gravity_damping': bool(case.gravity_damping and c.P_gravity is not None),
         'end_reason': case.path.end_reason,
         'peak_upper_rad': float(np.max(upper)),
         'peak_upper_altitude_m': float(c.altitude[np.argmax(upper)]),

@@ -143,9 +143,9 @@ def simulate(case, config=None, progress=None):
         else:
             if progress:
                 progress(0.0, f'integrating Eq. 3 over {duration:.0f} s of flight')
-            xi, _ = solve_numerical(s, coefficient_function(path, case.vehicle,
-                                                            case.atmosphere),
-                                    case.xi0, case.dxi0_ds)
+            at = coefficient_function(path, case.vehicle, case.atmosphere,
+                                      with_gravity=case.gravity_damping)
+            xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds)
             truth_t, truth_xi = t, xi
             vals = np.stack([xi.real, xi.imag], axis=1)
         vals = vals + cfg.bias.get(topic, 0.0)

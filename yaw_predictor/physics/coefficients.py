@@ -27,6 +27,8 @@ class PathCoefficients:
     dD_ds: np.ndarray
     dG_ds: np.ndarray
     dk_ds: np.ndarray = None   # 1/m^2, from the atmosphere model (see coefficients_from_state)
+    P_gravity: np.ndarray = None   # 1/m, gravity's share of Re P (gravity_damping); None: 0
+    dPg_ds: np.ndarray = None      # 1/m^2, its S-derivative
 
     def __len__(self):
         return len(self.s)
@@ -56,8 +58,22 @@ def _smooth_gradient(y, s, length=1000.0):
     return _gradient(ys, s)
 
 
+def gravity_damping(altitude, speed, gamma):
+    """
+    Gravity's share of the damping term P of Eq. 3: -g sin(gamma) / V^2 (1/m).
+
+    Turning I theta_tt into S brings theta'' + (V'/V) theta', and on a coast
+    V'/V = -(rho A / 2m) CD - g sin(gamma) / V^2; Eq. 3's rho D keeps only the drag part
+    (the paper neglects gravity). g: the inverse-square gravity of physics.trajectory.
+    """
+    from .trajectory import EARTH_RADIUS, G0
+    h = np.asarray(altitude, float)
+    g = G0 * (EARTH_RADIUS / (EARTH_RADIUS + h)) ** 2
+    return -g * np.sin(gamma) / np.asarray(speed, float) ** 2
+
+
 def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma, roll_rate,
-                            dgamma_ds=None, smooth_derivatives=False):
+                            dgamma_ds=None, smooth_derivatives=False, with_gravity=False):
     """
     Sample the atmosphere and Eq. 4 at given path states (arrays over s).
 
@@ -66,6 +82,8 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
     data; dgamma_ds defaults to the coast's gravity turn, -(g/V^2 - 1/(R+h)) cos(gamma).
     smooth_derivatives: dD/dS and dG/dS from samples smoothed over about 1 km of path
     (for noisy measured data; sensor noise would otherwise dominate the i G'/2 term).
+    with_gravity: also carry gravity's share of the damping (`gravity_damping`) and its
+    derivative (differenced like dD/dS), which wkb then adds to rho D.
     """
     from .trajectory import EARTH_RADIUS, G0
     s = np.asarray(s, dtype=float)
@@ -86,7 +104,12 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
         dD_ds, dG_ds = _smooth_gradient(D, s), _smooth_gradient(G, s)
     else:
         dD_ds, dG_ds = _gradient(D, s), _gradient(G, s)
+    pg = dpg = None
+    if with_gravity:
+        pg = np.broadcast_to(gravity_damping(altitude, speed, gamma), s.shape).astype(float)
+        dpg = _smooth_gradient(pg, s) if smooth_derivatives else _gradient(pg, s)
     return PathCoefficients(
+        P_gravity=pg, dPg_ds=dpg,
         s=s, time=np.asarray(time, float), altitude=np.asarray(altitude, float),
         speed=np.asarray(speed, float), gamma=np.asarray(gamma, float),
         roll_rate=np.asarray(roll_rate, float) * np.ones_like(s), density=rho, k=k,
@@ -95,21 +118,40 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
         dD_ds=dD_ds, dG_ds=dG_ds, dk_ds=np.broadcast_to(dk_ds, s.shape).astype(float))
 
 
-def sample_path(path, vehicle, atmosphere, s):
-    """Sample Eq. 3's coefficients at distances `s` (m) along `path`."""
+def path_has_gravity(path):
+    """Return True where gravity changes the path's speed (not the paper's straight path)."""
+    return bool(getattr(path, 'has_gravity', False))
+
+
+def sample_path(path, vehicle, atmosphere, s, with_gravity=False):
+    """
+    Sample Eq. 3's coefficients at distances `s` (m) along `path`.
+
+    with_gravity: gravity's share of the damping where the path has gravity
+    (`path_has_gravity`; the straight path's constant speed has none).
+    """
     st = path.state(s)
     dgamma = getattr(path, 'dgamma_ds', None)
     return coefficients_from_state(vehicle, atmosphere, st.s, st.time, st.altitude,
                                    st.speed, st.gamma, st.roll_rate,
-                                   dgamma_ds=None if dgamma is None else dgamma(st))
+                                   dgamma_ds=None if dgamma is None else dgamma(st),
+                                   with_gravity=with_gravity and path_has_gravity(path))
 
 
-def coefficient_function(path, vehicle, atmosphere):
-    """Return a scalar function s -> (rho, D, M, T, G) evaluated directly (for ODEs)."""
+def coefficient_function(path, vehicle, atmosphere, with_gravity=False):
+    """
+    Return a scalar function s -> (rho, D, M, T, G, pg) evaluated directly (for ODEs).
+
+    pg: gravity's share of the damping (`gravity_damping`), 0 unless with_gravity and
+    the path has gravity.
+    """
+    gravity = with_gravity and path_has_gravity(path)
+
     def at(s):
         st = path.state(s)
         rho = atmosphere.density(st.altitude)
         mach = st.speed / atmosphere.speed_of_sound(st.altitude)
         par = vehicle.parameters(mach, st.roll_rate, st.speed)
-        return float(rho), float(par.D), float(par.M), float(par.T), float(par.G)
+        pg = float(gravity_damping(st.altitude, st.speed, st.gamma)) if gravity else 0.0
+        return float(rho), float(par.D), float(par.M), float(par.T), float(par.G), pg
     return at

@@ -25,7 +25,8 @@ def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None
     """
     Eq. 3 from s_eval[0] with xi = xi0, dxi/dS = dxi0_ds; returns (xi, dxi/dS) at s_eval.
 
-    coefficients_at(s) -> (rho, D, M, T, G), scalars.
+    coefficients_at(s) -> (rho, D, M, T, G) or (rho, D, M, T, G, pg), scalars; pg is
+    gravity's share of the damping (coefficients.gravity_damping), P = rho D + pg - i G.
     """
     s_eval = np.asarray(s_eval, dtype=float)
     scale = max(abs(xi0), abs(dxi0_ds) * 100.0, 1e-30)
@@ -33,9 +34,10 @@ def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None
         atol = 1e-13 * scale
 
     def rhs(s, y):
-        rho, D, M, T, G = coefficients_at(s)
+        rho, D, M, T, G, *pg = coefficients_at(s)
         xi, dxi = y
-        return [dxi, -(rho * D - 1j * G) * dxi + rho * (M + 1j * G * T) * xi]
+        p = rho * D + (pg[0] if pg else 0.0)
+        return [dxi, -(p - 1j * G) * dxi + rho * (M + 1j * G * T) * xi]
 
     sol = solve_ivp(rhs, (s_eval[0], s_eval[-1]), [complex(xi0), complex(dxi0_ds)],
                     method='DOP853', t_eval=s_eval, rtol=rtol, atol=atol)

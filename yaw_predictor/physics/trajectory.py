@@ -52,6 +52,8 @@ def _check_positive(value, key):
 class StraightPath:
     """Straight line at constant speed and roll rate (so p/V is constant), Eq. 2 and 6."""
 
+    has_gravity = False   # the speed is prescribed: no gravity share in the damping
+
     def __init__(self, altitude0, speed, gamma, roll_rate, until_altitude):
         _check_positive(speed, 'trajectory.speed')
         if not np.isfinite(gamma) or not 0 < gamma <= np.pi / 2:
@@ -80,6 +82,8 @@ class StraightPath:
 
 class BallisticCoast:
     """Point-mass coast with gravity and drag (see the module docstring)."""
+
+    has_gravity = True
 
     def __init__(self, vehicle, atmosphere, altitude0, speed0, gamma0, roll_rate0,
                  spin='constant_p_over_v', until_altitude=np.inf, max_s=3.0e6,

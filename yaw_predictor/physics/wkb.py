@@ -23,6 +23,14 @@ Magnus part w damps one mode and drives the other (Eq. 66: K0 with -Int w, K1 wi
 +Int w in this sign convention). The WKB error (Eq. 28) in terms of F is
 delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2).
 
+Gravity's share of the damping (an extension, off by default). Eq. 3's P = rho D is
+Murphy's with the speed changed by drag alone; on a coast V'/V also holds
+-g sin(gamma)/V^2, which adds pg = -g sin(gamma)/V^2 to P (coefficients.py). Then
+P = rho D + pg - i G, the normal form gains -(rho D + pg)^2/4 - pg'/2 + i pg G/2 (with
+-(rho D)^2/4 replaced), and the envelope exp(-1/2 Int (rho D + pg) dS). In vacuum this
+keeps the coning angle constant in time (angular momentum), where Eq. 3 as printed
+shrinks it in proportion to V (test_gravity_damping.py).
+
 Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
 took 0.32 ms here, a complex sqrt 0.24 ms), so the hot path works on real and
 imaginary parts with real sqrt/exp/cos/sin.
@@ -39,16 +47,20 @@ REGIME_NAMES = ('convergent', 'divergent', 'non-oscillatory')
 _TINY = 1e-300
 
 
-def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False):
+def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False, pg=0.0,
+                   dpg_ds=0.0):
     """
     u^2 of the normal form (corrected Eq. 24/26) as (real, imag) parts, 1/m^2.
 
     rho density (kg/m^3), k = -d(ln rho)/dS (1/m), D, M, T (Eq. 4), G (1/m),
     dD_ds, dG_ds their derivatives along S. printed=True uses the paper's k D.
+    pg, dpg_ds: gravity's share of the damping, P = rho D + pg - i G (1/m; see
+    `coefficients.gravity_damping`; 0 is the paper's Eq. 3), and its S-derivative.
     """
     kd = (1.0 if printed else 0.5) * k * D
-    re = 0.25 * G * G + rho * (kd - M) - 0.25 * (rho * D) ** 2 - 0.5 * rho * dD_ds
-    im = rho * G * (0.5 * D - T) + 0.5 * dG_ds
+    p = rho * D + pg
+    re = 0.25 * G * G + rho * (kd - M) - 0.25 * p * p - 0.5 * (rho * dD_ds + dpg_ds)
+    im = rho * G * (0.5 * D - T) + 0.5 * (dG_ds + pg * G)
     return re, im
 
 
@@ -193,7 +205,7 @@ class WKBResult:
     regime: np.ndarray            # int codes into REGIME_NAMES
     K0: complex
     K1: complex
-    int_rho_D: np.ndarray         # Int rho D dS
+    int_rho_D: np.ndarray         # Int Re P dS = Int (rho D + pg) dS (pg: gravity_terms)
     int_G: np.ndarray             # Int G dS
     int_u: np.ndarray             # Int u dS (complex)
     mode_start: tuple = None      # ((xi, dxi/dS) of K0 xi_n, same of K1 xi_p) at fit_index
@@ -203,9 +215,23 @@ class WKBResult:
         return np.asarray(REGIME_NAMES)[self.regime]
 
 
-def mode_log_derivatives(rho, D, G, F, dF_ds, u):
-    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point."""
-    common = -0.5 * rho * D + 0.5j * G - dF_ds / (4.0 * F)
+def gravity_terms(c):
+    """
+    Gravity's share of Re P and its S-derivative (1/m, 1/m^2) carried by `c`, or zeros.
+
+    PathCoefficients made with gravity_damping=True carry them (coefficients.py);
+    otherwise P = rho D - i G as printed in Eq. 3.
+    """
+    pg = getattr(c, 'P_gravity', None)
+    if pg is None:
+        return 0.0, 0.0
+    dpg = getattr(c, 'dPg_ds', None)
+    return pg, (0.0 if dpg is None else dpg)
+
+
+def mode_log_derivatives(rho, D, G, F, dF_ds, u, pg=0.0):
+    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point (pg: normal_form_u2)."""
+    common = -0.5 * (rho * D + pg) + 0.5j * G - dF_ds / (4.0 * F)
     return common + 1j * u, common - 1j * u
 
 
@@ -240,11 +266,13 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     local_delta (needs c.dk_ds), which stays meaningful on noisy measured paths.
     """
     s, rho = c.s, c.density
-    re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed)
+    pg, dpg = gravity_terms(c)
+    re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed, pg, dpg)
     v, w, sign = modal_u(re, im, c.G)
     u = _complex(v, w)
     F = _complex(re, im)
-    rho_d = rho * c.D
+    # Re P: rho D, plus gravity's share where the coefficients carry it.
+    rho_d = rho * c.D + pg
     if np.shape(rho_d) == np.shape(c.G) == np.shape(v):
         # One pass over the four integrands (the same arithmetic, row by row).
         int_rho_D, int_G, int_v, int_w = cumulative_integral(np.stack((rho_d, c.G, v, w)), s)
@@ -271,7 +299,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         return np.broadcast_to(a, re.shape)[..., j]
 
     r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
-                                    u[..., j])
+                                    u[..., j], at(pg))
     pc, ps = inverse_sqrt_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
                                 if np.ndim(sign) else sign)
     half = pc + 1j * ps
@@ -307,7 +335,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     # form's u^2 > 0 there (k D/2 > M) is an artefact, with |delta| >= 0.7.
     oscillatory = (re > 0.0) & ~((c.G == 0.0) & (c.M > 0.0))
     # Growth rate of each mode, d ln|xi_mode|/dS, then of the upper bound.
-    common = -0.5 * rho * c.D - np.real(dF / F_safe) / 4.0
+    common = -0.5 * rho_d - np.real(dF / F_safe) / 4.0
     growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
     regime = np.where(growth > 0.0, REGIME_DIVERGENT, REGIME_CONVERGENT)
     regime = np.where(oscillatory, regime, REGIME_NON_OSCILLATORY).astype(np.int8)

@@ -1,0 +1,128 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Gravity's share of the damping (theory.gravity_damping): physics and plumbing.
+
+The independent check is angular momentum: above the atmosphere no moment acts, so a
+spinning body's coning angle stays constant in TIME while gravity slows the coast.
+Eq. 3 with P = rho D + pg (pg = -g sin(gamma)/V^2) must reproduce that, the paper's
+P = rho D must not (its envelope shrinks like sqrt(V) there), and the WKB solution
+with pg must follow the numerical solution of the same equation.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from yaw_predictor.case import case_from_mapping, default_case_path, load_case
+from yaw_predictor.physics import wkb
+from yaw_predictor.physics.atmosphere import us76
+from yaw_predictor.physics.coefficients import (coefficient_function, gravity_damping,
+                                                sample_path)
+from yaw_predictor.physics.errors import InputError
+from yaw_predictor.physics.reference import solve_numerical
+from yaw_predictor.physics.trajectory import BallisticCoast, StraightPath
+from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.predict import predict
+
+
+@pytest.fixture(scope='module')
+def vacuum_coast():
+    """A 10 Hz coast from 300 km to 400 km (rho M < 1e-6 G^2/4): speed 1500 -> ~700 m/s."""
+    veh = load_vehicle(default_vehicle_path())
+    atm = us76()
+    path = BallisticCoast(veh, atm, 300e3, 1500.0, math.radians(80.0), 2 * math.pi * 10.0,
+                          spin='constant_p', until_altitude=400e3)
+    s = np.linspace(0.0, path.s_end, 3000)
+    return veh, atm, path, s
+
+
+@pytest.mark.parametrize('with_gravity', [True, False])
+def test_vacuum_coning_angle_constant_in_time_only_with_gravity(vacuum_coast, with_gravity):
+    veh, atm, path, s = vacuum_coast
+    c = sample_path(path, veh, atm, s, with_gravity=with_gravity)
+    # Both modes of about 0.01 rad: xi0 and a rate of the nutation's size.
+    r = wkb.evaluate(c, 0.02j, 0.01j * c.G[0])
+    at = coefficient_function(path, veh, atm, with_gravity=with_gravity)
+    exact = [np.abs(solve_numerical(s, at, *r.mode_start[i])[0]) for i in (0, 1)]
+    speed_ratio = c.speed[-1] / c.speed[0]
+    assert speed_ratio < 0.5
+    assert r.delta_max[-1] < 5e-3
+    # WKB follows the exact solution of its own equation either way (measured 1.2e-3).
+    for amp, ex in ((r.nutation_amp, exact[0]), (r.precession_amp, exact[1])):
+        np.testing.assert_allclose(amp, ex, rtol=3e-3)
+    nut = [x[-1] / x[0] for x in (r.nutation_amp, exact[0])]
+    prec = [x[-1] / x[0] for x in (r.precession_amp, exact[1])]
+    if with_gravity:
+        # Angular momentum: both modes keep their size while the coast slows
+        # (measured 6.9e-4 WKB, 4.8e-4 exact).
+        np.testing.assert_allclose(nut + prec, 1.0, atol=2e-3)
+    else:
+        # Eq. 3 as printed: the nutation shrinks in proportion to V.
+        np.testing.assert_allclose(nut, speed_ratio, rtol=5e-3)
+        np.testing.assert_allclose(prec, 1.0, atol=2e-3)
+
+
+def test_gravity_term_is_minus_g_sin_gamma_over_v_squared():
+    pg = gravity_damping(np.array([0.0, 100e3]), np.array([1000.0, 500.0]),
+                         np.array([math.pi / 2, math.radians(30.0)]))
+    g100 = 9.80665 * (6371008.8 / (6371008.8 + 100e3)) ** 2
+    np.testing.assert_allclose(pg, [-9.80665e-6, -g100 * 0.5 / 500.0 ** 2], rtol=1e-4)
+
+
+def test_wkb_with_gravity_follows_the_exact_solution_through_the_atmosphere():
+    case = load_case(default_case_path())
+    s = np.linspace(0.0, case.path.s_end, 4000)
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
+    assert c.P_gravity is not None and np.all(c.P_gravity[:-1] < 0)   # 0 at apogee
+    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
+    at = coefficient_function(case.path, case.vehicle, case.atmosphere, with_gravity=True)
+    xn, xp = (solve_numerical(s, at, *r.mode_start[i])[0] for i in (0, 1))
+    scale = np.abs(xn) + np.abs(xp)
+    err = np.abs(r.xi - (xn + xp)) / scale
+    trusted = r.delta_max < 1e-2
+    assert trusted.sum() > 1000
+    # The same bound as the paper's equation (test_wkb_accuracy: 3 % below 1e-2).
+    assert err[trusted].max() < 0.03
+    # And the term matters on this coast: the envelope ends visibly larger.
+    plain = wkb.evaluate(sample_path(case.path, case.vehicle, case.atmosphere, s),
+                         case.xi0, case.dxi0_ds)
+    assert r.upper[-1] > 1.05 * plain.upper[-1]
+
+
+def test_straight_path_has_no_gravity_share():
+    veh = load_vehicle(default_vehicle_path())
+    path = StraightPath(5e3, 1200.0, math.radians(80.0), 10.0, 60e3)
+    s = np.linspace(0.0, path.s_end, 50)
+    c = sample_path(path, veh, us76(), s, with_gravity=True)
+    assert c.P_gravity is None
+    assert coefficient_function(path, veh, us76(), with_gravity=True)(100.0)[-1] == 0.0
+
+
+def _case_mapping(**theory):
+    data = load_case_mapping()
+    if theory:
+        data['theory'] = theory
+    return data
+
+
+def load_case_mapping():
+    import yaml
+    return yaml.safe_load(default_case_path().read_text())
+
+
+def test_case_theory_section_switches_the_term():
+    base = default_case_path().parent
+    on = case_from_mapping(_case_mapping(gravity_damping=True), base)
+    off = case_from_mapping(_case_mapping(), base)
+    assert on.gravity_damping and not off.gravity_damping
+    on.points = off.points = 300
+    cols_on, sum_on = predict(on)
+    cols_off, sum_off = predict(off)
+    assert sum_on['gravity_damping'] and not sum_off['gravity_damping']
+    assert sum_on['final_upper_rad'] > sum_off['final_upper_rad']
+    with pytest.raises(InputError, match='theory.gravity_damping'):
+        case_from_mapping(_case_mapping(gravity_damping='yes'), base)
+    with pytest.raises(InputError, match='theory: unknown key'):
+        case_from_mapping(_case_mapping(gravity=True), base)
