@@ -85,10 +85,12 @@ def test_wkb_with_gravity_follows_the_exact_solution_through_the_atmosphere():
     assert trusted.sum() > 1000
     # The same bound as the paper's equation (test_wkb_accuracy: 3 % below 1e-2).
     assert err[trusted].max() < 0.03
-    # And the term matters on this coast: the envelope ends visibly larger.
+    # And the term matters on this coast where the theory is trusted: the bound at the
+    # last row with delta_max < 1e-2 (51 km) is 17 % larger (measured).
     plain = wkb.evaluate(sample_path(case.path, case.vehicle, case.atmosphere, s),
                          case.xi0, case.dxi0_ds)
-    assert r.upper[-1] > 1.05 * plain.upper[-1]
+    j = np.flatnonzero(trusted)[-1]
+    assert r.upper[j] > 1.1 * plain.upper[j]
 
 
 def test_straight_path_has_no_gravity_share():
@@ -126,3 +128,71 @@ def test_case_theory_section_switches_the_term():
         case_from_mapping(_case_mapping(gravity_damping='yes'), base)
     with pytest.raises(InputError, match='theory: unknown key'):
         case_from_mapping(_case_mapping(gravity=True), base)
+
+
+@pytest.fixture(scope='module')
+def gravity_case():
+    data = load_case_mapping()
+    data['theory'] = {'gravity_damping': True}
+    return case_from_mapping(data, default_case_path().parent)
+
+
+@pytest.fixture(scope='module')
+def gravity_batch(gravity_case):
+    return predict(gravity_case)
+
+
+def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravity_batch,
+                                                             default_flight):
+    """The node's path (streaming, knots for dpg/dS) and its forecast, with the term."""
+    from yaw_predictor.physics.forecast import forecast
+    from yaw_predictor.physics.streaming import StreamingPredictor
+    case, (cols, _) = gravity_case, gravity_batch
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0, gravity_damping=True)
+    est = [sp.update(*default_flight.sample(i)) for i in range(len(default_flight))]
+    t = np.array([e.t for e in est])
+    up = np.array([e.upper for e in est])
+    ref = np.interp(t, cols['time_s'], cols['yaw_upper_rad'])
+    # Where the theory is trusted, as test_streaming's 1e-3 for the printed equation
+    # (1.8e-4 measured). Near apogee |pg| outgrows G (the slow coning of a slow spin
+    # over a slowing coast), u^2 turns negative and delta reaches 1e2: there the two
+    # discretisations of dpg/dS may differ (3 % measured) but stay finite.
+    trusted = np.interp(t, cols['time_s'], cols['wkb_delta_max']) < 0.1
+    assert trusted.mean() > 0.4
+    assert np.max(np.abs(up - ref)[trusted] / ref[trusted]) < 1e-3
+    assert all(e.finite for e in est)
+    plain = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                               initial_yaw_rate=case.xi_rate0)
+    j = np.flatnonzero(trusted)[-1]
+    for i in range(j + 1):
+        last = plain.update(*default_flight.sample(i))
+    assert est[j].upper > 1.1 * last.upper
+    # Rebuilding keeps the option.
+    assert sp.rebuilt().gravity_damping
+    # Forecast from 5 s in, continuing the arms with the same P.
+    sp2 = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                             initial_yaw_rate=case.xi_rate0, gravity_damping=True)
+    for i in range(500):
+        sp2.update(*default_flight.sample(i))
+    fc = forecast(case.vehicle, case.atmosphere, sp2.state(), sp2.arms(), sp2.rho_max,
+                  gravity_damping=True)
+    ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_rad'])
+    ok = np.interp(fc.path.time, cols['time_s'], cols['wkb_delta_max']) < 0.1
+    assert ok.sum() > 40
+    assert np.max(np.abs(fc.upper - ref)[ok] / ref[ok]) < 2e-3
+
+
+def test_offline_replay_with_gravity_covers_a_gravity_truth(gravity_case):
+    """A flight simulated with the term is covered by a replay with it, not without."""
+    from yaw_predictor.replay.offline import flight_metrics, predict_flight
+    from yaw_predictor.simulation import simulate
+    flight = simulate(gravity_case)
+    on = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere,
+                        gravity_damping=True)
+    off = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere)
+    m_on = flight_metrics(flight.series, on)
+    m_off = flight_metrics(flight.series, off)
+    assert m_on['coverage_trusted'] >= 0.99
+    assert 1.0 <= m_on['upper_bound_ratio_median'] <= 1.02
+    assert m_off['upper_bound_ratio_median'] < m_on['upper_bound_ratio_median'] - 0.01

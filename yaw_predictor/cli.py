@@ -159,7 +159,7 @@ def cmd_replay(args):
         res = replay(args.flight, args.report, vehicle, atm, remap=args.remap,
                      fit_window=args.fit_window,
                      initial_yaw=complex(0.0, math.radians(args.initial_yaw_deg)),
-                     quiet=args.quiet)
+                     quiet=args.quiet, gravity_damping=args.gravity_damping)
     except RecordingOpenError as e:
         raise InputError(str(e)) from None
     m = res.metrics
@@ -304,6 +304,9 @@ def _add_simulate_replay(sub):
                     help='initial disturbance when the flight has no yaw_measured')
     rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
                     '/clock for a running node (use_sim_time:=true)')
+    rp.add_argument('--gravity-damping', action='store_true',
+                    help="add gravity's share of V'/V to Eq. 3's damping (the "
+                    'theory.gravity_damping option; closer to real coasts above ~30 km)')
     rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
     rp.add_argument('-q', '--quiet', action='store_true')
     rp.set_defaults(func=cmd_replay)

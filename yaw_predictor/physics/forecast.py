@@ -247,7 +247,7 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
     return str(regime[j])
 
 
-def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause):
+def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause, gravity=False):
     """
     Return Eq. 3's coefficients and the critical density along a propagated path.
 
@@ -267,6 +267,11 @@ def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause):
         rho[j], k[j], mach[j] = r, -slope * math.sin(gam[j]), v[j] / a
         D[j], M[j], T[j] = veh.at(mach[j])
         G[j] = p[j] / v[j] * gf
+    pg = [0.0] * n
+    if gravity:
+        for j in range(n):
+            r = EARTH_RADIUS + h[j]
+            pg[j] = -G0 * (EARTH_RADIUS / r) ** 2 * math.sin(gam[j]) / (v[j] * v[j])
     rho_top = max(rho_max, max(rho))
     rho_cr = [0.0] * n
     for j in range(n):
@@ -275,7 +280,7 @@ def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause):
         rho_cr[j] = physical_root_scalar(k[j], D[j], M[j], G[j], T[j], rho_top, printed)
     out = {name: np.array(x) for name, x in (('rho', rho), ('k', k), ('mach', mach),
                                              ('D', D), ('M', M), ('T', T), ('G', G),
-                                             ('rho_cr', rho_cr))}
+                                             ('rho_cr', rho_cr), ('pg', pg))}
     return out
 
 
@@ -294,7 +299,8 @@ def _bounds(c, s, arms, branch_sign, printed, pause=_no_pause):
     Continue the two mode arms along the forecast path: (lower, upper, regime).
 
     |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring):
-    exp(-1/2 Int rho D dS) |F|^(-1/4) exp(-+ Int w dS), relative to the first point; the
+    exp(-1/2 Int (rho D + pg) dS) |F|^(-1/4) exp(-+ Int w dS), relative to the first
+    point (pg: gravity's share of the damping, 0 unless asked for); the
     regime from d ln(upper)/dS as in wkb.evaluate.
     """
     (m_n, _), (m_p, _) = arms
@@ -303,13 +309,15 @@ def _bounds(c, s, arms, branch_sign, printed, pause=_no_pause):
         return (np.full(len(s), abs(abs(m_n) - abs(m_p))), up,
                 np.full(len(s), wkb.REGIME_NAMES[0]))
     rho, D, G = c['rho'], c['D'], c['G']
+    pg = c['pg']
     dD, dG = np.gradient(D, s, edge_order=2), np.gradient(G, s, edge_order=2)
-    re, im = wkb.normal_form_u2(rho, c['k'], D, c['M'], c['T'], G, dD, dG, printed)
+    dpg = np.gradient(pg, s, edge_order=2)
+    re, im = wkb.normal_form_u2(rho, c['k'], D, c['M'], c['T'], G, dD, dG, printed, pg, dpg)
     v, w = wkb.complex_sqrt(re, im)
     sign = branch_sign if branch_sign is not None else (1.0 if G[0] >= 0 else -1.0)
     w = sign * w
     pause()
-    rho_d = rho * D
+    rho_d = rho * D + pg   # Re P
     log_f = 0.5 * np.log(np.maximum(re * re + im * im, _TINY * _TINY))
     base = -0.5 * cumulative_integral(rho_d, s) - 0.25 * log_f
     base -= base[0]
@@ -330,7 +338,7 @@ def _bounds(c, s, arms, branch_sign, printed, pause=_no_pause):
 
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
              until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
-             branch_sign=None):
+             branch_sign=None, gravity_damping=False):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
@@ -341,13 +349,15 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     StreamingPredictor.branch_sign; default that of G at the start).
     pause: called between stages and every few steps (a worker thread yields there);
     no single stage holds the interpreter for more than ~0.2 ms.
+    gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
     """
     pause = pause or _no_pause
     t0, s0, h0, v0, g0, p0 = state
     path = propagate(vehicle, atmosphere, t0, s0, h0, v0, g0, p0, spin, until_altitude, dh,
                      pause=pause)
     pause()
-    c = _coefficients(vehicle, atmosphere, path, float(rho_max), printed, pause)
+    c = _coefficients(vehicle, atmosphere, path, float(rho_max), printed, pause,
+                      gravity_damping)
     pause()
     lower, upper, regime = _bounds(c, path.s, arms, branch_sign, printed, pause)
     pause()

@@ -240,7 +240,8 @@ class Knots:
     """
     Block means of the samples over >= `spacing` m of path, and derivatives from them.
 
-    Keeps the last three knots (S, F, D, M, T, G). dD/dS, dM/dS, dT/dS, dG/dS: first
+    Keeps the last three knots (S, F, D, M, T, G, pg). dD/dS, dM/dS, dT/dS, dG/dS, dpg/dS:
+    first
     order from two knots, second-order backward differences (uneven steps) at the
     newest knot from three; F', F'' and Eq. 28's delta at the middle knot of three.
     """
@@ -248,16 +249,16 @@ class Knots:
     def __init__(self, spacing):
         self.spacing = float(spacing)
         self.knots = deque(maxlen=3)
-        self.dD = self.dM = self.dT = self.dG = 0.0
+        self.dD = self.dM = self.dT = self.dG = self.dPg = 0.0
         self.delta = None   # complex Eq. 28 at the middle knot, None until 3 knots
         self._reset_block()
 
     def _reset_block(self):
         self._n = 0
         self._s0 = None
-        self._sum = [0.0, 0j, 0.0, 0.0, 0.0, 0.0]
+        self._sum = [0.0, 0j, 0.0, 0.0, 0.0, 0.0, 0.0]
 
-    def add(self, s, F, D, M, T, G):
+    def add(self, s, F, D, M, T, G, pg=0.0):
         """Add a sample; return True when it closed a knot."""
         if self._s0 is None:
             self._s0 = s
@@ -268,6 +269,7 @@ class Knots:
         acc[3] += M
         acc[4] += T
         acc[5] += G
+        acc[6] += pg
         self._n += 1
         if s - self._s0 < self.spacing:
             return False
@@ -284,15 +286,16 @@ class Knots:
         if len(kn) == 2:
             (s0, _, *c0), (s1, _, *c1) = kn
             h = s1 - s0
-            self.dD, self.dM, self.dT, self.dG = ((b - a) / h for a, b in zip(c0, c1))
+            self.dD, self.dM, self.dT, self.dG, self.dPg = ((b - a) / h
+                                                            for a, b in zip(c0, c1))
             return
         (s0, f0, *c0), (s1, f1, *c1), (s2, f2, *c2) = kn
         h0, h1 = s1 - s0, s2 - s1
         w0 = h1 / (h0 * (h0 + h1))
         w1 = -(h0 + h1) / (h0 * h1)
         w2 = (h0 + 2.0 * h1) / (h1 * (h0 + h1))
-        self.dD, self.dM, self.dT, self.dG = (w0 * a + w1 * b + w2 * c
-                                              for a, b, c in zip(c0, c1, c2))
+        self.dD, self.dM, self.dT, self.dG, self.dPg = (w0 * a + w1 * b + w2 * c
+                                                        for a, b, c in zip(c0, c1, c2))
         d1 = (h0 * h0 * f2 + (h1 * h1 - h0 * h0) * f1 - h1 * h1 * f0) / (h0 * h1 * (h0 + h1))
         d2 = 2.0 * ((f2 - f1) / h1 - (f1 - f0) / h0) / (h0 + h1)
         f1 = f1 if abs(f1) >= 1e-60 else 1e-60
@@ -348,11 +351,13 @@ class StreamingPredictor:
     the first sample (see `set_initial_disturbance`). derivative_spacing (m): the knot
     spacing of `Knots`. min_speed (m/s): slower samples are refused (S is no longer a
     useful variable there). printed: the paper's k D instead of k D / 2.
+    gravity_damping: add gravity's share of the damping, pg = -g sin(gamma)/V^2, to
+    rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS.
     """
 
     def __init__(self, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                  initial_yaw_rate=0j, nutation_fraction=None, derivative_spacing=50.0,
-                 min_speed=MIN_SPEED, printed=False):
+                 min_speed=MIN_SPEED, printed=False, gravity_damping=False):
         if not derivative_spacing > 0:
             raise ValueError('derivative_spacing must be positive')
         self.vehicle, self.atmosphere = vehicle, atmosphere
@@ -361,6 +366,7 @@ class StreamingPredictor:
         self._gf = self._veh.g_factor
         self.derivative_spacing = float(derivative_spacing)
         self.min_speed, self.printed = float(min_speed), bool(printed)
+        self.gravity_damping = bool(gravity_damping)
         self._knots = Knots(derivative_spacing)
         self.samples = 0
         self.rejected = Counter()
@@ -423,7 +429,8 @@ class StreamingPredictor:
         new = StreamingPredictor(
             vehicle or self.vehicle, atmosphere or self.atmosphere, self.initial_yaw,
             self.initial_yaw_rate, self.nutation_fraction,
-            derivative_spacing or self.derivative_spacing, self.min_speed, self.printed)
+            derivative_spacing or self.derivative_spacing, self.min_speed, self.printed,
+            self.gravity_damping)
         raws = list(self.history)
         if self._last_raw is not None and (not raws or raws[-1] is not self._last_raw):
             raws.append(self._last_raw)
@@ -466,8 +473,12 @@ class StreamingPredictor:
         mach = V / a
         D, M, T = self._veh.at(mach)
         G = roll_rate / V * self._gf
+        r = EARTH_RADIUS + altitude
+        g = G0 * (EARTH_RADIUS / r) ** 2
+        pg = -g * sg / (V * V) if self.gravity_damping else 0.0
         kn = self._knots
-        re, im = wkb.normal_form_u2(rho, k, D, M, T, G, kn.dD, kn.dG, self.printed)
+        re, im = wkb.normal_form_u2(rho, k, D, M, T, G, kn.dD, kn.dG, self.printed, pg,
+                                    kn.dPg)
         F = complex(re, im)
         mod_f = abs(F)
         if mod_f < _TINY:
@@ -479,7 +490,7 @@ class StreamingPredictor:
             self._int_u = 0j
             self._rho_max = rho
         u = self._sign * up
-        rho_d = rho * D
+        rho_d = rho * D + pg   # Re P
         if not first:
             ds = 0.5 * (self._v + V) * (t - self._t)
             self._s += ds
@@ -493,19 +504,21 @@ class StreamingPredictor:
 
         # dF/dS by the chain rule (module docstring); k' and second derivatives dropped.
         c = 1.0 if self.printed else 0.5
-        dD, dM, dT, dG = kn.dD, kn.dM, kn.dT, kn.dG
+        dD, dM, dT, dG, dpg = kn.dD, kn.dM, kn.dT, kn.dG, kn.dPg
         half_d_t = 0.5 * D - T
-        dF = (complex(c * k * D - M - 0.5 * rho * D * D - 0.5 * dD, G * half_d_t) * (-k * rho)
-              + complex(rho * c * k - 0.5 * rho * rho * D, 0.5 * rho * G) * dD
+        dF = (complex(c * k * D - M - 0.5 * rho_d * D - 0.5 * dD, G * half_d_t) * (-k * rho)
+              + complex(rho * c * k - 0.5 * rho * rho_d, 0.5 * rho * G) * dD
               - rho * dM - 1j * rho * G * dT
-              + complex(0.5 * G, rho * half_d_t) * dG)
+              + complex(0.5 * G, rho * half_d_t + 0.5 * pg) * dG
+              + complex(-0.5 * rho_d, 0.5 * G) * dpg)
 
         # Unit modes: log-amplitudes and (for fits) log-derivatives.
         log_base = -0.5 * self._int_rd - 0.25 * math.log(mod_f)
         int_w = self._int_u.imag
         self._log_n = log_base - int_w
         self._log_p = log_base + int_w
-        self._r = wkb.mode_log_derivatives(rho, D, G, F if mod_f > _TINY else _TINY, dF, u)
+        self._r = wkb.mode_log_derivatives(rho, D, G, F if mod_f > _TINY else _TINY, dF, u,
+                                           pg)
         self._up = up
         if first:
             self._mode0 = (*self._modes(), *self._r, V)
@@ -513,13 +526,11 @@ class StreamingPredictor:
         self.samples += 1
         self._record_raw((t, altitude, vx, vy, vz, roll_rate), s, first)
 
-        kn.add(s, F, D, M, T, G)
+        kn.add(s, F, D, M, T, G, pg)
         # Eq. 28 in its local form (wkb.local_delta): rho', rho'' from k and dk/dS of the
         # atmosphere model and the coast's gravity turn, the same as the offline replay;
         # differences of measured samples would turn their noise into delta spikes.
         cg = math.sqrt(max(0.0, 1.0 - sg * sg))
-        r = EARTH_RADIUS + altitude
-        g = G0 * (EARTH_RADIUS / r) ** 2
         dk = (-self._atm.curvature(altitude) * sg * sg
               + slope * cg * cg * (g / (V * V) - 1.0 / r))
         d = abs(_local_delta(rho, k, dk, D, M, T, G, self.printed))
@@ -539,7 +550,7 @@ class StreamingPredictor:
         rho_cr = physical_root_scalar(k, D, M, G, T, self._rho_max, self.printed)
         if M < 0.0 and rho > 0.0:
             wp = math.sqrt(-rho * M)
-            pitch, zeta = wp * V, rho_d / (2.0 * wp)
+            pitch, zeta = wp * V, rho * D / (2.0 * wp)
             margin = abs(roll_rate) / pitch
         else:
             pitch = zeta = margin = None

@@ -71,7 +71,9 @@ def _clean(topic, t, vals, rejected):
 def unit_modes(c, r):
     """Unit-amplitude WKB modes xi_n, xi_p along the path, normalised as wkb.evaluate."""
     v, w = r.u.real, r.u.imag
-    re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds)
+    pg, dpg = wkb.gravity_terms(c)
+    re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
+                                pg=pg, dpg_ds=dpg)
     log_base = -0.5 * r.int_rho_D - 0.25 * np.log(np.maximum(np.hypot(re, im), 1e-300))
     sign = 1.0 if np.sum(c.G) >= 0 else -1.0
     pc, ps = wkb.inverse_sqrt_phase(v, w, sign)
@@ -83,8 +85,12 @@ def unit_modes(c, r):
 
 
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
-                   initial_yaw_rate=0.0, fit_window=2.0):
-    """Re-predict a flight from its sample series (see the module docstring)."""
+                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=False):
+    """
+    Re-predict a flight from its sample series (see the module docstring).
+
+    gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping).
+    """
     missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
     if missing:
         raise InputError(f'flight: no samples on required topic(s) {", ".join(missing)}')
@@ -108,7 +114,7 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     roll = np.interp(t, tp, p[:, 0])
     s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
     c = coefficients_from_state(vehicle, atmosphere, s, t, alt, speed, gamma, roll,
-                                smooth_derivatives=True)
+                                smooth_derivatives=True, with_gravity=gravity_damping)
 
     fit = {'method': 'initial_disturbance', 'window_s': 0.0}
     ym = series.get('yaw_measured')

@@ -121,15 +121,16 @@ def write_predictions(pred, path):
 
 
 def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=2.0,
-           initial_yaw=complex(0.0, math.radians(2.0)), quiet=False):
-    """Run the whole offline replay; returns a ReplayResult."""
+           initial_yaw=complex(0.0, math.radians(2.0)), quiet=False, gravity_damping=False):
+    """Run the whole offline replay; returns a ReplayResult (gravity_damping: wkb.py)."""
     t0 = time.perf_counter()
     prog = Progress('reading', quiet=quiet)
     series, report = flight_io.read_flight(flight_path, remap=remap, progress=prog)
     prog.done(report.message)
     pred = predict_flight(series, vehicle, atmosphere, initial_yaw=initial_yaw,
-                          fit_window=fit_window)
+                          fit_window=fit_window, gravity_damping=gravity_damping)
     metrics = flight_metrics(series, pred)
+    metrics['gravity_damping'] = bool(gravity_damping)
     metrics['recording'] = {'path': str(flight_path), 'complete': report.complete,
                             'read': report.message}
     out = Path(report_dir)

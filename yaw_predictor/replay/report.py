@@ -141,6 +141,8 @@ def write_report(out_dir, series, pred, metrics, source='', notes=()):
     plot_density(pred, out / 'density.png')
     plot_delta(pred, out / 'wkb_delta.png')
     crit = metrics.get('critical_altitude_m')
+    damping = ('rho D + gravity share (--gravity-damping)' if metrics.get('gravity_damping')
+               else 'rho D (as printed)')
     lines = [
         f'# Replay report: {source}', '',
         *(f'> {n}' for n in notes), '' if notes else '',
@@ -155,7 +157,9 @@ def write_report(out_dir, series, pred, metrics, source='', notes=()):
         f'{"none" if crit is None else f"{crit / 1000:.2f} km"} |',
         f'| fit window | {metrics.get("fit_window_s")} s '
         f'({metrics.get("fit", {}).get("method", "")}) |',
-        f'| rejected input samples | {metrics.get("rejected_samples")} |', '',
+        f'| rejected input samples | {metrics.get("rejected_samples")} |',
+        f'| damping term of Eq. 3 | {damping} |',
+        '',
         '## Measured total yaw and the predicted bounds', '', '![bounds](bounds.png)', '',
         '## Modal frequencies', '', '![frequencies](frequencies.png)', '',
         '## Density and critical density', '', '![density](density.png)', '',
