@@ -27,6 +27,7 @@ yaw_predictor_node:
     forecast_worker: thread     # thread | process | inline: where the forecast runs
     derivative_spacing: 50.0    # m of path averaged before differencing
     min_speed: 10.0             # m/s
+    gravity_damping: false      # add -g sin(gamma)/V^2 to Eq. 3's damping (not in the paper)
     delta_warn: 0.1             # WARN above this max WKB error |delta|
     resonance_band: 0.2         # WARN when |p / omega_pitch - 1| is below this
     diagnostic_period: 1.0      # s

@@ -423,6 +423,13 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
     assert res.successful
     rig.send('altitude', h, t_ns + 1_000_000)
     assert node.last_estimate.precession_amp == 0.0
+    # Accepted: gravity's share of the damping, the prediction re-built with it.
+    (res,) = _set(rig, client, gravity_damping='yes')
+    assert not res.successful and 'BOOL' in res.reason   # rclpy's own type check
+    old = node.predictor
+    (res,) = _set(rig, client, gravity_damping=True)
+    assert res.successful and node.predictor.gravity_damping
+    assert node.predictor is not old and node.predictor.samples > 0   # path replayed
     (res,) = _set(rig, client, forecast_rate=0.0, record_path=str(tmp_path / 'r.mcap'))
     assert res.successful and node._forecast_timer is None
 

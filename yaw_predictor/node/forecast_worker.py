@@ -41,10 +41,11 @@ def serve(conn):
         elif kind == 'atmosphere':
             atmosphere = atmosphere_from_mapping(msg[1])
         elif kind == 'job':
-            _, key, state, arms, rho_max, sign, spin, until, dh = msg
+            _, key, state, arms, rho_max, sign, spin, until, dh, gravity = msg
             try:
                 out = ('result', key, forecast(vehicle, atmosphere, state, arms, rho_max,
-                                               spin, until, dh, branch_sign=sign))
+                                               spin, until, dh, branch_sign=sign,
+                                               gravity_damping=gravity))
             except Exception as e:  # reported to the parent, which logs it
                 out = ('error', key, f'{type(e).__name__}: {e}')
             try:
@@ -87,7 +88,7 @@ class ForecastProcess:
         return self._proc.is_alive()
 
     def submit(self, vehicle, atmosphere_mapping, key, state, arms, rho_max, sign, spin,
-               until, dh):
+               until, dh, gravity=False):
         """Queue a forecast; vehicle/atmosphere are sent only when they change."""
         msgs = []
         if self._sent.get('vehicle') is not vehicle:
@@ -96,7 +97,7 @@ class ForecastProcess:
         if self._sent.get('atmosphere') != atmosphere_mapping:
             msgs.append(('atmosphere', atmosphere_mapping))
             self._sent['atmosphere'] = atmosphere_mapping
-        job = ('job', key, state, arms, rho_max, sign, spin, until, dh)
+        job = ('job', key, state, arms, rho_max, sign, spin, until, dh, gravity)
         with self._lock:
             if self._closed:
                 return

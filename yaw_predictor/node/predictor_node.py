@@ -275,7 +275,8 @@ class PredictorNode(Node):
         return StreamingPredictor(self.vehicle, self.atmosphere, initial_yaw=yaw,
                                   nutation_fraction=None if f < 0 else f,
                                   derivative_spacing=c['derivative_spacing'],
-                                  min_speed=c['min_speed'])
+                                  min_speed=c['min_speed'],
+                                  gravity_damping=c['gravity_damping'])
 
     def _apply(self, changes):
         """Apply accepted parameter values live."""
@@ -291,7 +292,7 @@ class PredictorNode(Node):
             old.min_speed = c['min_speed']
             # Built aside and swapped in one assignment.
             self.predictor = old.rebuilt(self.vehicle, self.atmosphere,
-                                         c['derivative_spacing'])
+                                         c['derivative_spacing'], c['gravity_damping'])
             self.forecast_result = None
             log.info(f'prediction re-built over {old.samples} samples with vehicle '
                      f'{self.vehicle.name!r}, atmosphere {self.atmosphere.name}')
@@ -554,22 +555,23 @@ class PredictorNode(Node):
             self._worker.submit(self.vehicle, params.atmosphere_mapping(c),
                                 self.last_stamp_ns, p.state(), p.arms(), p.rho_max,
                                 p.branch_sign, c['forecast_spin'],
-                                c['forecast_until_altitude'], c['forecast_step'])
+                                c['forecast_until_altitude'], c['forecast_step'],
+                                p.gravity_damping)
             return
         job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max, p.branch_sign,
                c['forecast_spin'], c['forecast_until_altitude'], c['forecast_step'],
-               self.last_stamp_ns)
+               self.last_stamp_ns, p.gravity_damping)
         if self._worker_mode == 'thread':
             self._worker.submit(job)
         else:
             self._run_forecast(job)
 
     def _run_forecast(self, job):
-        vehicle, atmosphere, state, arms, rho_max, sign, spin, until, dh, ns = job
+        vehicle, atmosphere, state, arms, rho_max, sign, spin, until, dh, ns, gravity = job
         pause = _worker_pause if threading.current_thread() is self._worker else None
         try:
             fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh,
-                          pause=pause, branch_sign=sign)
+                          pause=pause, branch_sign=sign, gravity_damping=gravity)
         except (ValueError, ArithmeticError) as e:
             self._forecast_error(ns, str(e))
             return

@@ -417,7 +417,8 @@ class StreamingPredictor:
             return
         self.fit_source = 'initial'
 
-    def rebuilt(self, vehicle=None, atmosphere=None, derivative_spacing=None):
+    def rebuilt(self, vehicle=None, atmosphere=None, derivative_spacing=None,
+                gravity_damping=None):
         """
         Return a new predictor with another vehicle/atmosphere, replayed over the path.
 
@@ -430,7 +431,7 @@ class StreamingPredictor:
             vehicle or self.vehicle, atmosphere or self.atmosphere, self.initial_yaw,
             self.initial_yaw_rate, self.nutation_fraction,
             derivative_spacing or self.derivative_spacing, self.min_speed, self.printed,
-            self.gravity_damping)
+            self.gravity_damping if gravity_damping is None else gravity_damping)
         raws = list(self.history)
         if self._last_raw is not None and (not raws or raws[-1] is not self._last_raw):
             raws.append(self._last_raw)
