@@ -110,6 +110,7 @@ def analyse(case_path, fit_window, gravity_off=False):
     t = base.time
     window = (t > 0.0) & (t <= fit_window)
     results = {}
+    from yaw_predictor.replay.offline import flight_metrics, predict_flight
     for key, _ in VARIANTS:
         c = base if key == 'eq3' else cmp.with_gravity_deceleration(
             base, g=float(case.data.get('environment', {}).get('gravity', 9.80665)))
@@ -127,13 +128,18 @@ def analyse(case_path, fit_window, gravity_off=False):
         m['wkb_vs_exact_rel'] = float(np.sqrt(np.mean(np.abs(exact - r.xi)[score] ** 2)
                                               / np.mean(np.abs(exact[score]) ** 2)))
         m['scored_from_s'] = after
+        # The product's own replay path (yaw-predictor replay), with the matching damping:
+        # the gravity variant through the core option (inverse-square g).
+        pred = predict_flight(sim.series, vehicle, atm, fit_window=fit_window,
+                              gravity_damping=key != 'eq3')
+        rm = flight_metrics(sim.series, pred)
+        m['replay_coverage'] = rm['coverage']
+        m['replay_ratio_median'] = rm['upper_bound_ratio_median']
         ratio, ratio_meas = vacuum_ratio_measured(c, r, modal)
         results[key] = {'c': c, 'fit': fit, 'modal': modal, 'modal_wkb': modal_wkb,
                         'metrics': m, 'ratio': ratio, 'ratio_meas': ratio_meas,
-                        'exact': exact}
-    from yaw_predictor.replay.offline import flight_metrics, predict_flight
-    pred = predict_flight(sim.series, vehicle, atm, fit_window=fit_window)
-    replay_metrics = flight_metrics(sim.series, pred)
+                        'exact': exact, 'replay': rm}
+    replay_metrics = {key: res['replay'] for key, res in results.items()}
     gravity = float(case.data.get('environment', {}).get('gravity', 9.80665))
     ident = identify_case(sim, mapping, vehicle, atm, gravity)
     return {'case': case, 'mapping': mapping, 'vehicle': vehicle, 'sim': sim, 'xi': xi,
@@ -275,9 +281,9 @@ def table(outs):
         ('precession amp. 6-DOF/WKB, median', lambda o, m:
          f'{m["precession_amp_ratio_median"]:.3f}'),
         ('WKB max |delta|', lambda o, m: f'{m["delta_max"]:.3g}'),
-        ('replay (offline): coverage', lambda o, m: f'{o["replay"]["coverage"]:.1%}'),
+        ('replay (offline): coverage', lambda o, m: f'{m["replay_coverage"]:.1%}'),
         ('replay (offline): upper / peak, median',
-         lambda o, m: f'{o["replay"]["upper_bound_ratio_median"]:.3f}'),
+         lambda o, m: f'{m["replay_ratio_median"]:.3f}'),
     ]
     cols = [(o, key) for o in outs for key, _ in VARIANTS]
     head = '| | ' + ' | '.join(f'{o["case"].name}: {dict(VARIANTS)[k]}' for o, k in cols) + ' |'
