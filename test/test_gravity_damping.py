@@ -196,3 +196,51 @@ def test_offline_replay_with_gravity_covers_a_gravity_truth(gravity_case):
     assert m_on['coverage_trusted'] >= 0.99
     assert 1.0 <= m_on['upper_bound_ratio_median'] <= 1.02
     assert m_off['upper_bound_ratio_median'] < m_on['upper_bound_ratio_median'] - 0.01
+
+
+def test_critical_density_with_gravity_moves_with_the_envelope_minimum():
+    """
+    The cubic's root (critical.py) follows the WKB envelope's minimum when pg is added.
+
+    Default coast, measured: Eq. 41 at 27.634 km, envelope minimum 27.774 km; with
+    the term the cubic's root at 27.075 km, the minimum at 27.204 km: both move down
+    by 560-570 m and keep the same 130-140 m offset (the terms Eq. 36/41 neglect:
+    dk/dS and the Mach variation of D along the coast).
+    """
+    case = case_from_mapping(_case_mapping(), default_case_path().parent)
+    found = {}
+    for gravity in (False, True):
+        case.gravity_damping = gravity
+        cols, summary = predict(case)
+        found[gravity] = (summary['critical_altitude_m'],
+                          cols['altitude_m'][np.argmin(cols['yaw_upper_rad'])])
+    (crit0, min0), (crit1, min1) = found[False], found[True]
+    assert crit1 < crit0 - 300.0 and min1 < min0 - 300.0
+    assert (crit1 - crit0) == pytest.approx(min1 - min0, rel=0.1)
+    assert abs(crit1 - min1) < abs(crit0 - min0) + 30.0
+
+
+def test_scalar_critical_root_with_gravity_matches_the_vectorised_one():
+    from yaw_predictor.physics import critical
+    from yaw_predictor.physics.streaming import physical_root_scalar
+    rng = np.random.default_rng(3)
+    n = 400
+    k = rng.uniform(1e-5, 2e-4, n)
+    D = rng.uniform(-2e-3, 5e-3, n)
+    M = rng.uniform(-30.0, 5.0, n) * 1e-3
+    G = rng.uniform(-2e-4, 2e-4, n) * (rng.uniform(size=n) > 0.2)
+    T = rng.uniform(-1e-3, 1e-3, n)
+    pg = -rng.uniform(0.0, 3e-5, n)
+    ref = critical.physical_root(k, D, M, G, T, rho_max=2.0, pg=pg)
+    got = np.array([physical_root_scalar(*x, rho_max=2.0, pg=p)
+                    for *x, p in zip(k, D, M, G, T, pg)])
+    ok = np.isfinite(ref)
+    assert ok.sum() > 50
+    np.testing.assert_array_equal(np.isfinite(got), ok)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12)
+    # The polished roots solve the cubic of the module docstring.
+    a2, a1, a0 = critical.quadratic_coefficients(k, D, M, G, pg=pg)
+    r = ref[ok]
+    res = ((a2[ok] * r + a1[ok]) * r + a0[ok]) * r - 0.5 * pg[ok] * G[ok] ** 2
+    scale = np.abs(a0[ok] * r) + np.abs(0.5 * pg[ok] * G[ok] ** 2)
+    assert np.max(np.abs(res) / scale) < 1e-10

@@ -45,7 +45,8 @@ def predict(case, method='wkb'):
         xi = xn + xp
         upper, lower = amp_n + amp_p, np.abs(amp_n - amp_p)
     rho_max = float(np.max(c.density))
-    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=rho_max)
+    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=rho_max,
+                                    pg=wkb.gravity_terms(c)[0])
     cross = critical.first_crossing(s, c.density, rho_cr)
     cols = {
         's_m': s, 'time_s': c.time, 'altitude_m': c.altitude, 'density_kg_m3': c.density,

@@ -277,7 +277,8 @@ def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause, gravity=Fa
     for j in range(n):
         if j % (2 * PAUSE_EVERY) == 2 * PAUSE_EVERY - 1:
             pause()
-        rho_cr[j] = physical_root_scalar(k[j], D[j], M[j], G[j], T[j], rho_top, printed)
+        rho_cr[j] = physical_root_scalar(k[j], D[j], M[j], G[j], T[j], rho_top, printed,
+                                         pg[j])
     out = {name: np.array(x) for name, x in (('rho', rho), ('k', k), ('mach', mach),
                                              ('D', D), ('M', M), ('T', T), ('G', G),
                                              ('rho_cr', rho_cr), ('pg', pg))}

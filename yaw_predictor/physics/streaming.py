@@ -197,14 +197,15 @@ class ScalarVehicle:
         return out
 
 
-def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False):
+def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False, pg=0.0):
     """
     Return `critical.physical_root` for scalars (kg/m^3, NaN for none), ~50x cheaper.
 
-    Same quadratic (`critical.quadratic_coefficients`), same cancellation-free roots
-    and the same choice of the physical root; test/test_streaming.py checks the two.
+    Same quadratic (`critical.quadratic_coefficients`), same cancellation-free roots,
+    the same Newton polish when pg != 0 and the same choice of the physical root;
+    test/test_streaming.py and test_gravity_damping.py check the two.
     """
-    a2, a1, a0 = critical.quadratic_coefficients(k, D, M, G, printed)
+    a2, a1, a0 = critical.quadratic_coefficients(k, D, M, G, printed, pg)
     cands = []
     if a2 == 0.0:
         if a1 != 0.0:
@@ -216,10 +217,14 @@ def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False)
             cands.append(q / a2)
             if q != 0.0:
                 cands.append(a0 / q)
+    if pg and cands:
+        b0 = -0.5 * pg * G * G
+        cands = [float(critical._polish(r, a2, a1, a0, b0)) if math.isfinite(r) else r
+                 for r in cands]
     best = math.nan
     for r in cands:
         if math.isfinite(r) and 0.0 < r <= rho_max:
-            re, _ = wkb.normal_form_u2(r, k, D, M, T, G, printed=printed)
+            re, _ = wkb.normal_form_u2(r, k, D, M, T, G, printed=printed, pg=pg)
             if re > 0.0 and not best >= r:
                 best = r
     return best
@@ -548,7 +553,7 @@ class StreamingPredictor:
         oscillatory = re > 0.0
         regime = (REGIME_NAMES[2] if not oscillatory else
                   REGIME_NAMES[1] if growth > 0.0 else REGIME_NAMES[0])
-        rho_cr = physical_root_scalar(k, D, M, G, T, self._rho_max, self.printed)
+        rho_cr = physical_root_scalar(k, D, M, G, T, self._rho_max, self.printed, pg)
         if M < 0.0 and rho > 0.0:
             wp = math.sqrt(-rho * M)
             pitch, zeta = wp * V, rho * D / (2.0 * wp)

@@ -147,7 +147,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     upper = amp_n + amp_p
     lower = np.abs(amp_n - amp_p)
     peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
-    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)))
+    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)),
+                                    pg=wkb.gravity_terms(c)[0])
     cross = critical.first_crossing(s, c.density, rho_cr)
     crit_alt = None
     if cross is not None:
