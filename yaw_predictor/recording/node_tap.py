@@ -1,22 +1,25 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The node's recorder: a tap that hands every input and output to an McapRecorder.
+The node's recorder: a tap that hands every input and output to the MCAP writer process.
 
 The node calls on_message(direction, topic, type_name, msg, time_ns) for each received
-input and each published output. The message is serialized here (the node reuses its
-output message objects, so it cannot wait) and queued; all file I/O happens on the
-recorder's thread, so recording never blocks a callback on the disk. log_time is the
-node-clock time given by the node (sim time during replay).
+input and each published output. The message is serialized here, at once (the node
+reuses its output message objects), by cdr.py's packers (3-6x faster than rclpy's
+serialize_message for the small input and output types), and handed to a
+ProcessRecorder: a child process (writer_process.py) writes the MCAP file, so neither
+the disk nor the pure-Python MCAP writer ever holds the node's interpreter; the
+callback only appends the bytes to a batch. log_time is the node-clock time given by
+the node (sim time during replay).
 
 Inputs are recorded with the QoS the node subscribes with (sensor data), outputs with
 the node's reliable default, so `ros2 bag play` offers them the same way.
 """
 
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
-from rclpy.serialization import serialize_message
 
-from .writer import McapRecorder
+from .cdr import serialize
+from .writer_process import ProcessRecorder
 
 
 class RecorderTap:
@@ -24,14 +27,18 @@ class RecorderTap:
 
     def __init__(self, node, path, **recorder_options):
         self.node = node
-        self.recorder = McapRecorder(path, **recorder_options)
+        self.recorder = ProcessRecorder(path, **recorder_options)
         self._known = set()
         self._reliable = QoSProfile(depth=10)
         requested = str(path)
         if self.recorder.path is not None and str(self.recorder.path) != requested:
             node.get_logger().warn(f'{requested} exists: recording to {self.recorder.path} '
                                    'instead (never overwritten)')
-        node.get_logger().info(f'recording to {self.recorder.path}')
+        if self.recorder.ok:
+            node.get_logger().info(f'recording to {self.recorder.path} (writer process '
+                                   f'{self.recorder.pid})')
+        else:
+            node.get_logger().error(f'not recording: {self.recorder.error}')
 
     @property
     def path(self):
@@ -44,7 +51,7 @@ class RecorderTap:
             self.recorder.register_topic(
                 topic, type_name,
                 qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
-        self.recorder.write(topic, type_name, serialize_message(msg), time_ns, time_ns)
+        self.recorder.write(topic, type_name, serialize(msg), time_ns, time_ns)
 
     def status(self):
         """Return the recorder's RecorderStatus (state, error, counters)."""

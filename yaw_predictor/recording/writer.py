@@ -161,13 +161,16 @@ class McapRecorder:
     ``fsync``: sync the file at each flush (power-loss safety), default True.
     ``default_qos``: offered QoS written for topics not given one in
     :meth:`register_topic` (an :class:`~.qos.OfferedQos` or an rclpy QoSProfile).
+    ``file``: ``(path, binary file)`` already created for the first file, instead of
+    creating one next to ``path`` (the writer process gets the one its parent made).
     """
 
     def __init__(self, path, *, flush_period: float = 0.5, chunk_size: int = 1 << 20,
                  queue_size: int = 100000, compression: str = 'none',
                  split_bytes: Optional[int] = None,
                  split_duration_s: Optional[float] = None, fsync: bool = True,
-                 default_qos=qos_mod.DEFAULT_QOS, ros_distro: str = ROS_DISTRO):
+                 default_qos=qos_mod.DEFAULT_QOS, ros_distro: str = ROS_DISTRO,
+                 file: Optional[Tuple[Path, object]] = None):
         if not flush_period > 0:
             raise ValueError('flush_period must be > 0 s, got %r' % (flush_period,))
         if int(chunk_size) < 1024:
@@ -222,7 +225,7 @@ class McapRecorder:
         self._part = 1
 
         try:
-            self._open_file(self._requested, '{stem}_{n}{suffix}')
+            self._open_file(self._requested, '{stem}_{n}{suffix}', file)
         except Exception as err:  # noqa: B902 - any failure becomes the error state
             self._fail('cannot create recording %s: %s' % (self._requested, err))
 
@@ -365,8 +368,9 @@ class McapRecorder:
         if len(self._warnings) < 20 and message not in self._warnings:
             self._warnings.append(message)
 
-    def _open_file(self, path: Path, suffix_format: str) -> None:
-        path, f = _open_exclusive(path, suffix_format)
+    def _open_file(self, path: Path, suffix_format: str, opened=None) -> None:
+        path, f = _open_exclusive(path, suffix_format) if opened is None else opened
+        path = Path(path)
         self._paths.append(path)
         self._file = f
         writer = Writer(f, chunk_size=self._chunk_size, compression=self._compression,
