@@ -99,8 +99,9 @@ def _compile(cls) -> Callable:
     """
     Generate the packer of ``cls`` as straight-line code.
 
-    A loop over the fields cost twice as much in interpreter overhead. The offset is known at build time up to the first string; after it, each run of
-    primitives picks its Struct by the offset mod 8 at run time.
+    A loop over the fields cost twice as much in interpreter overhead. The offset
+    is known at build time up to the first string; after it, each run of primitives
+    picks its Struct by the offset mod 8 at run time.
     """
     leaves = _leaves(cls)
     env = {'ENC': ENCAPSULATION, 'PADS': [bytes(k) for k in range(8)],
