@@ -79,7 +79,7 @@ def cmd_map(args):
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     progress = None if args.quiet else maps.stderr_progress()
-    result = maps.evaluate_grid(case, sweeps, progress=progress)
+    result = maps.evaluate_grid(case, sweeps, progress=progress, engine=args.engine)
     maps.write_map_csv(out / 'map.csv', result)
     written = [out / 'map.csv']
     if spots:
@@ -210,6 +210,8 @@ def build_parser():
     mp.add_argument('--points', type=int, help='points per case (default: output.points '
                     'of the case)')
     mp.add_argument('--no-plots', action='store_true', help='write map.csv only')
+    mp.add_argument('--engine', choices=('numba', 'numpy'), help='numba: compiled kernels '
+                    '(default when numba is installed); numpy: the reference array code')
     mp.add_argument('-q', '--quiet', action='store_true', help='no progress or summary')
     mp.set_defaults(func=cmd_map)
     _add_simulate_replay(sub)
@@ -302,11 +304,11 @@ def _add_simulate_replay(sub):
                     'after it appears, then predict (default: %(default)s)')
     rp.add_argument('--initial-yaw-deg', type=float, default=2.0,
                     help='initial disturbance when the flight has no yaw_measured')
-    rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
-                    '/clock for a running node (use_sim_time:=true)')
     rp.add_argument('--gravity-damping', action='store_true',
                     help="add gravity's share of V'/V to Eq. 3's damping (the "
                     'theory.gravity_damping option; closer to real coasts above ~30 km)')
+    rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
+                    '/clock for a running node (use_sim_time:=true)')
     rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
     rp.add_argument('-q', '--quiet', action='store_true')
     rp.set_defaults(func=cmd_replay)

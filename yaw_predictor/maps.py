@@ -40,6 +40,12 @@ atmosphere is read from a 10 m table of ln(rho), d(ln rho)/dh and the speed of
 sound, sampled from the case's atmosphere on nodes that are multiples of 10 m (the
 nodes of the US76 table, which interpolates linearly between them, and exact for the
 exponential model): np.interp's search cost 30 ns a point, the table lookup a few.
+
+Engines. `evaluate_grid(engine=...)`: 'numba' (the default when numba can be imported)
+runs the fused kernels of maps_numba.py, the same arithmetic case by case in a few
+passes over each case's points, and the coast RK4 one scalar integrator per coast;
+'numpy' is this module's array code, the reference and the fallback. Both give the
+same columns to rounding (test/test_maps_numba.py).
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -71,6 +77,8 @@ AERO_PARAMETERS = ('CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
 TRUST_LIMIT = 0.05        # wkb_delta_max above this: "approximation not trusted here"
 COAST_STEPS = 256         # RK4 steps per coast (see the module docstring)
 CHUNK_POINTS = 40000      # points per evaluation chunk (cases x points), cache sized
+NUMBA_CHUNK_POINTS = 1000000   # per kernel launch (numba): progress steps, not memory
+ENGINES = ('numba', 'numpy')
 COAST_BLOCK = 4096        # coasts integrated together (memory: ~50 MB of nodes)
 TABLE_STEP = 10.0         # m, atmosphere table
 REGIMES = wkb.REGIME_NAMES
@@ -387,12 +395,20 @@ def _integrate_once(vehicle, table, h0, v0, g0, until, length, steps):
 
 
 def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
-                     steps=COAST_STEPS):
+                     steps=COAST_STEPS, engine=None, workers=None):
     """
     Ballistic coasts of BallisticCoast's equations for arrays of start states, at once.
 
-    Returns CoastNodes; see the module docstring for the method.
+    Returns CoastNodes; see the module docstring for the method. engine: as
+    evaluate_grid's (numba: one scalar RK4 per coast on `workers` threads).
     """
+    if _resolve_engine(engine) == 'numba':
+        from . import maps_numba
+
+        def once(*a):
+            return maps_numba.integrate_once(*a, workers=_default_workers(workers))
+    else:
+        once = _integrate_once
     h0, v0, g0 = (np.asarray(x, dtype=float) for x in (altitude0, speed0, gamma0))
     # First guess of the path length: the straight climb to until_altitude or the arc
     # of the vacuum flat-earth parabola to its apogee, whichever is shorter, plus 10 %.
@@ -403,14 +419,16 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     length = 1.1 * np.minimum((until_altitude - h0) / np.sin(g0), arc)
     todo = np.arange(len(h0))
     m = len(h0)
-    ys = np.empty((steps + 1, 3, m))
-    dys = np.empty((steps + 1, 3, m))
+    ys = dys = None
     s_end = np.full(m, np.nan)
     reason = np.full(m, '', dtype=object)
     for _ in range(8):
-        y, dy, sig, why = _integrate_once(vehicle, table, h0[todo], v0[todo], g0[todo],
-                                          until_altitude, length[todo], steps)
-        ys[:, :, todo], dys[:, :, todo] = y, dy
+        y, dy, sig, why = once(vehicle, table, h0[todo], v0[todo], g0[todo],
+                               until_altitude, length[todo], steps)
+        if ys is None:
+            ys, dys = y, dy     # the first round is every coast: no copy (~120 MB)
+        else:
+            ys[:, :, todo], dys[:, :, todo] = y, dy
         s_end[todo], reason[todo] = sig * length[todo], why
         missed = ~np.isfinite(sig)
         short = sig < 0.5
@@ -598,8 +616,7 @@ def regime_overall(start, end, changes):
 
 _METRIC_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
                 'regime_start', 'regime_end', 'regime_changes', 'non_oscillatory_fraction',
-                'non_oscillatory_altitude_m', 'wkb_delta_max', 'end_altitude_m',
-                'peak_amplification', 'final_amplification')
+                'non_oscillatory_altitude_m', 'wkb_delta_max', 'end_altitude_m')
 
 
 def _straight_or_shared(case, arr, shared, idx, n):
@@ -628,15 +645,46 @@ def _run_tasks(task, chunks, workers, report):
             report(count)
 
 
-def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, workers=None):
+def numba_available():
+    """Tell whether the numba engine can run here (numba importable)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_engine():
+    """Return 'numba' when numba can be imported, else 'numpy' (the fallback)."""
+    return 'numba' if numba_available() else 'numpy'
+
+
+def _resolve_engine(engine):
+    engine = default_engine() if engine is None else str(engine)
+    if engine not in ENGINES:
+        raise InputError(f'map: unknown engine {engine!r} (valid: {", ".join(ENGINES)})')
+    if engine == 'numba' and not numba_available():
+        raise InputError('map: engine numba needs the numba package (see requirements.txt); '
+                         'use engine numpy')
+    return engine
+
+
+def _default_workers(workers):
+    return min(2, os.cpu_count() or 1) if workers is None else workers
+
+
+def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, engine=None):
     """
     Evaluate the WKB theory over the grid of `sweeps` (Sweep objects) for `case`.
 
-    progress(done, total) is called after each chunk; workers: threads (default
-    min(2, CPUs)). Returns a MapResult.
+    progress(done, total) is called after each chunk (and progress.note(text), if it
+    has one, before a first-run compile); chunk_points: points per chunk (default
+    CHUNK_POINTS, NUMBA_CHUNK_POINTS for numba); workers: threads (default
+    min(2, CPUs)); engine: 'numba' or 'numpy' (default: numba when importable, see
+    the module docstring). Returns a MapResult.
     """
-    if workers is None:
-        workers = min(2, os.cpu_count() or 1)
+    engine = _resolve_engine(engine)
+    workers = _default_workers(workers)
     t_start = time.perf_counter()
     grid = build_grid(case, sweeps)
     arr = _case_arrays(case, grid)
@@ -645,11 +693,14 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, worker
     total = grid.size
     spin = getattr(case.path, 'spin', None)
     path_swept = any(name in grid.values for name in PATH_PARAMETERS)
+    coasts = model == 'ballistic' and path_swept
     table = AtmosphereTable(case.atmosphere, min(0.0, float(arr.altitude0.min())),
                             case.until_altitude)
     cols = {}
     xi0 = case.xi0
     dxi0 = case.xi_rate0 / arr.speed0
+    if chunk_points is None:
+        chunk_points = NUMBA_CHUNK_POINTS if engine == 'numba' else CHUNK_POINTS
     chunk = max(1, chunk_points // n)
     shared = None
     if model == 'ballistic' and not path_swept:
@@ -666,10 +717,6 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, worker
                                                     for k, a in arr.aero.items()}})
         out = grid_metrics(_coefficients(veh, table, s, step, h, v, gam, roll),
                            xi0, dxi0[idx])
-        # Relative to |xi0|; for a pure rate disturbance (xi0 = 0), to the bound at S = 0.
-        ref = abs(xi0) if xi0 != 0 else out['start_upper_rad']
-        out['peak_amplification'] = out['peak_upper_rad'] / ref
-        out['final_amplification'] = out['final_upper_rad'] / ref
         for key, val in out.items():
             into[key][idx] = val
 
@@ -685,7 +732,15 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, worker
         if progress:
             progress(done, total)
 
-    if model == 'ballistic' and path_swept:
+    ev = None
+    if engine == 'numba':
+        from . import maps_numba
+        note = getattr(progress, 'note', None)
+        if note and maps_numba.needs_compile(('grid', 'coast') if coasts else ('grid',)):
+            note('compiling map kernels (first run only)...')
+        ev = maps_numba.GridEvaluator(case, arr, table, n, dxi0, total, workers)
+
+    if coasts:
         keys = np.stack([arr.altitude0, arr.speed0, arr.gamma0], axis=1)
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
         inverse = inverse.ravel()
@@ -693,9 +748,16 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, worker
         for b0 in range(0, len(uniq), COAST_BLOCK):
             b1 = min(len(uniq), b0 + COAST_BLOCK)
             nodes = integrate_coasts(case.vehicle, table, uniq[b0:b1, 0], uniq[b0:b1, 1],
-                                     uniq[b0:b1, 2], case.until_altitude)
+                                     uniq[b0:b1, 2], case.until_altitude, engine=engine,
+                                     workers=workers)
             lo, hi = np.searchsorted(inverse[order], [b0, b1])
             cases = order[lo:hi]
+            chunks = [cases[c0:c0 + chunk] for c0 in range(0, len(cases), chunk)]
+            if ev is not None:
+                for idx in chunks:
+                    ev.run(maps_numba.MODE_COAST, idx, inverse[idx] - b0, nodes=nodes)
+                    report(len(idx))
+                continue
 
             def task(idx, nodes=nodes, b0=b0):
                 s, h, v, gam = nodes.sample(inverse[idx] - b0, n)
@@ -703,13 +765,30 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=CHUNK_POINTS, worker
                 roll = arr.roll_rate0[idx, None] * _spin_factor(spin, v,
                                                                 arr.speed0[idx, None])
                 run(idx, (s, step, h, v, gam, roll), cols)
-            _run_tasks(task, [cases[c0:c0 + chunk] for c0 in range(0, len(cases), chunk)],
-                       workers, report)
+            _run_tasks(task, chunks, workers, report)
     else:
-        def task(idx):
-            run(idx, _straight_or_shared(case, arr, shared, idx, n), cols)
-        _run_tasks(task, [np.arange(c0, min(total, c0 + chunk))
-                          for c0 in range(0, total, chunk)], workers, report)
+        chunks = [np.arange(c0, min(total, c0 + chunk)) for c0 in range(0, total, chunk)]
+        if ev is not None:
+            mode, path = maps_numba.MODE_STRAIGHT, None
+            if shared is not None:
+                _, step, h, v, gam, fac = shared
+                # Rows: altitude, speed, gamma, spin factor, sin(gamma) (numpy's sin).
+                path = (np.ascontiguousarray(np.concatenate([h, v, gam, fac, np.sin(gam)])),
+                        float(step[0, 0]))
+                mode = maps_numba.MODE_SHARED
+            for idx in chunks:
+                ev.run(mode, idx, shared=path)
+                report(len(idx))
+        else:
+            def task(idx):
+                run(idx, _straight_or_shared(case, arr, shared, idx, n), cols)
+            _run_tasks(task, chunks, workers, report)
+    if ev is not None:
+        cols.update(ev.columns())
+    # Relative to |xi0|; for a pure rate disturbance (xi0 = 0), to the bound at S = 0.
+    ref = abs(xi0) if xi0 != 0 else cols['start_upper_rad']
+    cols['peak_amplification'] = cols['peak_upper_rad'] / ref
+    cols['final_amplification'] = cols['final_upper_rad'] / ref
     cols['regime_overall'] = regime_overall(cols['regime_start'], cols['regime_end'],
                                             cols['regime_changes'])
     cols['trusted'] = cols['wkb_delta_max'] <= TRUST_LIMIT
@@ -1031,7 +1110,11 @@ def plot_maps(result, out_dir, dpi=100):
 
 
 def stderr_progress(prefix='yaw-predictor map', stream=None, every=0.1):
-    """Return a progress(done, total) callback printing each `every` of the grid."""
+    """
+    Return a progress(done, total) callback printing each `every` of the grid.
+
+    Its `note(text)` prints one line with the same prefix (the first-run compile).
+    """
     stream = stream or sys.stderr
     state = {'next': every, 't0': time.perf_counter()}
 
@@ -1042,4 +1125,8 @@ def stderr_progress(prefix='yaw-predictor map', stream=None, every=0.1):
             print(f'{prefix}: {done}/{total} cases ({100 * frac:.0f} %), {el:.1f} s',
                   file=stream, flush=True)
             state['next'] = (math.floor(frac / every + 1e-9) + 1) * every
+
+    def note(text):
+        print(f'{prefix}: {text}', file=stream, flush=True)
+    progress.note = note
     return progress
