@@ -12,7 +12,8 @@ One run measures, one after the other and with the same publisher and receiver:
   (on its worker thread, the default), and any further `--phases` variants
   (`predictor_process`, `predictor_inline`: the forecast in a child process or in its
   timer callback; `predictor_noforecast`; `predictor_nofreeze`: without gc.freeze;
-  `predictor_record`: recording every topic to MCAP with record_path).
+  `predictor_record`: recording every topic to MCAP with record_path; its p99 against
+  `predictor`'s of the same run is issue #4's goal, <= 1.10).
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -403,6 +404,14 @@ def main():
                   f'its forecast process (goal < 0.5; echo {echo["cpu_fraction"]:.2f}), '
                   f'inputs without output '
                   f'{r["inputs_without_output"]} (echo {echo["inputs_without_output"]})')
+    # Issue #4's goal: recording adds at most 10 % to the p99 of the same run.
+    plain = next((r for r in results if r['phase'] == 'predictor'), None)
+    rec = next((r for r in results if r['phase'] == 'predictor_record'), None)
+    if plain and rec:
+        print(f'predictor_record: p99 / predictor p99 = {rec["p99_ms"] / plain["p99_ms"]:.2f} '
+              f'(goal <= 1.10), p50 ratio {rec["p50_ms"] / plain["p50_ms"]:.2f}, cpu '
+              f'{rec["cpu_fraction"]:.2f} core + {rec["cpu_children_fraction"]:.2f} in its '
+              f'writer process (without recording {plain["cpu_fraction"]:.2f})')
     if args.json:
         Path(args.json).write_text(json.dumps(
             [{k: v for k, v in r.items() if k != '_lat'} for r in results], indent=2))

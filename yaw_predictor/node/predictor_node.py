@@ -204,6 +204,11 @@ class PredictorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
                                               event_callbacks=_no_pub_events())
 
+        # Resolved names for the taps (topic_name is a call into rcl, ~2 us, per message).
+        self._out_names = {k: p.topic_name for k, p in (
+            ('bounds', self.pub_bounds), ('modal', self.pub_modal),
+            ('forecast', self.pub_forecast))}
+        self._in_names = {}
         self._subs = {}
         for topic in INPUTS + ('yaw_measured',):
             self._subscribe(topic)
@@ -332,6 +337,7 @@ class PredictorNode(Node):
         self._subs[topic] = self.create_subscription(
             ad.msg_class, topic, cb, qos_profile_sensor_data,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        self._in_names[topic] = self._subs[topic].topic_name
 
     def _make_update_timer(self):
         if self._update_timer is not None:
@@ -422,7 +428,7 @@ class PredictorNode(Node):
             # Recorded after the update it triggered was published: serializing the
             # message for the recorder is then off the input-to-output path.
             if self._taps:
-                self._tap('in', self._subs[topic].topic_name, type_name, msg,
+                self._tap('in', self._in_names[topic], type_name, msg,
                           self.get_clock().now().nanoseconds)
 
     def _take_input(self, topic, ad, msg):
@@ -462,7 +468,7 @@ class PredictorNode(Node):
 
     def _on_measured(self, ad, type_name, msg):
         if self._taps:
-            self._tap('in', self._subs['yaw_measured'].topic_name, type_name, msg,
+            self._tap('in', self._in_names['yaw_measured'], type_name, msg,
                       self.get_clock().now().nanoseconds)
         ns = self._stamp(ad, msg)
         if ns == 0:
@@ -529,9 +535,9 @@ class PredictorNode(Node):
         self.last_estimate = est
         self.last_stamp_ns = ns
         if self._taps:
-            self._tap('out', self.pub_bounds.topic_name, 'geometry_msgs/msg/Vector3Stamped',
+            self._tap('out', self._out_names['bounds'], 'geometry_msgs/msg/Vector3Stamped',
                       b, ns)
-            self._tap('out', self.pub_modal.topic_name, 'geometry_msgs/msg/Vector3Stamped',
+            self._tap('out', self._out_names['modal'], 'geometry_msgs/msg/Vector3Stamped',
                       m, ns)
         if self._level_key(est) != self._last_level:
             self._maybe_publish_now()
@@ -603,7 +609,7 @@ class PredictorNode(Node):
         msg.data = rows.ravel().tolist()
         self.pub_forecast.publish(msg)
         if self._taps:
-            self._tap('out', self.pub_forecast.topic_name, 'std_msgs/msg/Float64MultiArray',
+            self._tap('out', self._out_names['forecast'], 'std_msgs/msg/Float64MultiArray',
                       msg, ns)
 
     # -- diagnostics ------------------------------------------------------------------

@@ -5,6 +5,8 @@ Record to and read from rosbag2-style MCAP files (no rclpy node needed).
 
 - :class:`McapRecorder` / :func:`record_message` (``writer``): off-thread recording
   with a bounded crash loss, never overwriting a file.
+- :class:`ProcessRecorder` (``writer_process``): the same files written by a child
+  process (the node's recorder: no file writing in the node's interpreter).
 - :class:`FlightReader` / :func:`read_messages` / :func:`bag_info` (``reader``):
   log-time-ordered reading that survives truncated and damaged files.
 - ``schemas`` (full ros2msg definitions, type hashes) and ``qos``
@@ -18,11 +20,13 @@ from .reader import (
     TopicInfo)
 from .schemas import DefinitionNotFoundError, message_definition, type_hash, type_name_of
 from .writer import McapRecorder, record_message, RecorderStatus
+from .writer_process import ProcessRecorder
 
 __all__ = [
     'BagInfo', 'ChannelInfo', 'DEFAULT_QOS', 'DefinitionNotFoundError', 'FlightReader',
-    'McapRecorder', 'MessageDecoder', 'OfferedQos', 'ReadReport', 'RecordedMessage',
-    'RecorderStatus', 'RecordingOpenError', 'SENSOR_DATA_QOS', 'TopicInfo', 'bag_info',
+    'McapRecorder', 'MessageDecoder', 'OfferedQos', 'ProcessRecorder', 'ReadReport',
+    'RecordedMessage', 'RecorderStatus', 'RecordingOpenError', 'SENSOR_DATA_QOS',
+    'TopicInfo', 'bag_info',
     'format_bag_info', 'message_definition', 'offered_qos_yaml', 'parse_remap',
     'read_messages', 'record_message', 'type_hash', 'type_name_of',
 ]

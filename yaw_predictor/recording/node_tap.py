@@ -16,9 +16,12 @@ Inputs are recorded with the QoS the node subscribes with (sensor data), outputs
 the node's reliable default, so `ros2 bag play` offers them the same way.
 """
 
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
+import struct
 
-from .cdr import serialize
+from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.serialization import serialize_message
+
+from . import cdr
 from .writer_process import ProcessRecorder
 
 
@@ -28,7 +31,7 @@ class RecorderTap:
     def __init__(self, node, path, **recorder_options):
         self.node = node
         self.recorder = ProcessRecorder(path, **recorder_options)
-        self._known = set()
+        self._senders = {}
         self._reliable = QoSProfile(depth=10)
         requested = str(path)
         if self.recorder.path is not None and str(self.recorder.path) != requested:
@@ -45,13 +48,28 @@ class RecorderTap:
         return self.recorder.path
 
     def on_message(self, direction, topic, type_name, msg, time_ns):
-        key = (topic, type_name)
-        if key not in self._known:
-            self._known.add(key)
-            self.recorder.register_topic(
-                topic, type_name,
-                qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
-        self.recorder.write(topic, type_name, serialize(msg), time_ns, time_ns)
+        send = self._senders.get((topic, type_name))
+        if send is None:
+            send = self._sender(direction, topic, type_name, type(msg))
+        send(msg, time_ns)
+
+    def _sender(self, direction, topic, type_name, cls):
+        """Register a topic; return send(msg, time_ns) with its packer and channel."""
+        self.recorder.register_topic(
+            topic, type_name,
+            qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
+        put = self.recorder.channel_writer(topic, type_name)
+        pack = cdr.serializer(cls) or serialize_message
+
+        def send(msg, time_ns):
+            try:
+                data = pack(msg)
+            except (struct.error, ValueError, TypeError, OverflowError):
+                data = serialize_message(msg)   # e.g. a float32 out of range: rclpy's rules
+            put(data, time_ns, time_ns)
+
+        self._senders[(topic, type_name)] = send
+        return send
 
     def status(self):
         """Return the recorder's RecorderStatus (state, error, counters)."""

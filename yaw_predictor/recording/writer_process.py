@@ -5,8 +5,8 @@ Record to MCAP from a writer process, so that the file writing never holds the c
 
 :class:`ProcessRecorder` has the interface of :class:`.writer.McapRecorder`
 (``register_topic``, ``write``, ``flush``, ``close``, ``status``, ``path``...) and
-writes the same files, but the MCAP writer runs in a child process (``python -m
-yaw_predictor.recording.writer_process``, no rclpy) that holds a McapRecorder. In a
+writes the same files, but the MCAP writer runs in a child process (``python -c``
+calling :func:`main` here, no rclpy) that holds a McapRecorder. In a
 node the pure-Python writer at ~3k messages/s competed with the callbacks for the
 interpreter (the node benchmark's p99 with recording rose 1.9x); here the caller
 only frames the bytes it already has.
@@ -151,8 +151,9 @@ class ProcessRecorder:
             [_package_root()] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
         config = pickle.dumps({'path': str(path), 'fd': f.fileno(), 'options': options})
         self._proc = subprocess.Popen(
-            [sys.executable, '-m', 'yaw_predictor.recording.writer_process',
-             config.hex()],
+            # -c, not -m: the package's __init__ imports this module already
+            [sys.executable, '-c', 'import sys; from yaw_predictor.recording.writer_process '
+             'import main; sys.exit(main())', config.hex()],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(f.fileno(),),
             env=env, start_new_session=True)
         self._fd = self._proc.stdin.fileno()
@@ -237,9 +238,30 @@ class ProcessRecorder:
             with self._lock:
                 self._rejected += 1
             return True   # accepted and rejected, as McapRecorder counts it
+        return self._put(channel, data, log_time_ns, publish_time_ns)
+
+    def channel_writer(self, topic: str, type_name: str):
+        """
+        Return ``put(data, log_time_ns, publish_time_ns) -> bool`` for one topic.
+
+        The fast path of :meth:`write` for a caller that always gives ``bytes`` and
+        integer times (the node's tap): the channel is looked up once, here.
+        """
+        key = (topic, type_name)
+        channel = self._channels.get(key)
+        if channel is None:
+            channel = self._new_channel(key)
+        put = self._put
+        return lambda data, log_ns, pub_ns: put(channel, data, log_ns, pub_ns)
+
+    def _put(self, channel: int, data: bytes, log_ns: int, pub_ns: int) -> bool:
+        if self._refuse:
+            with self._lock:
+                self._dropped += 1
+            return False
         try:
-            head = _HEAD.pack(_MESSAGE, len(data), channel, log_time_ns, publish_time_ns)
-        except struct.error:   # a time outside [0, 2**64)
+            head = _HEAD.pack(_MESSAGE, len(data), channel, log_ns, pub_ns)
+        except struct.error:   # a time outside [0, 2**64), not an integer
             with self._lock:
                 self._rejected += 1
             return True
@@ -248,8 +270,9 @@ class ProcessRecorder:
             if self._pending + n > self._buffer_bytes:
                 self._dropped += 1
                 return False
-            self._batch.append(head)
-            self._batch.append(data)
+            batch = self._batch
+            batch.append(head)
+            batch.append(data)
             self._pending += n
             self._accepted += 1
         return True
@@ -555,7 +578,7 @@ def serve(config: Dict) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of the writer process: ``-m yaw_predictor.recording.writer_process``."""
+    """Run the writer process; argv[0] is the hex of the pickled configuration."""
     argv = sys.argv[1:] if argv is None else argv
     return serve(pickle.loads(bytes.fromhex(argv[0])))
 
