@@ -97,29 +97,36 @@ def test_grid_rejects_bad_sweeps(sweeps, word):
 # --- the grid against per-case predictions --------------------------------------------
 
 def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_alt=1e-6):
-    r = maps.evaluate_grid(case, sweeps)
-    c = r.columns
+    # Both engines (numba, the default, and numpy) against the same predict() runs.
+    results = [maps.evaluate_grid(case, sweeps, engine=e) for e in maps.ENGINES]
+    r = results[0]
     assert r.grid.size == int(np.prod([len(s.values) for s in sweeps]))
     for f in range(r.grid.size):
         ci = maps.case_at(case, r.grid, f)
         cols, s = predict(ci)
-        ref = abs(ci.xi0)
-        assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_rad'] / ref,
-                                                           rel=rtol_final)
-        assert c['final_amplification'][f] == pytest.approx(s['final_upper_rad'] / ref,
-                                                            rel=rtol_final)
-        assert c['wkb_delta_max'][f] == pytest.approx(s['wkb_delta_max'], rel=rtol_delta)
-        if s['critical_altitude_m'] is None:
-            assert np.isnan(c['critical_altitude_m'][f])
-        else:
-            assert c['critical_altitude_m'][f] == pytest.approx(s['critical_altitude_m'],
-                                                                abs=atol_alt)
-        assert maps.REGIMES[c['regime_start'][f]] == cols['regime'][0]
-        assert maps.REGIMES[c['regime_end'][f]] == cols['regime'][-1]
-        assert c['non_oscillatory_fraction'][f] == pytest.approx(
-            s['non_oscillatory_rows'] / ci.points)
-        assert c['trusted'][f] == (s['wkb_delta_max'] <= maps.TRUST_LIMIT)
+        for res in results:
+            _check_case(res.columns, f, ci, cols, s, rtol_final, rtol_delta, atol_alt)
     return r
+
+
+def _check_case(c, f, ci, cols, s, rtol_final, rtol_delta, atol_alt):
+    """Check grid point f of columns c against predict()'s rows and summary."""
+    ref = abs(ci.xi0)
+    assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_rad'] / ref,
+                                                       rel=rtol_final)
+    assert c['final_amplification'][f] == pytest.approx(s['final_upper_rad'] / ref,
+                                                        rel=rtol_final)
+    assert c['wkb_delta_max'][f] == pytest.approx(s['wkb_delta_max'], rel=rtol_delta)
+    if s['critical_altitude_m'] is None:
+        assert np.isnan(c['critical_altitude_m'][f])
+    else:
+        assert c['critical_altitude_m'][f] == pytest.approx(s['critical_altitude_m'],
+                                                            abs=atol_alt)
+    assert maps.REGIMES[c['regime_start'][f]] == cols['regime'][0]
+    assert maps.REGIMES[c['regime_end'][f]] == cols['regime'][-1]
+    assert c['non_oscillatory_fraction'][f] == pytest.approx(
+        s['non_oscillatory_rows'] / ci.points)
+    assert c['trusted'][f] == (s['wkb_delta_max'] <= maps.TRUST_LIMIT)
 
 
 def test_straight_path_sweeps_match_predict():

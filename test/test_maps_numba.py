@@ -1,0 +1,207 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The numba map engine against the numpy engine (the reference).
+
+(test_maps.py checks both engines against predict() case by case, and the default
+engine, numba, against the numerical solution in its spot checks.)
+
+Both engines evaluate the same arithmetic; only exp, sin, cos and sqrt may round
+differently (the C library here, numpy's loops there). Measured on these grids: bounds
+and amplifications within 1e-15 relative, wkb_delta_max and the critical altitude
+identical, regimes and crossings identical; coast nodes bit for bit. The tolerances
+below (1e-12 on bounds, 1e-10 on wkb_delta_max, a micrometre on altitudes) leave room
+for another C library, and are far inside the 1e-9 the engines are required to meet.
+"""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from yaw_predictor import maps
+from yaw_predictor.case import case_from_mapping
+from yaw_predictor.physics.atmosphere import us76
+from yaw_predictor.physics.vehicle import default_vehicle_path, load_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
+          'final_upper_rad')
+EXACT = ('regime_start', 'regime_end', 'regime_changes', 'regime_overall', 'trusted',
+         'non_oscillatory', 'non_oscillatory_fraction')
+
+
+def _case(trajectory, until=80000.0, points=300, vehicle=None, initial=None,
+          atmosphere=None):
+    return case_from_mapping({
+        'vehicle': vehicle or str(default_vehicle_path()),
+        'atmosphere': atmosphere or {'model': 'us76'}, 'trajectory': trajectory,
+        'initial_yaw': initial or {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
+        'output': {'until_altitude': until, 'points': points}}, '/')
+
+
+BALLISTIC = {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0,
+             'gamma0_deg': 82.0, 'roll_rate0': 18.85, 'spin': 'constant_p_over_v'}
+STRAIGHT = {'model': 'straight', 'altitude0': 15000.0, 'speed': 1200.0, 'gamma_deg': 80.0,
+            'roll_rate': 18.85}
+
+
+def _tabled_vehicle():
+    # Every coefficient a Mach table (the embedded vehicle tabulates three of five).
+    v = load_yaml(default_vehicle_path())
+    v['aero']['CMq_plus_CMalphadot'] = {'mach': [0.5, 2.0, 4.0], 'value': [-650.0, -500.0,
+                                                                           -380.0]}
+    v['aero']['CMp_alpha'] = {'mach': [1.0, 3.0], 'value': [-15.0, 25.0]}
+    return v
+
+
+def _sweeps(*texts):
+    return [maps.parse_sweep(t) for t in texts]
+
+
+def _assert_engines_agree(case, sweeps, **kw):
+    a = maps.evaluate_grid(case, sweeps, engine='numba', **kw).columns
+    b = maps.evaluate_grid(case, sweeps, engine='numpy', **kw).columns
+    assert set(a) == set(b)
+    for k in FLOATS:
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-12, err_msg=k)
+    np.testing.assert_allclose(a['wkb_delta_max'], b['wkb_delta_max'], rtol=1e-10)
+    for k in ('critical_altitude_m', 'non_oscillatory_altitude_m', 'end_altitude_m'):
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-6, err_msg=k)  # NaN = NaN
+    for k in EXACT:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+        assert a[k].dtype == b[k].dtype, k
+    return a
+
+
+def test_ballistic_swept_path():
+    # One coast per case (RK4 nodes, Hermite sampling), Mach tables along each coast.
+    a = _assert_engines_agree(_case(BALLISTIC), _sweeps('gamma_deg=55:88:6',
+                                                        'speed0=800:1700:5'))
+    assert np.isfinite(a['critical_altitude_m']).any()
+    # Apogee and until_altitude ends both occur on this grid.
+    assert len(np.unique(np.round(a['end_altitude_m']))) > 10
+
+
+def test_ballistic_shared_path_with_swept_aero_coefficients():
+    # One shared coast; swept coefficients replace the embedded CM_alpha table.
+    a = _assert_engines_agree(_case(BALLISTIC), _sweeps('roll_rate=5:40:4',
+                                                        'CM_alpha=-30:4:6'))
+    assert a['non_oscillatory'].any() and not a['non_oscillatory'].all()
+    _assert_engines_agree(_case(dict(BALLISTIC, spin='constant_p')),
+                          _sweeps('CMq_plus_CMalphadot=-800:50:7'))
+
+
+def test_straight_path_and_magnus():
+    _assert_engines_agree(_case(STRAIGHT, until=60000.0), _sweeps('gamma_deg=40:90:4',
+                                                                  'speed0=600:1600:3'))
+    a = _assert_engines_agree(_case(STRAIGHT, until=60000.0),
+                              _sweeps('CM_alpha=-25:5:5', 'CMp_alpha=-40:40:3'))
+    # Both oscillatory cases, whose regime changes on the path, and unstable ones.
+    assert a['non_oscillatory'].any() and (a['regime_changes'] > 0).any()
+
+
+def test_every_coefficient_tabulated_and_exponential_atmosphere():
+    veh = _tabled_vehicle()
+    _assert_engines_agree(_case(BALLISTIC, vehicle=veh), _sweeps('speed0=900:1600:4',
+                                                                 'altitude0=3000:12000:3'))
+    _assert_engines_agree(_case(BALLISTIC, vehicle=veh,
+                                atmosphere={'model': 'exponential'}),
+                          _sweeps('roll_rate=5:40:3', 'CMp_alpha=-20:20:3'))
+
+
+def test_pure_rate_disturbance_and_chunking():
+    # xi0 = 0: amplifications relative to the bound at S = 0; small chunks, 1 thread.
+    case = _case(STRAIGHT, until=60000.0, initial={'beta_rate_deg_s': 5.0})
+    a = _assert_engines_agree(case, _sweeps('roll_rate=0:40:5', 'CM_alpha=-20:-5:3'),
+                              chunk_points=700, workers=1)
+    np.testing.assert_allclose(a['peak_amplification'],
+                               a['peak_upper_rad'] / a['start_upper_rad'])
+
+
+def test_coast_nodes_identical():
+    case = _case(BALLISTIC, until=120000.0)
+    table = maps.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0, 500.0])
+    v0 = np.array([1500.0, 900.0, 300.0, 2500.0, 60.0])
+    g0 = np.radians([82.0, 60.0, 45.0, 89.9, 90.0])
+    a = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0, engine='numba')
+    b = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0, engine='numpy')
+    assert list(a.end_reason) == list(b.end_reason)
+    assert set(a.end_reason) == {'apogee', 'until_altitude', 'min_speed'}
+    for k in ('length', 'y', 'dy', 's_end'):
+        np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=1e-13, atol=0)
+    s, h, v, gam = a.sample(np.arange(len(h0)), 50)
+    s2, h2, v2, gam2 = b.sample(np.arange(len(h0)), 50)
+    np.testing.assert_allclose(h, h2, rtol=1e-13)
+
+
+def test_engine_selection():
+    assert maps.default_engine() == 'numba'
+    with pytest.raises(maps.InputError, match='unknown engine'):
+        maps.evaluate_grid(_case(STRAIGHT), _sweeps('roll_rate=5:40:2'), engine='fortran')
+
+
+def test_numpy_fallback_without_numba(tmp_path):
+    # A process where numba cannot be imported: the default engine is numpy, asking for
+    # numba is an input error, and the map is still made.
+    code = """
+import sys
+sys.modules['numba'] = None   # import numba raises ImportError
+from yaw_predictor import maps
+from yaw_predictor.case import default_case_path, load_case
+assert maps.default_engine() == 'numpy'
+case = load_case(default_case_path())
+case.points = 200
+r = maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')])
+assert r.columns['peak_amplification'].shape == (3,)
+try:
+    maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')], engine='numba')
+except maps.InputError as e:
+    assert 'numba' in str(e)
+else:
+    raise SystemExit('no error')
+print('ok')
+"""
+    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                       timeout=120, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == 'ok'
+
+
+def test_cli_engines_write_the_same_csv(tmp_path):
+    exe = ROOT / '.venv' / 'bin' / 'yaw-predictor'
+    env = dict(os.environ, MPLBACKEND='Agg')
+    out = {}
+    for eng in ('numba', 'numpy'):
+        d = tmp_path / eng
+        p = subprocess.run([str(exe), 'map', '--sweep', 'gamma_deg=70:85:3', '--sweep',
+                            'speed0=1200:1500:2', '--points', '300', '--no-plots',
+                            '--engine', eng, '-o', str(d)], capture_output=True, text=True,
+                           env=env, timeout=300)
+        assert p.returncode == 0, p.stderr
+        assert '6/6 cases (100 %)' in p.stderr
+        out[eng] = (d / 'map.csv').read_text()
+    # 10 significant digits in the CSV: the engines write the same file.
+    assert out['numba'] == out['numpy']
+
+
+def test_progress_note_is_one_prefixed_line(capsys):
+    progress = maps.stderr_progress(stream=sys.stderr)
+    progress.note('compiling map kernels (first run only)...')
+    assert capsys.readouterr().err == ('yaw-predictor map: compiling map kernels '
+                                       '(first run only)...\n')
+
+
+def test_us76_table_kernel_lookup_matches_numpy():
+    # The kernel's table lookup against AtmosphereTable.lookup, at and between nodes.
+    from yaw_predictor import maps_numba
+    table = maps.AtmosphereTable(us76(), 0.0, 150000.0)
+    h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
+    tabp, y0, dy = maps_numba.table_arrays(table)
+    got = np.array([maps_numba._lookup(x, tabp, y0, dy) for x in h]).T
+    for g, r in zip(got, table.lookup(h)):
+        np.testing.assert_allclose(g, r, rtol=1e-15)
