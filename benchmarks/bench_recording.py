@@ -6,7 +6,10 @@ Benchmark the MCAP recorder and reader against plain mcap in the same run.
 1. Write rate of small 1 kHz-style messages (std_msgs/Float64, 16 bytes of CDR):
    McapRecorder (queue + background thread + rosbag2 metadata, until close() has
    finalised the file) beside a bare ``mcap.writer.Writer`` loop, same chunk size
-   and no compression. Also the caller's cost per ``write()`` call.
+   and no compression. Also the caller's cost per ``write()`` call, and the CPU
+   time the caller's process spent per message (all its threads, to close()): for
+   McapRecorder that includes its writer thread, for ProcessRecorder (the node's
+   recorder) only the framing and the pipe, the MCAP writing being in its child.
 2. Read rate of a 600 s flight-sized file (roll rate 1 kHz as Float64, velocity
    100 Hz as TwistStamped, altitude 20 Hz as NavSatFix: 672,000 messages):
    FlightReader.messages() beside ``mcap.reader.make_reader(f).iter_messages()``
@@ -36,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from yaw_predictor.recording import schemas  # noqa: E402
 from yaw_predictor.recording.reader import FlightReader  # noqa: E402
 from yaw_predictor.recording.writer import McapRecorder  # noqa: E402
+from yaw_predictor.recording.writer_process import ProcessRecorder  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 
@@ -44,21 +48,23 @@ def bench_write(n, tmp):
     data = serialize_message(Float64(data=1.0))
     name = 'std_msgs/msg/Float64'
     path = tmp / 'w.mcap'
-    if path.exists():
-        path.unlink()
-    t0 = time.perf_counter()
-    rec = McapRecorder(path, queue_size=n + 10, fsync=True)
-    write = rec.write
-    t1 = time.perf_counter()
-    for i in range(n):
-        write('/roll_rate', name, data, T0 + i * 1000000)
-    t2 = time.perf_counter()
-    status = rec.close()
-    t3 = time.perf_counter()
-    assert status.written == n and status.dropped == 0, status
-    os.unlink(rec.path)
-    ours_total = t3 - t0
-    caller = (t2 - t1) / n
+    out = {}
+    for cls, options in ((McapRecorder, {'queue_size': n + 10}),
+                         (ProcessRecorder, {'buffer_bytes': 64 * n + (1 << 20)})):
+        if path.exists():
+            path.unlink()
+        t0, c0 = time.perf_counter(), time.process_time()
+        rec = cls(path, fsync=True, **options)
+        write = rec.write
+        t1 = time.perf_counter()
+        for i in range(n):
+            write('/roll_rate', name, data, T0 + i * 1000000)
+        t2 = time.perf_counter()
+        status = rec.close()
+        t3, c3 = time.perf_counter(), time.process_time()
+        assert status.written == n and status.dropped == 0, status
+        os.unlink(rec.path)
+        out[cls.__name__] = (n / (t3 - t0), (t2 - t1) / n, (c3 - c0) / n)
 
     raw_path = tmp / 'raw.mcap'
     t0 = time.perf_counter()
@@ -74,7 +80,7 @@ def bench_write(n, tmp):
         w.finish()
     t1 = time.perf_counter()
     os.unlink(raw_path)
-    return n / ours_total, n / (t1 - t0), caller
+    return out, n / (t1 - t0)
 
 
 def make_flight(path, seconds):
@@ -150,20 +156,22 @@ def main(argv=None):
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
-        ours, raw, caller = [], [], []
+        runs, raw = [], []
         for _ in range(args.repeat):
-            a, b, c = bench_write(args.write_messages, tmp)
-            ours.append(a)
+            a, b = bench_write(args.write_messages, tmp)
+            runs.append(a)
             raw.append(b)
-            caller.append(c)
-        mo, mr = statistics.median(ours), statistics.median(raw)
+        mr = statistics.median(raw)
         print('write %d Float64 messages (median of %d):' % (args.write_messages, args.repeat))
-        print('  McapRecorder (queue + thread, to close): %10.0f msg/s' % mo)
         print('  raw mcap.writer.Writer loop:             %10.0f msg/s' % mr)
-        print('  ratio recorder / raw:                    %10.2f' % (mo / mr))
-        print('  caller cost per write():                 %10.2f us'
-              % (statistics.median(caller) * 1e6))
-        print('  headroom at 1.12 kHz (flight rate):      %10.0fx' % (mo / 1120.0))
+        for name, what in (('McapRecorder', 'queue + thread'),
+                           ('ProcessRecorder', 'batch + pipe + writer process')):
+            rate, caller, cpu = (statistics.median(r[name][k] for r in runs) for k in range(3))
+            print('  %s (%s, to close):' % (name, what))
+            print('    rate %10.0f msg/s (%.2fx raw), headroom at 1.12 kHz %.0fx'
+                  % (rate, rate / mr, rate / 1120.0))
+            print('    caller cost per write() %.2f us, CPU of the calling process '
+                  '%.2f us a message' % (caller * 1e6, cpu * 1e6))
 
         t_make, (path, n) = timed(make_flight, tmp / 'flight.mcap', args.seconds)
         size = os.path.getsize(path)
