@@ -1,23 +1,31 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Benchmark: a 100 x 100 stability map of ascents against case-by-case evaluation.
+Benchmark: a 100 x 100 stability map of ascents, both engines, against case by case.
 
-Usage: .venv/bin/python benchmarks/bench_maps.py [--repeat 3] [--loop-cases 200]
+Usage: .venv/bin/python benchmarks/bench_maps.py [--repeat 5] [--loop-cases 200]
+       [--no-cold]
 
 In one run, on the embedded default case (ballistic coast, 2,000 points a case):
 - the grid: `maps.evaluate_grid` over gamma_deg x speed0 (10,000 distinct coasts,
-  integrated together) and over roll_rate x CM_alpha (one shared coast);
+  integrated together) and over roll_rate x CM_alpha (one shared coast), with the
+  numba engine and with the numpy engine (the baseline), two threads and one;
+- the numba kernels' cold compile: the first map in a fresh process with an empty
+  numba cache, against the same with the cache filled (--no-cold skips it);
 - the same grid case by case through the batch API: for each case its own
   BallisticCoast, sample_path, wkb.evaluate(motion=False) and the critical root,
   timed on `--loop-cases` cases spread over the grid and extrapolated to 10,000;
 - the exact method (predict(case, 'exact'), the numerical solution of Eq. 3) on 10
   grid points, extrapolated likewise.
-Prints medians and ratios.
+Prints medians (wall and CPU seconds of this process, all its threads) and ratios.
 """
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -52,26 +60,59 @@ def _loop_case(ci):
     return float(r.upper.max()), float(r.delta_max[-1])
 
 
+_COLD = """
+import time
+t0 = time.perf_counter()
+from yaw_predictor import maps
+from yaw_predictor.case import default_case_path, load_case
+case = load_case(default_case_path())
+case.points = 50
+t1 = time.perf_counter()
+maps.evaluate_grid(case, [maps.parse_sweep('gamma_deg=60:88:2')], engine='numba')
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def _first_map_seconds(cache_dir):
+    """(import seconds, first tiny coast map seconds) in a fresh process."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    out = subprocess.run([sys.executable, '-c', _COLD], capture_output=True, text=True,
+                         env=env, check=True).stdout.split()
+    return float(out[0]), float(out[1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--repeat', type=int, default=5)
     ap.add_argument('--loop-cases', type=int, default=200)
     ap.add_argument('--exact-cases', type=int, default=10)
+    ap.add_argument('--no-cold', action='store_true', help='skip the cold-compile timing')
     args = ap.parse_args()
 
     case = load_case(default_case_path())
     ascents = [maps.parse_sweep(t) for t in ASCENTS]
     shared = [maps.parse_sweep(t) for t in SHARED]
-    maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')])  # warm up tables
+    for engine in maps.ENGINES:   # warm up: tables, the numba kernels (cache or compile)
+        maps.evaluate_grid(case, [maps.parse_sweep('gamma_deg=60:88:3')], engine=engine)
+        maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')], engine=engine)
     n = maps.build_grid(case, ascents).size
-    print(f'grid {n} cases x {case.points} points, default case ({case.vehicle.name})')
+    print(f'grid {n} cases x {case.points} points, default case ({case.vehicle.name}); '
+          f'{os.cpu_count()} CPUs, numba threading layer: {_layer()}')
 
-    t_grid, c_grid = _median_time(lambda: maps.evaluate_grid(case, ascents), args.repeat)
-    t_grid1, c_grid1 = _median_time(lambda: maps.evaluate_grid(case, ascents, workers=1),
-                                    args.repeat)
-    t_shared, c_shared = _median_time(lambda: maps.evaluate_grid(case, shared), args.repeat)
+    timing = {}
+    for engine in maps.ENGINES:
+        timing[engine] = (
+            _median_time(lambda: maps.evaluate_grid(case, ascents, engine=engine),
+                         args.repeat),
+            _median_time(lambda: maps.evaluate_grid(case, ascents, workers=1, engine=engine),
+                         args.repeat),
+            _median_time(lambda: maps.evaluate_grid(case, shared, engine=engine),
+                         args.repeat))
     result = maps.evaluate_grid(case, ascents)
     grid = result.grid
+    base = maps.evaluate_grid(case, ascents, engine='numpy').columns
+    agree = max(float(np.max(np.abs(result.columns[k] / base[k] - 1.0)))
+                for k in ('peak_amplification', 'final_amplification'))
 
     pick = np.linspace(0, n - 1, args.loop_cases).round().astype(int)
     cases = []
@@ -96,13 +137,30 @@ def main():
         per_exact.append(time.perf_counter() - t1)
     t_exact_med = statistics.median(per_exact)
 
-    print(f'CPU seconds of this process (the machine may be shared): grid {c_grid:.2f} '
-          f'(2 threads), {c_grid1:.2f} (1 thread), shared coast {c_shared:.2f}')
+    print(f'median of {args.repeat}; wall and CPU seconds (CPU: all threads of this process; '
+          'the machine may be shared)')
+    print(f'{"map":44s} {"engine":>6s} {"wall":>7s} {"CPU":>7s} {"numpy/numba":>12s}')
+    names = ('gamma_deg x speed0, 2 threads', 'gamma_deg x speed0, 1 thread',
+             'roll_rate x CM_alpha (shared coast), 2 thr.')
+    for k, name in enumerate(names):
+        for engine in maps.ENGINES:
+            wall, cpu = timing[engine][k]
+            ratio = wall / timing['numba'][k][0]
+            print(f'{name:44s} {engine:>6s} {wall:7.2f} {cpu:7.2f} '
+                  + (f'{ratio:11.1f}x' if engine == 'numpy' else ''))
+    print(f'numba vs numpy on the grid: amplifications within {agree:.1e} relative')
+    if not args.no_cold:
+        with tempfile.TemporaryDirectory() as d:
+            imp, cold = _first_map_seconds(d)
+            _, warm = _first_map_seconds(d)
+        print(f'numba kernels: first map in a fresh process {cold:.1f} s with an empty '
+              f'cache (the compile), {warm:.2f} s with it filled; import {imp:.2f} s')
+
+    t_grid = timing['numba'][0][0]
     print(f'{"method":58s} {"seconds":>10s} {"vs grid":>9s}')
     rows = [
-        (f'map grid gamma_deg x speed0 (median of {args.repeat})', t_grid),
-        ('  same, one thread', t_grid1),
-        (f'map grid roll_rate x CM_alpha, shared coast (median of {args.repeat})', t_shared),
+        ('map grid gamma_deg x speed0, numba, 2 threads', t_grid),
+        ('  same, numpy engine', timing['numpy'][0][0]),
         (f'loop per case, coast+sample+evaluate (x{n / len(pick):.0f} from {len(pick)})',
          t_loop),
         ('  of which sample_path+wkb.evaluate+critical only', t_loop_eval),
@@ -114,7 +172,16 @@ def main():
         print(f'{name:58s} {t:10.2f} {t / t_grid:9.1f}')
     print(f'per case: grid {1e3 * t_grid / n:.3f} ms, loop {1e3 * t_loop / n:.2f} ms, '
           f'exact {t_exact_med:.2f} s; goal: whole grid < 2 s: '
-          f'{"met" if t_grid < 2.0 else "missed"} ({t_grid:.2f} s)')
+          f'{"met" if t_grid < 2.0 else "missed"} ({t_grid:.2f} s wall, '
+          f'{timing["numba"][0][1]:.2f} s CPU)')
+
+
+def _layer():
+    try:
+        import numba
+        return numba.threading_layer()
+    except (ImportError, ValueError):
+        return 'none'
 
 
 if __name__ == '__main__':

@@ -196,7 +196,7 @@ def _critical(k, D, M, G, T, rho_max):
 def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dys, clen,
           cend, spin_pv, tabp, tab_y0, tab_dy, veh, aero_mach, aero_val, aero_n,
           aero_swept, aero_case, xi0r, xi0i, dxr, dxi, sc, fout, iout):
-    """Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]."""
+    """Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]; sc: scratch."""
     n = lin.shape[0]
     # Row views taken once per case: a view per access costs reference counting.
     (a_h, a_rho, a_k, a_d, a_m, a_t, a_g, a_dd, a_dg, a_re, a_im, a_v, a_w, a_rd, a_rcr,
@@ -228,9 +228,9 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     k_cma, n_cma = _coef_setup(_CMA, c, aero_val, aero_n, aero_swept, aero_case)
     k_cmp, n_cmp = _coef_setup(_CMP, c, aero_val, aero_n, aero_swept, aero_case)
 
-    # Pass 1: the path, the atmosphere and Eq. 4 at each point (maps._coefficients).
-    gsum = 0.0
-    rho_max = -np.inf
+    # Pass 0: the path (altitude, speed, sin(gamma), roll rate), the only part that
+    # depends on the kind of path, into rows that pass 2 overwrites later.
+    a_spd, a_sg, a_roll = a_v, a_w, a_re
     for i in range(n):
         if mode == MODE_COAST:
             pos = (se * lin[i]) * kl
@@ -240,20 +240,27 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
             t3 = t * t * t
             h00, h01 = 1.0 - 3.0 * t2 + 2.0 * t3, 3.0 * t2 - 2.0 * t3
             h10, h11 = (t3 - 2.0 * t2 + t) * invk, (t3 - t2) * invk
-            h = (h00 * ys[jc, j, 0] + h01 * ys[jc, j + 1, 0] + h10 * dys[jc, j, 0]
-                 + h11 * dys[jc, j + 1, 0])
+            a_h[i] = (h00 * ys[jc, j, 0] + h01 * ys[jc, j + 1, 0] + h10 * dys[jc, j, 0]
+                      + h11 * dys[jc, j + 1, 0])
             v = (h00 * ys[jc, j, 1] + h01 * ys[jc, j + 1, 1] + h10 * dys[jc, j, 1]
                  + h11 * dys[jc, j + 1, 1])
             gam = (h00 * ys[jc, j, 2] + h01 * ys[jc, j + 1, 2] + h10 * dys[jc, j, 2]
                    + h11 * dys[jc, j + 1, 2])
-            roll = roll0 * (v / v0) if spin_pv else roll0
-            sg = math.sin(gam)
+            a_spd[i] = v
+            a_roll[i] = roll0 * (v / v0) if spin_pv else roll0
+            a_sg[i] = math.sin(gam)
         elif mode == MODE_SHARED:
-            h, v, sg = sh[0, i], sh[1, i], sh[4, i]
-            roll = roll0 * sh[3, i]
+            a_h[i], a_spd[i], a_sg[i] = sh[0, i], sh[1, i], sh[4, i]
+            a_roll[i] = roll0 * sh[3, i]
         else:
-            h, v, sg = h0 + (sl * lin[i]) * sgs, vs, sgs
-            roll = roll0
+            a_h[i], a_spd[i], a_sg[i] = h0 + (sl * lin[i]) * sgs, vs, sgs
+            a_roll[i] = roll0
+
+    # Pass 1: the atmosphere and Eq. 4 at each point (maps._coefficients).
+    gsum = 0.0
+    rho_max = -np.inf
+    for i in range(n):
+        h, v, sg, roll = a_h[i], a_spd[i], a_sg[i], a_roll[i]
         rho, slope, a = _lookup(h, tabp, tab_y0, tab_dy)
         mach = v / a
         cna = _coef(_CNA, mach, k_cna, n_cna, aero_mach, aero_val)
@@ -267,7 +274,6 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         a_t[i] = va * (cna - cd + cmp / ka2)
         G = roll / v * gfac
         a_g[i] = G
-        a_h[i] = h
         a_rho[i] = rho
         a_k[i] = -slope * sg
         gsum += G
@@ -461,32 +467,45 @@ def _coast_one(c, h0, v0, g0, until, length, drag, cd_mach, cd_val, cd_n, tabp, 
     dt = 1.0 / steps
     L = length[c]
     y = (h0[c], v0[c], g0[c])
-    dy = _coast_rhs(y[0], y[1], y[2], L, drag, cd_mach, cd_val, cd_n, tabp, tab_y0,
-                    tab_dy)
-    for p in range(3):
-        ys[c, 0, p] = y[p]
-        dys[c, 0, p] = dy[p]
-    end_sigma[c] = np.nan
-    reason[c] = 0
-    for i in range(steps):
-        k1 = dy
-        k2 = _coast_rhs(y[0] + 0.5 * dt * k1[0], y[1] + 0.5 * dt * k1[1],
-                        y[2] + 0.5 * dt * k1[2], L, drag, cd_mach, cd_val, cd_n, tabp,
-                        tab_y0, tab_dy)
-        k3 = _coast_rhs(y[0] + 0.5 * dt * k2[0], y[1] + 0.5 * dt * k2[1],
-                        y[2] + 0.5 * dt * k2[2], L, drag, cd_mach, cd_val, cd_n, tabp,
-                        tab_y0, tab_dy)
-        k4 = _coast_rhs(y[0] + dt * k3[0], y[1] + dt * k3[1], y[2] + dt * k3[2], L,
-                        drag, cd_mach, cd_val, cd_n, tabp, tab_y0, tab_dy)
-        w = dt / 6.0
-        y = (y[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-             y[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-             y[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]))
-        dy = _coast_rhs(y[0], y[1], y[2], L, drag, cd_mach, cd_val, cd_n, tabp, tab_y0,
-                        tab_dy)
+    dy = (0.0, 0.0, 0.0)
+    k1 = k2 = k3 = dy
+    half, w = 0.5 * dt, dt / 6.0
+    # The stages in a loop, so that numba inlines the right-hand side once (each inlined
+    # copy cost seconds of compile): stages 0-2 give k2, k3, k4 (in dy), stage 3 is the
+    # new node, whose derivative is the next step's k1; step -1 is node 0 alone.
+    for i in range(-1, steps):
+        for stage in range(4) if i >= 0 else range(3, 4):
+            if stage == 0:
+                x = (y[0] + half * k1[0], y[1] + half * k1[1], y[2] + half * k1[2])
+            elif stage == 1:
+                x = (y[0] + half * k2[0], y[1] + half * k2[1], y[2] + half * k2[2])
+            elif stage == 2:
+                x = (y[0] + dt * k3[0], y[1] + dt * k3[1], y[2] + dt * k3[2])
+            elif i >= 0:
+                y = (y[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + dy[0]),
+                     y[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + dy[1]),
+                     y[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + dy[2]))
+                x = y
+            else:
+                x = y
+            dy = _coast_rhs(x[0], x[1], x[2], L, drag, cd_mach, cd_val, cd_n, tabp,
+                            tab_y0, tab_dy)
+            if stage == 0:
+                k2 = dy
+            elif stage == 1:
+                k3 = dy
+        if i < 0:
+            for p in range(3):
+                ys[c, 0, p] = y[p]
+                dys[c, 0, p] = dy[p]
+            end_sigma[c] = np.nan
+            reason[c] = 0
+            k1 = dy
+            continue
         for p in range(3):
             ys[c, i + 1, p] = y[p]
             dys[c, i + 1, p] = dy[p]
+        k1 = dy
         best = np.inf
         why = 0
         for ev in range(3):
