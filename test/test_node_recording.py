@@ -67,11 +67,36 @@ def test_node_records_inputs_outputs_and_diagnostics(flight25, tmp_path):
     for m, b in zip(by_topic[NS + 'yaw_bounds'], bounds):   # log time = output stamp
         assert m.log_time_ns == b.header.stamp.sec * 10**9 + b.header.stamp.nanosec
     assert by_topic['/roll_rate'][0].type_name == 'sensor_msgs/msg/Imu'
+    # An input's log time is its receive time on the node clock: here sim time, the
+    # /clock of its tick, which is the velocity's stamp.
+    for m in by_topic['/velocity']:
+        v = decoder.decode(m)
+        assert m.log_time_ns == v.header.stamp.sec * 10**9 + v.header.stamp.nanosec
     inputs = {c.topic: c for c in (m.channel for m in messages)}
     assert inputs['/roll_rate'].offered_qos[0]['reliability'] == 'best_effort'
     assert inputs[NS + 'yaw_bounds'].offered_qos[0]['reliability'] == 'reliable'
     with AnyReader([tmp_path / 'rec.mcap']) as reader:   # an independent reader agrees
         assert reader.message_count == len(messages)
+
+
+def test_without_sim_time_inputs_are_logged_at_system_time(flight25, tmp_path):
+    rig = Rig((('record_path', str(tmp_path / 'wall.mcap')), ('use_sim_time', False),
+               ('forecast_worker', 'inline')))
+    try:
+        before = time.time_ns()
+        for i in range(10):
+            t, h, vx, vy, vz, p = flight25.sample(i)
+            ns = int(t * 1e9) + 10**9
+            rig.send('altitude', h, ns)
+            rig.send('roll_rate', p, ns)
+            rig.send('velocity', (vx, vy, vz), ns)
+        after = time.time_ns()
+    finally:
+        rig.close()
+    messages, report = read_messages(tmp_path / 'wall.mcap')
+    inputs = [m for m in messages if m.topic in ('/altitude', '/roll_rate', '/velocity')]
+    assert report.complete and len(inputs) == 30
+    assert all(before <= m.log_time_ns <= after for m in inputs)
 
 
 def test_writer_process_death_is_an_error_and_the_node_keeps_predicting(flight25, tmp_path):

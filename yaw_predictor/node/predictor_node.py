@@ -385,6 +385,19 @@ class PredictorNode(Node):
     def remove_tap(self, tap):
         self._taps = [t for t in self._taps if t is not tap]
 
+    def _now_ns(self):
+        """
+        Return the node clock's time in ns, for the taps' log times.
+
+        Without sim time the node clock (RCL_ROS_TIME) reads the system clock, which
+        time.time_ns() reads in 0.1 us; rclpy's Clock.now() builds Time objects, 6-18
+        us, a third of what recording cost per input after the writer process.
+        """
+        clock = self.get_clock()
+        if clock.handle.get_ros_time_override_is_enabled():
+            return clock.now().nanoseconds
+        return time.time_ns()
+
     def _tap(self, direction, topic, type_name, msg, time_ns):
         for tap in self._taps:
             try:
@@ -428,8 +441,7 @@ class PredictorNode(Node):
             # Recorded after the update it triggered was published: serializing the
             # message for the recorder is then off the input-to-output path.
             if self._taps:
-                self._tap('in', self._in_names[topic], type_name, msg,
-                          self.get_clock().now().nanoseconds)
+                self._tap('in', self._in_names[topic], type_name, msg, self._now_ns())
 
     def _take_input(self, topic, ad, msg):
         received = not ad.has_header or adapters.stamp_ns(msg) == 0
@@ -468,8 +480,7 @@ class PredictorNode(Node):
 
     def _on_measured(self, ad, type_name, msg):
         if self._taps:
-            self._tap('in', self._in_names['yaw_measured'], type_name, msg,
-                      self.get_clock().now().nanoseconds)
+            self._tap('in', self._in_names['yaw_measured'], type_name, msg, self._now_ns())
         ns = self._stamp(ad, msg)
         if ns == 0:
             self.waiting_for_clock += 1
@@ -753,7 +764,7 @@ class PredictorNode(Node):
         self.pub_diag.publish(arr)
         if self._taps:
             self._tap('out', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', arr,
-                      self.get_clock().now().nanoseconds)
+                      self._now_ns())
         if self.last_estimate is not None:
             self._last_level = self._level_key(self.last_estimate)
         return st
