@@ -338,3 +338,28 @@ def test_both_sigkilled_lose_at_most_the_documented_bound(tmp_path):
     assert 0 <= loss_s <= 1.0
     with FlightReader(tmp_path / 'both_killed.mcap') as reader:
         assert len(list(reader.messages())) == len(messages)
+
+
+def _priority_soon(pid, expected, timeout=10.0):
+    """Return the nice value of `pid` once it is `expected` (it sets it as it starts)."""
+    end = time.monotonic() + timeout
+    while os.getpriority(os.PRIO_PROCESS, pid) != expected and time.monotonic() < end:
+        time.sleep(0.02)
+    return os.getpriority(os.PRIO_PROCESS, pid)
+
+
+def test_the_writer_runs_at_a_lower_priority(tmp_path):
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    rec = ProcessRecorder(tmp_path / 'nice.mcap')
+    try:
+        assert _priority_soon(rec.pid, min(19, ours + 10)) == min(19, ours + 10)
+        assert rec.write('/roll_rate', F64, _f64(1), T0) and rec.flush()
+        assert os.getpriority(os.PRIO_PROCESS, rec.pid) == min(19, ours + 10)
+    finally:
+        rec.close()
+    rec = ProcessRecorder(tmp_path / 'not_nice.mcap', nice=0)
+    try:
+        assert rec.flush()   # up and running: its nice value is final
+        assert os.getpriority(os.PRIO_PROCESS, rec.pid) == ours
+    finally:
+        rec.close()

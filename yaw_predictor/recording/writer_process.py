@@ -88,16 +88,20 @@ class ProcessRecorder:
     ``batch_period``: seconds between writes of the batch to the pipe.
     ``buffer_bytes``: bytes waiting in this process (batch + what the pipe did not
     take) before new messages are dropped.
+    ``nice``: added to the writer's nice value, so that its bursts (a chunk closed,
+    indexed and synced every ``flush_period``: milliseconds of Python) take a core
+    from the node only when none is idle; it needs ~0.07 core at the node's rates.
     """
 
     def __init__(self, path, *, batch_period: float = 0.005,
-                 buffer_bytes: int = 16 << 20, **options):
+                 buffer_bytes: int = 16 << 20, nice: int = 10, **options):
         if not batch_period > 0:
             raise ValueError('batch_period must be > 0 s, got %r' % (batch_period,))
         self._requested = Path(path)
         self.batch_period = float(batch_period)
         self._flush_period = float(options.get('flush_period', 0.5))
         self._buffer_bytes = int(buffer_bytes)
+        self._nice = int(nice)
         if 'default_qos' in options:
             options['default_qos'] = self._offered(options['default_qos'])
 
@@ -149,7 +153,8 @@ class ProcessRecorder:
         env = dict(os.environ)
         env['PYTHONPATH'] = os.pathsep.join(
             [_package_root()] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
-        config = pickle.dumps({'path': str(path), 'fd': f.fileno(), 'options': options})
+        config = pickle.dumps({'path': str(path), 'fd': f.fileno(), 'options': options,
+                               'nice': self._nice})
         self._proc = subprocess.Popen(
             # -c, not -m: the package's __init__ imports this module already
             [sys.executable, '-c', 'import sys; from yaw_predictor.recording.writer_process '
@@ -514,6 +519,11 @@ def serve(config: Dict) -> int:
         raise SystemExit(0)   # finish the file, then exit
 
     signal.signal(signal.SIGTERM, _terminate)
+    if config.get('nice'):
+        try:
+            os.nice(config['nice'])
+        except OSError:
+            pass   # not allowed here: the default priority
     # The status stream gets its own descriptor; fd 1 goes to stderr, so that a stray
     # print cannot corrupt it.
     out_fd = os.dup(1)
