@@ -14,11 +14,11 @@ floating-point operations as maps.py's `_coefficients`, `grid_metrics`,
 `CoastNodes.sample` and `_integrate_once` (no fastmath, numpy's error model, numpy's
 complex division and np.interp written out), so the two engines agree to rounding;
 only exp, sin, cos and sqrt come from the C library here rather than numpy's loops.
-test/test_maps_numba.py compares the engines, wkb.evaluate and predict().
+test/test_maps_numba.py compares the engines, test/test_maps.py both with predict().
 
-Compiled code is cached next to this file (`cache=True`), so the compile (tens of
-seconds) happens once per installation; `needs_compile()` tells whether the next run
-will compile, for the progress message.
+Compiled code is cached next to this file (`cache=True`), so the compile (about 20 s
+here) happens once per installation; `needs_compile()` tells whether the next run will
+compile, for the progress message.
 """
 
 import math
@@ -27,6 +27,8 @@ import threading
 import numba
 from numba import njit, prange
 import numpy as np
+
+from .physics.trajectory import EARTH_RADIUS, G0, MIN_SPEED
 
 _OPTS = dict(cache=True, error_model='numpy')
 # The per-case and per-coast code runs without numba's reference counting: it only
@@ -37,7 +39,7 @@ _NO_RC = dict(_OPTS, _nrt=False)
 # LLVM and passed every array as seven scalars (pass 3 cost 35 ns a point, measured).
 _INLINE = dict(_NO_RC, inline='always')
 
-# Coefficient order in the aero tables (vehicle.AERO_KEYS order).
+# Coefficient rows of the aero tables.
 AERO_ORDER = ('CN_alpha', 'CD', 'CMq_plus_CMalphadot', 'CM_alpha', 'CMp_alpha')
 _CNA, _CD, _CMQ, _CMA, _CMP = range(5)
 # Path modes of the grid kernel.
@@ -51,9 +53,6 @@ COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
 # Scratch rows of a case (one block of n points each; named views in _case).
 _ROWS = 19
 _TINY = 1e-300
-_EARTH_RADIUS = 6371000.0
-_G0 = 9.80665
-_MIN_SPEED = 10.0
 _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice at once
 
 
@@ -268,7 +267,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         cmq = _coef(_CMQ, mach, k_cmq, n_cmq, aero_mach, aero_val)
         cma = _coef(_CMA, mach, k_cma, n_cma, aero_mach, aero_val)
         cmp = _coef(_CMP, mach, k_cmp, n_cmp, aero_mach, aero_val)
-        # Eq. 4 (vehicle.parameters): the one place where D is formed.
+        # Eq. 4 (vehicle.parameters): the one place where D is formed (a term of D in
+        # the local state, e.g. gravity's share of V'/V, has h, v, sg and rho here).
         a_d[i] = va * (cna - 2.0 * cd - cmq / kt2)
         a_m[i] = al * cma / two_i
         a_t[i] = va * (cna - cd + cmp / ka2)
@@ -443,9 +443,9 @@ def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll
 def _coast_rhs(h, v, gam, length, drag, cd_mach, cd_val, cd_n, tabp, tab_y0, tab_dy):
     """maps._coast_rhs for one coast: d(h, V, gamma)/dsigma."""
     rho, _, a = _lookup(h, tabp, tab_y0, tab_dy)
-    r = _EARTH_RADIUS + h
-    q = _EARTH_RADIUS / r
-    g = _G0 * (q * q)
+    r = EARTH_RADIUS + h
+    q = EARTH_RADIUS / r
+    g = G0 * (q * q)
     sg, cg = math.sin(gam), math.cos(gam)
     cd = cd_val[0, 0] if cd_n == 1 else _interp(v / a, cd_mach, cd_val, 0, cd_n)
     return (length * sg, length * (-rho * v * drag * cd - g * sg / v),
@@ -515,7 +515,7 @@ def _coast_one(c, h0, v0, g0, until, length, drag, cd_mach, cd_val, cd_n, tabp, 
             elif ev == 1:
                 comp, level, hit = 0, until, y[0] >= until
             else:
-                comp, level, hit = 1, _MIN_SPEED, y[1] <= _MIN_SPEED
+                comp, level, hit = 1, MIN_SPEED, y[1] <= MIN_SPEED
             if not hit:
                 continue
             # Bisection of the Hermite interpolant of the event's component.
