@@ -29,7 +29,7 @@ from yaw_predictor.predict import predict
 
 @pytest.fixture(scope='module')
 def vacuum_coast():
-    """A 10 Hz coast from 300 km to 400 km (rho M < 1e-6 G^2/4): speed 1500 -> ~700 m/s."""
+    """Return a 10 Hz coast from 300 to 400 km (rho M < 1e-6 G^2/4), 1500 -> ~700 m/s."""
     veh = load_vehicle(default_vehicle_path())
     atm = us76()
     path = BallisticCoast(veh, atm, 300e3, 1500.0, math.radians(80.0), 2 * math.pi * 10.0,

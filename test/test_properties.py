@@ -100,6 +100,7 @@ def test_stacked_evaluate_equals_per_case(cases, y):
     singles = [_coefficients(p) for p in cases]
     stacked = PathCoefficients(**{
         name: (singles[0].s if name == 's' else
+               None if getattr(singles[0], name) is None else   # optional fields
                np.stack([getattr(c, name) for c in singles]))
         for name in singles[0].__dataclass_fields__})
     xi0, dxi0 = complex(y[0], y[1]) + 0.01j, complex(y[2], y[3]) * 1e-2

@@ -81,7 +81,7 @@ SPECS = (
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
     Spec('gravity_damping', False, "Add gravity's share of V'/V, -g sin(gamma)/V^2, to the "
-         "damping of Eq. 3 (the paper neglects it; against a 6-DOF simulator it is the "
+         'damping of Eq. 3 (the paper neglects it; against a 6-DOF simulator it is the '
          'largest error above ~30 km). Changing it re-builds the prediction.'),
     Spec('delta_warn', 0.1, 'WARN when the running max of the WKB error |delta| exceeds '
          'this (the paper: 0.1 for engineering accuracy).', (0.0, 1.0e6)),
