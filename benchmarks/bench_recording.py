@@ -15,6 +15,13 @@ Benchmark the MCAP recorder and reader against plain mcap in the same run.
    FlightReader.messages() beside ``mcap.reader.make_reader(f).iter_messages()``
    (log-time order, the I/O floor for replay) and rosbags' reader.
 
+3. The node's recording per 1 kHz input tick (an Imu in, stamped with the node
+   clock, then the two Vector3Stamped outputs), paced at 1 kHz for ``--tick-seconds``:
+   the CPU of this process (all threads) above the same loop without recording, for
+   the node's tap (node_tap: fast packers, ProcessRecorder) and for what the tap was
+   before (rclpy's serialize_message into a McapRecorder, Clock.now()). That CPU is
+   what competes with the node's callbacks for its interpreter.
+
 Usage: .venv/bin/python benchmarks/bench_recording.py [--repeat 5] [--seconds 600]
 Prints medians over the repeats and the ratios.
 """
@@ -81,6 +88,70 @@ def bench_write(n, tmp):
     t1 = time.perf_counter()
     os.unlink(raw_path)
     return out, n / (t1 - t0)
+
+
+def bench_ticks(seconds, tmp):
+    """Return {variant: (extra core fraction, us of caller time a tick)} at 1 kHz."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import Imu
+    from yaw_predictor.recording.node_tap import make_tap
+
+    rclpy.init()
+    node = rclpy.create_node('bench_recording_ticks')
+    clock = node.get_clock()
+    imu, bounds, modal = Imu(), Vector3Stamped(), Vector3Stamped()
+    topics = ('/roll_rate', '/yaw_predictor_node/yaw_bounds',
+              '/yaw_predictor_node/modal_frequencies')
+    types = ('sensor_msgs/msg/Imu', 'geometry_msgs/msg/Vector3Stamped')
+
+    def paced(tick):
+        t0, c0 = time.perf_counter(), time.process_time()
+        k, busy = 0, 0.0
+        while time.perf_counter() - t0 < seconds:
+            wait = t0 + k * 1e-3 - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            a = time.perf_counter()
+            tick(k)
+            busy += time.perf_counter() - a
+            k += 1
+        return (time.process_time() - c0) / (time.perf_counter() - t0), busy / k * 1e6
+
+    def none(k):
+        imu.angular_velocity.x = k * 1e-3
+
+    tap = make_tap(node, tmp / 'ticks.mcap')
+
+    def new(k):   # as yaw_predictor_node calls its tap (_now_ns: no sim time here)
+        imu.angular_velocity.x = k * 1e-3
+        tap.on_message('in', topics[0], types[0], imu, time.time_ns())
+        ns = time.time_ns()
+        bounds.header.stamp.sec, bounds.header.stamp.nanosec = divmod(ns, 10**9)
+        tap.on_message('out', topics[1], types[1], bounds, ns)
+        tap.on_message('out', topics[2], types[1], modal, ns)
+
+    old_rec = McapRecorder(tmp / 'ticks_old.mcap')
+
+    def old(k):   # the tap before the writer process
+        imu.angular_velocity.x = k * 1e-3
+        t = clock.now().nanoseconds
+        old_rec.write(topics[0], types[0], serialize_message(imu), t, t)
+        ns = time.time_ns()
+        bounds.header.stamp.sec, bounds.header.stamp.nanosec = divmod(ns, 10**9)
+        old_rec.write(topics[1], types[1], serialize_message(bounds), ns, ns)
+        old_rec.write(topics[2], types[1], serialize_message(modal), ns, ns)
+
+    base = paced(none)
+    out = {}
+    for name, fn in (('node tap (writer process)', new), ('before (thread)', old)):
+        cpu, caller = paced(fn)
+        out[name] = (cpu - base[0], caller)
+    tap.close()
+    old_rec.close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return out
 
 
 def make_flight(path, seconds):
@@ -153,6 +224,7 @@ def main(argv=None):
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--seconds', type=int, default=600)
     parser.add_argument('--write-messages', type=int, default=100000)
+    parser.add_argument('--tick-seconds', type=float, default=5.0)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -172,6 +244,18 @@ def main(argv=None):
                   % (rate, rate / mr, rate / 1120.0))
             print('    caller cost per write() %.2f us, CPU of the calling process '
                   '%.2f us a message' % (caller * 1e6, cpu * 1e6))
+
+        ticks = [bench_ticks(args.tick_seconds, tmp) for _ in range(args.repeat)]
+        print('recording in the node, per 1 kHz tick (Imu in, 2 outputs; median of %d):'
+              % args.repeat)
+        for name in ticks[0]:
+            cpu = statistics.median(t[name][0] for t in ticks)
+            caller = statistics.median(t[name][1] for t in ticks)
+            print('  %-26s %6.3f core = %5.0f us of interpreter time a tick, %5.1f us '
+                  'in the caller' % (name, cpu, cpu * 1e3, caller))
+        new, old = ('node tap (writer process)', 'before (thread)')
+        print('  ratio now / before: %.2f' % statistics.median(
+            t[new][0] / t[old][0] for t in ticks))
 
         t_make, (path, n) = timed(make_flight, tmp / 'flight.mcap', args.seconds)
         size = os.path.getsize(path)
