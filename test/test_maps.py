@@ -152,6 +152,24 @@ def test_per_case_coasts_match_predict():
                           rtol_final=1e-4, rtol_delta=0.05, atol_alt=0.05)
 
 
+def test_gravity_damping_maps_match_predict():
+    # theory.gravity_damping: both engines carry pg = -g sin(gamma)/V^2 as predict()
+    # does (normal form, envelope, fit, the cubic's critical density), shared and
+    # per-case coasts; and it changes the map.
+    case = _ballistic()
+    case.gravity_damping = True
+    r = _compare_with_predict(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-10:3'))
+    # (At 85 deg and 1000 m/s the coast's apogee comes at 47 km, where |pg| outgrows G:
+    # u^2 < 0, delta_max ~1e4 and the end of the bound depends on the last samples' pg
+    # at the 2e-3 level between the RK4 and DOP853 paths; kept out of this grid.)
+    _compare_with_predict(case, _sweeps('gamma_deg=60:80:3', 'speed0=1200:1600:2'),
+                          rtol_final=1e-4, rtol_delta=0.05, atol_alt=0.05)
+    case.gravity_damping = False
+    plain = maps.evaluate_grid(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-10:3'))
+    assert np.all(r.columns['final_amplification'] > plain.columns['final_amplification'])
+    assert np.all(r.columns['critical_altitude_m'] < plain.columns['critical_altitude_m'])
+
+
 def test_grid_metrics_equal_wkb_evaluate():
     # grid_metrics re-evaluates the WKB solution with real arithmetic; compare it with
     # wkb.evaluate on the same coefficients (a Magnus-driven, partly unstable set).

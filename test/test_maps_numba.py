@@ -205,3 +205,21 @@ def test_us76_table_kernel_lookup_matches_numpy():
     got = np.array([maps_numba._lookup(x, tabp, y0, dy) for x in h]).T
     for g, r in zip(got, table.lookup(h)):
         np.testing.assert_allclose(g, r, rtol=1e-15)
+
+
+def test_gravity_damping_engines_agree():
+    # theory.gravity_damping on swept and shared coasts (the term off on straight paths).
+    case = _case(BALLISTIC)
+    case.gravity_damping = True
+    a = _assert_engines_agree(case, _sweeps('gamma_deg=60:88:4', 'speed0=900:1600:3'))
+    b = _assert_engines_agree(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3'))
+    case.gravity_damping = False
+    plain = maps.evaluate_grid(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3'))
+    assert not np.allclose(b['final_amplification'], plain.columns['final_amplification'])
+    assert a['non_oscillatory'].any()
+    straight = _case(STRAIGHT, until=60000.0)
+    straight.gravity_damping = True
+    s = _assert_engines_agree(straight, _sweeps('CM_alpha=-25:5:3'))
+    straight.gravity_damping = False
+    s0 = maps.evaluate_grid(straight, _sweeps('CM_alpha=-25:5:3'), engine='numba').columns
+    np.testing.assert_array_equal(s['final_amplification'], s0['final_amplification'])

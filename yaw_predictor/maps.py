@@ -59,6 +59,7 @@ import time
 import numpy as np
 
 from .physics import critical, wkb
+from .physics.coefficients import gravity_damping
 from .physics.errors import InputError
 from .physics.trajectory import (BallisticCoast, EARTH_RADIUS, G0, MIN_SPEED,
                                  StraightPath)
@@ -465,6 +466,8 @@ class _Chunk:
     G: np.ndarray
     dD_ds: np.ndarray
     dG_ds: np.ndarray
+    P_gravity: np.ndarray = None   # gravity's share of Re P (1/m), None: the paper's P
+    dPg_ds: np.ndarray = None
 
 
 def _uniform_cumulative(f, h):
@@ -491,7 +494,7 @@ def _derivative_or_zero(y, step):
         _uniform_derivative(y, step)
 
 
-def _coefficients(vehicle, table, s, step, h, v, gam, roll):
+def _coefficients(vehicle, table, s, step, h, v, gam, roll, gravity=False):
     rho, slope, a = table.lookup(h)
     k = -slope * np.sin(gam)
     par = vehicle.parameters(v / a, roll, v)
@@ -500,9 +503,15 @@ def _coefficients(vehicle, table, s, step, h, v, gam, roll):
                                 np.shape(rho))
     D = np.broadcast_to(D, shape)
     dD, dG = _derivative_or_zero(D, step), _derivative_or_zero(G, step)
+    pg = dpg = None
+    if gravity:
+        # coefficients.gravity_damping, on the same points and differences as D.
+        pg = np.broadcast_to(gravity_damping(h, v, gam), shape)
+        dpg = _derivative_or_zero(pg, step)
     return _Chunk(s=s, step=step, altitude=h, density=rho, k=k, D=D,
                   M=np.broadcast_to(par.M, shape), T=np.broadcast_to(par.T, shape),
-                  G=np.broadcast_to(G, shape), dD_ds=dD, dG_ds=dG)
+                  G=np.broadcast_to(G, shape), dD_ds=dD, dG_ds=dG, P_gravity=pg,
+                  dPg_ds=dpg)
 
 
 def grid_metrics(c, xi0, dxi0_ds):
@@ -514,11 +523,13 @@ def grid_metrics(c, xi0, dxi0_ds):
     Same solution as wkb.evaluate(c, xi0, dxi0_ds, motion=False) (test_maps checks it).
     """
     rho, D, G = c.density, c.D, c.G
-    re, im = wkb.normal_form_u2(rho, c.k, D, c.M, c.T, G, c.dD_ds, c.dG_ds)
+    pg, dpg = wkb.gravity_terms(c)
+    re, im = wkb.normal_form_u2(rho, c.k, D, c.M, c.T, G, c.dD_ds, c.dG_ds, pg=pg,
+                                dpg_ds=dpg)
     shape = re.shape
     m = shape[0]
     v, w, sign = wkb.modal_u(re, im, np.broadcast_to(G, shape))
-    rho_d = rho * D
+    rho_d = rho * D + pg   # Re P
     int_w = _uniform_cumulative(w, c.step)
     mod2 = re * re + im * im
     inv2 = 1.0 / np.maximum(mod2, _TINY)
@@ -530,7 +541,8 @@ def grid_metrics(c, xi0, dxi0_ds):
     # Fit K0, K1 at the first sample (the integrals vanish there).
     F0, dF0 = re[:, 0] + 1j * im[:, 0], dre[:, 0] + 1j * dim[:, 0]
     r_n, r_p = wkb.mode_log_derivatives(np.broadcast_to(rho, shape)[:, 0], D[:, 0],
-                                        G[:, 0], F0, dF0, v[:, 0] + 1j * w[:, 0])
+                                        G[:, 0], F0, dF0, v[:, 0] + 1j * w[:, 0],
+                                        np.broadcast_to(pg, shape)[:, 0])
     pc, ps = wkb.inverse_sqrt_phase(v[:, 0], w[:, 0], sign[:, 0])
     half = (pc + 1j * ps) * base[:, 0]
     K0, K1 = wkb.fit_amplitudes(np.broadcast_to(np.asarray(xi0, complex), (m,)),
@@ -559,7 +571,7 @@ def grid_metrics(c, xi0, dxi0_ds):
     # Critical density (Eq. 41) and where the path first crosses it.
     rho_b = np.broadcast_to(rho, shape)
     rho_cr = critical.physical_root(c.k, D, c.M, G, c.T,
-                                    rho_max=np.max(rho_b, axis=-1, keepdims=True))
+                                    rho_max=np.max(rho_b, axis=-1, keepdims=True), pg=pg)
     alt = np.broadcast_to(c.altitude, shape)
     crit = _first_crossing_altitude(rho_b - rho_cr, alt)
     rows = np.arange(m)
@@ -703,6 +715,8 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
         chunk_points = NUMBA_CHUNK_POINTS if engine == 'numba' else CHUNK_POINTS
     chunk = max(1, chunk_points // n)
     shared = None
+    # Gravity's share of the damping (theory.gravity_damping): coasts only, as predict().
+    gravity = bool(case.gravity_damping) and model == 'ballistic'
     if model == 'ballistic' and not path_swept:
         s = np.linspace(0.0, case.path.s_end, n)
         st = case.path.state(s)
@@ -715,7 +729,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
         if arr.aero:
             veh = replace(veh, aero={**veh.aero, **{k: _PerCase(a[idx])
                                                     for k, a in arr.aero.items()}})
-        out = grid_metrics(_coefficients(veh, table, s, step, h, v, gam, roll),
+        out = grid_metrics(_coefficients(veh, table, s, step, h, v, gam, roll, gravity),
                            xi0, dxi0[idx])
         for key, val in out.items():
             into[key][idx] = val

@@ -51,7 +51,7 @@ FLOAT_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
 COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
 # Scratch rows of a case (one block of n points each; named views in _case).
-_ROWS = 19
+_ROWS = 21
 _TINY = 1e-300
 _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice at once
 
@@ -165,11 +165,25 @@ def _fd(y, i, n, inv):
 
 
 @njit(**_INLINE)
-def _critical(k, D, M, G, T, rho_max):
+def _polish(r, a2, a1, a0, b0):
+    """critical._polish: three Newton steps on the cubic with gravity's share."""
+    for _ in range(3):
+        f = ((a2 * r + a1) * r + a0) * r + b0
+        df = (3.0 * a2 * r + 2.0 * a1) * r + a0
+        if df != 0:
+            r = r - f / df
+    return r
+
+
+@njit(**_INLINE)
+def _critical(k, D, M, G, T, rho_max, pg):
     """critical.physical_root at one point (Eq. 41 re-derived with k D/2), NaN if none."""
     a2 = 0.5 * D * D * D
     a1 = 2.0 * D * M - 1.5 * k * (D * D)
     a0 = 0.5 * k * k * D - k * M - 0.5 * D * (G * G)
+    if pg != 0.0:
+        a1 = a1 + 0.5 * pg * D * D
+        a0 = a0 - 2.0 * pg * (0.5 * k * D - M)
     disc = a1 * a1 - 4.0 * a2 * a0
     sq = math.sqrt(disc) if disc >= 0 else np.nan
     q = -0.5 * (a1 + (1.0 if a1 >= 0 else -1.0) * sq)
@@ -179,10 +193,14 @@ def _critical(k, D, M, G, T, rho_max):
     else:
         r1 = q / a2
         r2 = a0 / q if q != 0 else np.nan
+    if pg != 0.0:
+        b0 = -0.5 * pg * G ** 2
+        r1, r2 = _polish(r1, a2, a1, a0, b0), _polish(r2, a2, a1, a0, b0)
     kd = 0.5 * k * D
     best = np.nan
     for r in (r1, r2):
-        re = 0.25 * G * G + r * (kd - M) - 0.25 * ((r * D) * (r * D))
+        p = r * D + pg
+        re = 0.25 * G * G + r * (kd - M) - 0.25 * p * p
         ok = math.isfinite(r) and r > 0 and r <= rho_max and re > 0
         if ok and not (best >= r):
             best = r
@@ -199,10 +217,11 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     n = lin.shape[0]
     # Row views taken once per case: a view per access costs reference counting.
     (a_h, a_rho, a_k, a_d, a_m, a_t, a_g, a_dd, a_dg, a_re, a_im, a_v, a_w, a_rd, a_rcr,
-     a_dre, a_dim, a_iw, a_ird) = (sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7],
-                                   sc[8], sc[9], sc[10], sc[11], sc[12], sc[13], sc[14],
-                                   sc[15], sc[16], sc[17], sc[18])
+     a_dre, a_dim, a_iw, a_ird, a_pg, a_dpg) = (
+        sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10], sc[11],
+        sc[12], sc[13], sc[14], sc[15], sc[16], sc[17], sc[18], sc[19], sc[20])
     va, kt2, ka2, al, two_i, gfac = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5]
+    gravity = veh[6] != 0.0   # theory.gravity_damping on a coast (GridEvaluator)
     roll0 = roll0s[c]
     se = kl = invk = v0 = sl = sgs = h0 = vs = 0.0
     kk = 1
@@ -267,9 +286,14 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         cmq = _coef(_CMQ, mach, k_cmq, n_cmq, aero_mach, aero_val)
         cma = _coef(_CMA, mach, k_cma, n_cma, aero_mach, aero_val)
         cmp = _coef(_CMP, mach, k_cmp, n_cmp, aero_mach, aero_val)
-        # Eq. 4 (vehicle.parameters): the one place where D is formed (a term of D in
-        # the local state, e.g. gravity's share of V'/V, has h, v, sg and rho here).
+        # Eq. 4 (vehicle.parameters): the one place where D is formed; gravity's share
+        # of Re P beside it (coefficients.gravity_damping).
         a_d[i] = va * (cna - 2.0 * cd - cmq / kt2)
+        if gravity:
+            q = EARTH_RADIUS / (EARTH_RADIUS + h)
+            a_pg[i] = -(G0 * (q * q)) * sg / (v * v)
+        else:
+            a_pg[i] = 0.0
         a_m[i] = al * cma / two_i
         a_t[i] = va * (cna - cd + cmp / ka2)
         G = roll / v * gfac
@@ -285,6 +309,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     for i in range(n):
         a_dd[i] = _fd(a_d, i, n, inv)
         a_dg[i] = 0.0 if mode == MODE_STRAIGHT else _fd(a_g, i, n, inv)
+        a_dpg[i] = _fd(a_pg, i, n, inv) if gravity else 0.0
 
     # Pass 2: normal form (corrected Eq. 24), modal root, critical density.
     sign = 1.0 if gsum >= 0 else -1.0
@@ -292,14 +317,16 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         rho, k, D, M, T, G = (a_rho[i], a_k[i], a_d[i], a_m[i], a_t[i],
                               a_g[i])
         kd = 0.5 * k * D
-        re = (0.25 * G * G + rho * (kd - M) - 0.25 * ((rho * D) * (rho * D))
-              - 0.5 * rho * a_dd[i])
-        im = rho * G * (0.5 * D - T) + 0.5 * a_dg[i]
+        pg = a_pg[i]
+        p = rho * D + pg   # Re P
+        re = (0.25 * G * G + rho * (kd - M) - 0.25 * p * p
+              - 0.5 * (rho * a_dd[i] + a_dpg[i]))
+        im = rho * G * (0.5 * D - T) + 0.5 * (a_dg[i] + pg * G)
         pv, pw = _csqrt(re, im)
         a_re[i], a_im[i] = re, im
         a_v[i], a_w[i] = sign * pv, sign * pw
-        a_rd[i] = rho * D
-        a_rcr[i] = _critical(k, D, M, G, T, rho_max)
+        a_rd[i] = p
+        a_rcr[i] = _critical(k, D, M, G, T, rho_max, pg)
 
     # Pass 3: F', and the end-corrected cumulative integrals of w and rho D
     # (maps._uniform_cumulative: h (C_j - (f_0 + f_j)/2) - h^2 (f'_j - f'_0)/12).
@@ -324,7 +351,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     base0 = (math.exp(-0.5 * a_ird[0])
              / math.sqrt(math.sqrt(math.sqrt(_fmax(re0 * re0 + im0 * im0, _TINY)))))
     qr, qi = _cdiv(a_dre[0], a_dim[0], 4.0 * re0, 4.0 * im0)
-    cr = -0.5 * a_rho[0] * a_d[0] - qr
+    cr = -0.5 * a_rd[0] - qr
     ci = 0.5 * a_g[0] - qi
     u0r, u0i = a_v[0], a_w[0]
     rnr, rni = cr - u0i, ci + u0r
@@ -624,7 +651,10 @@ class GridEvaluator:
         self.veh = np.array([veh.reference_area / (2.0 * veh.mass), veh.kt2, veh.ka2,
                              veh.reference_area * veh.reference_length,
                              2.0 * veh.transverse_inertia,
-                             veh.axial_inertia / veh.transverse_inertia])
+                             veh.axial_inertia / veh.transverse_inertia,
+                             # gravity's share of the damping, coasts only (as predict())
+                             float(bool(case.gravity_damping)
+                                   and getattr(case.path, 'has_gravity', False))])
         width = max(len(veh.aero[k].value) for k in AERO_ORDER)
         self.aero_mach = np.zeros((5, width))
         self.aero_val = np.zeros((5, width))
