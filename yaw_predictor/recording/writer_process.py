@@ -315,8 +315,7 @@ class ProcessRecorder:
         self._send(wait=True, timeout=timeout)
         end = None if timeout is None else time.monotonic() + timeout
         with self._report_cond:
-            while self._report.get('ack', 0) < token and self.ok and \
-                    self._report.get('state') != 'exited':
+            while self._report.get('ack', 0) < token and self.ok:
                 left = None if end is None else end - time.monotonic()
                 if left is not None and left <= 0:
                     return False
