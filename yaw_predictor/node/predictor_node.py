@@ -426,7 +426,7 @@ class PredictorNode(Node):
         """Return the sample's stamp in ns (the header's, else the node clock's), 0: none."""
         ns = adapters.stamp_ns(msg) if ad.has_header else 0
         if ns == 0:
-            ns = self.get_clock().now().nanoseconds
+            ns = self._now_ns()
         return ns
 
     def _rel(self, ns):
