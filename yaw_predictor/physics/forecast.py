@@ -31,6 +31,7 @@ from typing import Optional
 import numpy as np
 
 from . import critical, wkb
+from .coefficients import gravity_damping
 from .quadrature import cumulative_integral
 from .streaming import physical_root_scalar, scalar_atmosphere, ScalarVehicle
 from .trajectory import EARTH_RADIUS, G0, MIN_SPEED
@@ -267,11 +268,9 @@ def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause, gravity=Fa
         rho[j], k[j], mach[j] = r, -slope * math.sin(gam[j]), v[j] / a
         D[j], M[j], T[j] = veh.at(mach[j])
         G[j] = p[j] / v[j] * gf
-    pg = [0.0] * n
-    if gravity:
-        for j in range(n):
-            r = EARTH_RADIUS + h[j]
-            pg[j] = -G0 * (EARTH_RADIUS / r) ** 2 * math.sin(gam[j]) / (v[j] * v[j])
+    # One vectorised call (~100 points: microseconds, no pause needed).
+    pg = (gravity_damping(path.altitude, path.speed, path.gamma).tolist() if gravity
+          else [0.0] * n)
     rho_top = max(rho_max, max(rho))
     rho_cr = [0.0] * n
     for j in range(n):

@@ -481,6 +481,7 @@ class StreamingPredictor:
         G = roll_rate / V * self._gf
         r = EARTH_RADIUS + altitude
         g = G0 * (EARTH_RADIUS / r) ** 2
+        # coefficients.gravity_damping, in scalar arithmetic on the hot path.
         pg = -g * sg / (V * V) if self.gravity_damping else 0.0
         kn = self._knots
         re, im = wkb.normal_form_u2(rho, k, D, M, T, G, kn.dD, kn.dG, self.printed, pg,
