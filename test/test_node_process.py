@@ -21,6 +21,7 @@ import sys
 import time
 
 from geometry_msgs.msg import Vector3Stamped
+from node_process_helpers import wait_for_node_process
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -105,12 +106,7 @@ def _exercise(exe, env, sig, worker):
         pr = node.create_publisher(Float64, 'roll_rate', qos_profile_sensor_data)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
-        end = time.monotonic() + 30.0
-        while min(p.get_subscription_count() for p in (pa, pv, pr)) < 1 or \
-                node.count_publishers('/yaw_predictor_node/yaw_bounds') < 1:
-            assert proc.poll() is None, proc.communicate()[0]
-            assert time.monotonic() < end, 'the node did not come up'
-            ex.spin_once(timeout_sec=0.05)
+        wait_for_node_process(ex, node, proc, (pa, pv, pr), '/yaw_predictor_node/yaw_bounds')
         t0 = node.get_clock().now().nanoseconds
         for i in range(30):
             v = Vector3Stamped()

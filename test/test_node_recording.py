@@ -16,6 +16,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from node_process_helpers import wait_for_node_process
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -170,13 +171,9 @@ def test_node_sigkill_leaves_a_finished_recording(tmp_path):
         pr = drv.create_publisher(Float64, 'roll_rate', qos_profile_sensor_data)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(drv)
-        end = time.monotonic() + 30.0
         # (the node starts its writer process after it subscribes)
-        while min(p.get_subscription_count() for p in (pa, pv, pr)) < 1 or \
-                drv.count_publishers(NS + 'yaw_bounds') < 1 or not _writer_children(proc.pid):
-            assert proc.poll() is None, proc.communicate()[0]
-            assert time.monotonic() < end, 'the node did not come up'
-            ex.spin_once(timeout_sec=0.05)
+        wait_for_node_process(ex, drv, proc, (pa, pv, pr), NS + 'yaw_bounds',
+                              ready=lambda: _writer_children(proc.pid))
         (writer,) = _writer_children(proc.pid)
         end = time.monotonic() + 30.0
         i = 0
