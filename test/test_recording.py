@@ -452,7 +452,8 @@ def test_unwritable_path_is_an_error_state_not_an_exception(tmp_path):
     assert not (blocker / 'flight.mcap').exists()
 
 
-def test_disk_full_is_an_error_state(tmp_path):
+@pytest.mark.parametrize('threaded', [True, False])
+def test_disk_full_is_an_error_state(tmp_path, threaded):
     # A file size limit makes writes fail like a full disk (EFBIG instead of ENOSPC),
     # in a child process so the limit stays there.
     script = textwrap.dedent("""
@@ -461,7 +462,8 @@ def test_disk_full_is_an_error_state(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (150000, resource.RLIM_INFINITY))
         from std_msgs.msg import Float64
         from yaw_predictor.recording.writer import McapRecorder, record_message
-        rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05)
+        rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05,
+                           threaded=sys.argv[2] == 'True')
         raised = None
         try:
             for i in range(20000):
@@ -474,7 +476,8 @@ def test_disk_full_is_an_error_state(tmp_path):
         print(json.dumps({'raised': raised, 'state': s.state, 'error': s.error,
                           'written': s.written, 'dropped': s.dropped, 'path': s.path}))
     """)
-    out = subprocess.run([sys.executable, '-c', script, str(tmp_path / 'full.mcap')],
+    out = subprocess.run([sys.executable, '-c', script, str(tmp_path / 'full.mcap'),
+                          str(threaded)],
                          capture_output=True, text=True, timeout=60, cwd=REPO)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
@@ -564,6 +567,65 @@ def test_flush_makes_an_open_file_readable(tmp_path):
     record_message(rec, '/roll_rate', Float64(data=100.0), T0 + 100)
     rec.close()
     assert read_messages(rec.path)[1].messages_read == 101
+
+
+# ------------------------------------------------------------------ unthreaded mode
+
+
+def test_unthreaded_recorder_writes_the_same_file_content(sample_file, tmp_path):
+    # threaded=False is what the writer process runs: the same messages, channels,
+    # bag metadata and statistics as the queue-and-thread recorder of sample_file.
+    rec, sent = record_samples(tmp_path / 'direct.mcap', rounds=20, threaded=False)
+    got = {}
+    with RosbagsReader(rec.path) as reader:
+        for conn, t, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((t, bytes(raw)))
+    assert got == {topic: [(log, cdr) for log, _pub, cdr in v] for topic, v in sent.items()}
+    ours, theirs = bag_info(rec.path), bag_info(sample_file[0])
+    assert ours.message_count == theirs.message_count == 20 * len(EXPECTED_TYPES)
+    assert ours.duration_s == theirs.duration_s and ours.topics == theirs.topics
+    finals = []
+    for path in (rec.path, sample_file[0]):
+        with open(path, 'rb') as f:
+            reader = make_reader(f, validate_crcs=True)
+            stats = reader.get_summary().statistics
+            final = [m for m in reader.iter_metadata() if m.name == 'rosbag2'][-1]
+        assert stats.message_count == 20 * len(EXPECTED_TYPES)
+        assert sorted(stats.channel_message_counts.values()) == [20] * len(EXPECTED_TYPES)
+        final = yaml.safe_load(final.metadata['serialized_metadata'])
+        del final['relative_file_paths']
+        for f in final['files']:
+            del f['path']
+        finals.append(final)
+    assert finals[0] == finals[1]
+
+
+def test_unthreaded_poll_syncs_when_the_flush_period_is_up(tmp_path):
+    rec = McapRecorder(tmp_path / 'poll.mcap', flush_period=0.05, threaded=False)
+    assert rec.poll() is None   # nothing written: nothing due
+    for i in range(50):
+        record_message(rec, '/roll_rate', Float64(data=float(i)), T0 + i)
+    left = rec.poll()
+    assert left is not None and 0 < left <= 0.05
+    assert read_messages(rec.path)[0] == []   # the chunk is still open
+    time.sleep(left + 0.01)
+    assert rec.poll() is None   # synced now
+    assert rec.status().flushes == 1
+    messages, report = read_messages(rec.path)
+    assert len(messages) == 50 and not report.summary_present
+    assert rec.flush() and rec.close().state == 'closed'
+    assert not rec.flush() and rec.write('/roll_rate', 'std_msgs/msg/Float64', b'', T0) \
+        is False
+    assert read_messages(rec.path)[1].messages_read == 50
+
+
+def test_unthreaded_split_and_bad_messages(tmp_path):
+    rec = McapRecorder(tmp_path / 'span.mcap', split_duration_s=1.0, threaded=False)
+    for i in range(35):
+        record_message(rec, '/roll_rate', Float64(data=float(i)), T0 + i * 10**8)
+    assert rec.write('/a', 'std_msgs/msg/Float64', 'not bytes', T0)
+    assert rec.close().rejected == 1
+    assert [bag_info(p).message_count for p in rec.paths] == [10, 10, 10, 5]
 
 
 # ------------------------------------------------------------------ crash safety

@@ -17,7 +17,7 @@ and on close the summary: statistics, schemas, channels, chunk and metadata inde
 Loss bound. Every message is in a chunk written to the file and ``fsync``-ed at most
 ``flush_period`` seconds (default 0.5 s) after the writer thread took it from the
 queue: the first message of a chunk arms a deadline, at which the chunk is closed
-(``mcap.writer.Writer.flush``), the stream flushed and the file synced. A SIGKILL
+(``ChunkedWriter.flush``), the stream flushed and the file synced. A SIGKILL
 or a power cut therefore loses at most the messages of the last ``flush_period``
 plus what was still queued, which is nothing while the thread keeps up (at 1 kHz
 it does so with a large margin): the loss is bounded by about ``flush_period +
@@ -49,11 +49,11 @@ import time
 from typing import Dict, List, Optional, Tuple
 import weakref
 
-from mcap.writer import CompressionType, IndexType, Writer
 import yaml
 
 from . import qos as qos_mod
 from . import schemas
+from .mcap_writer import ChunkedWriter
 
 PROFILE = 'ros2'
 SCHEMA_ENCODING = 'ros2msg'
@@ -68,7 +68,7 @@ def _library_string() -> str:
         from mcap.writer import __version__ as version
     except ImportError:  # pragma: no cover - older mcap
         version = '?'
-    return 'yaw_predictor recorder; mcap-python/%s' % version
+    return 'yaw_predictor recorder (mcap_writer); mcap-python/%s records' % version
 
 
 def unique_path(path, suffix_format: str = '{stem}_{n}{suffix}') -> Path:
@@ -163,6 +163,10 @@ class McapRecorder:
     :meth:`register_topic` (an :class:`~.qos.OfferedQos` or an rclpy QoSProfile).
     ``file``: ``(path, binary file)`` already created for the first file, instead of
     creating one next to ``path`` (the writer process gets the one its parent made).
+    ``threaded``: False writes in the caller's thread, at once (no queue, no thread
+    handing each message over): for a caller that does nothing but write, as the
+    writer process and the offline tools; it must call :meth:`poll` for the timed
+    syncs.
     """
 
     def __init__(self, path, *, flush_period: float = 0.5, chunk_size: int = 1 << 20,
@@ -170,15 +174,14 @@ class McapRecorder:
                  split_bytes: Optional[int] = None,
                  split_duration_s: Optional[float] = None, fsync: bool = True,
                  default_qos=qos_mod.DEFAULT_QOS, ros_distro: str = ROS_DISTRO,
-                 file: Optional[Tuple[Path, object]] = None):
+                 file: Optional[Tuple[Path, object]] = None, threaded: bool = True):
         if not flush_period > 0:
             raise ValueError('flush_period must be > 0 s, got %r' % (flush_period,))
         if int(chunk_size) < 1024:
             raise ValueError('chunk_size must be >= 1024 bytes, got %r' % (chunk_size,))
         if int(queue_size) < 1:
             raise ValueError('queue_size must be >= 1, got %r' % (queue_size,))
-        compressions = {'none': CompressionType.NONE, '': CompressionType.NONE,
-                        'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
+        compressions = {'none': '', '': '', 'zstd': 'zstd', 'lz4': 'lz4'}
         if compression not in compressions:
             raise ValueError('compression must be none, zstd or lz4, got %r' % (compression,))
         if split_bytes is not None and int(split_bytes) < 4096:
@@ -196,6 +199,8 @@ class McapRecorder:
         self._default_qos = default_qos
         self._ros_distro = ros_distro
 
+        self._threaded = bool(threaded)
+        self._deadline: Optional[float] = None   # when the oldest unsynced message is due
         self._queue: 'queue.SimpleQueue' = queue.SimpleQueue()
         self._qsize = self._queue.qsize  # bound once: write() is on the callback path
         self._put = self._queue.put
@@ -215,13 +220,10 @@ class McapRecorder:
         self._topics: Dict[str, _Topic] = {}
         self._paths: List[Path] = []
         self._file = None
-        self._writer: Optional[Writer] = None
+        self._writer: Optional[ChunkedWriter] = None
         self._schema_ids: Dict[str, int] = {}
         self._channel_ids: Dict[Tuple[str, str], int] = {}
-        self._channel_counts: Dict[Tuple[str, str], int] = {}
-        self._file_start_ns: Optional[int] = None
-        self._file_end_ns = 0
-        self._file_messages = 0
+        self._file_start_ns: Optional[int] = None   # tracked only to split by duration
         self._part = 1
 
         try:
@@ -229,9 +231,12 @@ class McapRecorder:
         except Exception as err:  # noqa: B902 - any failure becomes the error state
             self._fail('cannot create recording %s: %s' % (self._requested, err))
 
-        self._thread = threading.Thread(
-            target=self._run, name='mcap-recorder', daemon=True)
-        self._thread.start()
+        self._submit = self._queue.put if self._threaded else self._handle
+        self._thread = None
+        if self._threaded:
+            self._thread = threading.Thread(
+                target=self._run, name='mcap-recorder', daemon=True)
+            self._thread.start()
         atexit.register(_close_at_exit, weakref.ref(self))
 
     # ---------------------------------------------------------------- caller side
@@ -270,8 +275,8 @@ class McapRecorder:
         and the installed definition. Call this before the first write to set them.
         """
         schemas.split_type_name(type_name)  # a bad name is the caller's bug: raise
-        self._queue.put(_Control('topic', (topic, schemas.full_type_name(type_name),
-                                           qos, definition)))
+        self._submit(_Control('topic', (topic, schemas.full_type_name(type_name),
+                                        qos, definition)))
 
     def write(self, topic: str, type_name: str, data, log_time_ns: int,
               publish_time_ns: Optional[int] = None) -> bool:
@@ -279,18 +284,27 @@ class McapRecorder:
         Queue one serialized message; return False if it was dropped.
 
         Never blocks on I/O and never raises for I/O or queue problems: a full queue,
-        a closed recorder or an earlier error count the message as dropped.
+        a closed recorder or an earlier error count the message as dropped. (With
+        ``threaded=False`` the message is written here, at once.)
         """
-        if self._refuse or self._qsize() >= self._queue_size:
+        if self._refuse or (self._threaded and self._qsize() >= self._queue_size):
             with self._drop_lock:
                 self._dropped += 1
             return False
+        if not self._threaded:
+            return self._write_now(topic, type_name, data, log_time_ns,
+                                   log_time_ns if publish_time_ns is None else publish_time_ns)
         self._put((topic, type_name, data, log_time_ns,
                    log_time_ns if publish_time_ns is None else publish_time_ns))
         return True
 
     def flush(self, timeout: Optional[float] = 10.0) -> bool:
         """Write everything queued so far to disk (chunk closed, fsync); wait for it."""
+        if not self._threaded:
+            if self._closed or self._refuse:
+                return False
+            self._handle(_Control('flush'))
+            return self.ok
         if self._closed or not self._thread.is_alive():
             return False
         request = _Control('flush', wait=True)
@@ -300,6 +314,10 @@ class McapRecorder:
     def close(self, timeout: Optional[float] = 30.0) -> RecorderStatus:
         """Finish the file (summary, indexes) after the queued messages; safe to repeat."""
         with self._close_lock:
+            if not self._closed and not self._threaded:
+                self._refuse = True
+                self._handle(_Control('close'))
+                self._closed = True
             if not self._closed:
                 self._refuse = True
                 request = _Control('close', wait=True)
@@ -373,17 +391,12 @@ class McapRecorder:
         path = Path(path)
         self._paths.append(path)
         self._file = f
-        writer = Writer(f, chunk_size=self._chunk_size, compression=self._compression,
-                        index_types=IndexType.ALL, use_chunking=True, use_statistics=True,
-                        repeat_channels=True, repeat_schemas=True, enable_crcs=True)
+        writer = ChunkedWriter(f, chunk_size=self._chunk_size, compression=self._compression)
         writer.start(profile=PROFILE, library=_library_string())
         self._writer = writer
         self._schema_ids = {}
         self._channel_ids = {}
-        self._channel_counts = {}
         self._file_start_ns = None
-        self._file_end_ns = 0
-        self._file_messages = 0
         # rosbag2 writes this record when it opens a file (and again on close).
         writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata(path)})
         f.flush()
@@ -400,6 +413,10 @@ class McapRecorder:
         channel_id = self._channel_ids.get(key)
         if channel_id is not None:
             return channel_id
+        return self._new_channel(key)
+
+    def _new_channel(self, key) -> int:
+        topic, type_name = key
         full = schemas.full_type_name(type_name)
         info = self._topic(topic, full)
         schema_id = self._schema_ids.get(full)
@@ -424,19 +441,20 @@ class McapRecorder:
             topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id,
             metadata=metadata)
         self._channel_ids[key] = channel_id
-        self._channel_counts[key] = 0
         return channel_id
 
     def _bag_metadata(self, path: Path, final: bool = False) -> str:
         """Return rosbag2's ``serialized_metadata`` YAML (BagMetadata, version 9)."""
-        count = self._file_messages if final else 0
-        start = self._file_start_ns if (final and self._file_start_ns is not None) \
-            else _MAX_I64
-        duration = (self._file_end_ns - self._file_start_ns) \
-            if (final and self._file_start_ns is not None) else 0
+        # The counts and times are the writer's own (kept per chunk, not per message).
+        span = self._writer.time_range() if final else None
+        count = self._writer.message_count if final else 0
+        start = _MAX_I64 if span is None else span[0]
+        duration = 0 if span is None else span[1] - span[0]
         topics = []
         if final:
-            for (topic, type_name), channel_count in self._channel_counts.items():
+            per_channel = self._writer.channel_message_counts()
+            for (topic, type_name), channel_id in self._channel_ids.items():
+                channel_count = per_channel.get(channel_id, 0)
                 info = self._topics.get(topic)
                 offered = info.qos if (info is not None and info.qos is not None) \
                     else self._default_qos
@@ -505,8 +523,24 @@ class McapRecorder:
         wanted = first.with_name('%s_part%d%s' % (first.stem, self._part, first.suffix))
         self._open_file(wanted, '{stem}_{n}{suffix}')
 
-    def _add(self, item) -> None:
-        topic, type_name, data, log_ns, pub_ns = item
+    def _write_now(self, topic, type_name, data, log_ns, pub_ns) -> bool:
+        """Write one message in the caller's thread (threaded=False); False: dropped."""
+        if self._writer is None:
+            with self._drop_lock:
+                self._dropped += 1
+            return False
+        try:
+            self._add(topic, type_name, data, log_ns, pub_ns)
+        except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
+            with self._drop_lock:
+                self._dropped += 1
+            self._io_failed(err)
+            return False
+        if self._deadline is None:   # poll() syncs it when due
+            self._deadline = time.monotonic() + self.flush_period
+        return True
+
+    def _add(self, topic, type_name, data, log_ns, pub_ns) -> None:
         if (type(log_ns) is not int or type(pub_ns) is not int
                 or not 0 <= log_ns <= _MAX_U64 or not 0 <= pub_ns <= _MAX_U64
                 or not isinstance(data, (bytes, bytearray, memoryview))
@@ -521,21 +555,17 @@ class McapRecorder:
             self._rejected += 1
             self._warn('message on %r rejected: %s' % (topic, err))
             return
-        if self._split_ns is not None and self._file_start_ns is not None \
-                and log_ns - self._file_start_ns >= self._split_ns:
-            self._split()
-            channel_id = self._channel(topic, type_name)
-        self._writer.add_message(channel_id=channel_id, log_time=log_ns, data=data,
-                                 publish_time=pub_ns, sequence=0)
+        if self._split_ns is not None:
+            if self._file_start_ns is not None \
+                    and log_ns - self._file_start_ns >= self._split_ns:
+                self._split()
+                channel_id = self._channel(topic, type_name)
+            if self._file_start_ns is None or log_ns < self._file_start_ns:
+                self._file_start_ns = log_ns
+        self._writer.add_message(channel_id, log_ns, data, pub_ns)
         self._written += 1
-        self._file_messages += 1
-        if self._file_messages & 1023 == 0:
+        if self._written & 1023 == 0 and self._split_bytes is not None:
             self._maybe_split_by_size()
-        self._channel_counts[(topic, type_name)] += 1
-        if self._file_start_ns is None or log_ns < self._file_start_ns:
-            self._file_start_ns = log_ns
-        if log_ns > self._file_end_ns:
-            self._file_end_ns = log_ns
 
     def _control(self, item: _Control) -> bool:
         """Handle a control item; return True when the thread must stop."""
@@ -554,57 +584,76 @@ class McapRecorder:
             return True
         return False
 
-    def _run(self) -> None:
-        deadline: Optional[float] = None  # when the oldest unsynced message must be on disk
-        q = self._queue
-        period = self.flush_period
-        while True:
-            if deadline is None:
-                timeout = None
-            else:
-                timeout = deadline - time.monotonic()
-            item = None
-            if timeout is None or timeout > 0:
-                try:
-                    item = q.get(timeout=timeout)
-                except queue.Empty:
-                    item = None
-            else:
-                try:
-                    item = q.get_nowait()
-                except queue.Empty:
-                    item = None
-            stop = False
-            try:
-                if type(item) is tuple:
-                    if self._writer is None:
-                        with self._drop_lock:
-                            self._dropped += 1
-                    else:
-                        self._add(item)
-                        if deadline is None:
-                            deadline = time.monotonic() + period
-                elif item is not None:
-                    stop = self._control(item)
-                    if item.kind in ('flush', 'close'):
-                        deadline = None
-                if deadline is not None and time.monotonic() >= deadline \
-                        and self._writer is not None:
-                    self._sync()
-                    deadline = None
-                    self._maybe_split_by_size()
-            except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
-                if type(item) is tuple:
+    def _handle(self, item) -> bool:
+        """Take one queued item (a message tuple or a _Control); True: stop the writer."""
+        stop = False
+        try:
+            if type(item) is tuple:
+                if self._writer is None:
                     with self._drop_lock:
-                        self._dropped += 1  # the message in hand did not make it
-                self._fail('recording to %s failed: %s: %s' % (
-                    self._paths[-1] if self._paths else self._requested,
-                    type(err).__name__, err))
-                deadline = None
-            finally:
-                if isinstance(item, _Control) and item.done is not None:
-                    item.done.set()
-            if stop:
+                        self._dropped += 1
+                else:
+                    self._add(*item)
+                    if self._deadline is None:
+                        self._deadline = time.monotonic() + self.flush_period
+            elif item is not None:
+                stop = self._control(item)
+                if item.kind in ('flush', 'close'):
+                    self._deadline = None
+            if self._deadline is not None and time.monotonic() >= self._deadline:
+                self._sync_due()
+        except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
+            if type(item) is tuple:
+                with self._drop_lock:
+                    self._dropped += 1  # the message in hand did not make it
+            self._io_failed(err)
+        finally:
+            if isinstance(item, _Control) and item.done is not None:
+                item.done.set()
+        return stop
+
+    def _sync_due(self) -> None:
+        self._deadline = None
+        if self._writer is not None:
+            self._sync()
+            self._maybe_split_by_size()
+
+    def _io_failed(self, err) -> None:
+        self._fail('recording to %s failed: %s: %s' % (
+            self._paths[-1] if self._paths else self._requested, type(err).__name__, err))
+        self._deadline = None
+
+    def poll(self) -> Optional[float]:
+        """
+        Sync the chunk in progress if its flush_period is up (``threaded=False``).
+
+        Return the seconds until the next sync is due, or None if nothing waits. The
+        caller of an unthreaded recorder calls this at least that often: the loss
+        bound holds only then.
+        """
+        if self._deadline is None:
+            return None
+        left = self._deadline - time.monotonic()
+        if left > 0:
+            return left
+        try:
+            self._sync_due()
+        except Exception as err:  # noqa: B902 - as in _handle
+            self._io_failed(err)
+        return None
+
+    def _run(self) -> None:
+        q = self._queue
+        while True:
+            # Wait for an item, or until the oldest unsynced message must be on disk.
+            timeout = None if self._deadline is None else self._deadline - time.monotonic()
+            item = None
+            try:
+                item = q.get(timeout=timeout) if timeout is None or timeout > 0 \
+                    else q.get_nowait()
+            except queue.Empty:
+                item = None
+            if self._handle(item):
                 return
 
 
