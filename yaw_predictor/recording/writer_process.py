@@ -14,10 +14,23 @@ only frames the bytes it already has.
 Caller side. ``write`` appends a 25-byte header (kind, length, channel id, log and
 publish time in ns) and the CDR bytes to an in-memory batch under a lock and returns;
 a flusher thread writes the batch to the child's stdin pipe every ``batch_period``
-(5 ms) in one non-blocking ``os.write``. A full pipe never blocks anyone: the bytes
+(20 ms) in one non-blocking ``os.write``. A full pipe never blocks anyone: the bytes
 wait in the batch, bounded by ``buffer_bytes``; past that, new messages are dropped
 and counted. Topic registrations and flush/close requests travel in the same stream
-(pickled), so they stay in order with the messages.
+(pickled), so they stay in order with the messages. Why 20 ms: each batch wakes the
+flusher here and the child there; 5 ms batches cost 200 wake-ups a second of each,
+and the child's CPU (0.032 core against 0.022 at 20 ms, same run) falls on the two
+cores the node shares with its publishers.
+
+Child side. One thread reads the pipe and hands each message, as a view of what it
+read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread),
+whose :class:`.mcap_writer.ChunkedWriter` packs it into the open chunk: 7.1 us of
+the child's CPU a message, against 17.3 us with the queue, the thread and
+mcap-python's writer (benchmarks/bench_recording.py). That CPU is what mattered
+(the node runs at ~0.8 core, so its queue grows with any load beside it): in the
+node benchmark, p99 over the plain node's was 1.5-1.6 with mcap-python's writer,
+1.1-1.2 with a child that only parsed the records, and ~1.0 with the recorder in
+place but no traffic to the child.
 
 The parent creates the file (``O_EXCL``, never overwriting, as McapRecorder does) and
 hands the open descriptor to the child: a bad path is known at once, without the
@@ -89,11 +102,11 @@ class ProcessRecorder:
     ``buffer_bytes``: bytes waiting in this process (batch + what the pipe did not
     take) before new messages are dropped.
     ``nice``: added to the writer's nice value, so that its bursts (a chunk closed,
-    indexed and synced every ``flush_period``: milliseconds of Python) take a core
-    from the node only when none is idle; it needs ~0.07 core at the node's rates.
+    indexed and synced every ``flush_period``) yield to the node; it needs ~0.02
+    core at the node's rates (~3.4k messages/s).
     """
 
-    def __init__(self, path, *, batch_period: float = 0.005,
+    def __init__(self, path, *, batch_period: float = 0.02,
                  buffer_bytes: int = 16 << 20, nice: int = 10, **options):
         if not batch_period > 0:
             raise ValueError('batch_period must be > 0 s, got %r' % (batch_period,))
@@ -528,11 +541,13 @@ def serve(config: Dict) -> int:
     out_fd = os.dup(1)
     os.dup2(2, 1)
     path = Path(config['path'])
-    rec = McapRecorder(path, file=(path, os.fdopen(config['fd'], 'wb')),
+    # One thread here: the messages go straight into the MCAP writer (a queue and a
+    # writer thread cost a thread switch per message, which the node's cores pay).
+    rec = McapRecorder(path, file=(path, os.fdopen(config['fd'], 'wb')), threaded=False,
                        **config['options'])
     channels = {}
     received = ack = 0
-    buf = bytearray()
+    rest = b''   # the start of a record cut by the end of the last read
     head_size = _HEAD.size
     unpack = _HEAD.unpack_from
     write = rec.write
@@ -540,19 +555,22 @@ def serve(config: Dict) -> int:
     last_key = None
     try:
         while True:
-            ready, _, _ = select.select([0], [], [], _STATUS_PERIOD_S)
+            due = rec.poll()   # the timed sync of the chunk in progress (loss bound)
+            wait = _STATUS_PERIOD_S if due is None else min(due, _STATUS_PERIOD_S)
+            ready, _, _ = select.select([0], [], [], wait)
             if ready:
                 chunk = os.read(0, _READ_SIZE)
                 if not chunk:
                     break
-                buf += chunk
+                buf = rest + chunk if rest else chunk
+                view = memoryview(buf)   # payloads are views: copied once, by the writer
                 pos, end = 0, len(buf)
                 while end - pos >= head_size:
                     kind, n, channel, log_ns, pub_ns = unpack(buf, pos)
                     stop = pos + head_size + n
                     if stop > end:
                         break
-                    data = bytes(buf[pos + head_size:stop])
+                    data = view[pos + head_size:stop]
                     pos = stop
                     if kind == _MESSAGE:
                         received += 1
@@ -568,7 +586,7 @@ def serve(config: Dict) -> int:
                         rec.flush()
                         ack = item[1]
                         last_report = 0.0   # answer at once
-                del buf[:pos]
+                rest = buf[pos:]
             now = time.monotonic()
             st = rec.status()
             key = (st.error, len(st.paths), st.dropped, st.rejected, len(st.warnings), ack)
