@@ -13,7 +13,10 @@ One run measures, one after the other and with the same publisher and receiver:
   (`predictor_process`, `predictor_inline`: the forecast in a child process or in its
   timer callback; `predictor_noforecast`; `predictor_nofreeze`: without gc.freeze;
   `predictor_record`: recording every topic to MCAP with record_path; its p99 against
-  `predictor`'s of the same run is issue #4's goal, <= 1.10).
+  `predictor`'s of the same run is issue #4's goal, <= 1.10; `predictor_again`: the
+  default node once more, whose ratio to `predictor` shows the spread of no change).
+  With --rounds, the phases alternate round by round and each ratio is also given per
+  round and as the median of those (robust to one round disturbed by another job).
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -34,6 +37,7 @@ import math
 import os
 from pathlib import Path
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,6 +52,7 @@ PREDICTOR_ARGS = ['--ros-args', '-p', 'altitude_msg_type:=geometry_msgs/msg/Poin
 PHASES = {
     'echo': None,
     'predictor': [],
+    'predictor_again': [],   # the same as predictor: an A/A check of the run-to-run spread
     'predictor_process': ['-p', 'forecast_worker:=process'],
     'predictor_inline': ['-p', 'forecast_worker:=inline'],
     'predictor_noforecast': ['-p', 'forecast_rate:=0.0'],
@@ -381,6 +386,9 @@ def main():
                       f'measured after {args.warmup:g} s', flush=True)
                 raw[p].append(run_phase(p, per_round, tmp))
         results = [merge(raw[p]) for p in phases]
+        for p in phases:
+            print(f'   {p}: p99 per round ' + ' '.join(f'{r["p99_ms"]:.2f}' for r in raw[p])
+                  + ' ms', flush=True)
         for r in results:
             print(f'== {r["phase"]} (load average during the rounds: '
                   f'{", ".join(f"{x:.2f}" for x in r["loadavg"])})', flush=True)
@@ -407,6 +415,16 @@ def main():
     # Issue #4's goal: recording adds at most 10 % to the p99 of the same run.
     plain = next((r for r in results if r['phase'] == 'predictor'), None)
     rec = next((r for r in results if r['phase'] == 'predictor_record'), None)
+    # Paired by round (the phases of a round run back to back, under the same load):
+    # the median of the per-round ratios is robust to a round disturbed by another job,
+    # which the pooled p99 is not. predictor_again measures the spread of no change.
+    for other in ('predictor_record', 'predictor_again'):
+        if plain and other in raw:
+            ratios = sorted(o['p99_ms'] / p['p99_ms'] for o, p in zip(raw[other],
+                                                                      raw['predictor']))
+            print(f'{other}: p99 / predictor p99 per round '
+                  + ' '.join(f'{x:.2f}' for x in ratios)
+                  + f', median {statistics.median(ratios):.2f}')
     if plain and rec:
         print(f'predictor_record: p99 / predictor p99 = {rec["p99_ms"] / plain["p99_ms"]:.2f} '
               f'(goal <= 1.10), p50 ratio {rec["p50_ms"] / plain["p50_ms"]:.2f}, cpu '

@@ -5,11 +5,13 @@ Benchmark the MCAP recorder and reader against plain mcap in the same run.
 
 1. Write rate of small 1 kHz-style messages (std_msgs/Float64, 16 bytes of CDR):
    McapRecorder (queue + background thread + rosbag2 metadata, until close() has
-   finalised the file) beside a bare ``mcap.writer.Writer`` loop, same chunk size
-   and no compression. Also the caller's cost per ``write()`` call, and the CPU
-   time the caller's process spent per message (all its threads, to close()): for
+   finalised the file) beside a bare ``mcap.writer.Writer`` loop and a bare loop of
+   the recorder's own ChunkedWriter, same chunk size and no compression. Also the
+   caller's cost per ``write()`` call, and the CPU time the caller's process spent
+   per message (all its threads, to close()): for
    McapRecorder that includes its writer thread, for ProcessRecorder (the node's
-   recorder) only the framing and the pipe, the MCAP writing being in its child.
+   recorder) only the framing and the pipe, the MCAP writing being in its child;
+   and that child's own CPU a message, at the node's mix of messages.
 2. Read rate of a 600 s flight-sized file (roll rate 1 kHz as Float64, velocity
    100 Hz as TwistStamped, altitude 20 Hz as NavSatFix: 672,000 messages):
    FlightReader.messages() beside ``mcap.reader.make_reader(f).iter_messages()``
@@ -44,6 +46,7 @@ from std_msgs.msg import Float64
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from yaw_predictor.recording import schemas  # noqa: E402
+from yaw_predictor.recording.mcap_writer import ChunkedWriter  # noqa: E402
 from yaw_predictor.recording.reader import FlightReader  # noqa: E402
 from yaw_predictor.recording.writer import McapRecorder  # noqa: E402
 from yaw_predictor.recording.writer_process import ProcessRecorder  # noqa: E402
@@ -73,21 +76,61 @@ def bench_write(n, tmp):
         os.unlink(rec.path)
         out[cls.__name__] = (n / (t3 - t0), (t2 - t1) / n, (c3 - c0) / n)
 
-    raw_path = tmp / 'raw.mcap'
-    t0 = time.perf_counter()
-    with open(raw_path, 'wb') as f:
-        w = Writer(f, chunk_size=1 << 20, compression=CompressionType.NONE)
-        w.start(profile='ros2', library='bench')
-        sid = w.register_schema(name, 'ros2msg',
-                                schemas.message_definition(name).encode())
-        cid = w.register_channel('/roll_rate', 'cdr', sid)
-        add = w.add_message
-        for i in range(n):
-            add(cid, T0 + i * 1000000, data, T0 + i * 1000000)
-        w.finish()
-    t1 = time.perf_counter()
-    os.unlink(raw_path)
-    return out, n / (t1 - t0)
+    bare = {}
+    for label, make in (('mcap', lambda f: Writer(f, chunk_size=1 << 20,
+                                                  compression=CompressionType.NONE)),
+                        ('ChunkedWriter', lambda f: ChunkedWriter(f, chunk_size=1 << 20))):
+        raw_path = tmp / 'raw.mcap'
+        t0 = time.perf_counter()
+        with open(raw_path, 'wb') as f:
+            w = make(f)
+            w.start(profile='ros2', library='bench')
+            sid = w.register_schema(name, 'ros2msg',
+                                    schemas.message_definition(name).encode())
+            cid = w.register_channel('/roll_rate', 'cdr', sid, {})
+            add = w.add_message
+            for i in range(n):
+                add(cid, T0 + i * 1000000, data, T0 + i * 1000000)
+            w.finish()
+        bare[label] = n / (time.perf_counter() - t0)
+        os.unlink(raw_path)
+    return out, bare
+
+
+def bench_writer_process(ticks, tmp):
+    """
+    Return the writer process's CPU a message (s), at the node's mix and batching.
+
+    Ticks of an Imu in and two Vector3Stamped out, as the node's tap writes them, in
+    bursts of 50 ticks with a 2 ms pause (the pipe sees batches, as from the node); the
+    child's CPU (user + system, start-up included) comes from its rusage once reaped.
+    """
+    import resource
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import Imu
+    from yaw_predictor.recording import cdr
+
+    imu, vec = Imu(), Vector3Stamped()
+    pack_imu, pack_vec = cdr.serializer(Imu), cdr.serializer(Vector3Stamped)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    rec = ProcessRecorder(tmp / 'child.mcap')
+    put_in = rec.channel_writer('/roll_rate', 'sensor_msgs/msg/Imu')
+    put_a = rec.channel_writer('/yaw_bounds', 'geometry_msgs/msg/Vector3Stamped')
+    put_b = rec.channel_writer('/modal_frequencies', 'geometry_msgs/msg/Vector3Stamped')
+    t = T0
+    for k in range(ticks):
+        t += 1000000
+        put_in(pack_imu(imu), t, t)
+        put_a(pack_vec(vec), t, t)
+        put_b(pack_vec(vec), t, t)
+        if k % 50 == 49:
+            time.sleep(0.002)
+    status = rec.close()
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    assert status.written == 3 * ticks and status.dropped == 0, status
+    os.unlink(rec.path)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return cpu / (3 * ticks)
 
 
 def bench_ticks(seconds, tmp):
@@ -233,9 +276,12 @@ def main(argv=None):
             a, b = bench_write(args.write_messages, tmp)
             runs.append(a)
             raw.append(b)
-        mr = statistics.median(raw)
+        mr = statistics.median(r['mcap'] for r in raw)
+        mc = statistics.median(r['ChunkedWriter'] for r in raw)
         print('write %d Float64 messages (median of %d):' % (args.write_messages, args.repeat))
         print('  raw mcap.writer.Writer loop:             %10.0f msg/s' % mr)
+        print("  raw ChunkedWriter loop (the recorder's): %10.0f msg/s (%.2fx mcap)"
+              % (mc, mc / mr))
         for name, what in (('McapRecorder', 'queue + thread'),
                            ('ProcessRecorder', 'batch + pipe + writer process')):
             rate, caller, cpu = (statistics.median(r[name][k] for r in runs) for k in range(3))
@@ -244,6 +290,13 @@ def main(argv=None):
                   % (rate, rate / mr, rate / 1120.0))
             print('    caller cost per write() %.2f us, CPU of the calling process '
                   '%.2f us a message' % (caller * 1e6, cpu * 1e6))
+
+        child = sorted(bench_writer_process(args.write_messages // 3, tmp)
+                       for _ in range(args.repeat))
+        print("the writer process, CPU a message at the node's mix (Imu, 2 Vector3Stamped):"
+              " median %.2f us (%s), %.3f core at the node's ~3.4k messages/s"
+              % (statistics.median(child) * 1e6, ' '.join('%.2f' % (c * 1e6) for c in child),
+                 statistics.median(child) * 3400))
 
         ticks = [bench_ticks(args.tick_seconds, tmp) for _ in range(args.repeat)]
         print('recording in the node, per 1 kHz tick (Imu in, 2 outputs; median of %d):'
