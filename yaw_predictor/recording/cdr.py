@@ -18,6 +18,11 @@ deserializer and rosbags.
 
 Types with sequences, bounded or wide strings, char/byte fields fall back to
 ``serialize_message`` (the forecast and /diagnostics, at 10 Hz and 1 Hz).
+
+Reading goes the other way for the input types only: LAYOUTS gives, per type, the
+offsets of the float64 fields the node and the replay use as a function of the
+frame_id's length; :func:`input_decoder` reads a stamp and those fields from one
+message (the node's raw subscriptions), :func:`decode` the same in seconds (replay).
 """
 
 from functools import lru_cache
@@ -180,3 +185,104 @@ def serialize(msg) -> bytes:
             pass   # e.g. a float32 beyond its range: rclpy's own rules decide
     from rclpy.serialization import serialize_message
     return serialize_message(msg)
+
+
+# -- reading: where the input types keep the fields the node and the replay use ---------
+
+_D = struct.Struct('<d')
+_STAMP = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+
+
+def align8(off):
+    """Return ``off`` aligned to 8 bytes of the payload (after the 4-byte encapsulation)."""
+    return 4 + ((off - 4 + 7) & ~7)
+
+
+def _after_header(flen):
+    """Byte offset just after a std_msgs/Header whose frame_id has flen bytes (with NUL)."""
+    return 16 + flen   # 4-byte encapsulation + stamp (8) + length (4) + chars
+
+
+def _vector3_fields(flen):
+    o = align8(_after_header(flen))
+    return [o, o + 8, o + 16]
+
+
+def _point_z_field(flen):
+    return [align8(_after_header(flen)) + 16]
+
+
+def _navsatfix_altitude_field(flen):
+    off = _after_header(flen) + 1          # NavSatStatus.status int8
+    off = 4 + ((off - 4 + 1) & ~1) + 2     # service uint16, 2-aligned
+    return [align8(off) + 16]             # after latitude, longitude
+
+
+def _imu_roll_field(flen):
+    return [align8(_after_header(flen)) + 32 + 72]   # quaternion + covariance[9]
+
+
+# ROS type -> offsets(frame_id length) of the float64 fields read; None: no Header.
+# Checked against rclpy's serializer in test/test_flight_io.py.
+LAYOUTS = {
+    'std_msgs/msg/Float64': None,
+    'geometry_msgs/msg/Vector3Stamped': _vector3_fields,
+    'geometry_msgs/msg/TwistStamped': _vector3_fields,    # twist.linear comes first
+    'geometry_msgs/msg/PointStamped': _point_z_field,
+    'sensor_msgs/msg/NavSatFix': _navsatfix_altitude_field,
+    'sensor_msgs/msg/Imu': _imu_roll_field,
+}
+
+
+def decode(type_name, data):
+    """Return (stamp in s or None, float64 fields) of one CDR message of a LAYOUTS type."""
+    fields = LAYOUTS[type_name]
+    if fields is None:
+        return None, (_D.unpack_from(data, 4)[0],)
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    flen, = _U32.unpack_from(data, 12)
+    return sec + nsec * 1e-9, tuple(_D.unpack_from(data, o)[0] for o in fields(flen))
+
+
+_HEADER_HEAD = struct.Struct('<iII')   # stamp sec, nanosec, frame_id length (with NUL)
+_I8 = struct.Struct('<b')
+
+
+def input_decoder(type_name: str) -> Callable:
+    """
+    Return ``decode(data) -> (header stamp in ns or 0, float64 fields)`` for a LAYOUTS type.
+
+    For little-endian CDR (what rmw_fastrtps sends here); the node's raw subscriptions
+    use it instead of rclpy's conversion to a message object (~75 us an Imu here).
+    Raise ValueError for bytes too short for the layout.
+    """
+    fields = LAYOUTS[type_name]
+    unpack = _D.unpack_from
+    if fields is None:
+        def decode(data):
+            try:
+                return 0, (unpack(data, 4)[0],)
+            except struct.error:
+                raise ValueError('%d bytes are not a %s' % (len(data), type_name)) from None
+        return decode
+    offsets = {}   # frame_id length -> field offsets (one or two lengths in practice)
+
+    def decode(data):
+        try:
+            sec, nsec, flen = _HEADER_HEAD.unpack_from(data, 4)
+            at = offsets.get(flen)
+            if at is None:
+                if len(offsets) > 64:
+                    offsets.clear()
+                at = offsets[flen] = tuple(fields(flen))
+            return sec * 1_000_000_000 + nsec, tuple([unpack(data, o)[0] for o in at])
+        except struct.error:
+            raise ValueError('%d bytes are not a %s' % (len(data), type_name)) from None
+    return decode
+
+
+def navsat_status(data) -> int:
+    """Return NavSatFix.status.status (int8) of a little-endian CDR NavSatFix."""
+    flen, = _U32.unpack_from(data, 12)
+    return _I8.unpack_from(data, _after_header(flen))[0]

@@ -18,6 +18,7 @@ import struct
 import numpy as np
 
 from ..physics.errors import InputError
+from ..recording.cdr import align8 as _align8, decode, LAYOUTS
 from ..simulation import TopicSeries
 
 TOPIC_NAMES = {'altitude': '/altitude', 'velocity': '/velocity', 'roll_rate': '/roll_rate',
@@ -28,44 +29,6 @@ _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 
 
-def _align8(off):
-    # CDR aligns relative to the payload, which starts after the 4-byte encapsulation.
-    return 4 + ((off - 4 + 7) & ~7)
-
-
-def _after_header(flen):
-    """Byte offset just after a std_msgs/Header whose frame_id has flen bytes (with NUL)."""
-    return 16 + flen   # 4-byte encapsulation + stamp (8) + length (4) + chars
-
-
-def _vector3_fields(flen):
-    o = _align8(_after_header(flen))
-    return [o, o + 8, o + 16]
-
-
-def _point_z_field(flen):
-    return [_align8(_after_header(flen)) + 16]
-
-
-def _navsatfix_altitude_field(flen):
-    off = _after_header(flen) + 1          # NavSatStatus.status int8
-    off = 4 + ((off - 4 + 1) & ~1) + 2     # service uint16, 2-aligned
-    return [_align8(off) + 16]             # after latitude, longitude
-
-
-def _imu_roll_field(flen):
-    return [_align8(_after_header(flen)) + 32 + 72]   # quaternion + covariance[9]
-
-
-# ROS type -> offsets(frame_id length) of the float64 fields read; None: no Header.
-LAYOUTS = {
-    'std_msgs/msg/Float64': None,
-    'geometry_msgs/msg/Vector3Stamped': _vector3_fields,
-    'geometry_msgs/msg/TwistStamped': _vector3_fields,    # twist.linear comes first
-    'geometry_msgs/msg/PointStamped': _point_z_field,
-    'sensor_msgs/msg/NavSatFix': _navsatfix_altitude_field,
-    'sensor_msgs/msg/Imu': _imu_roll_field,
-}
 # topic key -> the ROS types accepted for it
 DECODERS = {
     'altitude': ('std_msgs/msg/Float64', 'sensor_msgs/msg/NavSatFix',
@@ -75,16 +38,6 @@ DECODERS = {
     'yaw_measured': ('geometry_msgs/msg/Vector3Stamped',),
 }
 WIDTH = {'altitude': 1, 'velocity': 3, 'roll_rate': 1, 'yaw_measured': 2}
-
-
-def decode(type_name, data):
-    """Return (stamp in s or None, float64 fields) of one CDR message of a LAYOUTS type."""
-    fields = LAYOUTS[type_name]
-    if fields is None:
-        return None, (_D.unpack_from(data, 4)[0],)
-    sec, nsec = _STAMP.unpack_from(data, 4)
-    flen, = _U32.unpack_from(data, 12)
-    return sec + nsec * 1e-9, tuple(_D.unpack_from(data, o)[0] for o in fields(flen))
 
 
 def _ns_to_s(ns):
