@@ -300,6 +300,9 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
     check('velocity: out-of-order stamp', lambda t: rig.send(
         'velocity', (float(f.vx[i]), float(f.vy[i]), float(f.vz[i])), t - 500_000_000))
     check('roll_rate: non-finite', lambda t: rig.send('roll_rate', math.inf, t))
+    # Bytes that are no Imu (the subscription is raw: the node decodes them itself).
+    check('roll_rate: malformed sensor_msgs/msg/Imu', lambda t: rig.pub(
+        'roll_rate', Imu).publish(b'\x00\x01\x00\x00\x07\x00\x00\x00'))
     rej = dict(node.fusion.rejected)
     assert rej == {('altitude', 'non-finite'): 1, ('velocity', 'non-finite'): 1,
                    ('velocity', 'zero-speed'): 1, ('velocity', 'negative-speed'): 1,

@@ -45,8 +45,9 @@ RECORDER_FACTORY(node, path) -> tap (by default the MCAP tap of
 yaw_predictor.recording.node_tap) and adds the tap; any other object can be added
 with `add_tap(tap)`. A tap has on_message(direction, topic, type_name, msg, time_ns)
 -- direction 'in' for every received input (before validation, time_ns its receive
-time on the node clock) and 'out' for every published output (time_ns the output
-stamp) -- and close(). Taps are called in the executor thread, except for ~/forecast,
+time on the node clock; msg is the message's CDR bytes, as the raw subscription took
+them) and 'out' for every published output (msg the message object, time_ns the
+output stamp) -- and close(). Taps are called in the executor thread, except for ~/forecast,
 which is published (and tapped) from the thread that finished the forecast.
 """
 
@@ -334,8 +335,9 @@ class PredictorNode(Node):
             self.destroy_subscription(old)
         cb = (partial(self._on_measured, ad, type_name) if topic == 'yaw_measured'
               else partial(self._on_input, topic, ad, type_name))
+        # Raw: the adapter reads the few fields used from the CDR bytes (adapters.py).
         self._subs[topic] = self.create_subscription(
-            ad.msg_class, topic, cb, qos_profile_sensor_data,
+            ad.msg_class, topic, cb, qos_profile_sensor_data, raw=True,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self._in_names[topic] = self._subs[topic].topic_name
 
@@ -422,12 +424,21 @@ class PredictorNode(Node):
 
     # -- inputs ----------------------------------------------------------------------
 
-    def _stamp(self, ad, msg):
-        """Return the sample's stamp in ns (the header's, else the node clock's), 0: none."""
-        ns = adapters.stamp_ns(msg) if ad.has_header else 0
-        if ns == 0:
-            ns = self._now_ns()
-        return ns
+    def _decode(self, topic, ad, type_name, data):
+        """
+        Return (stamp ns, value, stamped) of a raw input, or None after refusing it.
+
+        The stamp is the header's, else (no header, or a zero stamp: `stamped` False)
+        the node clock's; 0 while that clock has no time yet.
+        """
+        try:
+            ns, value = ad.decode(data)
+        except ValueError as e:
+            self._bad_input(f'{topic}: malformed {type_name}: {e}')
+            return None
+        if ns:
+            return ns, value, True
+        return self._now_ns(), value, False
 
     def _rel(self, ns):
         if self._epoch_ns is None:
@@ -436,16 +447,16 @@ class PredictorNode(Node):
 
     def _on_input(self, topic, ad, type_name, msg):
         try:
-            self._take_input(topic, ad, msg)
+            sample = self._decode(topic, ad, type_name, msg)
+            if sample is not None:
+                self._take_input(topic, *sample)
         finally:
-            # Recorded after the update it triggered was published: serializing the
-            # message for the recorder is then off the input-to-output path.
+            # Recorded (the bytes as they came) after the update it triggered was
+            # published: off the input-to-output path.
             if self._taps:
                 self._tap('in', self._in_names[topic], type_name, msg, self._now_ns())
 
-    def _take_input(self, topic, ad, msg):
-        received = not ad.has_header or adapters.stamp_ns(msg) == 0
-        ns = self._stamp(ad, msg)
+    def _take_input(self, topic, ns, value, stamped):
         if ns == 0:
             self.waiting_for_clock += 1
             return
@@ -454,8 +465,7 @@ class PredictorNode(Node):
             self._restart_flight(f'{topic} stamp {(newest - ns) * 1e-9:.3f} s behind the '
                                  'newest input: time jumped back (a new flight or a '
                                  'restarted replay), prediction restarted')
-        reason = self.fusion.offer(topic, self._rel(ns), ad.extract(msg),
-                                   same_stamp_ok=received)
+        reason = self.fusion.offer(topic, self._rel(ns), value, same_stamp_ok=not stamped)
         if reason is not None:
             self._bad_input(reason)
             return
@@ -481,11 +491,13 @@ class PredictorNode(Node):
     def _on_measured(self, ad, type_name, msg):
         if self._taps:
             self._tap('in', self._in_names['yaw_measured'], type_name, msg, self._now_ns())
-        ns = self._stamp(ad, msg)
+        sample = self._decode('yaw_measured', ad, type_name, msg)
+        if sample is None:
+            return
+        ns, (beta, alpha), _stamped = sample
         if ns == 0:
             self.waiting_for_clock += 1
             return
-        beta, alpha = ad.extract(msg)
         self._stamp_ns['yaw_measured'] = ns
         before = sum(self.predictor.rejected.values())
         self.measure_status = self.predictor.measure(self._rel(ns), beta, alpha,

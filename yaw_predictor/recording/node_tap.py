@@ -4,8 +4,9 @@
 The node's recorder: a tap that hands every input and output to the MCAP writer process.
 
 The node calls on_message(direction, topic, type_name, msg, time_ns) for each received
-input and each published output. The message is serialized here, at once (the node
-reuses its output message objects), by cdr.py's packers (3-6x faster than rclpy's
+input (msg: its CDR bytes, as the node's raw subscription took them, recorded as they
+are) and each published output. An output message is serialized here, at once (the
+node reuses its output message objects), by cdr.py's packers (3-6x faster than rclpy's
 serialize_message for the small input and output types), and handed to a
 ProcessRecorder: a child process (writer_process.py) writes the MCAP file, so neither
 the disk nor the pure-Python MCAP writer ever holds the node's interpreter; the
@@ -59,9 +60,12 @@ class RecorderTap:
             topic, type_name,
             qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
         put = self.recorder.channel_writer(topic, type_name)
-        pack = cdr.serializer(cls) or serialize_message
+        pack = (cdr.serializer(cls) if cls is not bytes else None) or serialize_message
 
         def send(msg, time_ns):
+            if type(msg) is bytes:   # a raw input: the bytes that came
+                put(msg, time_ns, time_ns)
+                return
             try:
                 data = pack(msg)
             except (struct.error, ValueError, TypeError, OverflowError):

@@ -1,0 +1,104 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node's raw input decoding against rclpy's own deserialization.
+
+Every adapter reads its value and stamp from CDR bytes (adapters.decode); rclpy
+serializes random messages with frame ids of every length mod 8 (the field offsets
+move with it), and the adapter's value from the bytes must equal its value from the
+message object rclpy deserializes from the same bytes.
+"""
+
+import math
+import random
+import struct
+
+from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+from std_msgs.msg import Float64
+
+from yaw_predictor.node.adapters import ADAPTERS, stamp_ns
+from yaw_predictor.recording.cdr import LAYOUTS
+
+CASES = [(topic, type_name) for topic, table in ADAPTERS.items() for type_name in table]
+
+
+def _random_message(cls, rnd, frame):
+    m = cls()
+    if hasattr(m, 'header'):
+        m.header.stamp.sec = rnd.randint(0, 2**31 - 1)
+        m.header.stamp.nanosec = rnd.randint(0, 999_999_999)
+        m.header.frame_id = frame
+    u = lambda: rnd.uniform(-1e4, 1e4)  # noqa: E731
+    if cls is Float64:
+        m.data = u()
+    elif cls is Vector3Stamped:
+        m.vector.x, m.vector.y, m.vector.z = u(), u(), u()
+    elif cls is TwistStamped:
+        m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = u(), u(), u()
+        m.twist.angular.x = u()
+    elif cls is PointStamped:
+        m.point.x, m.point.y, m.point.z = u(), u(), u()
+    elif cls is NavSatFix:
+        m.status.status = rnd.choice([-1, 0, 1, 2])
+        m.status.service = rnd.randint(0, 15)
+        m.latitude, m.longitude, m.altitude = u(), u(), u()
+        m.position_covariance = [u() for _ in range(9)]
+    elif cls is Imu:
+        m.orientation.w = u()
+        m.orientation_covariance = [u() for _ in range(9)]
+        m.angular_velocity.x, m.angular_velocity.y = u(), u()
+        m.linear_acceleration.z = u()
+    return m
+
+
+def _same(a, b):
+    if isinstance(a, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+@pytest.mark.parametrize('topic,type_name', CASES)
+def test_decode_matches_rclpy(topic, type_name):
+    ad = ADAPTERS[topic][type_name]
+    rnd = random.Random(hash((topic, type_name)) & 0xffff)
+    for k in range(40):
+        frame = 'f' * (k % 11)   # every alignment of what follows the frame id
+        data = serialize_message(_random_message(ad.msg_class, rnd, frame))
+        ns, value = ad.decode(data)
+        msg = deserialize_message(data, ad.msg_class)
+        assert ns == (stamp_ns(msg) if ad.has_header else 0)
+        assert _same(value, ad.extract(msg)), (value, ad.extract(msg))
+
+
+def test_navsatfix_without_a_fix_is_nan():
+    ad = ADAPTERS['altitude']['sensor_msgs/msg/NavSatFix']
+    m = NavSatFix(altitude=1200.0)
+    m.header.frame_id = 'gps'
+    m.status.status = NavSatStatus.STATUS_NO_FIX
+    assert math.isnan(ad.decode(serialize_message(m))[1])
+    m.status.status = NavSatStatus.STATUS_FIX
+    assert ad.decode(serialize_message(m))[1] == 1200.0
+
+
+@pytest.mark.parametrize('topic,type_name', CASES)
+def test_short_bytes_are_a_clear_error(topic, type_name):
+    # Only the fields used are read: bytes cut anywhere before the end of the last
+    # of them are refused (DDS delivers whole samples; this is a raw publisher's bug).
+    ad = ADAPTERS[topic][type_name]
+    data = serialize_message(_random_message(ad.msg_class, random.Random(1), 'base_link'))
+    fields = LAYOUTS[type_name]
+    end = 12 if fields is None else max(fields(len('base_link') + 1)) + 8
+    for cut in (0, 3, 4, 11, end // 2, end - 1):
+        with pytest.raises(ValueError, match='bytes are not a'):
+            ad.decode(data[:cut])
+    ad.decode(data[:end])
+
+
+def test_big_endian_cdr_goes_to_rclpy():
+    # Encapsulation 00 00 is big-endian CDR: not read by offsets, but by rclpy.
+    ad = ADAPTERS['roll_rate']['std_msgs/msg/Float64']
+    ns, value = ad.decode(b'\x00\x00\x00\x00' + struct.pack('>d', 61.5))
+    assert (ns, value) == (0, 61.5)
