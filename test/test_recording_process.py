@@ -348,16 +348,25 @@ def _priority_soon(pid, expected, timeout=10.0):
     return os.getpriority(os.PRIO_PROCESS, pid)
 
 
-def test_the_writer_runs_at_a_lower_priority(tmp_path):
+def test_the_writer_runs_only_on_idle_cpu(tmp_path):
+    # SCHED_IDLE by default: it takes no CPU a node thread wants.
+    rec = ProcessRecorder(tmp_path / 'idle.mcap')
+    try:
+        assert rec.write('/roll_rate', F64, _f64(1), T0) and rec.flush()
+        assert os.sched_getscheduler(rec.pid) == os.SCHED_IDLE
+    finally:
+        rec.close()
+    # Without it (idle=False, or where the policy is refused): nice +10.
     ours = os.getpriority(os.PRIO_PROCESS, 0)
-    rec = ProcessRecorder(tmp_path / 'nice.mcap')
+    rec = ProcessRecorder(tmp_path / 'nice.mcap', idle=False)
     try:
         assert _priority_soon(rec.pid, min(19, ours + 10)) == min(19, ours + 10)
         assert rec.write('/roll_rate', F64, _f64(1), T0) and rec.flush()
         assert os.getpriority(os.PRIO_PROCESS, rec.pid) == min(19, ours + 10)
+        assert os.sched_getscheduler(rec.pid) == os.SCHED_OTHER
     finally:
         rec.close()
-    rec = ProcessRecorder(tmp_path / 'not_nice.mcap', nice=0)
+    rec = ProcessRecorder(tmp_path / 'not_nice.mcap', idle=False, nice=0)
     try:
         assert rec.flush()   # up and running: its nice value is final
         assert os.getpriority(os.PRIO_PROCESS, rec.pid) == ours

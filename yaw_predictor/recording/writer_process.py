@@ -20,7 +20,10 @@ and counted. Topic registrations and flush/close requests travel in the same str
 (pickled), so they stay in order with the messages. Why 20 ms: each batch wakes the
 flusher here and the child there; 5 ms batches cost 200 wake-ups a second of each,
 and the child's CPU (0.032 core against 0.022 at 20 ms, same run) falls on the two
-cores the node shares with its publishers.
+cores the node shares with its publishers. The child runs under SCHED_IDLE: in the
+node benchmark's p99 per round, 1.73-1.96 ms against 1.81-2.41 at nice +10 (same
+run, plain node 1.56-1.71); the pipe is written by the flusher thread, never by a
+caller, so a starved child holding the pipe's lock can only delay that thread.
 
 Child side. One thread reads the pipe and hands each message, as a view of what it
 read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread),
@@ -101,13 +104,15 @@ class ProcessRecorder:
     ``batch_period``: seconds between writes of the batch to the pipe.
     ``buffer_bytes``: bytes waiting in this process (batch + what the pipe did not
     take) before new messages are dropped.
-    ``nice``: added to the writer's nice value, so that its bursts (a chunk closed,
-    indexed and synced every ``flush_period``) yield to the node; it needs ~0.02
-    core at the node's rates (~3.4k messages/s).
+    ``idle``: run the writer under SCHED_IDLE (Linux), i.e. on CPU time nobody else
+    wants; it needs ~0.02 core at the node's rates (~3.4k messages/s), and while
+    starved, the pipe and ``buffer_bytes`` hold ~50 s of them. ``nice``: added to the
+    writer's nice value where SCHED_IDLE is not available (or ``idle`` is False).
     """
 
     def __init__(self, path, *, batch_period: float = 0.02,
-                 buffer_bytes: int = 16 << 20, nice: int = 10, **options):
+                 buffer_bytes: int = 16 << 20, idle: bool = True, nice: int = 10,
+                 **options):
         if not batch_period > 0:
             raise ValueError('batch_period must be > 0 s, got %r' % (batch_period,))
         self._requested = Path(path)
@@ -115,6 +120,7 @@ class ProcessRecorder:
         self._flush_period = float(options.get('flush_period', 0.5))
         self._buffer_bytes = int(buffer_bytes)
         self._nice = int(nice)
+        self._idle = bool(idle)
         if 'default_qos' in options:
             options['default_qos'] = self._offered(options['default_qos'])
 
@@ -167,7 +173,7 @@ class ProcessRecorder:
         env['PYTHONPATH'] = os.pathsep.join(
             [_package_root()] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
         config = pickle.dumps({'path': str(path), 'fd': f.fileno(), 'options': options,
-                               'nice': self._nice})
+                               'nice': self._nice, 'idle': self._idle})
         self._proc = subprocess.Popen(
             # -c, not -m: the package's __init__ imports this module already
             [sys.executable, '-c', 'import sys; from yaw_predictor.recording.writer_process '
@@ -531,11 +537,18 @@ def serve(config: Dict) -> int:
         raise SystemExit(0)   # finish the file, then exit
 
     signal.signal(signal.SIGTERM, _terminate)
-    if config.get('nice'):
-        try:
-            os.nice(config['nice'])
-        except OSError:
-            pass   # not allowed here: the default priority
+    try:
+        # Only idle CPU: a waking node thread preempts it at once. At nice +10 its
+        # bursts (a batch every 20 ms, ~0.5 ms of CPU) still delayed the node's tail.
+        if not config.get('idle', True):
+            raise OSError('not asked for')
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        if config.get('nice'):
+            try:
+                os.nice(config['nice'])
+            except OSError:
+                pass   # not allowed here: the default priority
     # The status stream gets its own descriptor; fd 1 goes to stderr, so that a stray
     # print cannot corrupt it.
     out_fd = os.dup(1)
