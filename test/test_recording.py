@@ -601,6 +601,10 @@ def test_unthreaded_recorder_writes_the_same_file_content(sample_file, tmp_path)
 
 
 def test_unthreaded_poll_syncs_when_the_flush_period_is_up(tmp_path):
+    threaded = McapRecorder(tmp_path / 'threaded.mcap', flush_period=0.05)
+    record_message(threaded, '/roll_rate', Float64(data=1.0), T0)
+    assert threaded.poll() is None   # its own thread syncs: poll leaves it alone
+    threaded.close()
     rec = McapRecorder(tmp_path / 'poll.mcap', flush_period=0.05, threaded=False)
     assert rec.poll() is None   # nothing written: nothing due
     for i in range(50):

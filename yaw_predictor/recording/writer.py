@@ -629,9 +629,10 @@ class McapRecorder:
 
         Return the seconds until the next sync is due, or None if nothing waits. The
         caller of an unthreaded recorder calls this at least that often: the loss
-        bound holds only then.
+        bound holds only then. A threaded recorder's thread does this itself: there
+        poll() does nothing and returns None (syncing from here would race it).
         """
-        if self._deadline is None:
+        if self._threaded or self._deadline is None:
             return None
         left = self._deadline - time.monotonic()
         if left > 0:
