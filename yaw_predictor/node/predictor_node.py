@@ -446,15 +446,19 @@ class PredictorNode(Node):
         return (ns - self._epoch_ns) * 1e-9
 
     def _on_input(self, topic, ad, type_name, msg):
+        sample = None
         try:
             sample = self._decode(topic, ad, type_name, msg)
             if sample is not None:
                 self._take_input(topic, *sample)
         finally:
             # Recorded (the bytes as they came) after the update it triggered was
-            # published: off the input-to-output path.
+            # published: off the input-to-output path. An unstamped input's receive
+            # time was read already: the clock is read once.
             if self._taps:
-                self._tap('in', self._in_names[topic], type_name, msg, self._now_ns())
+                received = sample[0] if sample is not None and not sample[2] else 0
+                self._tap('in', self._in_names[topic], type_name, msg,
+                          received or self._now_ns())
 
     def _take_input(self, topic, ns, value, stamped):
         if ns == 0:

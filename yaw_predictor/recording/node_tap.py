@@ -60,12 +60,14 @@ class RecorderTap:
             topic, type_name,
             qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
         put = self.recorder.channel_writer(topic, type_name)
-        pack = (cdr.serializer(cls) if cls is not bytes else None) or serialize_message
+        if cls is bytes:   # a raw input: the bytes that came, as they are
+            def send(msg, time_ns):
+                put(msg, time_ns, time_ns)
+            self._senders[(topic, type_name)] = send
+            return send
+        pack = cdr.serializer(cls) or serialize_message
 
         def send(msg, time_ns):
-            if type(msg) is bytes:   # a raw input: the bytes that came
-                put(msg, time_ns, time_ns)
-                return
             try:
                 data = pack(msg)
             except (struct.error, ValueError, TypeError, OverflowError):
