@@ -77,6 +77,10 @@ def test_live_replay_matches_offline(tmp_path):
         time.sleep(1.0)
         ex.shutdown()
         node.close()
+        # Destroyed, not left to the garbage collector: a participant left alive
+        # matches the next test's publishers in this process (same ROS domain).
+        for n in (node, sink, player):
+            n.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
     assert len(got) > 0.8 * len(series['velocity'].time), len(got)
