@@ -20,7 +20,8 @@ Benchmark the MCAP recorder and reader against plain mcap in the same run.
 3. The node's recording per 1 kHz input tick (an Imu in, stamped with the node
    clock, then the two Vector3Stamped outputs), paced at 1 kHz for ``--tick-seconds``:
    the CPU of this process (all threads) above the same loop without recording, for
-   the node's tap (node_tap: fast packers, ProcessRecorder) and for what the tap was
+   the node's tap (node_tap: the CDR bytes the node took and published, into a
+   ProcessRecorder) and for what the tap was
    before (rclpy's serialize_message into a McapRecorder, Clock.now()). That CPU is
    what competes with the node's callbacks for its interpreter.
 
@@ -138,6 +139,7 @@ def bench_ticks(seconds, tmp):
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
+    from yaw_predictor.recording import cdr
     from yaw_predictor.recording.node_tap import make_tap
 
     rclpy.init()
@@ -166,13 +168,16 @@ def bench_ticks(seconds, tmp):
 
     tap = make_tap(node, tmp / 'ticks.mcap')
 
+    imu_cdr = serialize_message(imu)   # what the node's raw subscription hands it
+    pack_vector3 = cdr.vector3_stamped_packer('base_link')
+
     def new(k):   # as yaw_predictor_node calls its tap (_now_ns: no sim time here)
-        imu.angular_velocity.x = k * 1e-3
-        tap.on_message('in', topics[0], types[0], imu, time.time_ns())
+        tap.on_message('in', topics[0], types[0], imu_cdr, time.time_ns())
         ns = time.time_ns()
-        bounds.header.stamp.sec, bounds.header.stamp.nanosec = divmod(ns, 10**9)
-        tap.on_message('out', topics[1], types[1], bounds, ns)
-        tap.on_message('out', topics[2], types[1], modal, ns)
+        sec, nanosec = divmod(ns, 10**9)
+        # The node packs its outputs to publish them, recording or not (0.3 us each).
+        tap.on_message('out', topics[1], types[1], pack_vector3(sec, nanosec, 0., k, 0.), ns)
+        tap.on_message('out', topics[2], types[1], pack_vector3(sec, nanosec, 1., k, 0.), ns)
 
     old_rec = McapRecorder(tmp / 'ticks_old.mcap')
 

@@ -12,6 +12,7 @@ padding.
 
 import math
 import random
+import struct
 
 from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
 import numpy as np
@@ -107,3 +108,28 @@ def test_other_types_fall_back_to_rclpy():
     from diagnostic_msgs.msg import DiagnosticArray
     assert cdr.serializer(DiagnosticArray) is None
     assert type_name_of(arr) == 'std_msgs/msg/Float64MultiArray'
+
+
+def test_vector3_stamped_packer_agrees_with_the_message_packer_and_rclpy():
+    # The node publishes these bytes: they must be what the packer of the message
+    # object writes (zero padding included) and decode with rclpy to the same message.
+    rng = random.Random(11)
+    for frame_id in _frame_ids():
+        pack = cdr.vector3_stamped_packer(frame_id)
+        for sec, nanosec in ((0, 0), (-2**31, 999_999_999), (2**31 - 1, 1)):
+            msg = Vector3Stamped()
+            msg.header.frame_id = frame_id
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            xyz = [rng.uniform(-1e3, 1e3) for _ in range(3)]
+            msg.vector.x, msg.vector.y, msg.vector.z = xyz
+            ours = pack(sec, nanosec, *xyz)
+            assert ours == cdr.serializer(Vector3Stamped)(msg), frame_id
+            assert deserialize_message(ours, Vector3Stamped) == msg
+
+
+def test_vector3_stamped_packer_refuses_a_stamp_outside_ros_time():
+    pack = cdr.vector3_stamped_packer('base_link')
+    with pytest.raises(struct.error):
+        pack(2**31, 0, 0.0, 0.0, 0.0)
+    with pytest.raises(struct.error):
+        pack(0, -1, 0.0, 0.0, 0.0)

@@ -46,15 +46,21 @@ yaw_predictor.recording.node_tap) and adds the tap; any other object can be adde
 with `add_tap(tap)`. A tap has on_message(direction, topic, type_name, msg, time_ns)
 -- direction 'in' for every received input (before validation, time_ns its receive
 time on the node clock; msg is the message's CDR bytes, as the raw subscription took
-them) and 'out' for every published output (msg the message object, time_ns the
-output stamp) -- and close(). Taps are called in the executor thread, except for ~/forecast,
-which is published (and tapped) from the thread that finished the forecast.
+them) and 'out' for every published output (time_ns the output stamp; msg the CDR
+bytes published for ~/yaw_bounds and ~/modal_frequencies, the message object for
+~/forecast) -- and close(). Taps are called in the executor thread, except for
+~/forecast, which is published (and tapped) from the thread that finished the forecast.
+
+The two per-update outputs are published as CDR bytes packed by one struct
+(recording/cdr.py vector3_stamped_packer, 0.3 us): rclpy's publish of a message object
+spent ~7 us a message more on its Python -> C conversion, twice per update.
 """
 
 from functools import partial
 import gc
 import math
 import os
+import struct
 import sys
 import threading
 import time
@@ -74,6 +80,7 @@ from . import adapters, params
 from .forecast_worker import ForecastProcess
 from ..physics.forecast import forecast
 from ..physics.streaming import InputFusion, StreamingPredictor
+from ..recording import cdr
 
 NODE_NAME = 'yaw_predictor_node'
 STATUS_NAME = 'yaw_predictor: stability'
@@ -190,10 +197,8 @@ class PredictorNode(Node):
         self._last_level = None
         self._last_immediate_ns = 0
 
-        frame = self.config['frame_id']
-        self._bounds_msg = Vector3Stamped()
-        self._modal_msg = Vector3Stamped()
-        self._bounds_msg.header.frame_id = self._modal_msg.header.frame_id = frame
+        # pack(sec, nanosec, x, y, z) -> the CDR of a Vector3Stamped in frame_id
+        self._pack_vector3 = cdr.vector3_stamped_packer(self.config['frame_id'])
         # No default QoS-event handlers (incompatible-QoS warnings): rclpy's executor
         # polls every handler in every wait, which at 1 kHz input is measurable.
         self.pub_bounds = self.create_publisher(Vector3Stamped, '~/yaw_bounds', 10,
@@ -317,8 +322,7 @@ class PredictorNode(Node):
         if 'diagnostic_period' in changes:
             self._make_diag_timer()
         if 'frame_id' in changes:
-            self._bounds_msg.header.frame_id = c['frame_id']
-            self._modal_msg.header.frame_id = c['frame_id']
+            self._pack_vector3 = cdr.vector3_stamped_packer(c['frame_id'])
         if 'record_path' in changes:
             self._open_recorder(c['record_path'])
 
@@ -547,16 +551,15 @@ class PredictorNode(Node):
         fc = self.forecast_result
         if fc is not None:
             peak = max(peak, fc.peak_after(est.t))
-        b = self._bounds_msg
-        stamp = b.header.stamp
-        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
-        vec = b.vector
-        vec.x, vec.y, vec.z = est.lower, est.upper, peak
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        pack = self._pack_vector3
+        try:
+            b = pack(sec, nanosec, est.lower, est.upper, peak)
+            m = pack(sec, nanosec, est.nutation_rate, est.precession_rate, est.delta_max)
+        except struct.error:   # a stamp beyond int32 seconds: not a ROS time
+            self._bad_input(f'stamp {ns} ns is outside the ROS time range: not published')
+            return
         self.pub_bounds.publish(b)
-        m = self._modal_msg
-        m.header.stamp = stamp
-        vec = m.vector
-        vec.x, vec.y, vec.z = est.nutation_rate, est.precession_rate, est.delta_max
         self.pub_modal.publish(m)
         self.published += 1
         self.last_estimate = est

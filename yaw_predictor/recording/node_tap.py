@@ -5,13 +5,13 @@ The node's recorder: a tap that hands every input and output to the MCAP writer 
 
 The node calls on_message(direction, topic, type_name, msg, time_ns) for each received
 input (msg: its CDR bytes, as the node's raw subscription took them, recorded as they
-are) and each published output. An output message is serialized here, at once (the
-node reuses its output message objects), by cdr.py's packers (3-6x faster than rclpy's
-serialize_message for the small input and output types), and handed to a
-ProcessRecorder: a child process (writer_process.py) writes the MCAP file, so neither
-the disk nor the pure-Python MCAP writer ever holds the node's interpreter; the
-callback only appends the bytes to a batch. log_time is the node-clock time given by
-the node (sim time during replay).
+are) and each published output (the CDR bytes it published for the two per-update
+outputs, recorded as they are; a message object for the 10 Hz forecast, serialized
+here at once, by cdr.py's packer where the type has one, else rclpy's). Every message
+is handed to a ProcessRecorder: a child process (writer_process.py) writes the MCAP
+file, so neither the disk nor the pure-Python MCAP writer ever holds the node's
+interpreter; the callback only appends the bytes to a batch. log_time is the
+node-clock time given by the node (sim time during replay).
 
 Inputs are recorded with the QoS the node subscribes with (sensor data), outputs with
 the node's reliable default, so `ros2 bag play` offers them the same way.

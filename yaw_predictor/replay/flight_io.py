@@ -18,15 +18,12 @@ import struct
 import numpy as np
 
 from ..physics.errors import InputError
-from ..recording.cdr import align8 as _align8, decode, LAYOUTS
+from ..recording.cdr import decode, ENCAPSULATION, LAYOUTS, vector3_stamped_packer
 from ..simulation import TopicSeries
 
 TOPIC_NAMES = {'altitude': '/altitude', 'velocity': '/velocity', 'roll_rate': '/roll_rate',
                'yaw_measured': '/yaw_measured'}
 _D = struct.Struct('<d')
-_3D = struct.Struct('<3d')
-_STAMP = struct.Struct('<iI')
-_U32 = struct.Struct('<I')
 
 
 # topic key -> the ROS types accepted for it
@@ -139,21 +136,15 @@ def read_flight(path, remap=None, progress=None):
     return series, report
 
 
-_CDR_LE = b'\x00\x01\x00\x00'
-
-
 def encode_float64(value):
     """CDR bytes of std_msgs/msg/Float64."""
-    return _CDR_LE + _D.pack(value)
+    return ENCAPSULATION + _D.pack(value)
 
 
 def encode_vector3_stamped(stamp_ns, frame_id, x, y, z):
     """CDR bytes of geometry_msgs/msg/Vector3Stamped."""
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    fid = frame_id.encode() + b'\x00'
-    head = _CDR_LE + _STAMP.pack(sec, nsec) + _U32.pack(len(fid)) + fid
-    pad = b'\x00' * (_align8(len(head)) - len(head))
-    return head + pad + _3D.pack(x, y, z)
+    return vector3_stamped_packer(frame_id)(sec, nsec, x, y, z)
 
 
 TYPE_OF = {'altitude': 'std_msgs/msg/Float64', 'roll_rate': 'std_msgs/msg/Float64',
