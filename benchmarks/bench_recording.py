@@ -115,15 +115,16 @@ def bench_writer_process(ticks, tmp):
     pack_imu, pack_vec = cdr.serializer(Imu), cdr.serializer(Vector3Stamped)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     rec = ProcessRecorder(tmp / 'child.mcap')
-    put_in = rec.channel_writer('/roll_rate', 'sensor_msgs/msg/Imu')
-    put_a = rec.channel_writer('/yaw_bounds', 'geometry_msgs/msg/Vector3Stamped')
-    put_b = rec.channel_writer('/modal_frequencies', 'geometry_msgs/msg/Vector3Stamped')
+    put = rec.put
+    c_in = rec.channel('/roll_rate', 'sensor_msgs/msg/Imu')
+    c_a = rec.channel('/yaw_bounds', 'geometry_msgs/msg/Vector3Stamped')
+    c_b = rec.channel('/modal_frequencies', 'geometry_msgs/msg/Vector3Stamped')
     t = T0
     for k in range(ticks):
         t += 1000000
-        put_in(pack_imu(imu), t, t)
-        put_a(pack_vec(vec), t, t)
-        put_b(pack_vec(vec), t, t)
+        put(c_in, pack_imu(imu), t, t)
+        put(c_a, pack_vec(vec), t, t)
+        put(c_b, pack_vec(vec), t, t)
         if k % 50 == 49:
             time.sleep(0.002)
     status = rec.close()

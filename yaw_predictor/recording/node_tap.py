@@ -32,7 +32,9 @@ class RecorderTap:
     def __init__(self, node, path, **recorder_options):
         self.node = node
         self.recorder = ProcessRecorder(path, **recorder_options)
-        self._senders = {}
+        self._senders = {}   # (topic, type) -> send(msg, time_ns), message objects
+        self._raw = {}       # (topic, type) -> channel, messages given as CDR bytes
+        self._put = self.recorder.put
         self._reliable = QoSProfile(depth=10)
         requested = str(path)
         if self.recorder.path is not None and str(self.recorder.path) != requested:
@@ -49,6 +51,11 @@ class RecorderTap:
         return self.recorder.path
 
     def on_message(self, direction, topic, type_name, msg, time_ns):
+        if type(msg) is bytes:   # nearly every message: the bytes as they came or went
+            channel = self._raw.get((topic, type_name))
+            if channel is not None:
+                self._put(channel, msg, time_ns, time_ns)
+                return
         send = self._senders.get((topic, type_name))
         if send is None:
             send = self._sender(direction, topic, type_name, type(msg))
@@ -59,11 +66,15 @@ class RecorderTap:
         self.recorder.register_topic(
             topic, type_name,
             qos=qos_profile_sensor_data if direction == 'in' else self._reliable)
-        put = self.recorder.channel_writer(topic, type_name)
-        if cls is bytes:   # a raw input: the bytes that came, as they are
+        channel = self.recorder.channel(topic, type_name)
+        put = self._put
+        if cls is bytes:
+            # Later messages take the short way in on_message (~2 us less a message,
+            # cold, than through this closure).
+            self._raw[(topic, type_name)] = channel
+
             def send(msg, time_ns):
-                put(msg, time_ns, time_ns)
-            self._senders[(topic, type_name)] = send
+                put(channel, msg, time_ns, time_ns)
             return send
         pack = cdr.serializer(cls) or serialize_message
 
@@ -72,7 +83,7 @@ class RecorderTap:
                 data = pack(msg)
             except (struct.error, ValueError, TypeError, OverflowError):
                 data = serialize_message(msg)   # e.g. a float32 out of range: rclpy's rules
-            put(data, time_ns, time_ns)
+            put(channel, data, time_ns, time_ns)
 
         self._senders[(topic, type_name)] = send
         return send

@@ -250,10 +250,7 @@ class ProcessRecorder:
             with self._lock:
                 self._dropped += 1
             return False
-        key = (topic, type_name)
-        channel = self._channels.get(key)
-        if channel is None:
-            channel = self._new_channel(key)
+        channel = self.channel(topic, type_name)
         if publish_time_ns is None:
             publish_time_ns = log_time_ns
         if type(data) is not bytes:
@@ -262,23 +259,21 @@ class ProcessRecorder:
             with self._lock:
                 self._rejected += 1
             return True   # accepted and rejected, as McapRecorder counts it
-        return self._put(channel, data, log_time_ns, publish_time_ns)
+        return self.put(channel, data, log_time_ns, publish_time_ns)
 
-    def channel_writer(self, topic: str, type_name: str):
-        """
-        Return ``put(data, log_time_ns, publish_time_ns) -> bool`` for one topic.
-
-        The fast path of :meth:`write` for a caller that always gives ``bytes`` and
-        integer times (the node's tap): the channel is looked up once, here.
-        """
+    def channel(self, topic: str, type_name: str) -> int:
+        """Return the channel number of a topic, for :meth:`put` (registered on first use)."""
         key = (topic, type_name)
         channel = self._channels.get(key)
-        if channel is None:
-            channel = self._new_channel(key)
-        put = self._put
-        return lambda data, log_ns, pub_ns: put(channel, data, log_ns, pub_ns)
+        return self._new_channel(key) if channel is None else channel
 
-    def _put(self, channel: int, data: bytes, log_ns: int, pub_ns: int) -> bool:
+    def put(self, channel: int, data: bytes, log_ns: int, pub_ns: int) -> bool:
+        """
+        Append one message to the batch, as :meth:`write`; False if it was dropped.
+
+        The fast path for a caller that always gives ``bytes`` and integer times (the
+        node's tap), on a channel from :meth:`channel`: no topic lookup, no type checks.
+        """
         if self._refuse:
             with self._lock:
                 self._dropped += 1
