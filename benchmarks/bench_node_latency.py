@@ -15,8 +15,10 @@ One run measures, one after the other and with the same publisher and receiver:
   `predictor_record`: recording every topic to MCAP with record_path; its p99 against
   `predictor`'s of the same run is issue #4's goal, <= 1.10; `predictor_again`: the
   default node once more, whose ratio to `predictor` shows the spread of no change).
-  With --rounds, the phases alternate round by round and each ratio is also given per
-  round and as the median of those (robust to one round disturbed by another job).
+  With --rounds, the phases alternate round by round (each round starting one phase
+  further on) and each ratio is also given per round and as the median of those
+  (robust to one round disturbed by another job); with predictor_again also against
+  both phases of the default node together.
 
 A publisher process flies the embedded default coast in real time: roll rate
 (sensor_msgs/Imu) at 1 kHz, velocity (Vector3Stamped) at 100 Hz, altitude
@@ -379,9 +381,11 @@ def main():
     raw = {p: [] for p in phases}
     with tempfile.TemporaryDirectory() as tmp:
         # Rounds alternate the phases, so that a change of the machine's load (other
-        # jobs) falls on all of them alike.
+        # jobs) falls on all of them alike, and each round starts one phase further on
+        # (ABC, BCA, CAB...), so that no phase always comes first or after the same one.
         for k in range(args.rounds):
-            for p in phases:
+            shift = k % len(phases)
+            for p in phases[shift:] + phases[:shift]:
                 print(f'-- {p}: round {k + 1}/{args.rounds}, {per_round.duration:g} s '
                       f'measured after {args.warmup:g} s', flush=True)
                 raw[p].append(run_phase(p, per_round, tmp))
@@ -425,6 +429,16 @@ def main():
             print(f'{other}: p99 / predictor p99 per round '
                   + ' '.join(f'{x:.2f}' for x in ratios)
                   + f', median {statistics.median(ratios):.2f}')
+    if plain and rec and 'predictor_again' in raw:
+        # Both phases of the default node together are the better estimate of its p99:
+        # twice the samples, the same configuration.
+        both = merge(raw['predictor'] + raw['predictor_again'])
+        ratios = sorted(r['p99_ms'] * 2 / (p['p99_ms'] + a['p99_ms']) for r, p, a in zip(
+            raw['predictor_record'], raw['predictor'], raw['predictor_again']))
+        print('predictor_record: p99 / the p99 of both phases without recording = '
+              f'{rec["p99_ms"] / both["p99_ms"]:.2f} over the run; per round (against '
+              'their mean) ' + ' '.join(f'{x:.2f}' for x in ratios)
+              + f', median {statistics.median(ratios):.2f}')
     if plain and rec:
         print(f'predictor_record: p99 / predictor p99 = {rec["p99_ms"] / plain["p99_ms"]:.2f} '
               f'(goal <= 1.10), p50 ratio {rec["p50_ms"] / plain["p50_ms"]:.2f}, cpu '
