@@ -632,6 +632,30 @@ def test_unthreaded_split_and_bad_messages(tmp_path):
     assert [bag_info(p).message_count for p in rec.paths] == [10, 10, 10, 5]
 
 
+def test_write_trusted_writes_what_write_writes(tmp_path):
+    # The writer process's path: no argument checks, the same file content; it still
+    # splits, refuses a malformed type name, and drops once closed.
+    a = McapRecorder(tmp_path / 'checked.mcap', split_duration_s=1.0, threaded=False)
+    b = McapRecorder(tmp_path / 'trusted.mcap', split_duration_s=1.0, threaded=False)
+    key = ('/roll_rate', 'std_msgs/msg/Float64')
+    for i in range(25):
+        data = serialize_message(Float64(data=float(i)))
+        assert a.write(*key, data, T0 + i * 10**8, T0 + i)
+        assert b.write_trusted(key, memoryview(data), T0 + i * 10**8, T0 + i)
+    assert b.write_trusted(('/x', 'no_such_type'), b'', T0, T0)   # taken, then rejected
+    sa, sb = a.close(), b.close()
+    assert (sb.written, sb.rejected, sb.dropped) == (sa.written, sa.rejected + 1, 0) \
+        == (25, 1, 0)
+    assert [bag_info(p).message_count for p in b.paths] == [10, 10, 5]
+
+    def content(path):
+        return [(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+                for m in read_messages(path)[0]]
+    for pa, pb in zip(a.paths, b.paths):
+        assert content(pa) == content(pb) != []
+    assert b.write_trusted(key, b'', T0, T0) is False and b.status().dropped == 1
+
+
 # ------------------------------------------------------------------ crash safety
 
 CRASH_CHILD = textwrap.dedent("""

@@ -523,14 +523,23 @@ class McapRecorder:
         wanted = first.with_name('%s_part%d%s' % (first.stem, self._part, first.suffix))
         self._open_file(wanted, '{stem}_{n}{suffix}')
 
-    def _write_now(self, topic, type_name, data, log_ns, pub_ns) -> bool:
-        """Write one message in the caller's thread (threaded=False); False: dropped."""
-        if self._writer is None:
+    def write_trusted(self, key: Tuple[str, str], data, log_time_ns: int,
+                      publish_time_ns: int) -> bool:
+        """
+        Write one message at once (``threaded=False``) without write()'s checks.
+
+        For a caller that guarantees them: ``key`` is (topic, type_name), ``data``
+        bytes-like, both times integers in [0, 2**64) -- the writer process, whose
+        parent packed the times as u64. A quarter of that process's CPU a message
+        (3.4 against 4.5 us with the parsing, benchmarks/bench_recording.py).
+        Return False if the message was dropped (an error state, a closed recorder).
+        """
+        if self._refuse or self._writer is None:
             with self._drop_lock:
                 self._dropped += 1
             return False
         try:
-            self._add(topic, type_name, data, log_ns, pub_ns)
+            self._append(key, data, log_time_ns, publish_time_ns)
         except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
             with self._drop_lock:
                 self._dropped += 1
@@ -540,26 +549,42 @@ class McapRecorder:
             self._deadline = time.monotonic() + self.flush_period
         return True
 
+    def _write_now(self, topic, type_name, data, log_ns, pub_ns) -> bool:
+        """Write one message in the caller's thread (threaded=False); False: dropped."""
+        if self._writer is not None and not self._valid(topic, data, log_ns, pub_ns):
+            return True   # accepted, and counted as rejected
+        return self.write_trusted((topic, type_name), data, log_ns, pub_ns)
+
     def _add(self, topic, type_name, data, log_ns, pub_ns) -> None:
-        if (type(log_ns) is not int or type(pub_ns) is not int
-                or not 0 <= log_ns <= _MAX_U64 or not 0 <= pub_ns <= _MAX_U64
-                or not isinstance(data, (bytes, bytearray, memoryview))
-                or not isinstance(topic, str)):
-            self._rejected += 1
-            self._warn('message on %r rejected: needs bytes and integer ns times >= 0'
-                       % (topic,))
-            return
-        try:
-            channel_id = self._channel(topic, type_name)
-        except ValueError as err:  # a malformed type name
-            self._rejected += 1
-            self._warn('message on %r rejected: %s' % (topic, err))
-            return
+        if self._valid(topic, data, log_ns, pub_ns):
+            self._append((topic, type_name), data, log_ns, pub_ns)
+
+    def _valid(self, topic, data, log_ns, pub_ns) -> bool:
+        """Return True for a writable message; else count it as rejected and warn."""
+        if (type(log_ns) is int and type(pub_ns) is int
+                and 0 <= log_ns <= _MAX_U64 and 0 <= pub_ns <= _MAX_U64
+                and isinstance(data, (bytes, bytearray, memoryview))
+                and isinstance(topic, str)):
+            return True
+        self._rejected += 1
+        self._warn('message on %r rejected: needs bytes and integer ns times >= 0'
+                   % (topic,))
+        return False
+
+    def _append(self, key, data, log_ns, pub_ns) -> None:
+        channel_id = self._channel_ids.get(key)
+        if channel_id is None:
+            try:
+                channel_id = self._new_channel(key)
+            except ValueError as err:  # a malformed type name
+                self._rejected += 1
+                self._warn('message on %r rejected: %s' % (key[0], err))
+                return
         if self._split_ns is not None:
             if self._file_start_ns is not None \
                     and log_ns - self._file_start_ns >= self._split_ns:
                 self._split()
-                channel_id = self._channel(topic, type_name)
+                channel_id = self._channel(*key)
             if self._file_start_ns is None or log_ns < self._file_start_ns:
                 self._file_start_ns = log_ns
         self._writer.add_message(channel_id, log_ns, data, pub_ns)

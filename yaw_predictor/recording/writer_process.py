@@ -26,14 +26,17 @@ run, plain node 1.56-1.71); the pipe is written by the flusher thread, never by 
 caller, so a starved child holding the pipe's lock can only delay that thread.
 
 Child side. One thread reads the pipe and hands each message, as a view of what it
-read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread),
-whose :class:`.mcap_writer.ChunkedWriter` packs it into the open chunk: 7.1 us of
-the child's CPU a message, against 17.3 us with the queue, the thread and
-mcap-python's writer (benchmarks/bench_recording.py). That CPU is what mattered
-(the node runs at ~0.8 core, so its queue grows with any load beside it): in the
-node benchmark, p99 over the plain node's was 1.5-1.6 with mcap-python's writer,
-1.1-1.2 with a child that only parsed the records, and ~1.0 with the recorder in
-place but no traffic to the child.
+read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread)
+through ``write_trusted`` (the parent's u64 header already checked the times), whose
+:class:`.mcap_writer.ChunkedWriter` packs it into the open chunk: 4.0 us of the
+child's CPU a message (start-up included), against 5.4 us through ``write`` and 17.3
+us with the queue, the thread and mcap-python's writer (benchmarks/bench_recording.py).
+That CPU is what mattered (the node runs at ~0.7 core, so its queue grows with any
+load beside it): in the node benchmark, p99 over the plain node's was 1.5-1.6 with
+mcap-python's writer, 1.1-1.2 with a child that only parsed the records, and ~1.0
+with the recorder in place but no traffic to the child; later, with the 5.4 us
+child, 1.11 recording and 1.03 with a child that read the pipe and wrote nothing
+(8 rounds, same run).
 
 The parent creates the file (``O_EXCL``, never overwriting, as McapRecorder does) and
 hands the open descriptor to the child: a bad path is known at once, without the
@@ -558,7 +561,7 @@ def serve(config: Dict) -> int:
     rest = b''   # the start of a record cut by the end of the last read
     head_size = _HEAD.size
     unpack = _HEAD.unpack_from
-    write = rec.write
+    write = rec.write_trusted   # checked here by the parent's u64 header
     last_report = 0.0
     last_key = None
     try:
@@ -582,8 +585,7 @@ def serve(config: Dict) -> int:
                     pos = stop
                     if kind == _MESSAGE:
                         received += 1
-                        topic, type_name = channels[channel]
-                        write(topic, type_name, data, log_ns, pub_ns)
+                        write(channels[channel], data, log_ns, pub_ns)
                         continue
                     item = pickle.loads(data)
                     if item[0] == 'channel':
