@@ -416,6 +416,20 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
     rig.send('velocity', (vx, vy, vz), t_ns, cls=TwistStamped)
     rig.spin_until(lambda: len(rig.bounds) > nb)
     assert rig.bounds[-1].header.stamp == stamp(t_ns)
+    assert rig.bounds[-1].header.frame_id == rig.modal[-1].header.frame_id == 'base_link'
+    # Accepted: another frame_id (5 bytes longer: the doubles move), on the next outputs.
+    (res,) = _set(rig, client, frame_id='rocket_body')
+    assert res.successful
+    nb, nm = len(rig.bounds), len(rig.modal)
+    b0, m0 = rig.bounds[-1].vector, rig.modal[-1].vector
+    rig.send('velocity', (vx, vy, vz), t_ns + 500_000, cls=TwistStamped)
+    rig.spin_until(lambda: len(rig.bounds) > nb and len(rig.modal) > nm)
+    b, m = rig.bounds[-1], rig.modal[-1]
+    assert b.header.frame_id == m.header.frame_id == 'rocket_body'
+    assert b.header.stamp == stamp(t_ns + 500_000) == m.header.stamp
+    # 0.5 ms later the same values nearly: the fields are where they belong.
+    for new, old in ((b.vector, b0), (m.vector, m0)):
+        np.testing.assert_allclose([new.x, new.y, new.z], [old.x, old.y, old.z], rtol=1e-2)
 
     # Accepted: the exponential atmosphere with its constants, as one change.
     (res,) = _set(rig, client, atmosphere='exponential', rho0=1.2, scale_height=7000.0)
