@@ -531,7 +531,7 @@ class McapRecorder:
         For a caller that guarantees them: ``key`` is (topic, type_name), ``data``
         bytes-like, both times integers in [0, 2**64) -- the writer process, whose
         parent packed the times as u64. A quarter of that process's CPU a message
-        (3.4 against 4.5 us with the parsing, benchmarks/bench_recording.py).
+        (see writer_process.py).
         Return False if the message was dropped (an error state, a closed recorder).
         """
         if self._refuse or self._writer is None:

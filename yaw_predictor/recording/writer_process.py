@@ -29,8 +29,10 @@ Child side. One thread reads the pipe and hands each message, as a view of what 
 read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread)
 through ``write_trusted`` (the parent's u64 header already checked the times), whose
 :class:`.mcap_writer.ChunkedWriter` packs it into the open chunk: 4.0 us of the
-child's CPU a message (start-up included), against 5.4 us through ``write`` and 17.3
-us with the queue, the thread and mcap-python's writer (benchmarks/bench_recording.py).
+child's CPU a message over 300k messages (0.19 s of start-up included; 5.3 us over
+bench_recording.py's default 100k), against 5.4 us through ``write`` and 17.3 us with
+the queue, the thread and mcap-python's writer (bench_recording.py's
+bench_writer_process).
 That CPU is what mattered (the node runs at ~0.7 core, so its queue grows with any
 load beside it): in the node benchmark, p99 over the plain node's was 1.5-1.6 with
 mcap-python's writer, 1.1-1.2 with a child that only parsed the records, and ~1.0
