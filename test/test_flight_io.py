@@ -140,6 +140,12 @@ def test_bulk_decode_equals_scalar_decode(rows, frame_id):
         for i, b in enumerate(blobs):
             ts, v = flight_io.decode(type_name, b)
             assert t[i] == ts and tuple(vals[i]) == v[:width]
+    # Float64 has no header: its 12 bytes are decoded in bulk too, timed by log time.
+    blobs = [serialize_message(Float64(data=x)) for x, _y, _z in rows]
+    log_ns = np.arange(len(blobs), dtype=np.int64) * 999_999_937 + 10**12
+    t, vals = flight_io._bulk_decode('std_msgs/msg/Float64', blobs, log_ns, 1)
+    assert list(vals[:, 0]) == [x for x, _y, _z in rows]
+    assert list(t) == [ln // 10**9 + ln % 10**9 * 1e-9 for ln in log_ns.tolist()]
 
 
 def test_records_are_in_time_order():

@@ -109,17 +109,21 @@ def read_flight(path, remap=None, progress=None):
     times = {k: [] for k in TOPIC_NAMES}
     values = {k: [] for k in TOPIC_NAMES}
     for (key, type_name, _), (blobs, log_ns) in groups.items():
-        log_ns = np.asarray(log_ns, dtype=np.int64)
-        out = _bulk_decode(type_name, blobs, log_ns, WIDTH[key]) \
-            if len(blobs[0]) >= 16 else None
+        # The shortest message the bulk decoder can read: a Float64 (no header), or
+        # a header's stamp and frame_id length; shorter ones go one by one (refused).
+        shortest = 12 if LAYOUTS[type_name] is None else 16
+        out = _bulk_decode(type_name, blobs, np.asarray(log_ns, dtype=np.int64),
+                           WIDTH[key]) if len(blobs[0]) >= shortest else None
         if out is None:
             t_list, v_list = [], []
-            for data, ln in zip(blobs, log_ns.tolist()):
+            for data, ln in zip(blobs, log_ns):
                 try:
                     t, v = decode(type_name, data)
                 except struct.error:
                     continue   # a short message: skipped, as the node would
-                t_list.append(float(_ns_to_s(np.int64(ln))) if t is None else t)
+                # As _ns_to_s rounds (sec + nanosec * 1e-9), without numpy per message.
+                t_list.append(ln // 1_000_000_000 + ln % 1_000_000_000 * 1e-9
+                              if t is None else t)
                 v_list.append(v[:WIDTH[key]])
             out = (np.asarray(t_list, float),
                    np.asarray(v_list, float).reshape(-1, WIDTH[key]))
