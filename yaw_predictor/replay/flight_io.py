@@ -116,14 +116,13 @@ def read_flight(path, remap=None, progress=None):
                            WIDTH[key]) if len(blobs[0]) >= shortest else None
         if out is None:
             t_list, v_list = [], []
-            for data, ln in zip(blobs, log_ns):
+            for data in blobs:
                 try:
                     t, v = decode(type_name, data)
                 except struct.error:
                     continue   # a short message: skipped, as the node would
-                # As _ns_to_s rounds (sec + nanosec * 1e-9), without numpy per message.
-                t_list.append(ln // 1_000_000_000 + ln % 1_000_000_000 * 1e-9
-                              if t is None else t)
+                # A stamped type: a Float64 group of readable size was decoded in bulk.
+                t_list.append(t)
                 v_list.append(v[:WIDTH[key]])
             out = (np.asarray(t_list, float),
                    np.asarray(v_list, float).reshape(-1, WIDTH[key]))
