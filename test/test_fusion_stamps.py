@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Input fusion: what counts as an out-of-order stamp."""
 
-from yaw_predictor.physics.streaming import InputFusion
+from yaw_predictor.physics.fusion import InputFusion
 
 
 def test_equal_receive_stamps_replace_the_value():

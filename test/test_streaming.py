@@ -19,9 +19,9 @@ from yaw_predictor.physics import critical, wkb
 from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
 from yaw_predictor.physics.coefficients import sample_path
 from yaw_predictor.physics.forecast import forecast, propagate
+from yaw_predictor.physics.fusion import InputFusion
 from yaw_predictor.physics.streaming import (
-    InputFusion, physical_root_scalar, scalar_atmosphere, ScalarVehicle,
-    StreamingPredictor)
+    physical_root_scalar, scalar_atmosphere, ScalarVehicle, StreamingPredictor)
 from yaw_predictor.physics.trajectory import BallisticCoast
 from yaw_predictor.physics.vehicle import load_yaml, vehicle_from_mapping
 from yaw_predictor.predict import predict

@@ -79,7 +79,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from . import adapters, params
 from .forecast_worker import ForecastProcess
 from ..physics.forecast import forecast
-from ..physics.streaming import InputFusion, StreamingPredictor
+from ..physics.fusion import InputFusion
+from ..physics.streaming import StreamingPredictor
 from ..recording import cdr
 
 NODE_NAME = 'yaw_predictor_node'
