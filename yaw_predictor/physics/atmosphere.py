@@ -31,6 +31,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
 
 from .errors import InputError
+from ..theory import kernels
 
 # US Standard Atmosphere 1976 densities above ambiance's ceiling: altitude (m), kg/m^3.
 _US76_UPPER = np.array([
@@ -47,8 +48,16 @@ US76_TOP_M = 1000e3
 SMOOTHING_SIGMA_M = 200.0
 
 
+EXPONENTIAL_RANGE_M = (-1.0e5, 5.0e6)   # nodes of the exponential model's two-row table
+
+
 class ExponentialAtmosphere:
-    """The paper's Eq. 5: rho = rho0 exp(-h / scale_height); constant speed of sound."""
+    """
+    The paper's Eq. 5: rho = rho0 exp(-h / scale_height); constant speed of sound.
+
+    `table` holds it as the two-node table of kernels.atmosphere_at: ln rho is linear in
+    h, so the kernel's interpolation reproduces the closed form to rounding.
+    """
 
     name = 'exponential'
 
@@ -60,23 +69,30 @@ class ExponentialAtmosphere:
         self.rho0 = float(rho0)
         self.scale_height = float(scale_height)
         self.sound_speed = float(speed_of_sound)
+        h = np.array(EXPONENTIAL_RANGE_M)
+        self.table = np.stack([h, np.log(self.rho0) - h / self.scale_height,
+                               np.full(2, -1.0 / self.scale_height), np.zeros(2),
+                               np.full(2, self.sound_speed)])
+
+    def at(self, h):
+        """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
+        return kernels.atmosphere_at(np.asarray(h, dtype=float), self.table)
 
     def density(self, h):
         """Density (kg/m^3) at altitude h (m)."""
-        return self.rho0 * np.exp(-np.asarray(h, dtype=float) / self.scale_height)
+        return self.at(h)[0]
 
     def log_density_slope(self, h):
         """d(ln rho)/dh (1/m): -1 / scale_height (the paper's -beta)."""
-        return np.full(np.shape(h), -1.0 / self.scale_height) if np.ndim(h) else \
-            -1.0 / self.scale_height
+        return self.at(h)[1]
 
     def log_density_curvature(self, h):
         """d^2(ln rho)/dh^2 (1/m^2): zero in this model."""
-        return np.zeros(np.shape(h)) if np.ndim(h) else 0.0
+        return self.at(h)[2]
 
     def speed_of_sound(self, h):
         """Speed of sound (m/s), constant in this model."""
-        return np.full(np.shape(h), self.sound_speed) if np.ndim(h) else self.sound_speed
+        return self.at(h)[3]
 
     def altitude_at_density(self, rho):
         """Altitude (m) where the density is `rho` (kg/m^3)."""
@@ -112,22 +128,28 @@ class TabulatedAtmosphere:
         self._slope = np.asarray(slope, float)
         self._a = np.asarray(a, float)
         self._curv = np.gradient(self._slope, self._h)
+        # Rows of kernels.atmosphere_at: the one lookup every engine uses.
+        self.table = np.stack([self._h, self._ln_rho, self._slope, self._curv, self._a])
+
+    def at(self, h):
+        """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
+        return kernels.atmosphere_at(np.asarray(h, dtype=float), self.table)
 
     def density(self, h):
         """Density (kg/m^3) at altitude h (m)."""
-        return np.exp(np.interp(h, self._h, self._ln_rho))
+        return self.at(h)[0]
 
     def log_density_slope(self, h):
         """d(ln rho)/dh (1/m)."""
-        return np.interp(h, self._h, self._slope)
+        return self.at(h)[1]
 
     def log_density_curvature(self, h):
         """d^2(ln rho)/dh^2 (1/m^2), from the slope table."""
-        return np.interp(h, self._h, self._curv)
+        return self.at(h)[2]
 
     def speed_of_sound(self, h):
         """Speed of sound (m/s)."""
-        return np.interp(h, self._h, self._a)
+        return self.at(h)[3]
 
     def altitude_at_density(self, rho):
         """Altitude (m) where the density is `rho`; NaN outside the table's range."""

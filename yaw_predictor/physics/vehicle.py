@@ -16,7 +16,9 @@ import numpy as np
 import yaml
 
 from .errors import InputError
+from ..theory import kernels
 
+# The order of the rows of Vehicle.pack() and of kernels.aero_at / kernels.eq4_dmt.
 AERO_KEYS = ('CN_alpha', 'CD', 'CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
 MASS_KEYS = ('reference_area', 'reference_length', 'mass', 'axial_inertia',
              'transverse_inertia')
@@ -39,7 +41,7 @@ class Coefficient:
         if self.is_constant:
             return np.full(np.shape(mach), self.value[0]) if np.ndim(mach) else \
                 float(self.value[0])
-        return np.interp(mach, self.mach, self.value)
+        return kernels.mach_table(mach, self.mach, self.value, len(self.mach))
 
 
 @dataclass(frozen=True)
@@ -80,17 +82,36 @@ class Vehicle:
     def coefficient(self, key, mach):
         return self.aero[key](mach)
 
+    @property
+    def mass_props(self):
+        """Return (A m^2, l m, m kg, Ix kg m^2, I kg m^2) as kernels.eq4_dmt takes them."""
+        return np.array([self.reference_area, self.reference_length, self.mass,
+                         self.axial_inertia, self.transverse_inertia])
+
+    def pack(self):
+        """
+        Return (mass_props, (knots, values, counts)) for compiled engines (kernels.aero_at).
+
+        knots, values: (5, K) float rows in AERO_KEYS order, K the longest table, padded;
+        counts: the number of knots of each row (1 for a constant).
+        """
+        rows = [self.aero[k] for k in AERO_KEYS]
+        width = max(len(c.value) for c in rows)
+        knots = np.zeros((len(rows), width))
+        values = np.zeros((len(rows), width))
+        counts = np.zeros(len(rows), dtype=np.int64)
+        for j, c in enumerate(rows):
+            n = 1 if c.is_constant else len(c.value)
+            counts[j] = n
+            values[j, :n] = c.value[:n]
+            knots[j, :n] = 0.0 if c.is_constant else c.mach
+        return self.mass_props, (knots, values, counts)
+
     def parameters(self, mach, roll_rate, speed):
         """Eq. 4 at Mach `mach`, roll rate `roll_rate` (rad/s), speed `speed` (m/s)."""
-        a = self.reference_area / (2.0 * self.mass)
-        cna = self.aero['CN_alpha'](mach)
-        cd = self.aero['CD'](mach)
-        D = a * (cna - 2.0 * cd - self.aero['CMq_plus_CMalphadot'](mach) / self.kt2)
-        M = (self.reference_area * self.reference_length * self.aero['CM_alpha'](mach)
-             / (2.0 * self.transverse_inertia))
-        T = a * (cna - cd + self.aero['CMp_alpha'](mach) / self.ka2)
-        G = np.asarray(roll_rate) / np.asarray(speed) * (
-            self.axial_inertia / self.transverse_inertia)
+        props = self.mass_props
+        D, M, T = kernels.eq4_dmt(*(self.aero[k](mach) for k in AERO_KEYS), props)
+        G = kernels.eq4_g(np.asarray(roll_rate), np.asarray(speed), props)
         return StoneParameters(D=D, M=M, T=T, G=G)
 
     def with_aero(self, **values):
