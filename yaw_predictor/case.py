@@ -11,7 +11,7 @@ import numpy as np
 from .physics.atmosphere import atmosphere_from_mapping
 from .physics.errors import InputError
 from .physics.trajectory import BallisticCoast, StraightPath
-from .physics.vehicle import load_vehicle, load_yaml, vehicle_from_mapping
+from .physics.vehicle import load_yaml, vehicle_from_mapping
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
              'simulation', 'theory')
@@ -21,6 +21,10 @@ BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 's
                   'roll_decay_time_s')
 YAW_KEYS = ('alpha_deg', 'beta_deg', 'alpha_rate_deg_s', 'beta_rate_deg_s')
 OUTPUT_KEYS = ('until_altitude', 'points')
+STRAIGHT_LABELS = {'altitude0': 'trajectory.altitude0', 'speed0': 'trajectory.speed',
+                   'gamma_deg': 'trajectory.gamma_deg'}
+BALLISTIC_LABELS = {'altitude0': 'trajectory.altitude0', 'speed0': 'trajectory.speed0',
+                    'gamma_deg': 'trajectory.gamma0_deg'}
 
 
 @dataclass
@@ -48,9 +52,61 @@ def _num(section, data, key, default=None, required=True):
             raise InputError(f'{section}: missing key {key}')
         return default
     v = data[key]
+    if isinstance(v, str) and _is_number(v):
+        # YAML 1.1 reads 1.0e6 (no sign in the exponent) as text, not as a number.
+        raise InputError(f'{section}.{key}: expected a number, got the text {v!r} (YAML '
+                         'reads an exponent without its sign as text: write 1.0e+6)')
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise InputError(f'{section}.{key}: expected a finite number, got {v!r}')
     return float(v)
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _first_bad(values, ok):
+    """The first element of `values` (scalar or array) where `ok` fails, or None."""
+    v = np.atleast_1d(np.asarray(values, dtype=float))
+    bad = v[~ok(v)]
+    return float(bad[0]) if bad.size else None
+
+
+def check_start_state(model, until_altitude, labels, altitude0=None, speed0=None,
+                      gamma_deg=None):
+    """
+    Refuse a start of the path the theory is not for; InputError naming labels[key].
+
+    The one check of both `predict` (a case's trajectory) and `map` (every swept value):
+    an ascent (0 < gamma <= 90 deg) at a positive speed, starting below
+    output.until_altitude and, for a ballistic coast, on or above the ground. Values may
+    be arrays (each element is checked); None: not checked. labels maps 'altitude0',
+    'speed0', 'gamma_deg' to the name the user wrote (a case key or a --sweep).
+    """
+    with np.errstate(invalid='ignore'):
+        if speed0 is not None:
+            bad = _first_bad(speed0, lambda v: v > 0)
+            if bad is not None:
+                raise InputError(f'{labels["speed0"]}: must be positive, got {bad:g} m/s')
+        if gamma_deg is not None:
+            bad = _first_bad(gamma_deg, lambda v: (v > 0) & (v <= 90))
+            if bad is not None:
+                raise InputError(f'{labels["gamma_deg"]}: the theory is of ascents '
+                                 f'(0 < gamma <= 90 deg), got {bad:g} deg')
+        if altitude0 is not None:
+            bad = _first_bad(altitude0, lambda v: v < until_altitude)
+            if bad is not None:
+                raise InputError(f'{labels["altitude0"]}: must stay below '
+                                 f'output.until_altitude ({until_altitude:g} m), got '
+                                 f'{bad:g} m')
+            bad = _first_bad(altitude0, lambda v: v >= 0)
+            if model == 'ballistic' and bad is not None:
+                raise InputError(f'{labels["altitude0"]}: a coast starts on or above the '
+                                 f'ground (>= 0 m), got {bad:g} m')
 
 
 def _check_keys(section, data, allowed):
@@ -69,7 +125,7 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError('case: missing key vehicle')
     veh = data['vehicle']
     if isinstance(veh, str):
-        vehicle = load_vehicle(Path(base_dir) / veh)
+        vehicle = load_vehicle_file(Path(base_dir) / veh)
     else:
         vehicle = vehicle_from_mapping(veh, source='vehicle')
     atmosphere = atmosphere_from_mapping(data.get('atmosphere'))
@@ -87,14 +143,16 @@ def case_from_mapping(data, base_dir, name='case'):
     if traj['model'] == 'straight':
         _check_keys('trajectory', traj, STRAIGHT_KEYS)
         h0 = _num('trajectory', traj, 'altitude0')
-        path = StraightPath(h0, _num('trajectory', traj, 'speed'),
-                            math.radians(_num('trajectory', traj, 'gamma_deg')),
+        speed, gamma = _num('trajectory', traj, 'speed'), _num('trajectory', traj, 'gamma_deg')
+        check_start_state('straight', until, STRAIGHT_LABELS, h0, speed, gamma)
+        path = StraightPath(h0, speed, math.radians(gamma),
                             _num('trajectory', traj, 'roll_rate', 0.0), until)
     elif traj['model'] == 'ballistic':
         _check_keys('trajectory', traj, BALLISTIC_KEYS)
         h0 = _num('trajectory', traj, 'altitude0')
-        path = BallisticCoast(vehicle, atmosphere, h0, _num('trajectory', traj, 'speed0'),
-                              math.radians(_num('trajectory', traj, 'gamma0_deg')),
+        speed, gamma = _num('trajectory', traj, 'speed0'), _num('trajectory', traj, 'gamma0_deg')
+        check_start_state('ballistic', until, BALLISTIC_LABELS, h0, speed, gamma)
+        path = BallisticCoast(vehicle, atmosphere, h0, speed, math.radians(gamma),
                               _num('trajectory', traj, 'roll_rate0', 0.0),
                               spin=traj.get('spin', 'constant_p_over_v'),
                               until_altitude=until,
@@ -122,10 +180,28 @@ def case_from_mapping(data, base_dir, name='case'):
                 simulation=data.get('simulation'), gravity_damping=gravity)
 
 
+def read_yaml(path):
+    """Safe-load a YAML file; InputError for I/O, syntax or text that is not UTF-8."""
+    path = Path(path)
+    try:
+        path.read_bytes().decode('utf-8')
+    except UnicodeDecodeError as e:
+        raise InputError(f'{path}: not UTF-8 text (byte {e.start}: '
+                         f'{e.object[e.start:e.start + 1]!r})') from None
+    except OSError:
+        pass   # load_yaml names the I/O problem
+    return load_yaml(path)
+
+
+def load_vehicle_file(path):
+    """Load and validate a vehicle YAML file (read_yaml's checks)."""
+    return vehicle_from_mapping(read_yaml(path), source=str(path))
+
+
 def load_case(path):
     """Load and validate a case YAML file."""
     path = Path(path)
-    data = load_yaml(path)
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise InputError(f'{path}: expected a mapping of case keys')
     return case_from_mapping(data, path.resolve().parent, name=path.stem)

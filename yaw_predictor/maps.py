@@ -83,6 +83,8 @@ ENGINES = ('numba', 'numpy')
 COAST_BLOCK = 4096        # coasts integrated together (memory: ~50 MB of nodes)
 TABLE_STEP = 10.0         # m, atmosphere table
 REGIMES = wkb.REGIME_NAMES
+MAX_CASES = 10**6         # cases in one grid (build_grid refuses more)
+BYTES_PER_CASE = 1000     # peak memory a case, rounded up (measured 470 B, 890 with coasts)
 _TINY = 1e-300
 
 
@@ -123,10 +125,23 @@ def parse_sweep(text):
         raise InputError(f'--sweep {name}: N must be an integer, got {parts[2]!r}') from None
     if n < 1:
         raise InputError(f'--sweep {name}: empty range (N = {n}; need N >= 1)')
+    _check_cases(f'--sweep {name}: N = {n}', n)
     if n > 1 and start == stop:
         raise InputError(f'--sweep {name}: empty range (START = STOP = {start:g} with '
                          f'N = {n})')
-    return Sweep(name, np.linspace(start, stop, n))
+    values = np.linspace(start, stop, n)
+    if not np.all(np.isfinite(values)):
+        raise InputError(f'--sweep {name}: the range {start:g} to {stop:g} overflows '
+                         '(its values are not all finite)')
+    return Sweep(name, values)
+
+
+def _check_cases(what, cases):
+    """Refuse a grid of more than MAX_CASES cases, saying the memory it would need."""
+    if cases > MAX_CASES:
+        raise InputError(f'{what}: {cases:.4g} cases would need about '
+                         f'{cases * BYTES_PER_CASE / 1e9:.3g} GB; at most {MAX_CASES} cases '
+                         f'(about {MAX_CASES * BYTES_PER_CASE / 1e9:.1f} GB)')
 
 
 @dataclass
@@ -174,17 +189,12 @@ def build_grid(case, sweeps):
     if len(set(names)) != len(names):
         raise InputError(f'--sweep: {names[0]} swept twice')
     model = _model(case)
-    for sw in sweeps:
-        v = sw.values
-        if sw.name == 'speed0' and np.any(v <= 0):
-            raise InputError('--sweep speed0: speeds must be positive')
-        if sw.name == 'gamma_deg' and (np.any(v <= 0) or np.any(v > 90)):
-            raise InputError('--sweep gamma_deg: a map is of ascents, 0 < gamma <= 90 deg')
-        if sw.name == 'altitude0' and np.any(v >= case.until_altitude):
-            raise InputError(f'--sweep altitude0: must stay below output.until_altitude '
-                             f'({case.until_altitude:g} m)')
-        if sw.name == 'altitude0' and model == 'ballistic' and np.any(v < 0):
-            raise InputError('--sweep altitude0: a coast starts above the ground (>= 0 m)')
+    _check_cases('--sweep ' + ' x '.join(f'{sw.name} ({len(sw.values)})' for sw in sweeps),
+                 math.prod(len(sw.values) for sw in sweeps))
+    # The checks of a case file's start (case.check_start_state), on every swept value.
+    from .case import check_start_state
+    check_start_state(model, case.until_altitude, {k: f'--sweep {k}' for k in PATH_PARAMETERS},
+                      **{sw.name: sw.values for sw in sweeps if sw.name in PATH_PARAMETERS})
     axes = np.meshgrid(*[sw.values for sw in sweeps], indexing='ij')
     return Grid(sweeps=sweeps, shape=axes[0].shape,
                 values={sw.name: a.ravel() for sw, a in zip(sweeps, axes)})
