@@ -30,13 +30,13 @@ venv: $(STAMP)
 # The main job: the embedded default end to end (node + simulator over DDS, live
 # view, MCAP recording, replay report), then the batch prediction beside it.
 run: venv
-	$(BIN)/yaw-predictor demo -o out/demo
-	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png -q
+	$(BIN)/yaw-predictor demo -o out/demo --force
+	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png -q --force
 
 demo: run
 
 predict: venv
-	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png
+	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png --force
 
 # Every test (unit, physics references, lint, ROS integration).
 test: venv

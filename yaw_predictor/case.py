@@ -70,7 +70,7 @@ def _is_number(text):
 
 
 def _first_bad(values, ok):
-    """The first element of `values` (scalar or array) where `ok` fails, or None."""
+    """Return the first element of `values` (scalar or array) where `ok` fails, or None."""
     v = np.atleast_1d(np.asarray(values, dtype=float))
     bad = v[~ok(v)]
     return float(bad[0]) if bad.size else None

@@ -4,17 +4,150 @@
 The `yaw-predictor` command line: thin layer over the library.
 
 Exit status: 0 success, 2 bad input (one line on stderr naming the problem), 1 other
-failures.
+failures (one line too; YAW_PREDICTOR_TRACEBACK=1 adds the traceback). Every output is
+checked before the work starts; an existing output is refused unless --force.
 """
 
 import argparse
 import math
+import os
 from pathlib import Path
 import sys
+import tempfile
 
 from .physics.errors import InputError
 
 EXIT_BAD_INPUT = 2
+EXIT_FAILURE = 1
+# What `replay --report DIR` writes there (replay/pipeline.py, replay/report.py).
+REPORT_FILES = ('metrics.json', 'report.md', 'bounds.png', 'frequencies.png', 'density.png',
+                'wkb_delta.png', 'predictions.mcap')
+IDENTIFY_FILES = ('identify.json', 'vehicle_identified.yaml', 'identify.png')
+
+
+class UsageError(InputError):
+    """A command line argparse refuses (unknown option, bad value)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (main prints it) instead of usage + exit."""
+
+    def error(self, message):
+        raise UsageError(f'{message} (see {self.prog} --help)')
+
+
+def _finite(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f'expected a finite number, got {text!r}')
+    return v
+
+
+def _positive(text):
+    v = _finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f'must be positive, got {text!r}')
+    return v
+
+
+def _seed(text):
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0 or v >= 2**63:
+        raise argparse.ArgumentTypeError(f'expected an integer from 0 to 2**63 - 1, '
+                                         f'got {text!r}')
+    return v
+
+
+class Outputs:
+    """
+    The files a command writes, checked before its work starts.
+
+    A target that is a directory, lies under a file, or sits where nothing can be
+    written is refused; so is one that exists, unless force (then it is removed by
+    `clear()`, just before the work, so that no writer picks another name).
+    """
+
+    def __init__(self, force):
+        self.force = force
+        self.existing = []
+
+    def file(self, path, what):
+        """Check one output file; return it as a Path."""
+        path = Path(path)
+        if path.is_dir():
+            raise InputError(f'{what} {path}: is a directory')
+        self._writable_base(path, what)
+        if path.exists() or path.is_symlink():
+            if not self.force:
+                raise InputError(f'{what} {path}: exists (pass --force to overwrite it)')
+            self.existing.append(path)
+        return path
+
+    def directory(self, path, what, names):
+        """Check an output directory and the files `names` to be written in it."""
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise InputError(f'{what} {path}: is a file, not a directory')
+        self._writable_base(path / 'x', what)
+        for name in names:
+            f = path / name
+            if f.is_dir():
+                raise InputError(f'{what} {path}: {f} is a directory')
+            if f.exists() or f.is_symlink():
+                if not self.force:
+                    raise InputError(f'{what} {path}: {name} exists there (pass --force to '
+                                     'overwrite)')
+                self.existing.append(f)
+        return path
+
+    @staticmethod
+    def _writable_base(path, what):
+        """Refuse path unless its nearest existing parent is a directory we can write in."""
+        base = path.absolute().parent
+        while not base.exists() and base != base.parent:
+            base = base.parent
+        if not base.is_dir():
+            raise InputError(f'{what} {path}: lies under {base}, which is a file')
+        try:
+            # A real write, not os.access: root passes os.access on a read-only mount.
+            with tempfile.TemporaryFile(dir=base):
+                pass
+        except OSError as e:
+            raise InputError(f'{what} {path}: cannot write in {base} ({e.strerror})') from None
+
+    def clear(self):
+        """Remove the existing outputs that --force allows to be replaced."""
+        for f in self.existing:
+            try:
+                f.unlink()
+            except FileNotFoundError:
+                pass
+            except OSError as e:
+                raise InputError(f'{f}: cannot replace it ({e.strerror})') from None
+        self.existing = []
+
+
+def _check_plot_format(path, option):
+    suffix = Path(path).suffix.lower().lstrip('.')
+    if not suffix:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if suffix not in formats:
+        raise InputError(f'{option} {path}: unknown image format {suffix!r} (one of '
+                         f'{", ".join(sorted(formats))})')
+
+
+def _load_vehicle(path):
+    from .case import load_vehicle_file
+    from .physics.vehicle import default_vehicle_path
+    return load_vehicle_file(Path(path) if path else default_vehicle_path())
 
 
 def _fmt_alt(h):
@@ -27,13 +160,20 @@ def cmd_predict(args):
 
     case_path = Path(args.case) if args.case else default_case_path()
     case = load_case(case_path)
-    out = Path(args.output)
-    if out.parent and not out.parent.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
+    outputs = Outputs(args.force)
+    out = outputs.file(args.output, '-o')
+    if args.plot:
+        _check_plot_format(args.plot, '--plot')
+        if Path(args.plot).absolute() == out.absolute():
+            raise InputError(f'--plot {args.plot}: the same file as -o')
+        outputs.file(args.plot, '--plot')
+    outputs.clear()
     cols, summary = predict(case, method=args.method)
+    out.parent.mkdir(parents=True, exist_ok=True)
     write_csv(out, cols)
     if args.plot:
         from .plots import plot_prediction
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
         plot_prediction(cols, summary, args.plot,
                         title=f'{case.name}: {case.vehicle.name}, {args.method}')
     if not args.quiet:
@@ -76,10 +216,15 @@ def cmd_map(args):
     spots = [maps.parse_index(e, len(grid.shape)) for e in args.exact or []]
     for index in spots:
         grid.flat(index)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    names = ['map.csv'] + (['exact.csv'] if spots else [])
+    if not args.no_plots:
+        names += [f'{n}.png' for n in maps.PLOTS + ('overview',)]
+    outputs = Outputs(args.force)
+    out = outputs.directory(args.output, '-o', names)
+    outputs.clear()
     progress = None if args.quiet else maps.stderr_progress()
     result = maps.evaluate_grid(case, sweeps, progress=progress, engine=args.engine)
+    out.mkdir(parents=True, exist_ok=True)
     maps.write_map_csv(out / 'map.csv', result)
     written = [out / 'map.csv']
     if spots:
@@ -115,9 +260,11 @@ def cmd_simulate(args):
     cfg = simulation_config_from_mapping(case.simulation)
     if args.seed is not None:
         cfg.seed = args.seed
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    outputs = Outputs(args.force)
+    out = outputs.file(args.output, '-o')
+    outputs.clear()
     flight = simulate(case, cfg)
+    out.parent.mkdir(parents=True, exist_ok=True)
     prog = Progress('writing', quiet=args.quiet)
     path = write_flight(flight, out, progress=prog)
     prog.done()
@@ -126,16 +273,15 @@ def cmd_simulate(args):
         print(f'simulated {flight.duration_s:.1f} s of coast ({case.path.end_reason}); '
               f'messages: {counts}')
         if path != out:
-            print(f'{out} exists: not overwritten')
+            print(f'{out} appeared meanwhile: not overwritten')
         print(f'wrote {path}')
     return 0
 
 
 def _vehicle_and_atmosphere(args):
     from .physics.atmosphere import atmosphere_from_mapping
-    from .physics.vehicle import default_vehicle_path, load_vehicle
 
-    vehicle = load_vehicle(Path(args.vehicle) if args.vehicle else default_vehicle_path())
+    vehicle = _load_vehicle(args.vehicle)
     if args.atmosphere == 'exponential':
         atm = atmosphere_from_mapping({'model': 'exponential'})
     else:
@@ -144,17 +290,27 @@ def _vehicle_and_atmosphere(args):
 
 
 def cmd_replay(args):
+    from .recording.reader import RecordingOpenError
+
     if args.live:
+        if args.report:
+            raise InputError('replay: --report and --live exclude each other')
         from .replay.live import run_live
-        return run_live(args)
+        try:
+            return run_live(args)
+        except RecordingOpenError as e:
+            raise InputError(str(e)) from None
     if not args.report:
         raise InputError('replay: give --report DIR (offline) or --live')
-    from .recording.reader import RecordingOpenError
     from .replay.pipeline import replay
 
-    if args.fit_window <= 0 or not math.isfinite(args.fit_window):
-        raise InputError(f'--fit-window: must be positive, got {args.fit_window}')
     vehicle, atm = _vehicle_and_atmosphere(args)
+    if not Path(args.flight).is_file():
+        raise InputError(f'{args.flight}: no such file' if not Path(args.flight).exists()
+                         else f'{args.flight}: not a file')
+    outputs = Outputs(args.force)
+    outputs.directory(args.report, '--report', REPORT_FILES)
+    outputs.clear()
     try:
         res = replay(args.flight, args.report, vehicle, atm, remap=args.remap,
                      fit_window=args.fit_window,
@@ -180,7 +336,7 @@ def cmd_replay(args):
 
 
 def build_parser():
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog='yaw-predictor',
         description='Yaw (coning) motion of a spinning rocket ascending through the '
                     'atmosphere: the linear theory of G. W. Stone, its references and '
@@ -196,6 +352,7 @@ def build_parser():
     pr.add_argument('--plot', metavar='PNG', help='also write a PNG of bounds, frequencies '
                     'and WKB error over altitude')
     pr.add_argument('-q', '--quiet', action='store_true', help='no table on stdout')
+    _add_force(pr)
     pr.set_defaults(func=cmd_predict)
     mp = sub.add_parser('map', help='stability maps: sweep one or two parameters (CSV, PNG)')
     mp.add_argument('case', nargs='?', help='case YAML (default: the embedded case)')
@@ -213,9 +370,15 @@ def build_parser():
     mp.add_argument('--engine', choices=('numba', 'numpy'), help='numba: compiled kernels '
                     '(default when numba is installed); numpy: the reference array code')
     mp.add_argument('-q', '--quiet', action='store_true', help='no progress or summary')
+    _add_force(mp)
     mp.set_defaults(func=cmd_map)
     _add_simulate_replay(sub)
     return p
+
+
+def _add_force(parser):
+    parser.add_argument('--force', action='store_true', help='replace outputs that exist '
+                        '(without it they are refused, exit 2)')
 
 
 def cmd_identify(args):
@@ -223,21 +386,29 @@ def cmd_identify(args):
 
     import yaml
 
-    from .identify import identify, plot
-    from .physics.vehicle import default_vehicle_path, load_vehicle
+    from .identify import identify, PARAMETERS, plot
     from .recording.reader import RecordingOpenError
     from .replay.flight_io import read_flight
     from .simulation import SimulatedFlight
 
-    vehicle = load_vehicle(Path(args.vehicle) if args.vehicle else default_vehicle_path())
+    vehicle = _load_vehicle(args.vehicle)
     window = None
     if args.window:
         try:
             window = tuple(float(x) for x in args.window.split(':'))
             assert len(window) == 2 and window[1] > window[0]
+            assert all(math.isfinite(x) for x in window)
         except (ValueError, AssertionError):
             raise InputError(f'--window: expected T0:T1 in s with T1 > T0, got '
                              f'{args.window!r}') from None
+    fit = tuple(x.strip() for x in args.fit.split(',') if x.strip())
+    if not fit or set(fit) - set(PARAMETERS) or len(set(fit)) != len(fit):
+        # identify() refuses the same; said here, before the outputs are looked at.
+        raise InputError(f'--fit: expected a subset of {",".join(PARAMETERS)}, got '
+                         f'{args.fit!r}')
+    outputs = Outputs(args.force)
+    out = outputs.directory(args.output, '-o', IDENTIFY_FILES)
+    outputs.clear()
     try:
         series, report = read_flight(args.flight, remap=args.remap)
     except RecordingOpenError as e:
@@ -247,10 +418,8 @@ def cmd_identify(args):
         window = (t_first + window[0], t_first + window[1])
     flight = SimulatedFlight(series=series, config=None, duration_s=0.0, truth_time=None,
                              truth_xi=None)
-    res = identify(flight, vehicle, fit=tuple(x.strip() for x in args.fit.split(',') if x),
-                   window=window,
+    res = identify(flight, vehicle, fit=fit, window=window,
                    gravity=None if args.gravity == 'none' else args.gravity)
-    out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'identify.json').write_text(json.dumps(res.summary(), indent=2, default=float))
     (out / 'vehicle_identified.yaml').write_text(yaml.safe_dump(res.vehicle_mapping(),
@@ -273,8 +442,10 @@ def cmd_identify(args):
 
 def cmd_demo(args):
     from .demo import run_demo
-    if not args.rate > 0:
-        raise InputError(f'--rate: must be positive, got {args.rate}')
+    outputs = Outputs(args.force)
+    outputs.directory(args.output, '-o', ('nodes.log',))
+    outputs.directory(Path(args.output) / 'report', '-o', REPORT_FILES)
+    outputs.clear()
     status, _, _ = run_demo(out_dir=args.output, rate=args.rate, short=args.short,
                             quiet=args.quiet)
     return status
@@ -286,9 +457,10 @@ def _add_simulate_replay(sub):
     sm.add_argument('case', nargs='?', help='case YAML (default: the embedded case); its '
                     'optional simulation: section sets rates, noise, bias, dropouts, seed')
     sm.add_argument('-o', '--output', default='out/flight.mcap', help='MCAP to write '
-                    '(never overwritten; default: %(default)s)')
-    sm.add_argument('--seed', type=int, help='override the random seed')
+                    '(default: %(default)s)')
+    sm.add_argument('--seed', type=_seed, help='override the random seed (>= 0)')
     sm.add_argument('-q', '--quiet', action='store_true')
+    _add_force(sm)
     sm.set_defaults(func=cmd_simulate)
     rp = sub.add_parser('replay', help='re-run the predictor on a recorded flight and '
                         'compare (offline report, or live playback with /clock)')
@@ -299,18 +471,19 @@ def _add_simulate_replay(sub):
     rp.add_argument('--atmosphere', choices=('us76', 'exponential'), default='us76')
     rp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO',
                     help='topic remaps, e.g. /imu/roll:=/roll_rate')
-    rp.add_argument('--fit-window', type=float, default=2.0, metavar='SECONDS',
+    rp.add_argument('--fit-window', type=_positive, default=2.0, metavar='SECONDS',
                     help='fit the mode amplitudes to the measured yaw in the first SECONDS '
                     'after it appears, then predict (default: %(default)s)')
-    rp.add_argument('--initial-yaw-deg', type=float, default=2.0,
+    rp.add_argument('--initial-yaw-deg', type=_finite, default=2.0,
                     help='initial disturbance when the flight has no yaw_measured')
     rp.add_argument('--gravity-damping', action='store_true',
                     help="add gravity's share of V'/V to Eq. 3's damping (the "
                     'theory.gravity_damping option; closer to real coasts above ~30 km)')
     rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
                     '/clock for a running node (use_sim_time:=true)')
-    rp.add_argument('--rate', type=float, default=1.0, help='live playback rate factor')
+    rp.add_argument('--rate', type=_positive, default=1.0, help='live playback rate factor')
     rp.add_argument('-q', '--quiet', action='store_true')
+    _add_force(rp)
     rp.set_defaults(func=cmd_replay)
     idp = sub.add_parser('identify', help='fit D, M, T (and mode amplitudes) of the WKB '
                          "motion to a recorded flight's measured yaw")
@@ -327,29 +500,44 @@ def _add_simulate_replay(sub):
     idp.add_argument('-o', '--output', default='out/identify', help='directory for '
                      'vehicle_identified.yaml, identify.json, identify.png')
     idp.add_argument('-q', '--quiet', action='store_true')
+    _add_force(idp)
     idp.set_defaults(func=cmd_identify)
     dm = sub.add_parser('demo', help='the embedded default end to end: node + simulator '
                         'over DDS, live view, recording, replay report')
     dm.add_argument('-o', '--output', default='out/demo', help='directory for the '
                     'recording and the report (default: %(default)s)')
-    dm.add_argument('--rate', type=float, default=5.0, help='sim seconds per wall second '
+    dm.add_argument('--rate', type=_positive, default=5.0, help='sim seconds per wall second '
                     '(default: %(default)s)')
     dm.add_argument('--short', action='store_true', help='a shorter flight (to 50 km, '
                     'lighter rates), as CI runs it')
     dm.add_argument('-q', '--quiet', action='store_true')
+    _add_force(dm)
     dm.set_defaults(func=cmd_demo)
 
 
+def _one_line(text):
+    return ' '.join(str(text).split())
+
+
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one command; return its exit status (0, 1 failure, 2 bad input, 130 ^C)."""
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except InputError as e:
-        print(f'yaw-predictor: error: {e}', file=sys.stderr)
+        print(f'yaw-predictor: error: {_one_line(e)}', file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return 130
+    except SystemExit as e:    # --help
+        return e.code
+    except Exception as e:
+        if os.environ.get('YAW_PREDICTOR_TRACEBACK'):
+            import traceback
+            traceback.print_exc()
+        print(f'yaw-predictor: failed: {type(e).__name__}: {_one_line(e)} '
+              '(YAW_PREDICTOR_TRACEBACK=1 shows where)', file=sys.stderr)
+        return EXIT_FAILURE
 
 
 if __name__ == '__main__':

@@ -129,7 +129,8 @@ def parse_sweep(text):
     if n > 1 and start == stop:
         raise InputError(f'--sweep {name}: empty range (START = STOP = {start:g} with '
                          f'N = {n})')
-    values = np.linspace(start, stop, n)
+    with np.errstate(over='ignore', invalid='ignore'):   # refused just below
+        values = np.linspace(start, stop, n)
     if not np.all(np.isfinite(values)):
         raise InputError(f'--sweep {name}: the range {start:g} to {stop:g} overflows '
                          '(its values are not all finite)')
