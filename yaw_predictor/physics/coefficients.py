@@ -6,6 +6,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..theory import kernels as K
+
 
 @dataclass
 class PathCoefficients:
@@ -59,17 +61,9 @@ def _smooth_gradient(y, s, length=1000.0):
 
 
 def gravity_damping(altitude, speed, gamma):
-    """
-    Gravity's share of the damping term P of Eq. 3: -g sin(gamma) / V^2 (1/m).
-
-    Turning I theta_tt into S brings theta'' + (V'/V) theta', and on a coast
-    V'/V = -(rho A / 2m) CD - g sin(gamma) / V^2; Eq. 3's rho D keeps only the drag part
-    (the paper neglects gravity). g: the inverse-square gravity of physics.trajectory.
-    """
-    from .trajectory import EARTH_RADIUS, G0
-    h = np.asarray(altitude, float)
-    g = G0 * (EARTH_RADIUS / (EARTH_RADIUS + h)) ** 2
-    return -g * np.sin(gamma) / np.asarray(speed, float) ** 2
+    """Gravity's share of the damping term P of Eq. 3 (1/m): kernels.gravity_damping."""
+    return K.gravity_damping(np.asarray(altitude, float), np.asarray(speed, float),
+                             np.sin(gamma))
 
 
 def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma, roll_rate,
@@ -85,18 +79,14 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
     with_gravity: also carry gravity's share of the damping (`gravity_damping`) and its
     derivative (differenced like dD/dS), which wkb then adds to rho D.
     """
-    from .trajectory import EARTH_RADIUS, G0
     s = np.asarray(s, dtype=float)
-    rho = atmosphere.density(altitude)
-    slope = atmosphere.log_density_slope(altitude)
-    k = -slope * np.sin(gamma)
+    rho, slope, curvature, sound = atmosphere.at(altitude)
+    sg, cg = np.sin(gamma), np.cos(gamma)
+    k = K.density_gradient(slope, sg)
     if dgamma_ds is None:
-        r = EARTH_RADIUS + np.asarray(altitude, float)
-        g = G0 * (EARTH_RADIUS / r) ** 2
-        dgamma_ds = -(g / np.asarray(speed, float) ** 2 - 1.0 / r) * np.cos(gamma)
-    dk_ds = (-atmosphere.log_density_curvature(altitude) * np.sin(gamma) ** 2
-             - slope * np.cos(gamma) * dgamma_ds)
-    mach = speed / atmosphere.speed_of_sound(altitude)
+        dgamma_ds = K.gravity_turn(np.asarray(altitude, float), np.asarray(speed, float), cg)
+    dk_ds = K.density_gradient_rate(slope, curvature, sg, cg, dgamma_ds)
+    mach = speed / sound
     par = vehicle.parameters(mach, roll_rate, speed)
     D = np.broadcast_to(par.D, s.shape).astype(float)
     G = np.broadcast_to(par.G, s.shape).astype(float)
@@ -149,9 +139,8 @@ def coefficient_function(path, vehicle, atmosphere, with_gravity=False):
 
     def at(s):
         st = path.state(s)
-        rho = atmosphere.density(st.altitude)
-        mach = st.speed / atmosphere.speed_of_sound(st.altitude)
-        par = vehicle.parameters(mach, st.roll_rate, st.speed)
+        rho, _, _, sound = atmosphere.at(st.altitude)
+        par = vehicle.parameters(st.speed / sound, st.roll_rate, st.speed)
         pg = float(gravity_damping(st.altitude, st.speed, st.gamma)) if gravity else 0.0
         return float(rho), float(par.D), float(par.M), float(par.T), float(par.G), pg
     return at

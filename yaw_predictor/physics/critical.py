@@ -33,18 +33,22 @@ becomes the cubic
 the same shape; for G != 0 its third root lies near pg G^2 / (2 a0), a density of
 order 1e-12 kg/m^3 or less (no ascent turns there). So the modified quadratic is
 solved as above and each root is polished by Newton steps on the full cubic
-(`quadratic_coefficients(..., pg=...)`, `_polish`); test_gravity_damping checks the
-result against the minimum of the WKB envelope with the term.
+(kernels.critical_roots); test_gravity_damping checks the result against the minimum
+of the WKB envelope with the term. The formulas live in theory/kernels.py
+(`critical_coefficients`, `critical_roots`, `physical_critical_density`); this module
+holds the array-facing API, Table 1 and the crossing along a path.
 """
 
 import numpy as np
 
-from .wkb import normal_form_u2
+from ..theory import kernels as K
+
+RHO_MAX_AIR = 2.0   # kg/m^3: above US76's -5 km density (1.93); no flight sees more
 
 
 def eq22(k, D):
     """Eq. 22, non-rolling Kummer result: rho_cr = k / (2 D) (kg/m^3)."""
-    return k / (2.0 * D)
+    return K.eq22(k, D)
 
 
 def quadratic_coefficients(k, D, M, G=0.0, printed=False, pg=0.0):
@@ -52,22 +56,14 @@ def quadratic_coefficients(k, D, M, G=0.0, printed=False, pg=0.0):
     (a2, a1, a0) of the critical-density quadratic (Eq. 36 for G = 0, Eq. 41).
 
     pg: gravity's share of the damping (1/m); nonzero gives the quadratic part of the
-    cubic of the module docstring (its constant term is -pg G^2/2).
+    cubic of the module docstring (its constant term, -pg G^2/2, is left out here).
     """
-    c = 1.0 if printed else 0.5
-    a2 = 0.5 * D * D * D
-    if printed:
-        a1, a0 = 2.0 * D * M - 2.5 * k * D ** 2, k * k * D - k * M - 0.5 * D * G ** 2
-    else:
-        a1, a0 = 2.0 * D * M - 1.5 * k * D ** 2, 0.5 * k * k * D - k * M - 0.5 * D * G ** 2
-    if np.any(pg):
-        a1 = a1 + 0.5 * pg * D * D
-        a0 = a0 - 2.0 * pg * (c * k * D - M)
+    a2, a1, a0, _ = K.critical_coefficients(k, D, M, G, K.kd_factor(printed), pg)
     return a2, a1, a0
 
 
 def _polish(r, a2, a1, a0, b0, steps=3):
-    """Newton steps on a2 r^3 + a1 r^2 + a0 r + b0 = 0 from r (arrays or scalars)."""
+    """Newton steps on a2 r^3 + a1 r^2 + a0 r + b0 = 0 (transitional, for streaming.py)."""
     for _ in range(steps):
         f = ((a2 * r + a1) * r + a0) * r + b0
         df = (3.0 * a2 * r + 2.0 * a1) * r + a0
@@ -77,31 +73,10 @@ def _polish(r, a2, a1, a0, b0, steps=3):
 
 
 def roots(k, D, M, G=0.0, printed=False, pg=0.0):
-    """
-    Solve Eq. 36/41 for both of its roots, NaN where complex; vectorised.
-
-    Uses the cancellation-free form q = -(a1 + sign(a1) sqrt(disc))/2, r = q/a2, a0/q.
-    pg != 0: the two roots of the cubic with gravity's share (module docstring).
-    """
-    a2, a1, a0 = (np.asarray(x, dtype=float) for x in
-                  quadratic_coefficients(k, D, M, G, printed, pg))
-    disc = a1 * a1 - 4.0 * a2 * a0
-    sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-    q = -0.5 * (a1 + np.where(a1 >= 0, 1.0, -1.0) * sq)
+    """Solve Eq. 36/41 for both of its roots, NaN where complex; vectorised (kernel)."""
+    args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (k, D, M, G, pg)))
     with np.errstate(divide='ignore', invalid='ignore'):
-        r1 = np.where(a2 != 0, q / a2, np.nan)
-        r2 = np.where(q != 0, a0 / q, np.nan)
-        # a2 = 0 (D = 0): the equation is linear or empty.
-        lin = np.where(a1 != 0, -a0 / a1, np.nan)
-    r1 = np.where(a2 == 0, lin, r1)
-    r2 = np.where(a2 == 0, np.nan, r2)
-    if np.any(pg):
-        b0 = -0.5 * np.asarray(pg, float) * np.asarray(G, float) ** 2
-        r1, r2 = _polish(r1, a2, a1, a0, b0), _polish(r2, a2, a1, a0, b0)
-    return r1, r2
-
-
-RHO_MAX_AIR = 2.0   # kg/m^3: above US76's -5 km density (1.93); no flight sees more
+        return K.critical_roots(*args[:4], K.kd_factor(printed), args[4])
 
 
 def physical_root(k, D, M, G=0.0, T=0.0, rho_max=RHO_MAX_AIR, printed=False, pg=0.0):
@@ -112,13 +87,12 @@ def physical_root(k, D, M, G=0.0, T=0.0, rho_max=RHO_MAX_AIR, printed=False, pg=
     of order -4M/D^2, is hundreds of kg/m^3 and must not pass as physical.
     pg: gravity's share of the damping (1/m, wkb.py), 0 for Eq. 36/41 as printed.
     """
-    r1, r2 = roots(k, D, M, G, printed, pg)
-    best = np.full(np.broadcast(r1, rho_max).shape, np.nan)
-    for r in (r1, r2):
-        re, _ = normal_form_u2(r, k, D, M, T, G, printed=printed, pg=pg)
-        ok = np.isfinite(r) & (r > 0) & (r <= rho_max) & (re > 0)
-        best = np.where(ok & ~(best >= r), r, best)
-    return best if np.ndim(best) else float(best)
+    scalar = all(np.ndim(x) == 0 for x in (k, D, M, G, T, rho_max, pg))
+    args = np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                 for x in (k, D, M, T, G, rho_max, pg)))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        best = K.physical_critical_density(*args[:6], K.kd_factor(printed), args[6])
+    return float(best) if scalar else best
 
 
 def table1_regime(M, D, rho, rho_cr):

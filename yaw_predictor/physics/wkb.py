@@ -31,7 +31,10 @@ P = rho D + pg - i G, the normal form gains -(rho D + pg)^2/4 - pg'/2 + i pg G/2
 keeps the coning angle constant in time (angular momentum), where Eq. 3 as printed
 shrinks it in proportion to V (test_gravity_damping.py).
 
-Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
+Every formula (normal form, modal root, Eq. 28, mode log-derivatives and amplitudes,
+growth rate, regime rule) is the kernel's (theory/kernels.py); this module is the numpy
+engine that broadcasts them along a sampled path, with the path's finite differences
+and quadrature. Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
 took 0.32 ms here, a complex sqrt 0.24 ms), so the hot path works on real and
 imaginary parts with real sqrt/exp/cos/sin.
 """
@@ -41,10 +44,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .quadrature import cumulative_integral
+from ..theory import kernels as K
 
-REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = 0, 1, 2
-REGIME_NAMES = ('convergent', 'divergent', 'non-oscillatory')
-_TINY = 1e-300
+REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = (
+    K.REGIME_CONVERGENT, K.REGIME_DIVERGENT, K.REGIME_NON_OSCILLATORY)
+REGIME_NAMES = K.REGIME_NAMES
+_TINY = K.TINY
 
 
 def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False, pg=0.0,
@@ -52,28 +57,17 @@ def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False, pg=0
     """
     u^2 of the normal form (corrected Eq. 24/26) as (real, imag) parts, 1/m^2.
 
-    rho density (kg/m^3), k = -d(ln rho)/dS (1/m), D, M, T (Eq. 4), G (1/m),
-    dD_ds, dG_ds their derivatives along S. printed=True uses the paper's k D.
-    pg, dpg_ds: gravity's share of the damping, P = rho D + pg - i G (1/m; see
-    `coefficients.gravity_damping`; 0 is the paper's Eq. 3), and its S-derivative.
+    kernels.normal_form_u2 with printed=True for the paper's k D; pg, dpg_ds: gravity's
+    share of the damping (1/m) and its S-derivative (0: the paper's Eq. 3).
     """
-    kd = (1.0 if printed else 0.5) * k * D
-    p = rho * D + pg
-    re = 0.25 * G * G + rho * (kd - M) - 0.25 * p * p - 0.5 * (rho * dD_ds + dpg_ds)
-    im = rho * G * (0.5 * D - T) + 0.5 * (dG_ds + pg * G)
-    return re, im
+    return K.normal_form_u2(rho, k, D, M, T, G, dD_ds, dG_ds, K.kd_factor(printed), pg,
+                            dpg_ds)
 
 
 def complex_sqrt(re, im):
-    """Principal square root (v, w) of re + i im, with v >= 0, from real functions."""
-    mod = np.sqrt(re * re + im * im)
-    v = np.sqrt(np.maximum(0.5 * (mod + re), 0.0))
-    # w = im / (2 v) keeps its digits where |im| << re (the usual small Magnus term);
-    # the other form, sqrt((mod - re)/2), is the accurate one where re < 0.
+    """Principal square root (v, w) of re + i im, with v >= 0 (kernels.complex_sqrt)."""
     with np.errstate(divide='ignore', invalid='ignore'):
-        w = np.where(re >= 0.0, np.asarray(im) / np.where(v > 0, 2.0 * v, 1.0),
-                     np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im))
-    w = np.where(v > 0, w, np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im))
+        v, w = K.complex_sqrt(re, im)
     return (v, w) if np.ndim(w) else (v, float(w))
 
 
@@ -81,12 +75,15 @@ def modal_u(re, im, G):
     """
     Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
 
-    Returns (v, w, sign) where sign = +-1 multiplies the principal root.
+    Returns (v, w, sign) where sign = +-1 multiplies the principal root; along a path
+    (the last axis) the sign is that of the summed G, fixed for the path.
     """
-    v, w = complex_sqrt(re, im)
-    sign = np.where(np.sum(np.broadcast_to(G, np.shape(re)), axis=-1, keepdims=True) >= 0,
-                    1.0, -1.0) if np.ndim(re) else (1.0 if np.sum(G) >= 0 else -1.0)
-    return sign * v, sign * w, sign
+    g = np.sum(np.broadcast_to(G, np.shape(re)), axis=-1, keepdims=True) if np.ndim(re) \
+        else np.sum(G)
+    sign = K.branch_sign(g)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        v, w = K.modal_root(re, im, sign)
+    return v, w, (sign if np.ndim(sign) else float(sign))
 
 
 def inverse_sqrt_phase(v, w, sign):
@@ -131,17 +128,14 @@ def _derivative(y, s):
 
 def wkb_delta(F, s, F1=None, F_safe=None):
     """
-    Eq. 28 from samples of F = u^2 (complex) over s: 5F'^2/(16F^3) - F''/(4F^2).
+    Eq. 28 (kernels.eq28_delta) from samples of F = u^2 (complex) over s.
 
-    F1 (= _derivative(F, s)) and F_safe (F with |F| < 1e-300 replaced) may be passed
-    when the caller already has them.
+    F1 (= _derivative(F, s)) may be passed when the caller already has it; F_safe is
+    accepted for compatibility (the kernel floors |F| itself).
     """
     if F1 is None:
         F1 = _derivative(F, s)
-    F2 = _derivative(F1, s)
-    if F_safe is None:
-        F_safe = np.where(np.abs(F) < _TINY, _TINY, F)
-    return 5.0 * F1 * F1 / (16.0 * F_safe ** 3) - F2 / (4.0 * F_safe * F_safe)
+    return K.eq28_delta(F, F1, _derivative(F1, s))
 
 
 def _complex(x, y):
@@ -153,37 +147,13 @@ def _complex(x, y):
 
 
 def local_delta_terms(rho, k, dk_ds, D, M, T, G, printed=False):
-    """
-    Return F = u^2, F' and F'' from the local state (see local_delta); scalars or arrays.
-
-    Plain arithmetic only, so Python floats stay Python floats (the node's hot path).
-    """
-    c = 1.0 if printed else 0.5
-    a = c * k * D - M + 1j * G * (0.5 * D - T)
-    a1 = c * dk_ds * D
-    r1 = -k * rho
-    r2 = (k * k - dk_ds) * rho
-    d2 = D * D
-    F = 0.25 * G * G + rho * a - 0.25 * rho * rho * d2
-    F1 = r1 * a + rho * a1 - 0.5 * rho * r1 * d2
-    F2 = r2 * a + 2.0 * r1 * a1 - 0.5 * (r1 * r1 + rho * r2) * d2
-    return F, F1, F2
+    """Return F = u^2, F' and F'' from the local state (kernels.local_f_terms)."""
+    return K.local_f_terms(rho, k, dk_ds, D, M, T, G, K.kd_factor(printed))
 
 
 def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
-    """
-    Eq. 28 from the local state alone, for measured (noisy) paths.
-
-    F = G^2/4 + rho A - rho^2 D^2/4 with A = c k D - M - i G T + i G D/2 (c = 1/2, or 1 as
-    printed); rho' = -k rho, rho'' = (k^2 - k') rho, A' = c k' D; D, M, T, G treated as
-    locally constant (their slow variation is left out of delta, not out of u):
-        F'  = rho' A + rho A' - rho rho' D^2/2
-        F'' = rho'' A + 2 rho' A' - (rho'^2 + rho rho'') D^2/2
-    then delta = 5 F'^2/(16 F^3) - F''/(4 F^2). Returns complex delta.
-    """
-    F, F1, F2 = local_delta_terms(rho, k, dk_ds, D, M, T, G, printed)
-    F = np.where(np.abs(F) < _TINY, _TINY, F)
-    return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
+    """Eq. 28 from the local state alone, for measured (noisy) paths; complex delta."""
+    return K.eq28_delta(*local_delta_terms(rho, k, dk_ds, D, M, T, G, printed))
 
 
 @dataclass
@@ -231,8 +201,7 @@ def gravity_terms(c):
 
 def mode_log_derivatives(rho, D, G, F, dF_ds, u, pg=0.0):
     """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point (pg: normal_form_u2)."""
-    common = -0.5 * (rho * D + pg) + 0.5j * G - dF_ds / (4.0 * F)
-    return common + 1j * u, common - 1j * u
+    return K.mode_log_derivatives(rho * D + pg, G, F, dF_ds, u)
 
 
 def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
@@ -241,15 +210,12 @@ def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
 
     mode_n, mode_p: the mode values there; r_n, r_p: their log-derivatives.
     """
-    det = r_n - r_p
-    bad = (np.abs(det) < _TINY) | (np.abs(mode_n) < _TINY) | (np.abs(mode_p) < _TINY)
-    if np.ndim(bad) == 0 and bad:
+    if np.ndim(r_n) == 0 and (abs(r_n - r_p) < _TINY or abs(mode_n) < _TINY
+                              or abs(mode_p) < _TINY):
         raise ValueError('the two WKB modes coincide here (u = 0): amplitudes undefined')
-    # Array case (parameter grids): degenerate cases get K = 0, and are flagged by
-    # their non-oscillatory regime.
-    det = np.where(bad, 1.0, det)
-    K0 = np.where(bad, 0.0, (dxi_ds - r_p * xi) / (np.where(bad, 1.0, mode_n) * det))
-    K1 = np.where(bad, 0.0, (r_n * xi - dxi_ds) / (np.where(bad, 1.0, mode_p) * det))
+    # Array case (parameter grids): degenerate cases get K = 0 (kernels.fit_two_modes),
+    # flagged by their non-oscillatory regime.
+    K0, K1 = K.fit_two_modes(xi, dxi_ds, mode_n, mode_p, r_n, r_p)
     return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
 
 
@@ -282,16 +248,12 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         int_v = cumulative_integral(v, s)
         int_w = cumulative_integral(w, s)
     # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
-    mod_f = np.maximum(np.sqrt(re * re + im * im), _TINY)
-    log_base = -0.5 * int_rho_D - 0.25 * np.log(mod_f)
-    log_amp_n = log_base - int_w
-    log_amp_p = log_base + int_w
+    log_amp_n, log_amp_p = K.mode_log_amplitudes(int_rho_D, np.sqrt(re * re + im * im), int_w)
     dF = _derivative(F, s)
-    F_safe = np.where(np.abs(F) < _TINY, _TINY, F)   # shared by delta and the growth rate
     if delta == 'local':
         delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
     else:
-        delta = wkb_delta(F, s, F1=dF, F_safe=F_safe)
+        delta = wkb_delta(F, s, F1=dF)
 
     j = fit_index
 
@@ -330,18 +292,13 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         x_im = e_n * (k0r * in_ + k0i * rn) + e_p * (k1r * ip + k1i * rp)
         xi = _complex(x_re * pc - x_im * ps, x_re * ps + x_im * pc)
 
-    # A non-rolling statically unstable body never oscillates, whatever the sign of
-    # u^2 (its real solutions have at most one zero; test_table1 checks it): the WKB
-    # form's u^2 > 0 there (k D/2 > M) is an artefact, with |delta| >= 0.7.
-    oscillatory = (re > 0.0) & ~((c.G == 0.0) & (c.M > 0.0))
-    # Growth rate of each mode, d ln|xi_mode|/dS, then of the upper bound.
-    common = -0.5 * rho_d - np.real(dF / F_safe) / 4.0
-    growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
-    regime = np.where(growth > 0.0, REGIME_DIVERGENT, REGIME_CONVERGENT)
-    regime = np.where(oscillatory, regime, REGIME_NON_OSCILLATORY).astype(np.int8)
+    oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
+    growth = K.growth_rate(amp_n, amp_p, rho_d, np.real(dF / K.safe_f(F)), w)
+    regime = K.regime(oscillatory, growth).astype(np.int8)
     dabs = np.abs(delta)
+    nutation_rate, precession_rate = K.modal_rates(c.G, v)
     return WKBResult(
-        s=s, u=u, nutation_rate=0.5 * c.G + v, precession_rate=0.5 * c.G - v,
+        s=s, u=u, nutation_rate=nutation_rate, precession_rate=precession_rate,
         nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
         delta=delta, delta_max=np.maximum.accumulate(dabs, axis=-1), oscillatory=oscillatory,
         regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
@@ -350,15 +307,8 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
 
 
 def eq43_amplitude_ratio(rho, k, D, M, G, printed=False):
-    """
-    Eq. 43, E / E_vacuum in the exponential atmosphere, with the k D/2 correction.
-
-    exp(rho D / 2k) / {1 + 4 rho (k D/2 - M) / G^2 - rho^2 D^2 / G^2}^(1/4);
-    valid where the complex spin term G (T - D/2) is negligible and G != 0.
-    """
-    kd = (1.0 if printed else 0.5) * k * D
-    return np.exp(rho * D / (2.0 * k)) / (
-        1.0 + 4.0 * rho * (kd - M) / G ** 2 - (rho * D / G) ** 2) ** 0.25
+    """Eq. 43, E / E_vacuum in the exponential atmosphere (kernels.eq43_amplitude_ratio)."""
+    return K.eq43_amplitude_ratio(rho, k, D, M, G, K.kd_factor(printed))
 
 
 def vacuum_amplitude_ratio(result, c):

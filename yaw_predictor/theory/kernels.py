@@ -104,6 +104,39 @@ def lerp(ys, i, f):
     return y0 + f * (ys[i + 1] - y0)
 
 
+def cell_index(x):
+    """Return floor(x) as an index (x >= 0): an intp array, an int in compiled code."""
+    return np.asarray(x).astype(np.intp)
+
+
+if HAVE_NUMBA:
+    @overload(cell_index)
+    def _cell_index_compiled(x):
+        def impl(x):
+            return int(x)
+        return impl
+
+
+@jitable
+def uniform_cell(x, x0, inv_step, last):
+    """
+    `table_cell` on nodes x0 + j / inv_step, j = 0 .. last + 1, by index arithmetic.
+
+    Held outside the nodes; a NaN x gives cell 0 with f NaN (so NaN values).
+    """
+    q = np.minimum(np.maximum((x - x0) * inv_step, 0.0), last + 1.0)
+    ok = q == q
+    i = np.minimum(cell_index(select(ok, q, 0.0)), last)
+    return i, select(ok, q - i, np.nan)
+
+
+@jitable
+def atmosphere_in_cell(table, i, f):
+    """`atmosphere_at` at cell (i, f) of the table's altitude row (`table_cell`)."""
+    return (np.exp(lerp(table[1], i, f)), lerp(table[2], i, f), lerp(table[3], i, f),
+            lerp(table[4], i, f))
+
+
 @jitable
 def atmosphere_at(h, table):
     """
@@ -113,14 +146,45 @@ def atmosphere_at(h, table):
     atmosphere's own table (atmosphere.py); linear between nodes, held outside them.
     """
     i, f = table_cell(h, table[0])
-    return (np.exp(lerp(table[1], i, f)), lerp(table[2], i, f), lerp(table[3], i, f),
-            lerp(table[4], i, f))
+    return atmosphere_in_cell(table, i, f)
+
+
+def interp(x, xp, fp):
+    """np.interp(x, xp, fp); in compiled code a scalar loop that allocates nothing."""
+    return np.interp(x, xp, fp)
+
+
+if HAVE_NUMBA:
+    @overload(interp)
+    def _interp_compiled(x, xp, fp):
+        # numba's np.interp allocates an array per call, even for a scalar x: per point
+        # that is an allocation (and needs the reference counting the engines turn off).
+        def impl(x, xp, fp):
+            n = xp.shape[0]
+            if n == 1 or x < xp[0]:
+                return fp[0]
+            if x > xp[n - 1]:
+                return fp[n - 1]
+            j = 0
+            while j < n - 1 and xp[j + 1] <= x:
+                j += 1
+            if j == n - 1 or xp[j] == x:
+                return fp[j]
+            # numpy's compiled_base.c arithmetic, NaN fallbacks included.
+            slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+            y = slope * (x - xp[j]) + fp[j]
+            if y != y:
+                y = slope * (x - xp[j + 1]) + fp[j + 1]
+                if y != y and fp[j] == fp[j + 1]:
+                    y = fp[j]
+            return y
+        return impl
 
 
 @jitable
 def mach_table(mach, knots, values, count):
     """Return a coefficient over Mach: linear between its `count` knots, held outside them."""
-    return np.interp(mach, knots[:count], values[:count])
+    return interp(mach, knots[:count], values[:count])
 
 
 # --- Eq. 4 ------------------------------------------------------------------------------
@@ -223,6 +287,12 @@ def density_gradient_rate(slope, curvature, sin_gamma, cos_gamma, dgamma_ds):
 # --- the normal form and the WKB modes (Eq. 23-29, 42) --------------------------------
 
 @jitable
+def damping_re_p(rho, D, pg):
+    """Re P of Eq. 3 (1/m): rho D, plus gravity's share pg (0: the paper's P)."""
+    return rho * D + pg
+
+
+@jitable
 def normal_form_u2(rho, k, D, M, T, G, dD_ds, dG_ds, c, pg, dpg_ds):
     """
     u^2 = Q - P^2/4 - P'/2 of Eq. 3 (corrected Eq. 24/26) as (real, imag), 1/m^2.
@@ -235,6 +305,28 @@ def normal_form_u2(rho, k, D, M, T, G, dD_ds, dG_ds, c, pg, dpg_ds):
     p = rho * D + pg
     re = 0.25 * G * G + rho * (c * k * D - M) - 0.25 * p * p - 0.5 * (rho * dD_ds + dpg_ds)
     im = rho * G * (0.5 * D - T) + 0.5 * (dG_ds + pg * G)
+    return re, im
+
+
+@jitable
+def normal_form_u2_rate(rho, k, D, M, T, G, dD_ds, dM_ds, dT_ds, dG_ds, c, pg, dpg_ds):
+    """
+    dF/dS of F = u^2 (`normal_form_u2`) by the chain rule, as (real, imag), 1/m^3.
+
+    Through rho (rho' = -k rho) and the coefficients' S-derivatives; k' and the second
+    derivatives (D'', pg'') left out, which keeps noisy measured samples undifferenced.
+    With p = rho D + pg and r1 = rho' = -k rho:
+        Re F' = r1 (c k D - M - p D/2 - D'/2) + (c k rho - rho p/2) D' - rho M'
+                + G G'/2 - p pg'/2,
+        Im F' = r1 G (D/2 - T) + rho G (D'/2 - T') + (rho (D/2 - T) + pg/2) G' + G pg'/2.
+    """
+    p = rho * D + pg
+    r1 = -k * rho
+    half_d_t = 0.5 * D - T
+    re = (r1 * (c * k * D - M - 0.5 * p * D - 0.5 * dD_ds) + (rho * c * k - 0.5 * rho * p) * dD_ds
+          - rho * dM_ds + 0.5 * G * dG_ds - 0.5 * p * dpg_ds)
+    im = (r1 * G * half_d_t + rho * G * (0.5 * dD_ds - dT_ds)
+          + (rho * half_d_t + 0.5 * pg) * dG_ds + 0.5 * G * dpg_ds)
     return re, im
 
 
@@ -318,6 +410,42 @@ def mode_log_derivatives(re_p, G, F, dF_ds, u):
 
 
 @jitable
+def fit_two_modes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
+    """
+    Return K0, K1 with K0 xi_n + K1 xi_p = xi and K0 xi_n r_n + K1 xi_p r_p = dxi/dS.
+
+    mode_n, mode_p: the unit modes' values at the point; r_n, r_p their log-derivatives
+    (`mode_log_derivatives`). Where the modes coincide (u = 0) or vanish, K = 0 (the
+    regime there is non-oscillatory).
+    """
+    det = r_n - r_p
+    bad = np.logical_or(np.abs(det) < TINY,
+                        np.logical_or(np.abs(mode_n) < TINY, np.abs(mode_p) < TINY))
+    det1 = select(bad, 1.0 + 0j, det)
+    k0 = select(bad, 0j, (dxi_ds - r_p * xi) / (select(bad, 1.0 + 0j, mode_n) * det1))
+    k1 = select(bad, 0j, (r_n * xi - dxi_ds) / (select(bad, 1.0 + 0j, mode_p) * det1))
+    return k0, k1
+
+
+@jitable
+def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
+    """
+    K0, K1 (complex) with K0 xi_n + K1 xi_p = xi and its S-derivative = dxi_ds at a point.
+
+    mode_n, mode_p: the modes there; r_n, r_p: their log-derivatives
+    (`mode_log_derivatives`). Coincident modes (u = 0: r_n = r_p) or a vanishing mode
+    give K0 = K1 = 0 (the regime rule calls such points non-oscillatory).
+    """
+    det = r_n - r_p
+    bad = np.logical_or(np.abs(det) < TINY,
+                        np.logical_or(np.abs(mode_n) < TINY, np.abs(mode_p) < TINY))
+    det = select(bad, 1.0 + 0j, det)
+    k0 = (dxi_ds - r_p * xi) / (select(bad, 1.0 + 0j, mode_n + 0j) * det)
+    k1 = (r_n * xi - dxi_ds) / (select(bad, 1.0 + 0j, mode_p + 0j) * det)
+    return select(bad, 0j, k0), select(bad, 0j, k1)
+
+
+@jitable
 def mode_log_amplitudes(int_re_p, mod_f, int_w):
     """
     ln|xi_n|, ln|xi_p| of the unit modes: -1/2 Int Re P - 1/4 ln|F| -+ Int w.
@@ -369,6 +497,13 @@ def regime(is_oscillatory, growth):
 def pitch_frequency(rho, M, speed):
     """Return the non-rolling pitch frequency sqrt(-rho M) V (rad/s); 0 where M >= 0 or rho = 0."""
     return np.sqrt(np.maximum(-rho * M, 0.0)) * speed
+
+
+@jitable
+def damping_ratio(rho, D, M):
+    """Return the pitch damping ratio rho D / (2 sqrt(-rho M)); 0 where M >= 0 or rho = 0."""
+    wp = np.sqrt(np.maximum(-rho * M, 0.0))
+    return rho * D / (2.0 * select(wp > 0.0, wp, 1.0)) * select(wp > 0.0, 1.0, 0.0)
 
 
 @jitable
