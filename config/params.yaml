@@ -27,6 +27,15 @@ yaw_predictor_node:
     forecast_worker: thread     # thread | process | inline: where the forecast runs
     derivative_spacing: 50.0    # m of path averaged before differencing
     min_speed: 10.0             # m/s
+    # Plausibility gates: samples outside these are refused, counted, named on /diagnostics.
+    min_altitude: -1000.0       # m
+    max_altitude: 1000000.0     # m
+    max_speed: 12000.0          # m/s
+    max_roll_rate: 1000.0       # rad/s, |p|
+    max_acceleration: 500.0     # m/s^2, |dv/dt| between velocity samples
+    max_roll_acceleration: 500.0  # rad/s^2, |dp/dt| between roll-rate samples
+    gate_slack: 0.5             # s added to dt in those rate limits (noise, stamp jitter)
+    yaw_limit_deg: 0.0          # ERROR when the forecast peak exceeds this; 0 = off
     gravity_damping: false      # add -g sin(gamma)/V^2 to Eq. 3's damping (not in the paper)
     delta_warn: 0.1             # WARN above this max WKB error |delta|
     resonance_band: 0.2         # WARN when |p / omega_pitch - 1| is below this

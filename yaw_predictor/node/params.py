@@ -22,6 +22,7 @@ from .adapters import ADAPTERS, DEFAULT_TYPES
 from ..physics.atmosphere import atmosphere_from_mapping
 from ..physics.errors import InputError
 from ..physics.forecast import SPIN_MODELS
+from ..physics.fusion import Gates
 from ..physics.vehicle import default_vehicle_path, load_vehicle
 
 
@@ -80,6 +81,25 @@ SPECS = (
     Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
+    # Plausibility gates (physics/fusion.py Gates): outliers are refused and counted.
+    Spec('min_altitude', -1000.0, 'Altitude samples below this are refused, m.',
+         (-1.0e5, 1.0e7)),
+    Spec('max_altitude', 1.0e6, 'Altitude samples above this are refused, m.',
+         (-1.0e5, 1.0e8)),
+    Spec('max_speed', 12000.0, 'Velocity samples faster than this are refused, m/s.',
+         (1.0, 1.0e5)),
+    Spec('max_roll_rate', 1000.0, 'Roll-rate samples beyond +- this are refused, rad/s.',
+         (0.0, 1.0e5)),
+    Spec('max_acceleration', 500.0, 'Largest change of the velocity vector per second '
+         'accepted between two velocity samples (also bounds the speed in the altitude '
+         'change allowed: |dh| <= (V + max_acceleration w) w), m/s^2.', (1.0, 1.0e6)),
+    Spec('max_roll_acceleration', 500.0, 'Largest change of the roll rate per second '
+         'accepted between two roll-rate samples, rad/s^2.', (0.01, 1.0e7)),
+    Spec('gate_slack', 0.5, 'Time added to the interval between two samples in the '
+         'rate-of-change limits (w = dt + gate_slack), for sensor noise and the jitter of '
+         'receive-time stamps, s.', (0.0, 60.0)),
+    Spec('yaw_limit_deg', 0.0, 'ERROR on /diagnostics when the forecast peak upper bound '
+         'exceeds this total yaw; 0: no limit, deg.', (0.0, 180.0)),
     Spec('gravity_damping', False, "Add gravity's share of V'/V, -g sin(gamma)/V^2, to the "
          'damping of Eq. 3 (the paper neglects it; against a 6-DOF simulator it is the '
          'largest error above ~30 km). Changing it re-builds the prediction.'),
@@ -102,6 +122,12 @@ DEFAULTS = {s.name: s.default for s in SPECS}
 # Changes of these re-build the predictor over the flown path.
 REBUILD_KEYS = ('vehicle_file', 'atmosphere', 'rho0', 'scale_height', 'speed_of_sound',
                 'derivative_spacing', 'min_speed', 'gravity_damping')
+GATE_KEYS = tuple(Gates._fields)
+
+
+def gates(config):
+    """Return the fusion's Gates of a config mapping."""
+    return Gates(*(float(config[k]) for k in GATE_KEYS))
 
 
 def descriptor(spec):
@@ -163,13 +189,27 @@ def check_record_path(value):
     return None
 
 
-def validate(changes, config):
+def check_cross(config):
+    """Return why the values of a config contradict each other, or None."""
+    if config['min_altitude'] >= config['max_altitude']:
+        return (f'min_altitude {config["min_altitude"]:g} m must be below max_altitude '
+                f'{config["max_altitude"]:g} m')
+    if config['min_speed'] >= config['max_speed']:
+        return (f'min_speed {config["min_speed"]:g} m/s must be below max_speed '
+                f'{config["max_speed"]:g} m/s')
+    return None
+
+
+def validate(changes, config, startup=False):
     """
     Check proposed parameter values against each other and the files they name.
 
     changes: {name: value} of the parameters being set (ours only); config: the
     values in force. Returns (reason, loaded): reason None if accepted; loaded has
-    'vehicle' and/or 'atmosphere' when those were (re)built.
+    'vehicle' and/or 'atmosphere' when those were (re)built. startup: the values are
+    being declared one at a time, so the checks across parameters are left to
+    check_cross once all are, and record_path is not refused (an unusable one is an
+    ERROR on /diagnostics while the node predicts on).
     """
     new = dict(config)
     new.update(changes)
@@ -189,6 +229,10 @@ def validate(changes, config):
         if spec.range is not None and not spec.range[0] <= value <= spec.range[1]:
             return (f'{name}: {value!r} is outside [{spec.range[0]:g}, '
                     f'{spec.range[1]:g}]'), loaded
+    if not startup:
+        reason = check_cross(new)
+        if reason:
+            return reason, loaded
     if 'vehicle_file' in changes:
         try:
             loaded['vehicle'] = load_vehicle(vehicle_path(new['vehicle_file']))
@@ -199,7 +243,7 @@ def validate(changes, config):
             loaded['atmosphere'] = build_atmosphere(new)
         except InputError as e:
             return str(e), loaded
-    if 'record_path' in changes:
+    if 'record_path' in changes and not startup:
         reason = check_record_path(new['record_path'])
         if reason:
             return reason, loaded
