@@ -42,3 +42,19 @@ def test_demo_short(tmp_path):
         topics = {c.topic for c in reader.connections}
     assert {'/altitude', '/velocity', '/roll_rate', '/yaw_measured',
             '/yaw_predictor_node/yaw_bounds', '/diagnostics'} <= topics
+
+
+@pytest.mark.slow
+def test_demo_full_meets_its_thresholds(tmp_path):
+    # The full flight at the default rate: every sample stamped at the source (stamped
+    # types) and the flight started once the node's subscriptions matched, so the
+    # report holds what the issue asks of every run.
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(random.randint(201, 230)), MPLBACKEND='Agg')
+    p = subprocess.run([str(EXE), 'demo', '-o', str(tmp_path)],
+                       capture_output=True, text=True, timeout=400, env=env)
+    assert p.returncode == 0, p.stdout + p.stderr
+    m = json.loads((tmp_path / 'report' / 'metrics.json').read_text())
+    assert m['coverage_trusted'] >= 0.98, m
+    assert abs(m['upper_bound_ratio_median'] - 1.0) <= 0.02, m
+    assert 'replay: coverage' in p.stdout

@@ -6,9 +6,15 @@ Offline replay and live replay (replay --live into the node) give the same bound
 A simulated flight is written to MCAP; its inputs are played with /clock by the same
 player as `yaw-predictor replay --live` into yaw_predictor_node (use_sim_time, in this
 process, real DDS), and the node's ~/yaw_bounds are compared at their stamps with the
-offline prediction of the same recording. Both start from the node's default initial
-disturbance (2 deg on alpha, zero rate): yaw_measured is not played, since the node
-re-fits to it continuously while the offline replay fits once in its window.
+offline prediction. Both start from the node's default initial disturbance (2 deg on
+alpha, zero rate): yaw_measured is not played, since the node re-fits to it
+continuously while the offline replay fits once in its window.
+
+The inputs are stamped types (PointStamped altitude, Imu roll rate), as
+flight_simulator_node publishes them: std_msgs/Float64 inputs are stamped with the
+node's /clock time at receipt, which the player ticks every CLOCK_PERIOD_S of wall time
+(CLOCK_PERIOD_S * rate of recording time), too coarse for this comparison.
+test_clock_is_throttled_and_follows_the_pace checks the /clock itself.
 """
 
 import math
@@ -27,20 +33,26 @@ from yaw_predictor.node.predictor_node import PredictorNode
 from yaw_predictor.physics.atmosphere import us76
 from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.recording.reader import FlightReader
+from yaw_predictor.replay import flight_io
 from yaw_predictor.replay.flight_io import read_flight, write_flight
-from yaw_predictor.replay.live import play
+from yaw_predictor.replay.live import CLOCK_PERIOD_S, Player, recorded_types
 from yaw_predictor.replay.offline import predict_flight
 from yaw_predictor.simulation import simulate, simulation_config_from_mapping, TopicSeries
 
 # Measured (two runs): median 0.12-0.21 %, 99th percentile 0.19-0.30 % of the upper
-# bound. The node fuses the latest altitude and roll rate and stamps unstamped Float64
-# inputs with the /clock time at receipt, the offline replay interpolates them at the
-# velocity stamps; the node integrates by the trapezoid rule sample by sample.
+# bound. The node fuses the latest altitude and roll rate, the offline replay
+# interpolates them at the velocity stamps; the node integrates by the trapezoid rule
+# sample by sample.
 MEDIAN_RTOL = 5e-3
 P99_RTOL = 1e-2
+RATE = 4.0
 
 
-def test_live_replay_matches_offline(tmp_path):
+def stamp(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _fly(tmp_path, types):
     case = case_from_mapping({
         'vehicle': 'sounding_rocket_9in.yaml', 'atmosphere': {'model': 'us76'},
         'trajectory': {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0,
@@ -51,40 +63,62 @@ def test_live_replay_matches_offline(tmp_path):
     cfg = simulation_config_from_mapping({'rates_hz': {'altitude': 20, 'velocity': 50,
                                                        'roll_rate': 100,
                                                        'yaw_measured': 0}})
-    path = write_flight(simulate(case, cfg), tmp_path / 'flight.mcap')
-    series, _ = read_flight(path)
+    return write_flight(simulate(case, cfg), tmp_path / 'flight.mcap', types=types)
 
+
+def _play_into_node(path, types, record_path):
+    """Play the flight into a PredictorNode; return its ~/yaw_bounds messages."""
     ctx = Context()
     rclpy.init(context=ctx)
     try:
-        node = PredictorNode(context=ctx, parameter_overrides=[
-            Parameter('use_sim_time', value=True), Parameter('forecast_rate', value=0.0),
-            Parameter('stale_timeout', value=5.0)])
+        overrides = [Parameter('use_sim_time', value=True),
+                     Parameter('forecast_rate', value=0.0),
+                     Parameter('stale_timeout', value=5.0),
+                     Parameter('record_path', value=str(record_path))]
+        overrides += [Parameter(f'{k}_msg_type', value=v) for k, v in types.items()
+                      if k in ('altitude', 'roll_rate')]
+        node = PredictorNode(context=ctx, parameter_overrides=overrides)
         sink = rclpy.create_node('sink', context=ctx)
         got = []
         sink.create_subscription(Vector3Stamped, '/yaw_predictor_node/yaw_bounds',
                                  got.append, 10000)
-        player = rclpy.create_node('player', context=ctx)
+        player_node = rclpy.create_node('player', context=ctx)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         ex.add_node(sink)
         spinner = threading.Thread(target=ex.spin, daemon=True)
         spinner.start()
         with FlightReader(path) as reader:
-            msgs = [(m.topic, m.type_name, m.data, m.log_time_ns) for m in reader.messages()]
-        time.sleep(1.0)   # discovery
-        play(player, msgs, rate=4.0)
-        time.sleep(1.0)
+            msgs = [(m.topic, m.data, m.log_time_ns) for m in reader.messages()]
+            player = Player(player_node, recorded_types(reader))
+        # Matched both ways: the player's publishers and the node's subscriptions.
+        played = [node._subs[t.lstrip('/')] for t in player.pubs]
+        player.wait_for_subscribers(timeout=30.0, ready=lambda: all(
+            s.get_publisher_count() > 0 for s in played))
+        assert player.play(msgs, rate=RATE) == len(msgs)
+        # Until the node has answered the last velocity sample (or 10 s).
+        last = max(t for topic, _, t in msgs if topic == '/velocity') * 1e-9
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and not (got and stamp(got[-1]) >= last - 1e-6):
+            time.sleep(0.05)
         ex.shutdown()
         node.close()
         # Destroyed, not left to the garbage collector: a participant left alive
         # matches the next test's publishers in this process (same ROS domain).
-        for n in (node, sink, player):
+        for n in (node, sink, player_node):
             n.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+    return got
+
+
+def test_live_replay_matches_offline(tmp_path):
+    types = flight_io.STAMPED_TYPE_OF
+    path = _fly(tmp_path, types)
+    got = _play_into_node(path, types, tmp_path / 'node.mcap')
+    series, _ = read_flight(path)
     assert len(got) > 0.8 * len(series['velocity'].time), len(got)
-    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in got])
+    t = np.array([stamp(m) for m in got])
     # The disturbance is applied at the first fused sample, which the node reaches a
     # little later than the recording starts (its first /clock): start the offline
     # replay at the node's first update, with the samples the node had then.
@@ -104,3 +138,48 @@ def test_live_replay_matches_offline(tmp_path):
     rel = np.abs(upper[sel] / ref - 1.0)
     assert np.median(rel) < MEDIAN_RTOL, np.median(rel)
     assert np.percentile(rel, 99) < P99_RTOL, np.percentile(rel, 99)
+
+
+def test_clock_is_throttled_and_follows_the_pace():
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    # 1 kHz for 0.5 s, nothing for 1 s, 1 kHz for 0.5 s (recording time), played at 2x.
+    t_ns = [1_000_000_000 + k * 1_000_000 for k in range(500)]
+    t_ns += [t_ns[-1] + 1_000_000_000 + k * 1_000_000 for k in range(1, 501)]
+    msgs = [('/roll_rate', flight_io.encode_float64(float(k)), t) for k, t in
+            enumerate(t_ns)]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        sink = rclpy.create_node('clock_sink', context=ctx)
+        clocks, data = [], []
+        sink.create_subscription(Clock, '/clock', lambda m: clocks.append(
+            m.clock.sec * 1_000_000_000 + m.clock.nanosec), 10000)
+        sink.create_subscription(Float64, '/roll_rate', data.append, 10000)
+        player_node = rclpy.create_node('player', context=ctx)
+        player = Player(player_node, {'/roll_rate': 'std_msgs/msg/Float64'})
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(sink)
+        spinner = threading.Thread(target=ex.spin, daemon=True)
+        spinner.start()
+        player.wait_for_subscribers(timeout=30.0)
+        wall0 = time.monotonic()
+        assert player.play(msgs, rate=2.0) == len(msgs)
+        wall = time.monotonic() - wall0
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and (len(data) < len(msgs) or clocks[-1] < t_ns[-1]):
+            time.sleep(0.01)
+        ex.shutdown()
+        for n in (sink, player_node):
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert len(data) == len(msgs)
+    assert abs(wall - 1.0) < 0.1, wall          # 2 s of recording at 2x
+    assert len(clocks) <= wall / CLOCK_PERIOD_S + 2, len(clocks)
+    assert np.all(np.diff(clocks) > 0)
+    assert clocks[0] == t_ns[0] and clocks[-1] == t_ns[-1]
+    # The clock keeps to the pace through the 1 s without messages.
+    gap = [c for c in clocks if t_ns[499] < c < t_ns[500]]
+    assert len(gap) >= 0.5 * (0.5 / CLOCK_PERIOD_S), len(gap)

@@ -4,8 +4,10 @@
 `yaw-predictor demo`: the embedded default end to end, over real DDS.
 
 1. yaw_predictor_node starts as its own process (use_sim_time, recording to MCAP);
-2. flight_simulator_node flies the embedded case and publishes it with /clock, `rate`
-   times faster than real time;
+2. flight_simulator_node flies the embedded case and, once the node answers and its
+   subscriptions have matched, publishes it with /clock, `rate` times faster than real
+   time, altitude and roll rate as stamped types (PointStamped, Imu; the node's
+   `*_msg_type` set to match);
 3. this process shows a live view of the node's outputs and warnings;
 4. the node is stopped (SIGINT: the recording is finalised), the recording is
    replayed offline, and the report is written.
@@ -29,6 +31,8 @@ import yaml
 from .case import default_case_path
 
 DEG = 180.0 / math.pi
+STAMPED_INPUTS = {'altitude': 'geometry_msgs/msg/PointStamped',
+                  'roll_rate': 'sensor_msgs/msg/Imu'}
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
@@ -49,9 +53,8 @@ class LiveView:
     def __init__(self, out=sys.stdout):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import Vector3Stamped
+        from geometry_msgs.msg import PointStamped, Vector3Stamped
         from rclpy.qos import qos_profile_sensor_data
-        from std_msgs.msg import Float64
 
         self.rclpy = rclpy
         rclpy.init()
@@ -67,7 +70,7 @@ class LiveView:
         self.node.create_subscription(Vector3Stamped, '/yaw_predictor_node/modal_frequencies',
                                       self._on_modal, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
-        self.node.create_subscription(Float64, '/altitude', self._on_alt,
+        self.node.create_subscription(PointStamped, '/altitude', self._on_alt,
                                       qos_profile_sensor_data)
 
     def _on_bounds(self, m):
@@ -78,7 +81,7 @@ class LiveView:
         self.modal = m
 
     def _on_alt(self, m):
-        self.altitude = m.data
+        self.altitude = m.point.z
 
     def _on_diag(self, m):
         for st in m.status:
@@ -150,18 +153,23 @@ def run_demo(out_dir='out/demo', rate=5.0, short=False, quiet=False):
         f'representative 9-inch rocket at {rate:g}x real time (ROS_DOMAIN_ID '
         f'{env["ROS_DOMAIN_ID"]})')
     log = open(out / 'nodes.log', 'w', encoding='utf-8')
+    # Stamped inputs (the simulator's default types): every sample keeps its own stamp.
+    types = [f'{k}_msg_type:={v}' for k, v in STAMPED_INPUTS.items()]
     node = subprocess.Popen(
         [str(bindir / 'yaw_predictor_node'), '--ros-args', '-p', 'use_sim_time:=true',
-         '-p', f'record_path:={recording}'], env=env, stdout=log, stderr=subprocess.STDOUT)
+         '-p', f'record_path:={recording}'] + [a for t in types for a in ('-p', t)],
+        env=env, stdout=log, stderr=subprocess.STDOUT)
     view = LiveView(out=sys.stdout if not quiet else open(os.devnull, 'w'))
     sim = None
     status = 0
     t0 = time.monotonic()
     try:
-        view.spin_for(1.5)
+        # The simulator starts the flight once the node answers and its subscriptions
+        # have matched (flight_simulator_node's wait_for_node).
         sim = subprocess.Popen(
             [str(bindir / 'flight_simulator_node'), '--ros-args', '-p',
-             f'case_file:={case_file}', '-p', f'rate:={rate}', '-p', 'start_delay:=1.0'],
+             f'case_file:={case_file}', '-p', f'rate:={rate}']
+            + [a for t in types for a in ('-p', t)],
             env=env, stdout=log, stderr=subprocess.STDOUT)
         next_line = 0.0
         while sim.poll() is None:

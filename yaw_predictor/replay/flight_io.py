@@ -13,6 +13,7 @@ message's log time (std_msgs/Float64 carries no stamp). Series times are in seco
 of the recording's clock (sim time for simulated flights).
 """
 
+from functools import lru_cache
 import struct
 
 import numpy as np
@@ -150,15 +151,73 @@ def encode_vector3_stamped(stamp_ns, frame_id, x, y, z):
     return vector3_stamped_packer(frame_id)(sec, nsec, x, y, z)
 
 
+def encode_point_stamped(stamp_ns, frame_id, x, y, z):
+    """CDR bytes of geometry_msgs/msg/PointStamped (the layout of a Vector3Stamped)."""
+    return encode_vector3_stamped(stamp_ns, frame_id, x, y, z)
+
+
+@lru_cache(maxsize=16)
+def _imu_struct(frame_id):
+    fid = frame_id.encode()
+    n = len(fid) + 1
+    pad = -(12 + n) & 7        # the doubles start 8-aligned in the payload
+    return struct.Struct('<4siII%ds%dx37d' % (n, pad)), fid, n
+
+
+# Imu fields after angular_velocity.x: the other two rates (unknown, 0), their
+# covariance (0: unknown), linear_acceleration (0) with covariance[0] = -1 (not given).
+_IMU_TAIL = (0.0, 0.0) + (0.0,) * 9 + (0.0, 0.0, 0.0, -1.0) + (0.0,) * 8
+
+
+def encode_imu_roll_rate(stamp_ns, frame_id, roll_rate):
+    """
+    CDR bytes of sensor_msgs/msg/Imu carrying only angular_velocity.x = roll_rate.
+
+    No orientation and no linear acceleration: their covariance[0] is -1, as the
+    message definition asks for a field that is not provided.
+    """
+    packer, fid, n = _imu_struct(frame_id)
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return packer.pack(ENCAPSULATION, sec, nsec, n, fid, 0.0, 0.0, 0.0, 1.0,
+                       -1.0, *((0.0,) * 8), roll_rate, *_IMU_TAIL)
+
+
+# The types `simulate` writes (the node's default input types).
 TYPE_OF = {'altitude': 'std_msgs/msg/Float64', 'roll_rate': 'std_msgs/msg/Float64',
            'velocity': 'geometry_msgs/msg/Vector3Stamped',
            'yaw_measured': 'geometry_msgs/msg/Vector3Stamped'}
-FRAME_OF = {'velocity': 'enu', 'yaw_measured': 'aeroballistic'}
+# The types flight_simulator_node publishes by default: every sample carries its stamp.
+STAMPED_TYPE_OF = dict(TYPE_OF, altitude='geometry_msgs/msg/PointStamped',
+                       roll_rate='sensor_msgs/msg/Imu')
+FRAME_OF = {'altitude': 'enu', 'velocity': 'enu', 'roll_rate': 'base_link',
+            'yaw_measured': 'aeroballistic'}
 
 
-def flight_records(flight, start_stamp_s=None):
-    """Yield (log_time_ns, topic key, cdr bytes) of a simulated flight in time order."""
+def _encoder(key, type_name):
+    """Return enc(stamp_ns, values) -> CDR bytes of one sample of `key` as type_name."""
+    frame = FRAME_OF[key]
+    if type_name not in DECODERS[key] or type_name == 'sensor_msgs/msg/NavSatFix' \
+            or type_name == 'geometry_msgs/msg/TwistStamped':
+        raise InputError(f'{key}: cannot write {type_name} (writes '
+                         f'{", ".join(sorted({TYPE_OF[key], STAMPED_TYPE_OF[key]}))})')
+    if type_name == 'std_msgs/msg/Float64':
+        return lambda t, v: encode_float64(v[0])
+    if type_name == 'geometry_msgs/msg/PointStamped':
+        return lambda t, v: encode_point_stamped(t, frame, 0.0, 0.0, v[0])
+    if type_name == 'sensor_msgs/msg/Imu':
+        return lambda t, v: encode_imu_roll_rate(t, frame, v[0])
+    return lambda t, v: encode_vector3_stamped(t, frame, v[0], v[1],
+                                               v[2] if len(v) > 2 else 0.0)
+
+
+def flight_records(flight, start_stamp_s=None, types=None):
+    """
+    Yield (log_time_ns, topic key, cdr bytes) of a simulated flight in time order.
+
+    types: {topic key: type name}, TYPE_OF where not given (STAMPED_TYPE_OF: stamped).
+    """
     t0 = flight.config.start_stamp_s if start_stamp_s is None else start_stamp_s
+    types = dict(TYPE_OF, **(types or {}))
     streams = []
     for key, ser in flight.series.items():
         streams.append((key, np.round((ser.time + t0) * 1e9).astype(np.int64), ser.values))
@@ -168,17 +227,18 @@ def flight_records(flight, start_stamp_s=None):
     values = [st[2].tolist() for st in streams]
     stamps = [st[1].tolist() for st in streams]
     keys = [st[0] for st in streams]
+    encoders = [_encoder(k, types[k]) for k in keys]
     for w, i in zip(which[order].tolist(), index[order].tolist()):
-        key, t, v = keys[w], stamps[w][i], values[w][i]
-        if key in ('altitude', 'roll_rate'):
-            yield t, key, encode_float64(v[0])
-        else:
-            yield t, key, encode_vector3_stamped(t, FRAME_OF[key], v[0], v[1],
-                                                 v[2] if len(v) > 2 else 0.0)
+        t = stamps[w][i]
+        yield t, keys[w], encoders[w](t, values[w][i])
 
 
-def write_flight(flight, path, progress=None):
-    """Write a simulated flight's topics to a new MCAP file; returns the path written."""
+def write_flight(flight, path, progress=None, types=None):
+    """
+    Write a simulated flight's topics to a new MCAP file; returns the path written.
+
+    types: {topic key: type name} as flight_records takes (default TYPE_OF).
+    """
     from rclpy.qos import qos_profile_sensor_data
 
     from ..recording.writer import McapRecorder
@@ -187,10 +247,11 @@ def write_flight(flight, path, progress=None):
     # A large queue: this producer is far faster than any sensor, and must lose nothing.
     # Chunks of 128 KiB: a damaged file loses little more than the chunk it was cut in.
     rec = McapRecorder(path, queue_size=max(total + 16, 1024), chunk_size=128 << 10)
+    types = dict(TYPE_OF, **(types or {}))
     for key in flight.series:
-        rec.register_topic(TOPIC_NAMES[key], TYPE_OF[key], qos=qos_profile_sensor_data)
-    for i, (t, key, data) in enumerate(flight_records(flight)):
-        rec.write(TOPIC_NAMES[key], TYPE_OF[key], data, t, t)
+        rec.register_topic(TOPIC_NAMES[key], types[key], qos=qos_profile_sensor_data)
+    for i, (t, key, data) in enumerate(flight_records(flight, types=types)):
+        rec.write(TOPIC_NAMES[key], types[key], data, t, t)
         if progress is not None and i % 50000 == 0:
             progress(i, total)
     status = rec.close()
