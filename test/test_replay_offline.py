@@ -114,3 +114,67 @@ def test_local_peak_equals_brute_force():
     hi = np.searchsorted(t, t + 0.5 * period, 'right')
     ref = np.array([x[a:b].max() for a, b in zip(lo, hi)])
     np.testing.assert_array_equal(local_peak(t, x, period), ref)
+
+
+def _thinned(flight, keep):
+    """The flight's series with each topic's samples kept where keep(key, t) is True."""
+    out = {}
+    for key, ser in flight.series.items():
+        k = keep(key, ser.time)
+        out[key] = TopicSeries(ser.time[k], ser.values[k])
+    return out
+
+
+def test_lost_samples_do_not_bias_the_fit(case, clean_flight):
+    """
+    Losing most velocity samples and a block of everything in the fit window leaves
+    the fitted amplitudes as they were.
+
+    The modes oscillate at about 1 Hz at the start: interpolated linearly across the
+    gaps between velocity instants (0.3 s here) they come out about 90 % low. Evaluated
+    at the measured yaw instants from the interpolated smooth path they agree to 0.5 %.
+    """
+    full = predict_flight(clean_flight.series, case.vehicle, case.atmosphere)
+    t0 = clean_flight.series['yaw_measured'].time[0]
+    rng = np.random.default_rng(3)
+
+    def keep(key, t):
+        k = np.ones(len(t), bool)
+        if key == 'velocity':
+            k = (np.arange(len(t)) % 30 == 0) | (t < t0 + 0.05)
+        block = (t > t0 + 0.7) & (t < t0 + 1.0)      # 0.3 s of nothing at all
+        return k & ~block & ((rng.random(len(t)) > 0.1) | (t == t0))
+    lossy = _thinned(clean_flight, keep)
+    pred = predict_flight(lossy, case.vehicle, case.atmosphere)
+    for name in ('K0', 'K1'):
+        a, b = complex(*full.fit[name]), complex(*pred.fit[name])
+        assert abs(abs(b) / abs(a) - 1.0) < 5e-3, (name, a, b)
+    ratio = np.interp(pred.time, full.time, full.upper) / pred.upper
+    assert np.all(np.abs(ratio - 1.0) < 5e-3), (ratio.min(), ratio.max())
+    # The gaps are found and named.
+    gaps = pred.fit['gaps']
+    assert set(gaps) == {'altitude', 'velocity', 'roll_rate', 'yaw_measured'}
+    assert 0.3 <= gaps['yaw_measured']['largest_s'] < 0.35
+    assert 'gaps in the fit window' in pred.fit['note']
+    assert 'gaps' not in full.fit or not full.fit['gaps']
+    m = flight_metrics(lossy, pred)
+    assert m['coverage_trusted'] >= 0.99, m['coverage_trusted']
+
+
+def test_metrics_count_received_expected_and_gaps(case):
+    cfg = simulation_config_from_mapping({'dropout': {'roll_rate': 0.5}, 'seed': 4})
+    flight = simulate(case, cfg)
+    ser = dict(flight.series)
+    v = ser['velocity']
+    cut = (v.time > 10.0) & (v.time < 10.5)                # 0.5 s lost
+    ser['velocity'] = TopicSeries(v.time[~cut], v.values[~cut])
+    pred = predict_flight(ser, case.vehicle, case.atmosphere)
+    topics = flight_metrics(ser, pred)['topics']
+    duration = flight.duration_s
+    for key, rate in cfg.rates_hz.items():
+        st = topics[key]
+        assert st['received'] == len(ser[key].time)
+        assert abs(st['expected'] - duration * rate) <= 2, (key, st)
+    assert abs(topics['roll_rate']['received'] / topics['roll_rate']['expected'] - 0.5) < 0.01
+    assert abs(topics['velocity']['largest_gap_s'] - 0.51) < 0.011
+    assert topics['altitude']['largest_gap_s'] == pytest.approx(1 / 20, rel=1e-6)

@@ -219,6 +219,9 @@ def run_demo(out_dir='out/demo', rate=5.0, short=False, quiet=False):
         f'{fmt(m.get("coverage_trusted"))}), upper/peak median '
         f'{fmt(m.get("upper_bound_ratio_median"))}, critical altitude '
         f'{"none" if crit is None else f"{crit / 1000:.1f} km"}')
+    say('inputs the node received: ' + ', '.join(
+        f'{k} {st["received"]}/{st["expected"]} (gap {st["largest_gap_s"] or 0:.3f} s)'
+        for k, st in m.get('topics', {}).items()))
     say(f'total {time.monotonic() - t0:.1f} s wall')
     say(f'recording: {recording}\nreport:    {res.report_path}')
     return 0, res.report_path, recording

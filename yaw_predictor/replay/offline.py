@@ -8,20 +8,23 @@ as the MCAP reader returns: altitude (m), velocity (ENU m/s), roll_rate (rad/s),
 optional yaw_measured (beta, alpha rad).
 
 The flown path is rebuilt at the velocity samples (each gives speed and flight-path
-angle): altitude and roll rate are interpolated linearly to those instants (the node
-uses the latest sample; both agree to the sampling error), S is the trapezoid integral
-of speed. Along that path the WKB integrals are exactly those of the batch theory
-(wkb.evaluate), so the whole flight costs a few array passes: the same physics as the
-streaming node, without its per-sample Python overhead.
+angle) and at the yaw_measured instants of the fit window: altitude, roll rate, speed
+and flight-path angle, all smooth, are interpolated linearly to those instants (the
+node uses the latest sample; both agree to the sampling error), S is the trapezoid
+integral of speed. Along that path the WKB integrals are exactly those of the batch
+theory (wkb.evaluate), so the whole flight costs a few array passes: the same physics
+as the streaming node, without its per-sample Python overhead.
 
 Mode amplitudes: fitted by linear least squares of xi_measured ~ K0 xi_n + K1 xi_p over
 the first `fit_window` seconds after yaw_measured appears, then frozen, so the rest is
-a true prediction; without yaw_measured, the configured initial disturbance at the
-first sample. Invalid samples (NaN, inf, non-positive speed, time going backwards) are
-dropped and counted.
+a true prediction; the oscillating modes are evaluated at the measured instants
+themselves, so lost samples (gaps) leave the fit unbiased; gaps inside the window are
+reported in `fit['gaps']` and `fit['note']`. Without yaw_measured, the configured
+initial disturbance at the first sample. Invalid samples (NaN, inf, non-positive
+speed, time going backwards) are dropped and counted.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import math
 
 import numpy as np
@@ -68,6 +71,68 @@ def _clean(topic, t, vals, rejected):
     return t, vals
 
 
+def nominal_period(t):
+    """
+    Return a topic's sample period estimated from its stamps (s), or None.
+
+    The median of the intervals no longer than 1.5 times their 10th percentile: the
+    sensor's own spacing, unaffected by lost samples (longer intervals).
+    """
+    d = np.diff(np.asarray(t, dtype=float))
+    d = d[d > 0]
+    if len(d) == 0:
+        return None
+    short = d[d <= 1.5 * np.percentile(d, 10)]
+    return float(np.median(short))
+
+
+def topic_statistics(t):
+    """Return {'received', 'expected', 'largest_gap_s', 'period_s'} of sample times t."""
+    t = np.asarray(t, dtype=float)
+    t = t[np.isfinite(t)]
+    out = {'received': int(len(t)), 'expected': int(len(t)), 'largest_gap_s': None,
+           'period_s': None}
+    period = nominal_period(t) if len(t) > 1 else None
+    if period is None:
+        return out
+    span = float(t.max() - t.min())
+    out.update(expected=int(round(span / period)) + 1,
+               largest_gap_s=float(np.max(np.diff(np.sort(t)))), period_s=period)
+    return out
+
+
+GAP_FACTOR = 1.5   # an interval this many periods long has lost a sample at least
+
+
+def _window_gaps(times, lo, hi):
+    """Return {topic: {'count', 'largest_s', 'missing'}} of gaps inside [lo, hi]."""
+    out = {}
+    for key, t in times.items():
+        period = nominal_period(t)
+        if period is None:
+            continue
+        inside = t[(t >= lo) & (t <= hi)]
+        # The interval into the window counts too (the window may start in a gap).
+        edges = np.concatenate([t[t < lo][-1:], inside, t[t > hi][:1]])
+        d = np.diff(edges)
+        big = d > GAP_FACTOR * period
+        if big.any():
+            out[key] = {'count': int(np.count_nonzero(big)), 'largest_s': float(d.max()),
+                        'missing': int(np.sum(np.round(d[big] / period) - 1))}
+    return out
+
+
+def _take(obj, index, n):
+    """A copy of a dataclass with every array over the n path points taken at index."""
+    values = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
+            v = v[index]
+        values[f.name] = v
+    return type(obj)(**values)
+
+
 def unit_modes(c, r):
     """Unit-amplitude WKB modes xi_n, xi_p along the path, normalised as wkb.evaluate."""
     v, w = r.u.real, r.u.imag
@@ -108,42 +173,64 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     t, vel = tv[sel], vel[sel]
     if len(t) < 3:
         raise InputError('flight: fewer than three velocity samples after all inputs start')
-    speed = np.linalg.norm(vel, axis=1)
-    gamma = np.arcsin(np.clip(vel[:, 2] / speed, -1.0, 1.0))
-    alt = np.interp(t, th, h[:, 0])
-    roll = np.interp(t, tp, p[:, 0])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
-    c = coefficients_from_state(vehicle, atmosphere, s, t, alt, speed, gamma, roll,
-                                smooth_derivatives=True, with_gravity=gravity_damping)
+    speed_v = np.linalg.norm(vel, axis=1)
+    gamma_v = np.arcsin(np.clip(vel[:, 2] / speed_v, -1.0, 1.0))
 
-    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
     ym = series.get('yaw_measured')
     if ym is not None and len(ym.time) > 0:
         ty, y = _clean('yaw_measured', ym.time, ym.values, rejected)
     else:
         ty = np.empty(0)
-    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
-                     delta='local')
+    fit_t = np.empty(0)
     if len(ty) >= 4:
-        xn, xp = unit_modes(c, r)
         start = max(ty[0], t[0])
-        win = (ty >= start) & (ty <= start + fit_window)
+        win = (ty >= start) & (ty <= start + fit_window) & (ty <= t[-1])
         if np.count_nonzero(win) < 4:
             raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
                              f'{fit_window:g} s fit window')
+        fit_t = ty[win]
+    # The path at the update instants and at the measured yaw instants of the fit:
+    # the modes oscillate, so they are evaluated where yaw was measured, from the
+    # smooth path quantities (speed, flight-path angle, altitude, spin) interpolated
+    # there, never interpolated themselves.
+    grid = np.union1d(t, fit_t)
+    at_update = np.searchsorted(grid, t)
+    speed = np.interp(grid, t, speed_v)
+    gamma = np.interp(grid, t, gamma_v)
+    alt = np.interp(grid, th, h[:, 0])
+    roll = np.interp(grid, tp, p[:, 0])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+    c = coefficients_from_state(vehicle, atmosphere, s, grid, alt, speed, gamma, roll,
+                                smooth_derivatives=True, with_gravity=gravity_damping)
+
+    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
+                     delta='local')
+    if len(fit_t):
+        xn, xp = unit_modes(c, r)
+        at_fit = np.searchsorted(grid, fit_t)
         xm = y[win, 0] + 1j * y[win, 1]
-        a = np.stack([np.interp(ty[win], t, xn.real) + 1j * np.interp(ty[win], t, xn.imag),
-                      np.interp(ty[win], t, xp.real) + 1j * np.interp(ty[win], t, xp.imag)],
-                     axis=1)
+        a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
         (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
+        xn, xp = xn[at_update], xp[at_update]
         amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
         fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
                'window_start_s': float(start), 'window_end_s': float(start + fit_window),
-               'samples': int(np.count_nonzero(win)), 'K0': [k0.real, k0.imag],
+               'samples': int(len(fit_t)), 'K0': [k0.real, k0.imag],
                'K1': [k1.real, k1.imag],
                'residual_rms_rad': float(np.sqrt(np.mean(np.abs(xm - a @ [k0, k1]) ** 2)))}
+        fit['gaps'] = _window_gaps({'yaw_measured': ty, 'velocity': tv, 'altitude': th,
+                                    'roll_rate': tp}, start, start + fit_window)
+        if fit['gaps']:
+            fit['note'] = ('gaps in the fit window: ' + '; '.join(
+                f'{k} {g["largest_s"]:.3g} s (about {g["missing"]} samples missing)'
+                for k, g in fit['gaps'].items()) + '. The modes are evaluated at the '
+                'measured instants, so the fit is not biased by them; it has fewer '
+                'samples.')
     else:
-        amp_n, amp_p = r.nutation_amp, r.precession_amp
+        amp_n, amp_p = r.nutation_amp[at_update], r.precession_amp[at_update]
+    c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))
+    s, alt, speed = s[at_update], alt[at_update], speed[at_update]
     upper = amp_n + amp_p
     lower = np.abs(amp_n - amp_p)
     peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
@@ -192,7 +279,10 @@ def flight_metrics(series, pred):
     out = {'samples': 0, 'coverage': None, 'upper_bound_ratio_median': None,
            'critical_altitude_m': pred.critical_altitude_m,
            'fit_window_s': pred.fit.get('window_s', 0.0),
-           'rejected_samples': pred.rejected, 'fit': pred.fit}
+           'rejected_samples': pred.rejected, 'fit': pred.fit,
+           # Per topic: samples received, expected from the span of the stamps and the
+           # period they show (nominal_period), and the longest interval between two.
+           'topics': {k: topic_statistics(ser.time) for k, ser in series.items()}}
     ym = series.get('yaw_measured')
     if ym is None or len(ym.time) == 0:
         out['note'] = 'no yaw_measured: nothing to compare with'

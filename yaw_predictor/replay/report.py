@@ -160,6 +160,16 @@ def write_report(out_dir, series, pred, metrics, source='', notes=()):
         f'| rejected input samples | {metrics.get("rejected_samples")} |',
         f'| damping term of Eq. 3 | {damping} |',
         '',
+        '## Input samples', '',
+        'Expected: the span of the stamps over the period they show; a gap is the '
+        'longest interval between two samples.', '',
+        '| topic | received | expected | largest gap |', '|---|---|---|---|',
+        *(f'| {k} | {st["received"]} | {st["expected"]} | '
+          f'{_fmt(st["largest_gap_s"])} s |'
+          for k, st in metrics.get('topics', {}).items()),
+        *(['', f'> Fit: {metrics["fit"]["note"]}']
+          if metrics.get('fit', {}).get('note') else []),
+        '',
         '## Measured total yaw and the predicted bounds', '', '![bounds](bounds.png)', '',
         '## Modal frequencies', '', '![frequencies](frequencies.png)', '',
         '## Density and critical density', '', '![density](density.png)', '',
