@@ -3,24 +3,26 @@
 """
 Forecast of the rest of the coast from the current state, and the bounds along it.
 
-`propagate` flies the point-mass coast of `trajectory.BallisticCoast` (drag with the
-vehicle's CD over Mach, inverse-square gravity over a spherical non-rotating earth,
-S as the independent variable) from a state, with a fixed-step classical RK4 in
-scalar Python: BallisticCoast's solve_ivp (DOP853, rtol 1e-10) took about 70 ms
-for the default coast here, far too slow to refresh at 10 Hz. Steps are chosen
-so that the altitude changes by about `dh` per step (S-steps dh / |sin gamma|,
-capped at `ds_max`), ~100-300 points to apogee; the events (apogee, ceiling,
-ground, minimum speed) are located by secant iterations on a re-taken last step.
-test/test_streaming.py checks it against BallisticCoast.
+`propagate` flies the point-mass coast of `trajectory.BallisticCoast` (kernels.coast_rhs:
+drag with the vehicle's CD over Mach, inverse-square gravity over a spherical
+non-rotating earth, S as the independent variable) from a state, with a fixed-step
+classical RK4: BallisticCoast's solve_ivp is far too slow to refresh at 10 Hz. Steps
+are chosen so that the altitude changes by about `dh` per step (S-steps
+dh / |sin gamma|, capped at `ds_max`), ~100-300 points to apogee; the events (apogee,
+ceiling, ground, minimum speed) are located by secant iterations on a re-taken last
+step. test/test_streaming.py checks it against BallisticCoast.
 
 `forecast` evaluates the WKB bounds along the propagated path continuing the
 current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each
 unit mode along the path -- what wkb.evaluate from xi = m_n + m_p,
-dxi/dS = m_n r_n + m_p r_p gives, without re-fitting the arms, and in short pieces
-between which a worker thread can hand the GIL over (wkb.evaluate is one ~0.7 ms
-block; the test compares the result with predict()). It also finds the first
-crossing of the critical density ahead (in ln rho - ln rho_cr, which is nearly
-linear in S, so the crossing is located much better than by interpolating rho).
+dxi/dS = m_n r_n + m_p r_p gives, without re-fitting the arms (the test compares the
+result with predict()). It also finds the first crossing of the critical density
+ahead (in ln rho - ln rho_cr, which is nearly linear in S, so the crossing is located
+much better than by interpolating rho).
+
+Every formula is a call of theory/kernels.py. The propagation and the bounds are each
+one numba-compiled function (nogil: a worker thread leaves the interpreter to the
+node while they run); without numba the same source runs as Python.
 """
 
 import bisect
@@ -30,39 +32,29 @@ from typing import Optional
 
 import numpy as np
 
-from . import critical, wkb
-from .coefficients import gravity_damping
-from .quadrature import cumulative_integral
-from .streaming import physical_root_scalar, scalar_atmosphere, ScalarVehicle
-from .trajectory import EARTH_RADIUS, G0, MIN_SPEED
+from . import critical
+from .quadrature import cumulative_integral_1d, gradient_1d
+from .vehicle import AERO_KEYS
+from ..theory import kernels as K
 
+if K.HAVE_NUMBA:
+    from numba import njit
+    _compiled = njit(cache=True, nogil=True, error_model='numpy')
+else:
+    def _compiled(fn):
+        """Return the function itself (no compiler)."""
+        return fn
+
+# The models the node offers (forecast_spin): they need nothing beyond the state.
 SPIN_MODELS = ('constant_p_over_v', 'constant_p')
+# Every model of the case schema; 'decaying' also needs roll_decay_time (s).
+ALL_SPIN_MODELS = K.SPIN_MODELS
 # The regime just past a critical crossing is decided by a growth rate that is zero
 # at the crossing itself: report the one a little further on.
 REGIME_BEYOND_M = 3000.0
-PAUSE_EVERY = 8   # RK4 steps between calls of `pause` (~0.1 ms of work here)
-_TINY = 1e-300
-
-
-class _ScalarTable:
-    """A coefficient over Mach as a scalar function (linear, held outside the table)."""
-
-    def __init__(self, coefficient):
-        if coefficient.is_constant:
-            self._x, self._y = [0.0], [float(coefficient.value[0])]
-        else:
-            self._x = [float(x) for x in coefficient.mach]
-            self._y = [float(y) for y in coefficient.value]
-
-    def __call__(self, x):
-        xs, ys = self._x, self._y
-        i = bisect.bisect_right(xs, x)
-        if i == 0:
-            return ys[0]
-        if i == len(xs):
-            return ys[-1]
-        f = (x - xs[i - 1]) / (xs[i] - xs[i - 1])
-        return ys[i - 1] + f * (ys[i] - ys[i - 1])
+END_REASONS = ('apogee', 'until_altitude', 'ground', 'min_speed', 'max_points')
+_APOGEE, _UNTIL, _GROUND, _MIN_SPEED, _MAX_POINTS = range(len(END_REASONS))
+_CD = AERO_KEYS.index('CD')
 
 
 @dataclass
@@ -78,98 +70,210 @@ class PropagatedPath:
     end_reason: str
 
 
+@K.jitable
+def _rhs(h, v, gam, table, knots, values, counts, drag):
+    """kernels.coast_rhs with the density, sound speed and CD looked up at (h, v)."""
+    rho, _, _, a = K.atmosphere_at(h, table)
+    cd = K.mach_table(v / a, knots[_CD], values[_CD], counts[_CD])
+    return K.coast_rhs(h, v, gam, rho, cd, drag)
+
+
+@K.jitable
+def _rk4(t, h, v, gam, ds, table, knots, values, counts, drag):
+    """One classical RK4 step of length ds in S from (t, h, V, gamma)."""
+    a0, a1, a2, a3 = _rhs(h, v, gam, table, knots, values, counts, drag)
+    hs = 0.5 * ds
+    b0, b1, b2, b3 = _rhs(h + hs * a1, v + hs * a2, gam + hs * a3, table, knots, values,
+                          counts, drag)
+    c0, c1, c2, c3 = _rhs(h + hs * b1, v + hs * b2, gam + hs * b3, table, knots, values,
+                          counts, drag)
+    d0, d1, d2, d3 = _rhs(h + ds * c1, v + ds * c2, gam + ds * c3, table, knots, values,
+                          counts, drag)
+    c = ds / 6.0
+    return (t + c * (a0 + 2.0 * (b0 + c0) + d0), h + c * (a1 + 2.0 * (b1 + c1) + d1),
+            v + c * (a2 + 2.0 * (b2 + c2) + d2), gam + c * (a3 + 2.0 * (b3 + c3) + d3))
+
+
+@K.jitable
+def _event(code, h, v, gam, until):
+    """Return the event function of an end reason: the coast ends where it falls to 0."""
+    if code == _APOGEE:
+        return gam
+    if code == _UNTIL:
+        return until - h
+    if code == _GROUND:
+        return h
+    return v - K.MIN_SPEED
+
+
+@_compiled
+def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots, values,
+               counts, drag):
+    """Return (n, reason, s, t, h, V, gamma): the first n entries are the path."""
+    s_out = np.empty(max_points + 2)
+    y_out = np.empty((max_points + 2, 4))
+    climbing = gam0 > 0.0
+    first, second = (_APOGEE, _UNTIL) if climbing else (_GROUND, _MIN_SPEED)
+    t, h, v, gam, s = t0, h0, v0, gam0, s0
+    s_out[0] = s
+    y_out[0, 0], y_out[0, 1], y_out[0, 2], y_out[0, 3] = t, h, v, gam
+    n = 1
+    if climbing and h0 >= until:
+        return n, _UNTIL, s_out, y_out
+    for _ in range(max_points):
+        ds = min(ds_max, dh / max(abs(np.sin(gam)), 0.05))
+        t1, h1, v1, g1 = _rk4(t, h, v, gam, ds, table, knots, values, counts, drag)
+        hit = -1
+        for code in (first, second, _MIN_SPEED):
+            if hit < 0 and _event(code, h1, v1, g1, until) <= 0.0:
+                hit = code
+        if hit >= 0:
+            # Secant on the event function over a re-taken step from (t, h, v, gam).
+            lo, f_lo = 0.0, _event(hit, h, v, gam, until)
+            hi, f_hi = ds, _event(hit, h1, v1, g1, until)
+            d = hi
+            for _ in range(4):
+                d = hi - (hi - lo) * f_hi / (f_hi - f_lo) if f_hi != f_lo else hi
+                d = min(max(d, lo + 1e-9 * ds), hi)
+                t1, h1, v1, g1 = _rk4(t, h, v, gam, d, table, knots, values, counts, drag)
+                f_d = _event(hit, h1, v1, g1, until)
+                if abs(f_d) < 1e-9 * max(1.0, abs(f_lo)):
+                    break
+                if f_d > 0.0:
+                    lo, f_lo = d, f_d
+                else:
+                    hi, f_hi = d, f_d
+            s_out[n] = s + d
+            y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t1, h1, v1, g1
+            return n + 1, hit, s_out, y_out
+        s += ds
+        t, h, v, gam = t1, h1, v1, g1
+        s_out[n] = s
+        y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t, h, v, gam
+        n += 1
+    return n, _MAX_POINTS, s_out, y_out
+
+
+def _spin_code(spin, roll_decay_time):
+    """Return (kernels spin code, decay time) or raise ValueError naming the model."""
+    if spin not in ALL_SPIN_MODELS:
+        raise ValueError(f'spin: {spin!r} is not one of {", ".join(ALL_SPIN_MODELS)}')
+    if spin != 'decaying':
+        return K.SPIN_MODELS.index(spin), 1.0
+    if roll_decay_time is None or not math.isfinite(roll_decay_time) \
+            or not roll_decay_time > 0:
+        raise ValueError("spin 'decaying': roll_decay_time must be a positive time in s, "
+                         f'got {roll_decay_time!r}')
+    return K.SPIN_DECAYING, float(roll_decay_time)
+
+
+def _tables(vehicle, atmosphere):
+    """Return (atmosphere table, mass_props, knots, values, counts, A / 2m) for kernels."""
+    table = getattr(atmosphere, 'table', None)
+    if table is None:
+        raise ValueError(f'atmosphere: {type(atmosphere).__name__} has no kernels table '
+                         '(an atmosphere of physics/atmosphere.py is needed)')
+    mass_props, (knots, values, counts) = vehicle.pack()
+    return (np.ascontiguousarray(table, dtype=float), mass_props, knots, values, counts,
+            float(vehicle.reference_area / (2.0 * vehicle.mass)))
+
+
 def propagate(vehicle, atmosphere, t0, s0, altitude0, speed0, gamma0, roll_rate0,
               spin='constant_p_over_v', until_altitude=120000.0, dh=1000.0, ds_max=5000.0,
-              max_points=2000, pause=None):
+              max_points=2000, pause=None, roll_decay_time=None):
     """
     Fly the coast from (t0, s0, altitude0, speed0, gamma0) to its end; PropagatedPath.
 
     End: apogee (gamma = 0, when climbing), `until_altitude` (climbing), the ground
     (h = 0, when descending), the speed MIN_SPEED, or `max_points` steps ('max_points').
-    The roll rate follows `spin`: p/V held ('constant_p_over_v') or p held.
-    pause: called every PAUSE_EVERY steps (a worker thread gives the GIL away there).
+    The roll rate follows `spin` (kernels.roll_rate): p/V held ('constant_p_over_v'), p
+    held ('constant_p'), or p decaying as exp(-(t - t0) / roll_decay_time) ('decaying').
+    pause: accepted for compatibility; the compiled propagation does not hold the GIL.
     """
-    if spin not in SPIN_MODELS:
-        raise ValueError(f'spin: {spin!r} is not one of {", ".join(SPIN_MODELS)}')
+    code, decay = _spin_code(spin, roll_decay_time)
     if not speed0 > 0:
         raise ValueError('speed0 must be positive')
-    atm = scalar_atmosphere(atmosphere)
-    cd = _ScalarTable(vehicle.aero['CD'])
-    drag = vehicle.reference_area / (2.0 * vehicle.mass)
-    at = atm.density_sound
-    sin, cos = math.sin, math.cos
+    return _path(vehicle, atmosphere, _tables(vehicle, atmosphere), code, decay, t0, s0,
+                 altitude0, speed0, gamma0, roll_rate0, until_altitude, dh, ds_max,
+                 max_points)
 
-    def rhs(h, v, gam):
-        rho, a = at(h)
-        r = EARTH_RADIUS + h
-        q = EARTH_RADIUS / r
-        g = G0 * q * q
-        sg = sin(gam)
-        return (1.0 / v, sg, -rho * v * drag * cd(v / a) - g * sg / v,
-                -(g / (v * v) - 1.0 / r) * cos(gam))
 
-    def step(y, ds):
-        t, h, v, gam = y
-        a0, a1, a2, a3 = rhs(h, v, gam)
-        hs = 0.5 * ds
-        b0, b1, b2, b3 = rhs(h + hs * a1, v + hs * a2, gam + hs * a3)
-        c0, c1, c2, c3 = rhs(h + hs * b1, v + hs * b2, gam + hs * b3)
-        d0, d1, d2, d3 = rhs(h + ds * c1, v + ds * c2, gam + ds * c3)
-        c = ds / 6.0
-        return (t + c * (a0 + 2.0 * (b0 + c0) + d0), h + c * (a1 + 2.0 * (b1 + c1) + d1),
-                v + c * (a2 + 2.0 * (b2 + c2) + d2), gam + c * (a3 + 2.0 * (b3 + c3) + d3))
+def _path(vehicle, atmosphere, tables, code, decay, t0, s0, altitude0, speed0, gamma0,
+          roll_rate0, until_altitude, dh, ds_max, max_points):
+    table, _, knots, values, counts, drag = tables
+    n, reason, s, y = _propagate(float(t0), float(s0), float(altitude0), float(speed0),
+                                 float(gamma0), float(until_altitude), float(dh),
+                                 float(ds_max), int(max_points), table, knots, values,
+                                 counts, drag)
+    y = y[:n]
+    t, v = y[:, 0].copy(), y[:, 2].copy()
+    p = K.roll_rate(code, float(roll_rate0), v, float(speed0), t - float(t0), decay)
+    return PropagatedPath(s=s[:n].copy(), time=t, altitude=y[:, 1].copy(), speed=v,
+                          gamma=y[:, 3].copy(), roll_rate=p * np.ones_like(v),
+                          end_reason=END_REASONS[reason])
 
-    climbing = gamma0 > 0.0
-    events = []
-    if climbing:
-        events.append(('apogee', lambda y: y[3]))
-        events.append(('until_altitude', lambda y: until_altitude - y[1]))
-    else:
-        events.append(('ground', lambda y: y[1]))
-    events.append(('min_speed', lambda y: y[2] - MIN_SPEED))
 
-    y = (float(t0), float(altitude0), float(speed0), float(gamma0))
-    s = float(s0)
-    out_s, out_y = [s], [y]
-    reason = 'max_points'
-    if climbing and altitude0 >= until_altitude:
-        reason = 'until_altitude'
-    else:
-        for n in range(max_points):
-            if pause is not None and n % PAUSE_EVERY == PAUSE_EVERY - 1:
-                pause()
-            ds = min(ds_max, dh / max(abs(sin(y[3])), 0.05))
-            y1 = step(y, ds)
-            hit = [(name, f) for name, f in events if f(y1) <= 0.0]
-            if hit:
-                name, f = hit[0]
-                # Secant on the event function over a re-taken step from y.
-                lo, f_lo, hi, f_hi = 0.0, f(y), ds, f(y1)
-                y_hit = y1
-                for _ in range(4):
-                    d = hi - (hi - lo) * f_hi / (f_hi - f_lo) if f_hi != f_lo else hi
-                    d = min(max(d, lo + 1e-9 * ds), hi)
-                    y_hit = step(y, d)
-                    f_d = f(y_hit)
-                    if abs(f_d) < 1e-9 * max(1.0, abs(f_lo)):
-                        break
-                    if f_d > 0.0:
-                        lo, f_lo = d, f_d
-                    else:
-                        hi, f_hi = d, f_d
-                out_s.append(s + d)
-                out_y.append(y_hit)
-                reason = name
-                break
-            s += ds
-            y = y1
-            out_s.append(s)
-            out_y.append(y)
-    arr = np.array(out_y)
-    v = arr[:, 2]
-    p = roll_rate0 * (v / speed0 if spin == 'constant_p_over_v' else np.ones_like(v))
-    return PropagatedPath(s=np.array(out_s), time=arr[:, 0], altitude=arr[:, 1], speed=v,
-                          gamma=arr[:, 3], roll_rate=p, end_reason=reason)
+@_compiled
+def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, c,
+            gravity, abs_n, abs_p, sign):
+    """
+    Continue the two mode arms along a path: (lower, upper, regime codes, rho, rho_cr).
+
+    |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring,
+    kernels.mode_log_amplitudes) relative to the first point; pg, gravity's share of
+    the damping, only if `gravity`; the regime from the growth of the upper bound
+    (kernels.growth_rate, kernels.regime). sign: that of Re u on the nutation branch,
+    0 for the sign of G at the first point. rho_cr: the physical critical density,
+    for air up to the densest of rho_max and the path's.
+    """
+    n = s.shape[0]
+    aero = (knots, values, counts)
+    rho, k, D, M, T, G, pg = (np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                              np.empty(n), np.empty(n), np.zeros(n))
+    rho_top = rho_max
+    for j in range(n):
+        rho[j], slope, _, a = K.atmosphere_at(h[j], table)
+        sg = np.sin(gam[j])
+        k[j] = K.density_gradient(slope, sg)
+        cna, cd, cma, cmq, cmp = K.aero_at(v[j] / a, aero)
+        D[j], M[j], T[j] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+        G[j] = K.eq4_g(p[j], v[j], mass_props)
+        if gravity:
+            pg[j] = K.gravity_damping(h[j], v[j], sg)
+        rho_top = max(rho_top, rho[j])
+    rho_cr = np.empty(n)
+    for j in range(n):
+        rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c,
+                                                pg[j])
+    lower, upper = np.empty(n), np.empty(n)
+    regime = np.zeros(n, dtype=np.int64)
+    if n < 3:
+        lower[:] = abs(abs_n - abs_p)
+        upper[:] = abs_n + abs_p
+        return lower, upper, regime, rho, rho_cr
+    if sign == 0.0:
+        sign = K.branch_sign(G[0])
+    dD, dG, dpg = gradient_1d(D, s), gradient_1d(G, s), gradient_1d(pg, s)
+    F = np.empty(n, dtype=np.complex128)
+    re_p, w, mod_f = np.empty(n), np.empty(n), np.empty(n)
+    for j in range(n):
+        re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
+                                  pg[j], dpg[j])
+        F[j] = re + 1j * im
+        mod_f[j] = np.sqrt(re * re + im * im)
+        _, w[j] = K.modal_root(re, im, sign)
+        re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
+    int_re_p, int_w = cumulative_integral_1d(re_p, s), cumulative_integral_1d(w, s)
+    dF = gradient_1d(F, s)
+    ln0, _ = K.mode_log_amplitudes(0.0, mod_f[0], 0.0)
+    for j in range(n):
+        ln_n, ln_p = K.mode_log_amplitudes(int_re_p[j], mod_f[j], int_w[j])
+        amp_n = K.scaled_amplitude(abs_n, ln_n - ln0)
+        amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
+        lower[j], upper[j] = abs(amp_n - amp_p), amp_n + amp_p
+        growth = K.growth_rate(amp_n, amp_p, re_p[j], (dF[j] / K.safe_f(F[j])).real, w[j])
+        regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
+    return lower, upper, regime, rho, rho_cr
 
 
 @dataclass
@@ -238,107 +342,15 @@ def first_crossing_log(s, rho, rho_cr):
     return float(s_cr), i, float((s_cr - s[i]) / (s[i + 1] - s[i]))
 
 
-def _no_pause():
-    pass
-
-
 def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
     """Return the regime `distance` metres of path beyond a crossing (or at the end)."""
     j = min(int(np.searchsorted(s, s_cross + distance)), len(s) - 1)
     return str(regime[j])
 
 
-def _coefficients(vehicle, atmosphere, path, rho_max, printed, pause, gravity=False):
-    """
-    Return Eq. 3's coefficients and the critical density along a propagated path.
-
-    Scalar lookups (streaming.ScalarAtmosphere / ScalarVehicle, checked against the
-    vectorised models in test_streaming) in a loop that can pause: no long numpy block.
-    """
-    atm, veh = scalar_atmosphere(atmosphere), _scalar_vehicle(vehicle)
-    n = len(path.s)
-    rho, k, mach, D, M, T, G = ([0.0] * n for _ in range(7))
-    h, v, gam, p = (x.tolist() for x in
-                    (path.altitude, path.speed, path.gamma, path.roll_rate))
-    gf = veh.g_factor
-    for j in range(n):
-        if j % PAUSE_EVERY == PAUSE_EVERY - 1:
-            pause()
-        r, slope, a = atm.at(h[j])
-        rho[j], k[j], mach[j] = r, -slope * math.sin(gam[j]), v[j] / a
-        D[j], M[j], T[j] = veh.at(mach[j])
-        G[j] = p[j] / v[j] * gf
-    # One vectorised call (~100 points: microseconds, no pause needed).
-    pg = (gravity_damping(path.altitude, path.speed, path.gamma).tolist() if gravity
-          else [0.0] * n)
-    rho_top = max(rho_max, max(rho))
-    rho_cr = [0.0] * n
-    for j in range(n):
-        if j % (2 * PAUSE_EVERY) == 2 * PAUSE_EVERY - 1:
-            pause()
-        rho_cr[j] = physical_root_scalar(k[j], D[j], M[j], G[j], T[j], rho_top, printed,
-                                         pg[j])
-    out = {name: np.array(x) for name, x in (('rho', rho), ('k', k), ('mach', mach),
-                                             ('D', D), ('M', M), ('T', T), ('G', G),
-                                             ('rho_cr', rho_cr), ('pg', pg))}
-    return out
-
-
-_LAST_VEHICLE = [None, None]
-
-
-def _scalar_vehicle(vehicle):
-    """Return the ScalarVehicle of the vehicle of the last call, or a new one."""
-    if _LAST_VEHICLE[0] is not vehicle:
-        _LAST_VEHICLE[:] = [vehicle, ScalarVehicle(vehicle)]
-    return _LAST_VEHICLE[1]
-
-
-def _bounds(c, s, arms, branch_sign, printed, pause=_no_pause):
-    """
-    Continue the two mode arms along the forecast path: (lower, upper, regime).
-
-    |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring):
-    exp(-1/2 Int (rho D + pg) dS) |F|^(-1/4) exp(-+ Int w dS), relative to the first
-    point (pg: gravity's share of the damping, 0 unless asked for); the
-    regime from d ln(upper)/dS as in wkb.evaluate.
-    """
-    (m_n, _), (m_p, _) = arms
-    if len(s) < 3:
-        up = np.full(len(s), abs(m_n) + abs(m_p))
-        return (np.full(len(s), abs(abs(m_n) - abs(m_p))), up,
-                np.full(len(s), wkb.REGIME_NAMES[0]))
-    rho, D, G = c['rho'], c['D'], c['G']
-    pg = c['pg']
-    dD, dG = np.gradient(D, s, edge_order=2), np.gradient(G, s, edge_order=2)
-    dpg = np.gradient(pg, s, edge_order=2)
-    re, im = wkb.normal_form_u2(rho, c['k'], D, c['M'], c['T'], G, dD, dG, printed, pg, dpg)
-    v, w = wkb.complex_sqrt(re, im)
-    sign = branch_sign if branch_sign is not None else (1.0 if G[0] >= 0 else -1.0)
-    w = sign * w
-    pause()
-    rho_d = rho * D + pg   # Re P
-    log_f = 0.5 * np.log(np.maximum(re * re + im * im, _TINY * _TINY))
-    base = -0.5 * cumulative_integral(rho_d, s) - 0.25 * log_f
-    base -= base[0]
-    int_w = cumulative_integral(w, s)
-    amp_n = abs(m_n) * np.exp(np.minimum(base - int_w, 690.0))
-    amp_p = abs(m_p) * np.exp(np.minimum(base + int_w, 690.0))
-    upper = amp_n + amp_p
-    pause()
-    F = re + 1j * im
-    F_safe = np.where(np.abs(F) < _TINY, _TINY, F)
-    dF = np.gradient(F, s, edge_order=2)
-    common = -0.5 * rho_d - np.real(dF / F_safe) / 4.0
-    growth = (amp_n * (common - w) + amp_p * (common + w)) / np.maximum(upper, _TINY)
-    names = np.asarray(wkb.REGIME_NAMES)
-    regime = np.where(re > 0.0, np.where(growth > 0.0, names[1], names[0]), names[2])
-    return np.abs(amp_n - amp_p), upper, regime
-
-
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
              until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
-             branch_sign=None, gravity_damping=False):
+             branch_sign=None, gravity_damping=False, roll_decay_time=None):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
@@ -347,23 +359,30 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     densest air met so far (kg/m^3), for the choice of the physical critical root;
     branch_sign: the sign of Re u that labels the nutation arm (the predictor's,
     StreamingPredictor.branch_sign; default that of G at the start).
-    pause: called between stages and every few steps (a worker thread yields there);
-    no single stage holds the interpreter for more than ~0.2 ms.
+    spin, roll_decay_time: the roll rate ahead, as in `propagate`.
+    pause: called between the two compiled stages (both run without the GIL); kept
+    for the callers that pass it.
     gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
     """
     pause = pause or _no_pause
+    code, decay = _spin_code(spin, roll_decay_time)
     t0, s0, h0, v0, g0, p0 = state
-    path = propagate(vehicle, atmosphere, t0, s0, h0, v0, g0, p0, spin, until_altitude, dh,
-                     pause=pause)
+    if not v0 > 0:
+        raise ValueError('speed0 must be positive')
+    tables = _tables(vehicle, atmosphere)
+    path = _path(vehicle, atmosphere, tables, code, decay, t0, s0, h0, v0, g0, p0,
+                 until_altitude, dh, 5000.0, 2000)
     pause()
-    c = _coefficients(vehicle, atmosphere, path, float(rho_max), printed, pause,
-                      gravity_damping)
-    pause()
-    lower, upper, regime = _bounds(c, path.s, arms, branch_sign, printed, pause)
-    pause()
-    rho_cr = c['rho_cr']
+    table, mass_props, knots, values, counts, _ = tables
+    (m_n, _), (m_p, _) = arms
+    lower, upper, codes, rho, rho_cr = _bounds(
+        path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table, mass_props,
+        knots, values, counts, float(rho_max), K.kd_factor(printed), bool(gravity_damping),
+        float(abs(m_n)), float(abs(m_p)),
+        0.0 if branch_sign is None else float(branch_sign))
+    regime = np.asarray(K.REGIME_NAMES)[codes]
     crossing = None
-    found = first_crossing_log(path.s, c['rho'], rho_cr) if len(path.s) >= 2 else None
+    found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
     if found is not None:
         _, i, f = found
         t_cr = float((1.0 - f) * path.time[i] + f * path.time[i + 1])
@@ -379,3 +398,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
                     critical_density=rho_cr,
                     crossing=crossing, peak_upper=float(upper[j]),
                     peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]))
+
+
+def _no_pause():
+    pass

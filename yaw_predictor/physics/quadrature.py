@@ -4,6 +4,8 @@
 
 import numpy as np
 
+from ..theory.kernels import jitable
+
 
 def cumulative_integral(f, s):
     """
@@ -45,4 +47,50 @@ def cumulative_integral(f, s):
                        + (a + 2.0 * b) / (b * (a + b)) * f[..., -1])
         piece = piece - h * h * (df[..., 1:] - df[..., :-1]) / 12.0
     np.cumsum(piece, axis=-1, out=out[..., 1:])
+    return out
+
+
+@jitable
+def cumulative_integral_1d(f, s):
+    """
+    `cumulative_integral` of one 1-D series (real or complex), in numba-compilable form.
+
+    The same corrected trapezoid rule on plain slices, so that a compiled engine
+    (forecast.py) calls it from nopython code; n < 2 gives zeros.
+    """
+    n = f.shape[0]
+    out = np.zeros(n, dtype=f.dtype)
+    if n < 2:
+        return out
+    h = s[1:] - s[:-1]
+    piece = 0.5 * h * (f[1:] + f[:-1])
+    if n > 2:
+        df = gradient_1d(f, s)
+        # Inside: the plain central difference of `cumulative_integral`.
+        df[1:-1] = (f[2:] - f[:-2]) / (s[2:] - s[:-2])
+        piece = piece - h * h * (df[1:] - df[:-1]) / 12.0
+    out[1:] = np.cumsum(piece)
+    return out
+
+
+@jitable
+def gradient_1d(f, s):
+    """
+    df/dS on uneven steps (n >= 3), numba-compilable: np.gradient(f, s, edge_order=2).
+
+    Central differences of second order inside, second-order one-sided ones at the ends
+    (those of `cumulative_integral`).
+    """
+    n = f.shape[0]
+    out = np.empty(n, dtype=f.dtype)
+    a = s[1:-1] - s[:-2]
+    b = s[2:] - s[1:-1]
+    out[1:-1] = (-(b / (a * (a + b))) * f[:-2] + ((b - a) / (a * b)) * f[1:-1]
+                 + (a / (b * (a + b))) * f[2:])
+    a0, b0 = s[1] - s[0], s[2] - s[1]
+    out[0] = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
+              - a0 / (b0 * (a0 + b0)) * f[2])
+    a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
+    out[n - 1] = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
+                  + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
     return out

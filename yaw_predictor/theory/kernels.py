@@ -240,7 +240,7 @@ def gravity_damping(h, speed, sin_gamma):
     Turning I theta_tt into S brings theta'' + (V'/V) theta', and on a coast
     V'/V = -(rho A / 2m) CD - g sin(gamma) / V^2; Eq. 3's rho D keeps only the drag part.
     """
-    return -gravity(h) * sin_gamma / (speed * speed)
+    return gravity_share(gravity(h), speed, sin_gamma)
 
 
 @jitable
@@ -590,3 +590,36 @@ def physical_critical_density(k, D, M, T, G, rho_max, c, pg):
     both = select(r1 >= r2, r1, r2)
     return select(np.logical_and(ok1, ok2), both,
                   select(ok1, r1, select(ok2, r2, np.nan)))
+
+
+# --- Eq. 3 itself, Eq. 4 inverted, gravity's share for a given g ----------------------
+
+@jitable
+def eq3_pq(rho, D, M, T, G, pg):
+    """
+    Eq. 3's coefficients, xi'' + P xi' + Q xi = 0: (P, Q) complex (1/m, 1/m^2).
+
+    P = rho D + pg - i G, Q = -rho (M + i G T); pg, gravity's share of the damping
+    (`gravity_damping`), 0 for the paper's equation.
+    """
+    return damping_re_p(rho, D, pg) - 1j * G, -rho * (M + 1j * G * T)
+
+
+@jitable
+def gravity_share(g, speed, sin_gamma):
+    """`gravity_damping` for a given gravity g (m/s^2): -g sin(gamma) / V^2 (1/m)."""
+    return -g * sin_gamma / (speed * speed)
+
+
+@jitable
+def eq4_cmq(D, cna, cd, mass_props):
+    """Eq. 4 solved for CMq + CMalphadot: kt^2 (CN_alpha - 2 CD - 2 m D / A)."""
+    kt2 = mass_props[4] / (mass_props[2] * mass_props[1] * mass_props[1])
+    return kt2 * (cna - 2.0 * cd - 2.0 * mass_props[2] * D / mass_props[0])
+
+
+@jitable
+def eq4_cmp(T, cna, cd, mass_props):
+    """Eq. 4 solved for CMp_alpha: ka^2 (2 m T / A - CN_alpha + CD)."""
+    ka2 = mass_props[3] / (mass_props[2] * mass_props[1] * mass_props[1])
+    return ka2 * (2.0 * mass_props[2] * T / mass_props[0] - cna + cd)
