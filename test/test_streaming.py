@@ -393,3 +393,34 @@ def test_forecast_continues_the_streaming_bounds(default_case, default_batch,
     fc2 = forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max)
     assert fc2.crossing is None and fc2.warning() is None
     assert fc2.upper[0] == pytest.approx(sp.estimate.upper, rel=1e-4)
+
+
+def test_plain_python_step_matches_the_compiled_one(default_case, default_flight,
+                                                    monkeypatch):
+    """Without numba the same step runs uncompiled on the same kernels: same numbers."""
+    from yaw_predictor.physics import streaming
+    case, n = default_case, 400
+    compiled = run(StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                                      gravity_damping=True), default_flight, n)
+    monkeypatch.setattr(streaming, '_step_c', streaming._step)
+    with np.errstate(all='ignore'):
+        plain = run(StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                                       gravity_damping=True), default_flight, n)
+    for name in ('s', 'upper', 'lower', 'nutation_rate', 'precession_rate', 'growth',
+                 'delta_max', 'critical_density', 'pitch_frequency', 'damping_ratio'):
+        np.testing.assert_allclose(column(plain, name), column(compiled, name),
+                                   rtol=1e-12, err_msg=name)
+    assert [e.regime for e in plain] == [e.regime for e in compiled]
+
+
+def test_extreme_inputs_stay_finite_and_do_not_raise(default_case):
+    """A 1e12 m/s sample (a broken fusion) and a measurement after it: no overflow."""
+    sp = StreamingPredictor(default_case.vehicle, default_case.atmosphere,
+                            initial_yaw=0.01j)
+    for i, v in enumerate((1400.0, 1e12, 1e12, 1400.0)):
+        e = sp.update(0.01 * i, 10000.0 + 14.0 * i, 0.0, 0.0, v, 18.0)
+        assert e is not None and e.finite
+        # The fit may be refused, but must not raise, and the state stays finite.
+        sp.measure(e.t - 0.05 + 0.001 * i, 1e3, -1e3)
+        assert all(math.isfinite(abs(x)) for arm in sp.arms() for x in arm)
+    assert sp.estimate.finite

@@ -9,28 +9,33 @@ critical density, pitch frequency); it is the incremental form of `wkb.evaluate`
 and reproduces it on the same flight (test/test_streaming.py). No rclpy here: the
 node (yaw_predictor.node) and replay tools feed it.
 
-Per sample, with V = |v| and gamma = asin(v_up / V):
+One step per sample (`_step`) calls the physics kernel (yaw_predictor.theory.kernels)
+on scalars and keeps its whole state in one float64 array; with numba it is compiled
+(`cache=True`, once per installation, said on stderr), without numba the same source
+runs as plain Python. Per sample, with V = |v| and gamma = asin(v_up / V):
 
-- S by the trapezoid rule on V over t; rho, d ln rho/dh and the speed of sound at
-  the altitude; k = -(d ln rho/dh) sin(gamma); Mach = V / a; D, M, T (Eq. 4) at the
-  Mach number, G = (p / V)(Ix / I).
-- u^2 = F from `wkb.normal_form_u2` (the corrected k D / 2), with dD/dS and dG/dS
-  from `Knots` (below); u on the branch sign(Re u) = sign(G) of the first sample
-  (fixed for the flight so that the nutation and precession labels never swap).
-- The running integrals Int rho D dS, Int G dS, Int u dS by the trapezoid rule.
-- The two unit modes xi_n, xi_p (wkb module docstring) from those integrals; the
-  bounds | |K0 xi_n| -+ |K1 xi_p| |.
+- S by the trapezoid rule on V over t; rho, d ln rho/dh, its curvature and the speed
+  of sound at the altitude (`atmosphere_at`); k (`density_gradient`); Mach = V / a;
+  D, M, T (Eq. 4, `aero_at`, `eq4_dmt`) at the Mach number, G (`eq4_g`); gravity's
+  share of Re P (`gravity_damping`) when asked.
+- u^2 = F (`normal_form_u2`, the corrected k D / 2), with dD/dS, dG/dS and dpg/dS
+  from the knots (below); u on the branch sign(Re u) = sign(G) of the first sample
+  (`branch_sign`, `modal_root`; fixed for the flight so that the nutation and
+  precession labels never swap).
+- The running integrals Int Re P dS, Int G dS, Int u dS by the trapezoid rule.
+- The two unit modes xi_n, xi_p from those integrals (`mode_log_amplitudes`); the
+  bounds | |K0 xi_n| -+ |K1 xi_p| | (`scaled_amplitude`).
 - dF/dS, for the regime and the mode log-derivatives, by the chain rule through
-  rho (rho' = -k rho) and the coefficients (their S-derivatives from `Knots`): no
-  differencing of the newest, noisiest samples.
+  rho (rho' = -k rho) and the coefficients, their S-derivatives from the knots
+  (`normal_form_u2_rate`): no differencing of the newest, noisiest samples.
 
 Knots. Differences of raw samples at 1 kHz would be dominated by sensor noise, so
-dD/dS, dM/dS, dT/dS, dG/dS are taken between block means of the samples over at
-least `derivative_spacing` metres of path: first order between two knots, then second
-order (uneven steps) over the last three. The WKB error of Eq. 28 is its local form
-(wkb.local_delta, as the offline replay uses): rho' and rho'' from k and dk/dS of the
-atmosphere model and the coast's gravity turn, so no sample is differenced; its
-running maximum is reported (physics.md: the error is carried forward).
+dD/dS, dM/dS, dT/dS, dG/dS, dpg/dS are taken between block means of the samples over
+at least `derivative_spacing` metres of path: first order between two knots, then
+second order (uneven steps) over the last three. The WKB error of Eq. 28 is its local
+form (`local_f_terms`, `eq28_delta`, as the offline replay uses): rho' and rho'' from
+k and dk/dS of the atmosphere model and the coast's gravity turn, so no sample is
+differenced; its running maximum is reported (physics.md: the error is carried forward).
 
 Mode amplitudes. K0, K1 come from the configured initial disturbance at the first
 sample (as `wkb.evaluate` with fit_index 0), either as a yaw angle and yaw rate or
@@ -45,97 +50,295 @@ Regimes and limits, all finite (nothing here returns NaN):
 - near-horizontal flight (k -> 0): the k D / 2 term vanishes, nothing is singular;
 - vacuum (rho -> 0): u^2 -> G^2/4 (+ i G'/2), the nutation rate tends to G and the
   precession rate to 0 (Eq. 42), the amplitudes freeze;
-- non-oscillatory (Re u^2 <= 0, e.g. a statically unstable body, or a non-spinning
-  body in vacuum where u -> 0): flagged, `oscillatory` False and regime
-  'non-oscillatory'; |F| is floored so that the numbers stay finite, but the bounds
+- non-oscillatory (`oscillatory`: Re u^2 <= 0, e.g. a statically unstable body, or a
+  non-spinning body without a restoring moment or in vacuum where u -> 0): flagged,
+  `oscillatory` False and regime 'non-oscillatory'; |F| is floored and amplitudes,
+  exponentials and |delta| are capped so that the numbers stay finite, but the bounds
   then mean nothing and the node says so.
 """
 
-from array import array
-import bisect
 import cmath
 from collections import Counter, deque
 import math
+import sys
 from typing import NamedTuple, Optional
 import weakref
 
 import numpy as np
 
-from . import critical, wkb
-from .atmosphere import ExponentialAtmosphere
-from .trajectory import EARTH_RADIUS, G0, MIN_SPEED
+from . import wkb
+from ..theory import kernels as K
 
-REGIME_NAMES = wkb.REGIME_NAMES
+REGIME_NAMES = K.REGIME_NAMES
 HISTORY_SPACING_M = 100.0     # path kept for re-building the state with a new vehicle
 MAX_MEASURE_OFFSET_S = 0.1    # a measured yaw this far from the newest sample is refused
-_TINY = 1e-300
+DELTA_CAP = 1e300             # |delta| reported at most this, and where u = 0
+F_CUBE_FLOOR = 1e-100         # |F| below this: F^3 underflows in Eq. 28, u = 0 there
 
+# Slots of the state array (complex values as two slots). Parameters first, then
+# the previous sample, the running integrals, the newest derived values, the knots.
+(_MIN_SPEED, _C, _GRAVITY, _SPACING, _N, _T, _V, _RP, _GP, _URE, _UIM, _S, _IRP, _IG,
+ _IURE, _IUIM, _RHO_MAX, _SIGN, _LOG_N, _LOG_P, _RN_RE, _RN_IM, _RP_RE, _RP_IM, _UP_RE,
+ _UP_IM, _DELTA, _DELTA_MAX, _AK0, _AK1, _DLNF, _W, _OSC, _BLK_N, _BLK_S0, _DD, _DM, _DT,
+ _DG, _DPG, _NKNOTS) = range(41)
+_KNOT_W = 6                   # a knot and a block sum: S, D, M, T, G, pg
+_BLK = 41                     # block sums
+_KNOTS = _BLK + _KNOT_W       # the last three knots, oldest first
+STATE_SIZE = _KNOTS + 3 * _KNOT_W
+# Slots of the output array of one step.
+(_O_S, _O_V, _O_GAMMA, _O_RHO, _O_K, _O_MACH, _O_LOWER, _O_UPPER, _O_AN, _O_AP, _O_NUT,
+ _O_PREC, _O_DELTA, _O_DMAX, _O_REGIME, _O_OSC, _O_GROWTH, _O_RHO_CR, _O_PITCH, _O_ZETA,
+ _O_MARGIN, _O_HAS_PITCH) = range(22)
+OUT_SIZE = 22
+# Return codes of a step.
+OK, NON_FINITE, TOO_SLOW, OUT_OF_ORDER = 0, 1, 2, 3
+
+
+@K.jitable
+def _bounds(st, out):
+    """Write the amplitudes, bounds, growth rate and regime from the state into out."""
+    amp_n = K.scaled_amplitude(st[_AK0], st[_LOG_N])
+    amp_p = K.scaled_amplitude(st[_AK1], st[_LOG_P])
+    upper = amp_n + amp_p
+    growth = K.growth_rate(amp_n, amp_p, st[_RP], st[_DLNF], st[_W])
+    out[_O_LOWER] = abs(amp_n - amp_p)
+    out[_O_UPPER] = upper
+    out[_O_AN] = amp_n
+    out[_O_AP] = amp_p
+    out[_O_GROWTH] = growth
+    out[_O_REGIME] = K.regime(st[_OSC] != 0.0, growth)
+
+
+@K.jitable
+def _add_to_knots(st, s, D, M, T, G, pg):
+    """Add a sample to the block; on closing a knot, the derivatives from the knots."""
+    if st[_BLK_N] == 0.0:
+        st[_BLK_S0] = s
+        for j in range(_KNOT_W):
+            st[_BLK + j] = 0.0
+    st[_BLK] += s
+    st[_BLK + 1] += D
+    st[_BLK + 2] += M
+    st[_BLK + 3] += T
+    st[_BLK + 4] += G
+    st[_BLK + 5] += pg
+    st[_BLK_N] += 1.0
+    if s - st[_BLK_S0] < st[_SPACING]:
+        return
+    n = st[_BLK_N]
+    st[_BLK_N] = 0.0
+    nk = st[_NKNOTS]
+    if nk < 3.0:
+        slot = _KNOTS + int(nk) * _KNOT_W
+        st[_NKNOTS] = nk + 1.0
+    else:   # drop the oldest
+        for j in range(2 * _KNOT_W):
+            st[_KNOTS + j] = st[_KNOTS + _KNOT_W + j]
+        slot = _KNOTS + 2 * _KNOT_W
+    for j in range(_KNOT_W):
+        st[slot + j] = st[_BLK + j] / n
+    nk = st[_NKNOTS]
+    a, b, c = _KNOTS, _KNOTS + _KNOT_W, _KNOTS + 2 * _KNOT_W
+    if nk == 2.0:
+        h = st[b] - st[a]
+        for j in range(5):
+            st[_DD + j] = (st[b + 1 + j] - st[a + 1 + j]) / h
+    elif nk == 3.0:
+        # Second-order backward difference at the newest knot, uneven steps.
+        h0, h1 = st[b] - st[a], st[c] - st[b]
+        w0 = h1 / (h0 * (h0 + h1))
+        w1 = -(h0 + h1) / (h0 * h1)
+        w2 = (h0 + 2.0 * h1) / (h1 * (h0 + h1))
+        for j in range(5):
+            st[_DD + j] = w0 * st[a + 1 + j] + w1 * st[b + 1 + j] + w2 * st[c + 1 + j]
+
+
+def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts):
+    """
+    Advance the state `st` by one sample and write its outputs into `out`.
+
+    Returns OK, or the reason the sample is refused (state unchanged): NON_FINITE,
+    TOO_SLOW (below the minimum speed), OUT_OF_ORDER (a stamp not after the previous).
+    Compiled by numba when present (`_step_c`), else run as it is.
+    """
+    if not (math.isfinite(t) and math.isfinite(h) and math.isfinite(vx)
+            and math.isfinite(vy) and math.isfinite(vz) and math.isfinite(p)):
+        return NON_FINITE
+    V = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if not V >= st[_MIN_SPEED]:
+        return TOO_SLOW
+    first = st[_N] == 0.0
+    if not first and not t > st[_T]:
+        return OUT_OF_ORDER
+    c = st[_C]
+    sg = min(max(vz / V, -1.0), 1.0)
+    cg = math.sqrt(max(0.0, 1.0 - sg * sg))
+    rho, slope, curv, a = K.atmosphere_at(h, table)
+    k = K.density_gradient(slope, sg)
+    mach = V / a
+    cna, cd, cma, cmq, cmp = K.aero_at(mach, (knots, values, counts))
+    D, M, T = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+    G = K.eq4_g(p, V, mass_props)
+    pg = K.gravity_damping(h, V, sg) if st[_GRAVITY] != 0.0 else 0.0
+    re, im = K.normal_form_u2(rho, k, D, M, T, G, st[_DD], st[_DG], c, pg, st[_DPG])
+    F = complex(re, im)
+    mod_f = max(math.sqrt(re * re + im * im), K.TINY)
+    if first:
+        st[_SIGN] = K.branch_sign(G)
+        st[_S] = st[_IRP] = st[_IG] = st[_IURE] = st[_IUIM] = 0.0
+        st[_RHO_MAX] = rho
+    sign = st[_SIGN]
+    v, w = K.modal_root(re, im, sign)
+    re_p = K.damping_re_p(rho, D, pg)
+    if not first:
+        ds = 0.5 * (st[_V] + V) * (t - st[_T])
+        st[_S] += ds
+        st[_IRP] += 0.5 * ds * (st[_RP] + re_p)
+        st[_IG] += 0.5 * ds * (st[_GP] + G)
+        st[_IURE] += 0.5 * ds * (st[_URE] + v)
+        st[_IUIM] += 0.5 * ds * (st[_UIM] + w)
+        if rho > st[_RHO_MAX]:
+            st[_RHO_MAX] = rho
+    s = st[_S]
+    st[_T], st[_V], st[_RP], st[_GP], st[_URE], st[_UIM] = t, V, re_p, G, v, w
+    st[_UP_RE], st[_UP_IM] = sign * v, sign * w   # the principal root
+
+    df_re, df_im = K.normal_form_u2_rate(rho, k, D, M, T, G, st[_DD], st[_DM], st[_DT],
+                                         st[_DG], c, pg, st[_DPG])
+    dF = complex(df_re, df_im)
+    st[_LOG_N], st[_LOG_P] = K.mode_log_amplitudes(st[_IRP], mod_f, st[_IUIM])
+    r_n, r_p = K.mode_log_derivatives(re_p, G, F, dF, complex(v, w))
+    st[_RN_RE], st[_RN_IM], st[_RP_RE], st[_RP_IM] = r_n.real, r_n.imag, r_p.real, r_p.imag
+    st[_DLNF] = (dF / K.safe_f(F)).real
+    st[_W] = w
+    st[_OSC] = 1.0 if K.oscillatory(re, G, M) else 0.0
+    st[_N] += 1.0
+
+    _add_to_knots(st, s, D, M, T, G, pg)
+    # Eq. 28 in its local form: rho', rho'' from k and dk/dS of the atmosphere model and
+    # the coast's gravity turn, as the offline replay; differences of measured samples
+    # would turn their noise into delta spikes.
+    dk = K.density_gradient_rate(slope, curv, sg, cg, K.gravity_turn(h, V, cg))
+    f0, f1, f2 = K.local_f_terms(rho, k, dk, D, M, T, G, c)
+    if abs(f0) > F_CUBE_FLOOR:
+        d = abs(K.eq28_delta(f0, f1, f2))
+        d = d if d < DELTA_CAP else DELTA_CAP
+    else:   # u = 0 or nearly: no WKB (and F^3 would underflow to a division by zero)
+        d = DELTA_CAP
+    st[_DELTA] = d
+    if d > st[_DELTA_MAX]:
+        st[_DELTA_MAX] = d
+
+    _bounds(st, out)
+    out[_O_S], out[_O_V], out[_O_GAMMA], out[_O_RHO], out[_O_K] = s, V, math.asin(sg), rho, k
+    out[_O_MACH] = mach
+    nut, prec = K.modal_rates(G, v)
+    out[_O_NUT], out[_O_PREC] = nut * V, prec * V
+    out[_O_DELTA], out[_O_DMAX] = d, st[_DELTA_MAX]
+    out[_O_OSC] = st[_OSC]
+    out[_O_RHO_CR] = K.physical_critical_density(k, D, M, T, G, st[_RHO_MAX], c, pg)
+    pitch = K.pitch_frequency(rho, M, V)
+    out[_O_HAS_PITCH] = 1.0 if (M < 0.0 and rho > 0.0 and pitch > 0.0) else 0.0
+    out[_O_PITCH] = pitch
+    out[_O_ZETA] = K.damping_ratio(rho, D, M)
+    out[_O_MARGIN] = abs(p) / pitch if pitch > 0.0 else 0.0
+    return OK
+
+
+try:
+    import numba
+except ImportError:   # the same step, uncompiled
+    numba = None
+
+if numba is not None:
+    _NJIT = dict(cache=True, error_model='numpy')
+    _step_c = numba.njit(**_NJIT)(_step)
+else:
+    _step_c = _step
+
+_COMPILED = [False]
+
+
+def _needs_compile():
+    """Tell whether the first call of the compiled step will compile it (no cache)."""
+    if _step_c.signatures:
+        return False
+    try:
+        return not _step_c._cache._cache_file._load_index()
+    except Exception:   # numba internals moved: assume a compile
+        return True
+
+
+def compile_step():
+    """
+    Compile (or load from numba's cache) the streaming step; return the seconds taken.
+
+    Called by the first StreamingPredictor; says so once on stderr when it compiles.
+    """
+    if _COMPILED[0] or numba is None:
+        return 0.0
+    import time
+    t0 = time.perf_counter()
+    if _needs_compile():
+        print('yaw-predictor: compiling the streaming kernels (once) ...', file=sys.stderr,
+              flush=True)
+    veh = _packed_dummy()
+    st, out = np.zeros(STATE_SIZE), np.zeros(OUT_SIZE)
+    st[_MIN_SPEED], st[_C], st[_SPACING] = 10.0, K.KD_CORRECTED, 50.0
+    _step_c(0.0, 1000.0, 0.0, 0.0, 300.0, 1.0, st, out, *veh)
+    _COMPILED[0] = True
+    return time.perf_counter() - t0
+
+
+def _packed_dummy():
+    """Return tables of the step's argument types (for the compile)."""
+    h = np.array([-1e5, 5e6])
+    table = np.stack([h, -h / 7000.0, np.full(2, -1.0 / 7000.0), np.zeros(2),
+                      np.full(2, 300.0)])
+    return (table, np.ones(5), np.zeros((5, 1)), np.ones((5, 1)),
+            np.ones(5, dtype=np.int64))
+
+
+def _tables(vehicle, atmosphere):
+    """Return the step's table arguments: atmosphere table, mass_props, aero tables."""
+    mass_props, (knots, values, counts) = vehicle.pack()
+    c = np.ascontiguousarray
+    return (c(atmosphere.table, dtype=float), c(mass_props, dtype=float),
+            c(knots, dtype=float), c(values, dtype=float), c(counts, dtype=np.int64))
+
+
+def _capped_exp(z):
+    """cmath.exp(z) with Re z capped at K.LOG_CAP, 1 for a non-finite phase: no overflow."""
+    x = z.real if z.real < K.LOG_CAP else K.LOG_CAP
+    y = z.imag if math.isfinite(z.imag) else 0.0
+    return cmath.exp(complex(x, y)) if x == x else 0j
+
+
+# -- thin wrappers over the kernel, for physics/forecast.py until it calls the kernel --
 
 class ScalarAtmosphere:
-    """
-    Scalar lookups (density, d ln rho/dh, speed of sound) of an atmosphere.
-
-    The vectorised models cost microseconds per scalar call; this samples any model
-    once on a 10 m grid from -5 km to 1000 km and interpolates linearly (the US76
-    model's own table has 10 m / 100 m steps, so it is reproduced exactly); the
-    exponential model is evaluated in closed form.
-    """
-
-    STEP = 10.0
-    FLOOR = -5000.0
-    TOP = 1.0e6
+    """Scalar lookups of an atmosphere through `kernels.atmosphere_at`."""
 
     def __init__(self, atmosphere):
         self.atmosphere = atmosphere
-        if isinstance(atmosphere, ExponentialAtmosphere):
-            self._exp = (atmosphere.rho0, atmosphere.scale_height, atmosphere.sound_speed)
-            return
-        self._exp = None
-        h = np.arange(self.FLOOR, self.TOP + 0.5 * self.STEP, self.STEP)
-        self._n = len(h)
-        self._ln = array('d', np.log(np.maximum(atmosphere.density(h), _TINY)))
-        self._slope = array('d', atmosphere.log_density_slope(h))
-        self._a = array('d', atmosphere.speed_of_sound(h))
-        curv = getattr(atmosphere, 'log_density_curvature', None)
-        self._curv = array('d', curv(h) if curv is not None
-                           else np.gradient(np.asarray(self._slope), h))
+        self.table = np.ascontiguousarray(atmosphere.table, dtype=float)
 
-    def _cell(self, h):
-        """Return (i, f): h lies a fraction f from grid point i towards i + 1 (clamped)."""
-        x = (h - self.FLOOR) / self.STEP
-        if x <= 0.0:
-            return 0, 0.0
-        if x >= self._n - 1:
-            return self._n - 2, 1.0
-        i = int(x)
-        return i, x - i
+    def _at(self, h):
+        return [float(x) for x in K.atmosphere_at(float(h), self.table)]
 
     def at(self, h):
         """Return (density kg/m^3, d ln rho/dh 1/m, speed of sound m/s) at h (m)."""
-        if self._exp is not None:
-            rho0, scale, a = self._exp
-            return rho0 * math.exp(-h / scale), -1.0 / scale, a
-        i, f = self._cell(h)
-        ln, sl, a = self._ln, self._slope, self._a
-        return (math.exp(ln[i] + f * (ln[i + 1] - ln[i])), sl[i] + f * (sl[i + 1] - sl[i]),
-                a[i] + f * (a[i + 1] - a[i]))
+        rho, slope, _, a = self._at(h)
+        return rho, slope, a
 
     def curvature(self, h):
         """Return d^2(ln rho)/dh^2 (1/m^2) at h (m)."""
-        if self._exp is not None:
-            return 0.0
-        i, f = self._cell(h)
-        c = self._curv
-        return c[i] + f * (c[i + 1] - c[i])
+        return self._at(h)[2]
 
     def density_sound(self, h):
         """Return (density kg/m^3, speed of sound m/s) at h (m)."""
-        if self._exp is not None:
-            rho0, scale, a = self._exp
-            return rho0 * math.exp(-h / scale), a
-        i, f = self._cell(h)
-        ln, a = self._ln, self._a
-        return math.exp(ln[i] + f * (ln[i + 1] - ln[i])), a[i] + f * (a[i + 1] - a[i])
+        rho, _, _, a = self._at(h)
+        return rho, a
 
 
 _ATM_CACHE = weakref.WeakKeyDictionary()
@@ -154,160 +357,24 @@ def scalar_atmosphere(atmosphere):
 
 
 class ScalarVehicle:
-    """
-    Scalar D, M, T of Eq. 4 over Mach, and the factor Ix / I of G = (p / V) Ix / I.
-
-    Every aero coefficient is linear between its own Mach knots and constant outside
-    them, and D, M, T are linear combinations of coefficients: so they are linear
-    between the knots of all the tables together. They are tabulated there once
-    from `Vehicle.parameters` itself (no second copy of Eq. 4), and interpolated.
-    """
+    """Scalar D, M, T of Eq. 4 over Mach (`kernels.aero_at`, `eq4_dmt`) and Ix / I."""
 
     def __init__(self, vehicle):
         self.vehicle = vehicle
-        knots = sorted({float(m) for c in vehicle.aero.values() if not c.is_constant
-                        for m in c.mach})
-        if not knots:
-            knots = [1.0]
-        par = vehicle.parameters(np.asarray(knots), 1.0, 1.0)
-        shape = (len(knots),)
-        self._mach = knots
-        self._D = [float(x) for x in np.broadcast_to(par.D, shape)]
-        self._M = [float(x) for x in np.broadcast_to(par.M, shape)]
-        self._T = [float(x) for x in np.broadcast_to(par.T, shape)]
-        self.g_factor = float(vehicle.parameters(1.0, 1.0, 1.0).G)
-        self._last = (None, None)
+        self._props, self._aero = vehicle.pack()
+        self.g_factor = float(K.eq4_g(1.0, 1.0, self._props))
 
     def at(self, mach):
         """Return (D, M, T) at a Mach number (m^2/kg, m/kg, m^2/kg)."""
-        if mach == self._last[0]:
-            return self._last[1]
-        ms = self._mach
-        i = bisect.bisect_right(ms, mach)
-        if i == 0:
-            out = self._D[0], self._M[0], self._T[0]
-        elif i == len(ms):
-            out = self._D[-1], self._M[-1], self._T[-1]
-        else:
-            f = (mach - ms[i - 1]) / (ms[i] - ms[i - 1])
-            D, M, T = self._D, self._M, self._T
-            out = (D[i - 1] + f * (D[i] - D[i - 1]), M[i - 1] + f * (M[i] - M[i - 1]),
-                   T[i - 1] + f * (T[i] - T[i - 1]))
-        self._last = (mach, out)
-        return out
+        coef = K.aero_at(float(mach), self._aero)
+        return tuple(float(x) for x in K.eq4_dmt(*coef, self._props))
 
 
 def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False, pg=0.0):
-    """
-    Return `critical.physical_root` for scalars (kg/m^3, NaN for none), ~50x cheaper.
-
-    Same quadratic (`critical.quadratic_coefficients`), same cancellation-free roots,
-    the same Newton polish when pg != 0 and the same choice of the physical root;
-    test/test_streaming.py and test_gravity_damping.py check the two.
-    """
-    a2, a1, a0 = critical.quadratic_coefficients(k, D, M, G, printed, pg)
-    cands = []
-    if a2 == 0.0:
-        if a1 != 0.0:
-            cands.append(-a0 / a1)
-    else:
-        disc = a1 * a1 - 4.0 * a2 * a0
-        if disc >= 0.0:
-            q = -0.5 * (a1 + math.copysign(math.sqrt(disc), a1 if a1 != 0.0 else 1.0))
-            cands.append(q / a2)
-            if q != 0.0:
-                cands.append(a0 / q)
-    if pg and cands:
-        b0 = -0.5 * pg * G * G
-        cands = [float(critical._polish(r, a2, a1, a0, b0)) if math.isfinite(r) else r
-                 for r in cands]
-    best = math.nan
-    for r in cands:
-        if math.isfinite(r) and 0.0 < r <= rho_max:
-            re, _ = wkb.normal_form_u2(r, k, D, M, T, G, printed=printed, pg=pg)
-            if re > 0.0 and not best >= r:
-                best = r
-    return best
-
-
-def _local_delta(rho, k, dk, D, M, T, G, printed=False):
-    """Scalar wkb.local_delta (complex Eq. 28 from the local state), in pure Python."""
-    F, F1, F2 = wkb.local_delta_terms(rho, k, dk, D, M, T, G, printed)
-    if abs(F) < 1e-60:
-        F = 1e-60
-    try:
-        return 5.0 * F1 * F1 / (16.0 * F ** 3) - F2 / (4.0 * F * F)
-    except OverflowError:
-        return complex(1e300)
-
-
-class Knots:
-    """
-    Block means of the samples over >= `spacing` m of path, and derivatives from them.
-
-    Keeps the last three knots (S, F, D, M, T, G, pg). dD/dS, dM/dS, dT/dS, dG/dS, dpg/dS:
-    first
-    order from two knots, second-order backward differences (uneven steps) at the
-    newest knot from three; F', F'' and Eq. 28's delta at the middle knot of three.
-    """
-
-    def __init__(self, spacing):
-        self.spacing = float(spacing)
-        self.knots = deque(maxlen=3)
-        self.dD = self.dM = self.dT = self.dG = self.dPg = 0.0
-        self.delta = None   # complex Eq. 28 at the middle knot, None until 3 knots
-        self._reset_block()
-
-    def _reset_block(self):
-        self._n = 0
-        self._s0 = None
-        self._sum = [0.0, 0j, 0.0, 0.0, 0.0, 0.0, 0.0]
-
-    def add(self, s, F, D, M, T, G, pg=0.0):
-        """Add a sample; return True when it closed a knot."""
-        if self._s0 is None:
-            self._s0 = s
-        acc = self._sum
-        acc[0] += s
-        acc[1] += F
-        acc[2] += D
-        acc[3] += M
-        acc[4] += T
-        acc[5] += G
-        acc[6] += pg
-        self._n += 1
-        if s - self._s0 < self.spacing:
-            return False
-        n = self._n
-        self.knots.append(tuple(x / n for x in acc))
-        self._reset_block()
-        self._derive()
-        return True
-
-    def _derive(self):
-        kn = self.knots
-        if len(kn) < 2:
-            return
-        if len(kn) == 2:
-            (s0, _, *c0), (s1, _, *c1) = kn
-            h = s1 - s0
-            self.dD, self.dM, self.dT, self.dG, self.dPg = ((b - a) / h
-                                                            for a, b in zip(c0, c1))
-            return
-        (s0, f0, *c0), (s1, f1, *c1), (s2, f2, *c2) = kn
-        h0, h1 = s1 - s0, s2 - s1
-        w0 = h1 / (h0 * (h0 + h1))
-        w1 = -(h0 + h1) / (h0 * h1)
-        w2 = (h0 + 2.0 * h1) / (h1 * (h0 + h1))
-        self.dD, self.dM, self.dT, self.dG, self.dPg = (w0 * a + w1 * b + w2 * c
-                                                        for a, b, c in zip(c0, c1, c2))
-        d1 = (h0 * h0 * f2 + (h1 * h1 - h0 * h0) * f1 - h1 * h1 * f0) / (h0 * h1 * (h0 + h1))
-        d2 = 2.0 * ((f2 - f1) / h1 - (f1 - f0) / h0) / (h0 + h1)
-        f1 = f1 if abs(f1) >= 1e-60 else 1e-60
-        try:
-            self.delta = 5.0 * d1 * d1 / (16.0 * f1 ** 3) - d2 / (4.0 * f1 * f1)
-        except OverflowError:
-            self.delta = complex(1e300)
+    """Return `kernels.physical_critical_density` for scalars (kg/m^3, NaN for none)."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return float(K.physical_critical_density(k, D, M, T, G, rho_max,
+                                                 K.kd_factor(printed), pg))
 
 
 class Estimate(NamedTuple):
@@ -354,25 +421,27 @@ class StreamingPredictor:
 
     vehicle, atmosphere: as for the batch library. The initial disturbance applies at
     the first sample (see `set_initial_disturbance`). derivative_spacing (m): the knot
-    spacing of `Knots`. min_speed (m/s): slower samples are refused (S is no longer a
-    useful variable there). printed: the paper's k D instead of k D / 2.
+    spacing (module docstring). min_speed (m/s): slower samples are refused (S is no
+    longer a useful variable there). printed: the paper's k D instead of k D / 2.
     gravity_damping: add gravity's share of the damping, pg = -g sin(gamma)/V^2, to
     rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS.
     """
 
     def __init__(self, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                  initial_yaw_rate=0j, nutation_fraction=None, derivative_spacing=50.0,
-                 min_speed=MIN_SPEED, printed=False, gravity_damping=False):
+                 min_speed=K.MIN_SPEED, printed=False, gravity_damping=False):
         if not derivative_spacing > 0:
             raise ValueError('derivative_spacing must be positive')
+        compile_step()
         self.vehicle, self.atmosphere = vehicle, atmosphere
-        self._atm = scalar_atmosphere(atmosphere)
-        self._veh = ScalarVehicle(vehicle)
-        self._gf = self._veh.g_factor
+        self._tables = _tables(vehicle, atmosphere)
         self.derivative_spacing = float(derivative_spacing)
         self.min_speed, self.printed = float(min_speed), bool(printed)
         self.gravity_damping = bool(gravity_damping)
-        self._knots = Knots(derivative_spacing)
+        st = self._st = np.zeros(STATE_SIZE)
+        st[_MIN_SPEED], st[_C] = self.min_speed, K.kd_factor(self.printed)
+        st[_GRAVITY], st[_SPACING] = float(self.gravity_damping), self.derivative_spacing
+        self._out = np.zeros(OUT_SIZE)
         self.samples = 0
         self.rejected = Counter()
         self.last_rejection = None
@@ -380,13 +449,32 @@ class StreamingPredictor:
         self._last_raw = None
         self._measured = deque()
         self.fit_source = 'initial'
-        self.K0 = self.K1 = 0j
+        self._k0 = self._k1 = 0j
         self._mode0 = None
         self.estimate = None
-        self._delta = self._delta_max = 0.0
         self.set_initial_disturbance(initial_yaw, initial_yaw_rate, nutation_fraction)
 
     # -- configuration -------------------------------------------------------------
+
+    @property
+    def K0(self):
+        """Return the nutation mode's amplitude (complex, rad)."""
+        return self._k0
+
+    @K0.setter
+    def K0(self, value):
+        self._k0 = complex(value)
+        self._st[_AK0] = abs(self._k0)
+
+    @property
+    def K1(self):
+        """Return the precession mode's amplitude (complex, rad)."""
+        return self._k1
+
+    @K1.setter
+    def K1(self, value):
+        self._k1 = complex(value)
+        self._st[_AK1] = abs(self._k1)
 
     def set_initial_disturbance(self, yaw, yaw_rate=0j, nutation_fraction=None):
         """
@@ -416,9 +504,13 @@ class StreamingPredictor:
             else:
                 f = self.nutation_fraction
                 self.K0, self.K1 = f * xi0 / mode_n, (1.0 - f) * xi0 / mode_p
-        except (ValueError, ZeroDivisionError):
+        except (ValueError, ZeroDivisionError, OverflowError):
             self.K0 = self.K1 = 0j
             self.fit_source = 'none (modes coincide at the first sample)'
+            return
+        if not (cmath.isfinite(self.K0) and cmath.isfinite(self.K1)):
+            self.K0 = self.K1 = 0j
+            self.fit_source = 'none (modes not finite at the first sample)'
             return
         self.fit_source = 'initial'
 
@@ -461,135 +553,65 @@ class StreamingPredictor:
         Refused (counted in `rejected`, reason in `last_rejection`, state unchanged):
         non-finite values, speed below min_speed, a stamp not after the previous one.
         """
-        if not (math.isfinite(t) and math.isfinite(altitude) and math.isfinite(vx)
-                and math.isfinite(vy) and math.isfinite(vz) and math.isfinite(roll_rate)):
-            return self._reject('non-finite input', 'non-finite')
-        V = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if not V >= self.min_speed:
-            return self._reject(f'speed {V:.3g} m/s below min_speed {self.min_speed:g} m/s',
-                                'speed')
-        first = self.samples == 0
-        if not first and not t > self._t:
-            return self._reject(f'out-of-order stamp {t:.9f} s (previous {self._t:.9f} s)',
-                                'out-of-order')
-        sg = vz / V
-        sg = 1.0 if sg > 1.0 else (-1.0 if sg < -1.0 else sg)
-        rho, slope, a = self._atm.at(altitude)
-        k = -slope * sg
-        mach = V / a
-        D, M, T = self._veh.at(mach)
-        G = roll_rate / V * self._gf
-        r = EARTH_RADIUS + altitude
-        g = G0 * (EARTH_RADIUS / r) ** 2
-        # coefficients.gravity_damping, in scalar arithmetic on the hot path.
-        pg = -g * sg / (V * V) if self.gravity_damping else 0.0
-        kn = self._knots
-        re, im = wkb.normal_form_u2(rho, k, D, M, T, G, kn.dD, kn.dG, self.printed, pg,
-                                    kn.dPg)
-        F = complex(re, im)
-        mod_f = abs(F)
-        if mod_f < _TINY:
-            mod_f = _TINY
-        up = cmath.sqrt(F)
-        if first:
-            self._sign = 1.0 if G >= 0.0 else -1.0
-            self._s = self._int_rd = self._int_g = 0.0
-            self._int_u = 0j
-            self._rho_max = rho
-        u = self._sign * up
-        rho_d = rho * D + pg   # Re P
-        if not first:
-            ds = 0.5 * (self._v + V) * (t - self._t)
-            self._s += ds
-            self._int_rd += 0.5 * ds * (self._rho_d + rho_d)
-            self._int_g += 0.5 * ds * (self._g + G)
-            self._int_u += 0.5 * ds * (self._u + u)
-            if rho > self._rho_max:
-                self._rho_max = rho
-        s = self._s
-        self._t, self._v, self._rho_d, self._g, self._u = t, V, rho_d, G, u
-
-        # dF/dS by the chain rule (module docstring); k' and second derivatives dropped.
-        c = 1.0 if self.printed else 0.5
-        dD, dM, dT, dG, dpg = kn.dD, kn.dM, kn.dT, kn.dG, kn.dPg
-        half_d_t = 0.5 * D - T
-        dF = (complex(c * k * D - M - 0.5 * rho_d * D - 0.5 * dD, G * half_d_t) * (-k * rho)
-              + complex(rho * c * k - 0.5 * rho * rho_d, 0.5 * rho * G) * dD
-              - rho * dM - 1j * rho * G * dT
-              + complex(0.5 * G, rho * half_d_t + 0.5 * pg) * dG
-              + complex(-0.5 * rho_d, 0.5 * G) * dpg)
-
-        # Unit modes: log-amplitudes and (for fits) log-derivatives.
-        log_base = -0.5 * self._int_rd - 0.25 * math.log(mod_f)
-        int_w = self._int_u.imag
-        self._log_n = log_base - int_w
-        self._log_p = log_base + int_w
-        self._r = wkb.mode_log_derivatives(rho, D, G, F if mod_f > _TINY else _TINY, dF, u,
-                                           pg)
-        self._up = up
-        if first:
-            self._mode0 = (*self._modes(), *self._r, V)
+        t, altitude, vx, vy, vz, roll_rate = (float(t), float(altitude), float(vx),
+                                              float(vy), float(vz), float(roll_rate))
+        st, out = self._st, self._out
+        code = _step_c(t, altitude, vx, vy, vz, roll_rate, st, out, *self._tables)
+        if code:
+            return self._refused(code, t, vx, vy, vz)
+        raw = (t, altitude, vx, vy, vz, roll_rate)
+        if self.samples == 0:
+            self._mode0 = (*self._modes(), *self._r, float(st[_V]))
             self._fit_initial()
+            with np.errstate(all='ignore'):   # once a flight: the plain-Python kernels
+                _bounds(st, out)
         self.samples += 1
-        self._record_raw((t, altitude, vx, vy, vz, roll_rate), s, first)
-
-        kn.add(s, F, D, M, T, G, pg)
-        # Eq. 28 in its local form (wkb.local_delta): rho', rho'' from k and dk/dS of the
-        # atmosphere model and the coast's gravity turn, the same as the offline replay;
-        # differences of measured samples would turn their noise into delta spikes.
-        cg = math.sqrt(max(0.0, 1.0 - sg * sg))
-        dk = (-self._atm.curvature(altitude) * sg * sg
-              + slope * cg * cg * (g / (V * V) - 1.0 / r))
-        d = abs(_local_delta(rho, k, dk, D, M, T, G, self.printed))
-        self._delta = d = d if d < 1e300 else 1e300
-        if d > self._delta_max:
-            self._delta_max = d
-
-        amp_n = _scaled_exp(self.K0, self._log_n)
-        amp_p = _scaled_exp(self.K1, self._log_p)
-        upper = amp_n + amp_p
-        w = u.imag
-        common = -0.5 * rho_d - (dF / (F if mod_f > _TINY else _TINY)).real / 4.0
-        growth = (amp_n * (common - w) + amp_p * (common + w)) / max(upper, _TINY)
-        oscillatory = re > 0.0
-        regime = (REGIME_NAMES[2] if not oscillatory else
-                  REGIME_NAMES[1] if growth > 0.0 else REGIME_NAMES[0])
-        rho_cr = physical_root_scalar(k, D, M, G, T, self._rho_max, self.printed, pg)
-        if M < 0.0 and rho > 0.0:
-            wp = math.sqrt(-rho * M)
-            pitch, zeta = wp * V, rho * D / (2.0 * wp)
-            margin = abs(roll_rate) / pitch
-        else:
-            pitch = zeta = margin = None
-        v = u.real
-        est = Estimate(
-            t=t, s=s, altitude=altitude, speed=V, gamma=math.asin(sg), roll_rate=roll_rate,
-            density=rho, k=k, mach=mach, lower=abs(amp_n - amp_p), upper=upper,
-            nutation_amp=amp_n, precession_amp=amp_p,
-            nutation_rate=(0.5 * G + v) * V, precession_rate=(0.5 * G - v) * V,
-            delta=self._delta, delta_max=self._delta_max, regime=regime,
-            oscillatory=oscillatory, growth=growth,
-            critical_density=rho_cr if rho_cr == rho_cr else None,
-            pitch_frequency=pitch, damping_ratio=zeta, resonance_margin=margin,
-            fit_source=self.fit_source)
-        self.estimate = est
-        return est
-
-    def _record_raw(self, raw, s, first):
+        (s, speed, gamma, rho, k, mach, lower, upper, amp_n, amp_p, nut, prec, delta,
+         delta_max, regime, osc, growth, rho_cr, pitch, zeta, margin,
+         has_pitch) = out.tolist()
         self._last_raw = raw
-        if first or s - self._hist_s >= HISTORY_SPACING_M:
+        if self.samples == 1 or s - self._hist_s >= HISTORY_SPACING_M:
             self.history.append(raw)
             self._hist_s = s
+        if not has_pitch:
+            pitch = zeta = margin = None
+        est = self.estimate = Estimate(
+            t, s, altitude, speed, gamma, roll_rate, rho, k, mach, lower, upper, amp_n,
+            amp_p, nut, prec, delta, delta_max, REGIME_NAMES[int(regime)], osc != 0.0,
+            growth, rho_cr if rho_cr == rho_cr else None, pitch, zeta, margin,
+            self.fit_source)
+        return est
+
+    def _refused(self, code, t, vx, vy, vz):
+        if code == NON_FINITE:
+            return self._reject('non-finite input', 'non-finite')
+        if code == TOO_SLOW:
+            V = math.sqrt(vx * vx + vy * vy + vz * vz)
+            return self._reject(f'speed {V:.3g} m/s below min_speed {self.min_speed:g} m/s',
+                                'speed')
+        return self._reject(f'out-of-order stamp {t:.9f} s (previous {self._t:.9f} s)',
+                            'out-of-order')
+
+    @property
+    def _t(self):
+        return float(self._st[_T])
+
+    @property
+    def _r(self):
+        """Return the log-derivatives (r_n, r_p) of the unit modes now (complex, 1/m)."""
+        st = self._st
+        return complex(st[_RN_RE], st[_RN_IM]), complex(st[_RP_RE], st[_RP_IM])
 
     def _modes(self):
         """Return the unit modes (xi_n, xi_p) at the newest sample (complex)."""
-        sq = cmath.sqrt(self._up)
+        st = self._st
+        sq = cmath.sqrt(complex(st[_UP_RE], st[_UP_IM]))
         norm = abs(sq)
         half = sq.conjugate() / norm if norm > 0.0 else 1.0
-        g_half = 0.5 * self._int_g
-        iv = self._int_u.real
-        return (cmath.exp(complex(self._log_n, g_half + iv)) * half,
-                cmath.exp(complex(self._log_p, g_half - iv)) * half)
+        g_half = 0.5 * float(st[_IG])
+        iv = float(st[_IURE])
+        return (_capped_exp(complex(st[_LOG_N], g_half + iv)) * half,
+                _capped_exp(complex(st[_LOG_P], g_half - iv)) * half)
 
     # -- the current modes, for forecasts and fits --------------------------------------
 
@@ -617,12 +639,12 @@ class StreamingPredictor:
     @property
     def branch_sign(self):
         """Return the sign of Re u labelling the nutation arm (that of the first G)."""
-        return self._sign if self.samples else 1.0
+        return float(self._st[_SIGN]) if self.samples else 1.0
 
     @property
     def rho_max(self):
         """Return the densest air met so far (kg/m^3)."""
-        return self._rho_max if self.samples else 0.0
+        return float(self._st[_RHO_MAX]) if self.samples else 0.0
 
     def measure(self, t, beta, alpha, window=0.5, refit=True):
         """
@@ -649,8 +671,8 @@ class StreamingPredictor:
             return 'out-of-order yaw_measured stamp'
         xn, xp = self._modes()
         r_n, r_p = self._r
-        step = self._v * dt
-        m.append((t, xn * cmath.exp(r_n * step), xp * cmath.exp(r_p * step),
+        step = float(self._st[_V]) * dt
+        m.append((t, xn * _capped_exp(r_n * step), xp * _capped_exp(r_p * step),
                   complex(beta, alpha)))
         while m and m[0][0] < t - window:
             m.popleft()
@@ -670,8 +692,11 @@ class StreamingPredictor:
         det = aa * bb - (ab * ab.conjugate()).real
         if not det > 1e-9 * aa * bb:
             return 'yaw_measured window too short to separate the two modes'
-        self.K0 = (bb * ya - ab * yb) / det
-        self.K1 = (aa * yb - ab.conjugate() * ya) / det
+        k0 = (bb * ya - ab * yb) / det
+        k1 = (aa * yb - ab.conjugate() * ya) / det
+        if not (cmath.isfinite(k0) and cmath.isfinite(k1) and math.isfinite(aa * bb)):
+            return 'yaw_measured fit not finite (modes out of range)'
+        self.K0, self.K1 = k0, k1
         self.fit_source = 'measured'
         return None
 
@@ -681,12 +706,3 @@ class StreamingPredictor:
         self.fit_source = 'initial'
         if self._mode0 is not None:
             self._fit_initial()
-
-
-def _scaled_exp(K, log_amp):
-    """Return |K| exp(log_amp), without overflow (capped at 1e300)."""
-    ak = abs(K)
-    if ak == 0.0:
-        return 0.0
-    x = math.log(ak) + log_amp
-    return math.exp(x) if x < 690.0 else 1e300
