@@ -148,6 +148,11 @@ def main():
             ratio = wall / timing['numba'][k][0]
             print(f'{name:44s} {engine:>6s} {wall:7.2f} {cpu:7.2f} '
                   + (f'{ratio:11.1f}x' if engine == 'numpy' else ''))
+    points = n * case.points
+    print('ns per point (wall, 2 threads | 1 thread | shared coast, 2 threads):')
+    for engine in maps.ENGINES:
+        print(f'  {engine:6s} ' + ' | '.join(f'{1e9 * timing[engine][k][0] / points:7.1f}'
+                                             for k in range(3)))
     print(f'numba vs numpy on the grid: amplifications within {agree:.1e} relative')
     if not args.no_cold:
         with tempfile.TemporaryDirectory() as d:

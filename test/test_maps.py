@@ -30,22 +30,26 @@ ROOT = Path(__file__).resolve().parents[1]
 EXE = ROOT / '.venv' / 'bin' / 'yaw-predictor'
 
 
-def _straight(**traj):
+EXPONENTIAL = {'model': 'exponential'}
+
+
+def _straight(atmosphere=None, **traj):
     t = {'model': 'straight', 'altitude0': 15000.0, 'speed': 1200.0, 'gamma_deg': 80.0,
          'roll_rate': 18.85}
     t.update(traj)
     return case_from_mapping({
-        'vehicle': str(default_vehicle_path()), 'atmosphere': {'model': 'us76'},
+        'vehicle': str(default_vehicle_path()), 'atmosphere': atmosphere or {'model': 'us76'},
         'trajectory': t, 'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
         'output': {'until_altitude': 60000.0, 'points': 400}}, '/')
 
 
-def _ballistic(spin='constant_p_over_v', until=80000.0):
+def _ballistic(spin='constant_p_over_v', until=80000.0, atmosphere=None, **traj):
+    t = {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0, 'gamma0_deg': 82.0,
+         'roll_rate0': 18.85, 'spin': spin}
+    t.update(traj)
     return case_from_mapping({
-        'vehicle': str(default_vehicle_path()), 'atmosphere': {'model': 'us76'},
-        'trajectory': {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0,
-                       'gamma0_deg': 82.0, 'roll_rate0': 18.85, 'spin': spin},
-        'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
+        'vehicle': str(default_vehicle_path()), 'atmosphere': atmosphere or {'model': 'us76'},
+        'trajectory': t, 'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
         'output': {'until_altitude': until, 'points': 400}}, '/')
 
 
@@ -127,6 +131,7 @@ def _check_case(c, f, ci, cols, s, rtol_final, rtol_delta, atol_alt):
     assert c['non_oscillatory_fraction'][f] == pytest.approx(
         s['non_oscillatory_rows'] / ci.points)
     assert c['trusted'][f] == (s['wkb_delta_max'] <= maps.TRUST_LIMIT)
+    assert maps.TRUST_LIMIT == 0.1   # kernels.TRUST_LIMIT, as replay's
 
 
 def test_straight_path_sweeps_match_predict():
@@ -170,6 +175,60 @@ def test_gravity_damping_maps_match_predict():
     assert np.all(r.columns['critical_altitude_m'] < plain.columns['critical_altitude_m'])
 
 
+# --- one-point maps against predict: every model of the case schema ---------------------
+
+@pytest.mark.parametrize('cma', [1e-4, 1e-2])
+def test_non_rolling_without_restoring_moment_is_non_oscillatory(cma):
+    # Issue 13: G = 0 and M >= 0 is non-oscillatory (kernels.oscillatory), whatever the
+    # sign of u^2; predict said 100 %, the map 21 % and 57 %.
+    r = _compare_with_predict(_straight(roll_rate=0.0), _sweeps(f'CM_alpha={cma}:{cma}:1'))
+    assert r.columns['non_oscillatory_fraction'][0] == 1.0
+    assert r.columns['regime_overall'][0] == 'non-oscillatory'
+
+
+def test_non_rolling_with_restoring_moment_oscillates():
+    # The same path with M < 0 (and M = 0 exactly, no restoring moment) beside it.
+    r = _compare_with_predict(_straight(roll_rate=0.0), _sweeps('CM_alpha=-20:0:3'))
+    frac = r.columns['non_oscillatory_fraction']
+    assert frac[0] == 0.0 and frac[-1] == 1.0
+
+
+def test_decaying_spin_one_point_map_equals_predict():
+    # Issue 13: the maps took a decaying roll rate as constant and dropped
+    # roll_decay_time_s. A shared coast (the case's own path, as predict samples it).
+    case = _ballistic('decaying', until=60000.0, roll_decay_time_s=5.0)
+    r = _compare_with_predict(case, _sweeps('roll_rate=18.85:18.85:1'))
+    held = maps.evaluate_grid(_ballistic('constant_p', until=60000.0),
+                              _sweeps('roll_rate=18.85:18.85:1'))
+    # The decay matters on this coast: the bounds are not those of a held roll rate.
+    assert abs(r.columns['final_amplification'][0]
+               / held.columns['final_amplification'][0] - 1.0) > 1e-3
+
+
+def test_decaying_spin_per_case_coasts_match_predict():
+    # The time along each RK4 coast drives the decay (tolerances of the per-case coasts).
+    case = _ballistic('decaying', roll_decay_time_s=8.0)
+    _compare_with_predict(case, _sweeps('gamma_deg=60:85:3', 'speed0=1200:1600:2'),
+                          rtol_final=1e-4, rtol_delta=0.05, atol_alt=0.05)
+
+
+@pytest.mark.parametrize('gravity', [False, True])
+@pytest.mark.parametrize('atmosphere', [None, EXPONENTIAL])
+def test_one_point_maps_equal_predict_gravity_and_atmospheres(gravity, atmosphere):
+    for case in (_ballistic(atmosphere=atmosphere), _straight(atmosphere=atmosphere)):
+        case.gravity_damping = gravity
+        _compare_with_predict(case, _sweeps('roll_rate=18.85:18.85:1'))
+
+
+def test_atmosphere_without_kernel_table_is_refused():
+    class Plain:
+        name = 'plain-callable'
+    case = _straight()
+    case.atmosphere = Plain()
+    with pytest.raises(InputError, match='plain-callable'):
+        maps.evaluate_grid(case, _sweeps('roll_rate=5:10:2'))
+
+
 def test_grid_metrics_equal_wkb_evaluate():
     # grid_metrics re-evaluates the WKB solution with real arithmetic; compare it with
     # wkb.evaluate on the same coefficients (a Magnus-driven, partly unstable set).
@@ -179,11 +238,9 @@ def test_grid_metrics_equal_wkb_evaluate():
     n = case.points
     s = (45000.0 / np.sin(case.path.gamma0)) * np.linspace(0.0, 1.0, n)[None]
     table = maps.AtmosphereTable(case.atmosphere, 0.0, 60000.0)
-    veh = maps.replace(case.vehicle, aero={**case.vehicle.aero,
-                                           **{k: maps._PerCase(v) for k, v in arr.aero.items()}})
-    c = maps._coefficients(veh, table, s, s[:, 1:2] - s[:, :1],
+    c = maps._coefficients(case.vehicle, table, s, s[:, 1:2] - s[:, :1],
                            15000.0 + s * np.sin(case.path.gamma0), 1200.0,
-                           case.path.gamma0, 18.85)
+                           case.path.gamma0, 18.85, aero=arr.aero)
     m = grid.size
     b = {k: np.broadcast_to(getattr(c, k), (m, n)) for k in
          ('s', 'altitude', 'density', 'k', 'D', 'M', 'T', 'G', 'dD_ds', 'dG_ds')}
@@ -214,13 +271,15 @@ def test_coast_integrator_against_ballistic_coast():
     g0 = np.radians([82.0, 60.0, 45.0, 89.9])
     table = maps.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
     nodes = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
-    s, h, v, gam = nodes.sample(np.arange(len(h0)), 1000)
+    s, t, h, v, gam = nodes.sample(np.arange(len(h0)), 1000, with_time=True)
     for i in range(len(h0)):
         bc = BallisticCoast(case.vehicle, case.atmosphere, h0[i], v0[i], g0[i], 0.0,
                             until_altitude=120000.0)
         assert nodes.end_reason[i] == bc.end_reason
         assert nodes.s_end[i] == pytest.approx(bc.s_end, rel=1e-5)
         st = bc.state(s[i])
+        # The time along the coast (for the decaying spin model), as the speed.
+        np.testing.assert_allclose(t[i], st.time, rtol=5e-5, atol=1e-6)
         np.testing.assert_allclose(h[i], st.altitude, atol=0.5)
         np.testing.assert_allclose(v[i], st.speed, rtol=5e-5)
         np.testing.assert_allclose(gam[i], st.gamma, atol=1e-4)
@@ -230,9 +289,10 @@ def test_coast_integrator_against_ballistic_coast():
 @pytest.mark.parametrize('atm', [us76(), ExponentialAtmosphere(1.225, 6700.0, 300.0)])
 def test_atmosphere_table_reproduces_the_atmosphere(atm):
     h = np.random.default_rng(1).uniform(-100.0, 150000.0, 5000)
-    rho, slope, a = maps.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
+    rho, slope, curv, a = maps.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
     np.testing.assert_allclose(rho, atm.density(h), rtol=1e-12)
     np.testing.assert_allclose(slope, atm.log_density_slope(h), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(curv, atm.log_density_curvature(h), rtol=1e-9, atol=1e-18)
     np.testing.assert_allclose(a, atm.speed_of_sound(h), rtol=1e-12)
 
 

@@ -201,10 +201,24 @@ def test_us76_table_kernel_lookup_matches_numpy():
     from yaw_predictor import maps_numba
     table = maps.AtmosphereTable(us76(), 0.0, 150000.0)
     h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
-    tabp, y0, dy = maps_numba.table_arrays(table)
-    got = np.array([maps_numba._lookup(x, tabp, y0, dy) for x in h]).T
-    for g, r in zip(got, table.lookup(h)):
+    for g, r in zip(maps_numba.lookup(table, h), table.lookup(h)):
         np.testing.assert_allclose(g, r, rtol=1e-15)
+
+
+def test_decaying_spin_engines_agree():
+    # kernels.roll_rate with the time along the path: shared and per-case coasts.
+    case = _case(dict(BALLISTIC, spin='decaying', roll_decay_time_s=5.0))
+    _assert_engines_agree(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3'))
+    case.gravity_damping = True
+    _assert_engines_agree(case, _sweeps('gamma_deg=60:85:3', 'speed0=1000:1600:3'))
+
+
+def test_non_rolling_static_margin_of_both_signs():
+    # G = 0 with M < 0, = 0 and > 0 (kernels.oscillatory), both atmospheres.
+    for atm in (None, {'model': 'exponential'}):
+        a = _assert_engines_agree(_case(dict(STRAIGHT, roll_rate=0.0), until=60000.0,
+                                        atmosphere=atm), _sweeps('CM_alpha=-20:20:5'))
+        assert list(a['regime_overall'][2:]) == ['non-oscillatory'] * 3
 
 
 def test_gravity_damping_engines_agree():

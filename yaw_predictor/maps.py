@@ -58,11 +58,10 @@ import time
 
 import numpy as np
 
-from .physics import critical, wkb
-from .physics.coefficients import gravity_damping
 from .physics.errors import InputError
-from .physics.trajectory import (BallisticCoast, EARTH_RADIUS, G0, MIN_SPEED,
-                                 StraightPath)
+from .physics.trajectory import BallisticCoast, StraightPath
+from .physics.vehicle import AERO_KEYS
+from .theory import kernels as K
 
 PARAMETERS = {
     'roll_rate': 'roll rate at the start of the path, rad/s',
@@ -75,17 +74,17 @@ PARAMETERS = {
 }
 PATH_PARAMETERS = ('gamma_deg', 'altitude0', 'speed0')
 AERO_PARAMETERS = ('CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
-TRUST_LIMIT = 0.05        # wkb_delta_max above this: "approximation not trusted here"
+TRUST_LIMIT = K.TRUST_LIMIT   # wkb_delta_max above this: "approximation not trusted here"
 COAST_STEPS = 256         # RK4 steps per coast (see the module docstring)
 CHUNK_POINTS = 40000      # points per evaluation chunk (cases x points), cache sized
 NUMBA_CHUNK_POINTS = 1000000   # per kernel launch (numba): progress steps, not memory
 ENGINES = ('numba', 'numpy')
 COAST_BLOCK = 4096        # coasts integrated together (memory: ~50 MB of nodes)
 TABLE_STEP = 10.0         # m, atmosphere table
-REGIMES = wkb.REGIME_NAMES
+REGIMES = K.REGIME_NAMES
 MAX_CASES = 10**6         # cases in one grid (build_grid refuses more)
 BYTES_PER_CASE = 1000     # peak memory a case, rounded up (measured 470 B, 890 with coasts)
-_TINY = 1e-300
+C_KD = K.kd_factor(False)   # the derived k D / 2 of the normal form (physics.md: Eq. 24)
 
 
 @dataclass(frozen=True)
@@ -234,7 +233,8 @@ def case_at(case, grid, flat):
         path = StraightPath(h0, v0, gam, p0, case.until_altitude)
     else:
         path = BallisticCoast(case.vehicle, case.atmosphere, h0, v0, gam, p0,
-                              spin=case.path.spin, until_altitude=case.until_altitude)
+                              spin=case.path.spin, until_altitude=case.until_altitude,
+                              roll_decay_time=case.path.roll_decay_time)
     vehicle = case.vehicle
     if arr.aero:
         vehicle = vehicle.with_aero(**{k: float(v[flat]) for k, v in arr.aero.items()})
@@ -244,45 +244,34 @@ def case_at(case, grid, flat):
 
 class AtmosphereTable:
     """
-    ln(rho), d(ln rho)/dh and the speed of sound on nodes every `step` m.
+    The atmosphere's kernel table (`atm.table`) resampled on nodes every `step` m.
 
-    Linear interpolation by index arithmetic (no search); nodes are multiples of
-    `step`, so for US76 (a 10 m / 100 m linear table on such nodes) and the
-    exponential model (ln rho linear in h) it reproduces the atmosphere to rounding.
+    Looked up by index arithmetic (`kernels.uniform_cell`, no search) and
+    `kernels.atmosphere_in_cell`. The nodes are multiples of `step`, so for US76 (a
+    10 m / 100 m linear table on such nodes) and the exponential model (ln rho linear in
+    h) the resampled table interpolates to the atmosphere's own values, to rounding.
     """
 
     def __init__(self, atmosphere, h_min, h_max, step=TABLE_STEP):
+        source = getattr(atmosphere, 'table', None)
+        if source is None:
+            raise InputError(f'map: atmosphere model '
+                             f'{getattr(atmosphere, "name", type(atmosphere).__name__)!r} '
+                             'has no kernel table (kernels.atmosphere_at); not supported')
         lo = math.floor(h_min / step) * step - step
         hi = math.ceil(h_max / step) * step + step
         h = lo + step * np.arange(int(round((hi - lo) / step)) + 1)
         self.h0, self.step, self.last = lo, step, len(h) - 2
-        self.tables = []
-        for y in (np.log(atmosphere.density(h)), atmosphere.log_density_slope(h),
-                  atmosphere.speed_of_sound(h)):
-            y = np.asarray(y, dtype=float) * np.ones_like(h)
-            self.tables.append((y[:-1].copy(), np.diff(y)))
+        self.inv_step = 1.0 / step
+        i, f = K.table_cell(h, source[0])
+        self.table = np.ascontiguousarray(
+            np.stack([h] + [K.lerp(source[r], i, f) for r in range(1, 5)]))
 
     def lookup(self, h):
-        """Return (rho, d(ln rho)/dh, speed of sound) at altitudes h (any shape)."""
-        x = (np.asarray(h, dtype=float) - self.h0) * (1.0 / self.step)
-        np.clip(x, 0.0, self.last + 1.0, out=x)
-        i = np.minimum(x.astype(np.intp), self.last)
-        f = x - i
-        out = [np.take(y0, i) + f * np.take(dy, i) for y0, dy in self.tables]
-        out[0] = np.exp(out[0])
-        return tuple(out)
-
-
-class _PerCase:
-    """A coefficient constant along each path, one value per case (a swept value)."""
-
-    is_constant = True
-
-    def __init__(self, values):
-        self.values = np.asarray(values, dtype=float)[:, None]
-
-    def __call__(self, mach):
-        return self.values
+        """Return (rho, d ln rho/dh, d^2 ln rho/dh^2, speed of sound) at altitudes h."""
+        i, f = K.uniform_cell(np.asarray(h, dtype=float), self.h0, self.inv_step,
+                              self.last)
+        return K.atmosphere_in_cell(self.table, i, f)
 
 
 def _uniform_derivative(y, h):
@@ -292,7 +281,7 @@ def _uniform_derivative(y, h):
     Central differences inside, second-order one-sided ends: np.gradient's edge_order=2
     and wkb's _derivative on even steps.
     """
-    out = np.empty(np.shape(y))
+    out = np.empty(np.shape(y), dtype=np.result_type(y, float))
     inv = 0.5 / h
     np.subtract(y[..., 2:], y[..., :-2], out=out[..., 1:-1])
     out[..., 1:-1] *= inv
@@ -303,18 +292,23 @@ def _uniform_derivative(y, h):
 
 @dataclass
 class CoastNodes:
-    """RK4 nodes of a set of coasts: y, dy/dsigma over sigma = S / L (shape (K+1, 3, m))."""
+    """RK4 nodes of a set of coasts: y, dy/dsigma over sigma = S / L (shape (K+1, 4, m))."""
 
     length: np.ndarray     # L per coast, m
-    y: np.ndarray          # altitude, speed, gamma at the nodes
+    y: np.ndarray          # time, altitude, speed, gamma at the nodes
     dy: np.ndarray         # their derivatives in sigma
     s_end: np.ndarray      # end of each coast, m
     end_reason: np.ndarray  # 'apogee', 'until_altitude' or 'min_speed'
 
-    def sample(self, idx, n):
-        """Altitude, speed, gamma at `n` points evenly in S of coasts `idx`; and S."""
+    def sample(self, idx, n, with_time=False):
+        """
+        Return (S, altitude, speed, gamma) at `n` points evenly in S of coasts `idx`.
+
+        with_time: (S, time, altitude, speed, gamma).
+        """
         k = self.y.shape[0] - 1
         m = self.y.shape[2]
+        nc = self.y.shape[1]
         s = self.s_end[idx, None] * np.linspace(0.0, 1.0, n)
         pos = s * (k / self.length[idx, None])
         j = np.minimum(pos.astype(np.intp), k - 1)
@@ -322,24 +316,21 @@ class CoastNodes:
         t2, t3 = t * t, t * t * t
         h00, h01 = 1.0 - 3.0 * t2 + 2.0 * t3, 3.0 * t2 - 2.0 * t3
         h10, h11 = (t3 - 2.0 * t2 + t) * (1.0 / k), (t3 - t2) * (1.0 / k)
-        flat0 = j * (3 * m) + idx[:, None]
-        out = []
-        for comp in range(3):
+        flat0 = j * (nc * m) + idx[:, None]
+        out = [s]
+        for comp in range(0 if with_time else 1, nc):
             f0 = flat0 + comp * m
-            f1 = f0 + 3 * m
+            f1 = f0 + nc * m
             out.append(h00 * np.take(self.y, f0) + h01 * np.take(self.y, f1)
                        + h10 * np.take(self.dy, f0) + h11 * np.take(self.dy, f1))
-        return s, out[0], out[1], out[2]
+        return tuple(out)
 
 
 def _coast_rhs(y, length, drag, cd, table):
-    h, v, gam = y
-    rho, _, a = table.lookup(h)
-    r = EARTH_RADIUS + h
-    g = G0 * (EARTH_RADIUS / r) ** 2
-    sg, cg = np.sin(gam), np.cos(gam)
-    return length * np.stack([sg, -rho * v * drag * cd(v / a) - g * sg / v,
-                              -(g / (v * v) - 1.0 / r) * cg])
+    """d(t, h, V, gamma)/dsigma of the coasts y (kernels.coast_rhs times L)."""
+    _, h, v, gam = y
+    rho, _, _, a = table.lookup(h)
+    return length * np.stack(K.coast_rhs(h, v, gam, rho, K.mach_table(v / a, *cd), drag))
 
 
 def _hermite(y0, y1, d0, d1, t, dt):
@@ -348,13 +339,20 @@ def _hermite(y0, y1, d0, d1, t, dt):
             + (t3 - 2 * t2 + t) * dt * d0 + (t3 - t2) * dt * d1)
 
 
+def coast_drag(vehicle):
+    """(A / 2m, (knots, values, count) of CD) for kernels.coast_rhs and kernels.mach_table."""
+    mass_props, (knots, values, counts) = vehicle.pack()
+    j = AERO_KEYS.index('CD')
+    return (float(mass_props[0] / (2.0 * mass_props[2])),
+            (knots[j].copy(), values[j].copy(), int(counts[j])))
+
+
 def _integrate_once(vehicle, table, h0, v0, g0, until, length, steps):
-    drag = vehicle.reference_area / (2.0 * vehicle.mass)
-    cd = vehicle.aero['CD']
+    drag, cd = coast_drag(vehicle)
     m = len(h0)
-    ys = np.empty((steps + 1, 3, m))
-    dys = np.empty((steps + 1, 3, m))
-    y = np.stack([h0, v0, g0]).astype(float)
+    ys = np.empty((steps + 1, 4, m))
+    dys = np.empty((steps + 1, 4, m))
+    y = np.stack([np.zeros(m), h0, v0, g0]).astype(float)
     dt = 1.0 / steps
     ys[0] = y
     dys[0] = _coast_rhs(y, length, drag, cd, table)
@@ -372,9 +370,9 @@ def _integrate_once(vehicle, table, h0, v0, g0, until, length, steps):
             y = np.where(done, ys[i], y)
             ys[i + 1] = y
             dys[i + 1] = _coast_rhs(y, length, drag, cd, table)
-            h, v, gam = y
-            events = ((gam <= 0.0, 2, 0.0, 'apogee'), (h >= until, 0, until, 'until_altitude'),
-                      (v <= MIN_SPEED, 1, MIN_SPEED, 'min_speed'))
+            _, h, v, gam = y
+            events = ((gam <= 0.0, 3, 0.0, 'apogee'), (h >= until, 1, until, 'until_altitude'),
+                      (v <= K.MIN_SPEED, 2, K.MIN_SPEED, 'min_speed'))
             new = np.zeros(m, dtype=bool)
             best = np.full(m, np.inf)
             for hit, comp, level, name in events:
@@ -427,7 +425,7 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     vx, vy = v0 * np.cos(g0), v0 * np.sin(g0)
     with np.errstate(divide='ignore', invalid='ignore'):
         tail = np.where(vx > 1e-9 * v0, vx * vx * np.arcsinh(vy / vx), 0.0)
-    arc = (vy * v0 + tail) / (2.0 * G0)
+    arc = (vy * v0 + tail) / (2.0 * K.G0)
     length = 1.1 * np.minimum((until_altitude - h0) / np.sin(g0), arc)
     todo = np.arange(len(h0))
     m = len(h0)
@@ -458,13 +456,33 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     return CoastNodes(length=length, y=ys, dy=dys, s_end=s_end, end_reason=reason)
 
 
-def _spin_factor(spin, v, v0):
-    return v / v0 if spin == 'constant_p_over_v' else np.ones_like(v)
+@dataclass(frozen=True)
+class SpinModel:
+    """The case's spin model for kernels.roll_rate: its code and decay time (s)."""
+
+    code: int
+    decay_time: float
+
+    def roll_rate(self, p0, speed, speed0, time):
+        """Roll rate (rad/s) along the path (kernels.roll_rate)."""
+        return K.roll_rate(self.code, p0, speed, speed0, time, self.decay_time)
+
+
+def spin_model(case):
+    """Return the case's SpinModel; InputError naming a spin model the maps lack."""
+    path = case.path
+    if isinstance(path, StraightPath):
+        return SpinModel(K.SPIN_CONSTANT_P, 1.0)   # constant speed and roll rate
+    spin = getattr(path, 'spin', None)
+    if spin not in K.SPIN_MODELS:
+        raise InputError(f'map: spin model {spin!r} is not supported (supported: '
+                         f'{", ".join(K.SPIN_MODELS)})')
+    return SpinModel(K.SPIN_MODELS.index(spin), float(getattr(path, 'roll_decay_time', 1.0)))
 
 
 @dataclass
 class _Chunk:
-    """Coefficients of a chunk of cases, arrays broadcasting to (m, n)."""
+    """Coefficients of a chunk of cases, arrays of shape (m, n) (step: (m, 1))."""
 
     s: np.ndarray
     step: np.ndarray
@@ -499,94 +517,77 @@ def _uniform_cumulative(f, h):
     return out
 
 
-def _derivative_or_zero(y, step):
-    y = np.asarray(y, dtype=float)
-    return np.zeros(y.shape) if y.ndim == 0 or y.shape[-1] == 1 else \
-        _uniform_derivative(y, step)
+def _coefficients(vehicle, table, s, step, h, v, gam, roll, gravity=False, aero=None):
+    """
+    The atmosphere, Eq. 4 and gravity's share of Re P at the samples (the kernels).
 
+    Arrays broadcast to (m, n): s, h, v, gam, roll (rad/s) per case and sample, step
+    (m, 1); aero: {AERO_KEYS name: per-case constants (m,)} replacing the vehicle's.
+    """
+    rho, slope, _, a = table.lookup(h)
+    sg = np.sin(gam)
+    mass_props, packed = vehicle.pack()
+    coef = list(K.aero_at(v / a, packed))
+    for key, values in (aero or {}).items():
+        coef[AERO_KEYS.index(key)] = np.asarray(values, dtype=float)[:, None]
+    D, M, T = K.eq4_dmt(*coef, mass_props)
+    G = K.eq4_g(roll, v, mass_props)
+    shape = np.broadcast_shapes(*(np.shape(x) for x in (s, h, v, gam, roll, D, M, T, G)))
 
-def _coefficients(vehicle, table, s, step, h, v, gam, roll, gravity=False):
-    rho, slope, a = table.lookup(h)
-    k = -slope * np.sin(gam)
-    par = vehicle.parameters(v / a, roll, v)
-    D, G = np.asarray(par.D, float), np.asarray(par.G, float)
-    shape = np.broadcast_shapes(D.shape, G.shape, np.shape(par.M), np.shape(par.T),
-                                np.shape(rho))
-    D = np.broadcast_to(D, shape)
-    dD, dG = _derivative_or_zero(D, step), _derivative_or_zero(G, step)
+    def full(x):
+        return np.broadcast_to(np.asarray(x, dtype=float), shape)
+    D, G = full(D), full(G)
     pg = dpg = None
     if gravity:
-        # coefficients.gravity_damping, on the same points and differences as D.
-        pg = np.broadcast_to(gravity_damping(h, v, gam), shape)
-        dpg = _derivative_or_zero(pg, step)
-    return _Chunk(s=s, step=step, altitude=h, density=rho, k=k, D=D,
-                  M=np.broadcast_to(par.M, shape), T=np.broadcast_to(par.T, shape),
-                  G=np.broadcast_to(G, shape), dD_ds=dD, dG_ds=dG, P_gravity=pg,
-                  dPg_ds=dpg)
+        pg = full(K.gravity_damping(h, v, sg))
+        dpg = _uniform_derivative(pg, step)
+    return _Chunk(s=full(s), step=step, altitude=full(h), density=full(rho),
+                  k=full(K.density_gradient(slope, sg)), D=D, M=full(M), T=full(T), G=G,
+                  dD_ds=_uniform_derivative(D, step), dG_ds=_uniform_derivative(G, step),
+                  P_gravity=pg, dPg_ds=dpg)
 
 
 def grid_metrics(c, xi0, dxi0_ds):
     """
     Reduce the WKB motion (fitted at S = 0) of a chunk of cases to the map's columns.
 
-    c: a _Chunk (arrays broadcasting to (m, n), even S steps `c.step`); xi0 (rad) and
-    dxi0_ds (rad/m, shape (m,)).
-    Same solution as wkb.evaluate(c, xi0, dxi0_ds, motion=False) (test_maps checks it).
+    c: a _Chunk (arrays of shape (m, n), even S steps `c.step`); xi0 (rad) and
+    dxi0_ds (rad/m, shape (m,)). The kernels on arrays: the solution of wkb.evaluate
+    (test_maps checks it), with the numerical machinery (differences, quadrature) here.
     """
-    rho, D, G = c.density, c.D, c.G
-    pg, dpg = wkb.gravity_terms(c)
-    re, im = wkb.normal_form_u2(rho, c.k, D, c.M, c.T, G, c.dD_ds, c.dG_ds, pg=pg,
-                                dpg_ds=dpg)
-    shape = re.shape
-    m = shape[0]
-    v, w, sign = wkb.modal_u(re, im, np.broadcast_to(G, shape))
-    rho_d = rho * D + pg   # Re P
-    int_w = _uniform_cumulative(w, c.step)
-    mod2 = re * re + im * im
-    inv2 = 1.0 / np.maximum(mod2, _TINY)
-    # exp(-1/2 Int rho D) |F|^(-1/4): the envelope of both unit modes without Magnus.
-    rho_d = np.broadcast_to(rho_d, shape)
-    base = np.exp(-0.5 * _uniform_cumulative(rho_d, c.step)) / np.sqrt(np.sqrt(np.sqrt(
-        np.maximum(mod2, _TINY))))
-    dre, dim = _uniform_derivative(re, c.step), _uniform_derivative(im, c.step)
-    # Fit K0, K1 at the first sample (the integrals vanish there).
-    F0, dF0 = re[:, 0] + 1j * im[:, 0], dre[:, 0] + 1j * dim[:, 0]
-    r_n, r_p = wkb.mode_log_derivatives(np.broadcast_to(rho, shape)[:, 0], D[:, 0],
-                                        G[:, 0], F0, dF0, v[:, 0] + 1j * w[:, 0],
-                                        np.broadcast_to(pg, shape)[:, 0])
-    pc, ps = wkb.inverse_sqrt_phase(v[:, 0], w[:, 0], sign[:, 0])
-    half = (pc + 1j * ps) * base[:, 0]
-    K0, K1 = wkb.fit_amplitudes(np.broadcast_to(np.asarray(xi0, complex), (m,)),
-                                np.asarray(dxi0_ds, complex), half, half, r_n, r_p)
-    with np.errstate(over='ignore', invalid='ignore'):
-        ew = np.exp(int_w)
-        amp_n = (np.abs(K0)[:, None] * base) / ew
-        amp_p = (np.abs(K1)[:, None] * base) * ew
+    rho, k, D, M, T, G = c.density, c.k, c.D, c.M, c.T, c.G
+    zero = np.zeros(D.shape)
+    pg = zero if c.P_gravity is None else c.P_gravity
+    dpg = zero if c.dPg_ds is None else c.dPg_ds
+    m = D.shape[0]
+    re, im = K.normal_form_u2(rho, k, D, M, T, G, c.dD_ds, c.dG_ds, C_KD, pg, dpg)
+    sign = K.branch_sign(np.sum(G, axis=-1, keepdims=True))
+    v, w = K.modal_root(re, im, sign)
+    re_p = K.damping_re_p(rho, D, pg)
+    F = re + 1j * im
+    dF = _uniform_derivative(F, c.step)
+    delta = K.eq28_delta(F, dF, _uniform_derivative(dF, c.step))
+    log_n, log_p = K.mode_log_amplitudes(_uniform_cumulative(re_p, c.step), np.abs(F),
+                                         _uniform_cumulative(w, c.step))
+    # Fit K0, K1 at the first sample, where the integrals vanish: both unit modes are
+    # |F|^(-1/4) there (their common phase only rotates K0, K1).
+    r_n, r_p = K.mode_log_derivatives(re_p[:, 0], G[:, 0], F[:, 0], dF[:, 0],
+                                      v[:, 0] + 1j * w[:, 0])
+    mode0 = np.exp(log_n[:, 0]) + 0j
+    K0, K1 = K.fit_two_modes(np.broadcast_to(np.asarray(xi0, complex), (m,)),
+                             np.asarray(dxi0_ds, complex), mode0, mode0, r_n, r_p)
+    amp_n = K.scaled_amplitude(np.abs(K0)[:, None], log_n)
+    amp_p = K.scaled_amplitude(np.abs(K1)[:, None], log_p)
     upper = amp_n + amp_p
-    # Eq. 28, delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2), in real arithmetic.
-    d2re, d2im = _uniform_derivative(dre, c.step), _uniform_derivative(dim, c.step)
-    zr, zi = re * inv2, -im * inv2
-    pr, pi = dre * dre - dim * dim, 2.0 * dre * dim
-    ar = 0.3125 * (pr * zr - pi * zi) - 0.25 * d2re
-    ai = 0.3125 * (pr * zi + pi * zr) - 0.25 * d2im
-    z2r, z2i = zr * zr - zi * zi, 2.0 * zr * zi
-    dr, di = z2r * ar - z2i * ai, z2r * ai + z2i * ar
-    delta_max = np.sqrt(np.max(dr * dr + di * di, axis=-1))
-    # Regime: sign of the growth rate of the upper bound (as wkb.evaluate).
-    common = -0.5 * rho_d - 0.25 * (dre * re + dim * im) * inv2
-    growth = amp_n * (common - w) + amp_p * (common + w)
-    oscillatory = re > 0.0
-    regime = np.where(growth > 0.0, np.int8(wkb.REGIME_DIVERGENT),
-                      np.int8(wkb.REGIME_CONVERGENT))
-    regime[~oscillatory] = wkb.REGIME_NON_OSCILLATORY
-    # Critical density (Eq. 41) and where the path first crosses it.
-    rho_b = np.broadcast_to(rho, shape)
-    rho_cr = critical.physical_root(c.k, D, c.M, G, c.T,
-                                    rho_max=np.max(rho_b, axis=-1, keepdims=True), pg=pg)
-    alt = np.broadcast_to(c.altitude, shape)
-    crit = _first_crossing_altitude(rho_b - rho_cr, alt)
+    growth = K.growth_rate(amp_n, amp_p, re_p, (dF / K.safe_f(F)).real, w)
+    regime = K.regime(K.oscillatory(re, G, M), growth).astype(np.int8)
+    # Critical density and where the path first crosses it.
+    rho_max = np.max(rho, axis=-1, keepdims=True)
+    rho_cr = K.physical_critical_density(k, D, M, T, G, rho_max, C_KD, pg)
+    alt = c.altitude
+    crit = _first_crossing_altitude(rho - rho_cr, alt)
     rows = np.arange(m)
-    non_osc = ~oscillatory
+    non_osc = regime == K.REGIME_NON_OSCILLATORY
     any_non = non_osc.any(axis=-1)
     first_non = np.where(any_non, alt[rows, np.argmax(non_osc, axis=-1)], np.nan)
     changes = np.count_nonzero(regime[:, 1:] != regime[:, :-1], axis=-1)
@@ -599,7 +600,7 @@ def grid_metrics(c, xi0, dxi0_ds):
         'regime_changes': changes,
         'non_oscillatory_fraction': non_osc.mean(axis=-1),
         'non_oscillatory_altitude_m': first_non,
-        'wkb_delta_max': delta_max,
+        'wkb_delta_max': np.abs(delta).max(axis=-1),
         'end_altitude_m': alt[:, -1].copy(),
     }
 
@@ -642,15 +643,18 @@ _METRIC_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'fin
                 'non_oscillatory_altitude_m', 'wkb_delta_max', 'end_altitude_m')
 
 
-def _straight_or_shared(case, arr, shared, idx, n):
+def _straight_or_shared(case, arr, spin, shared, idx, n):
     """Path arrays (s, step, h, v, gamma, roll rate) of cases idx: shared or straight."""
+    p0 = arr.roll_rate0[idx, None]
     if shared is not None:
-        s, step, h, v, gam, fac = shared
-        return s, step, h, v, gam, arr.roll_rate0[idx, None] * fac
+        s, step, h, v, gam, t = shared
+        return s, step, h, v, gam, spin.roll_rate(p0, v, case.path.speed0, t)
     h0, v0 = arr.altitude0[idx, None], arr.speed0[idx, None]
     g0 = arr.gamma0[idx, None]
     s = ((case.until_altitude - h0) / np.sin(g0)) * np.linspace(0.0, 1.0, n)
-    return s, s[:, 1:2] - s[:, 0:1], h0 + s * np.sin(g0), v0, g0, arr.roll_rate0[idx, None]
+    # StraightPath.state: time s / V at the constant speed.
+    return (s, s[:, 1:2] - s[:, 0:1], h0 + s * np.sin(g0), v0, g0,
+            spin.roll_rate(p0, v0, v0, s / v0))
 
 
 def _run_tasks(task, chunks, workers, report):
@@ -714,7 +718,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
     model = _model(case)
     n = case.points
     total = grid.size
-    spin = getattr(case.path, 'spin', None)
+    spin = spin_model(case)
     path_swept = any(name in grid.values for name in PATH_PARAMETERS)
     coasts = model == 'ballistic' and path_swept
     table = AtmosphereTable(case.atmosphere, min(0.0, float(arr.altitude0.min())),
@@ -732,16 +736,13 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
         s = np.linspace(0.0, case.path.s_end, n)
         st = case.path.state(s)
         shared = (s[None], np.array([[s[1] - s[0]]]), st.altitude[None], st.speed[None],
-                  st.gamma[None], _spin_factor(spin, st.speed, case.path.speed0)[None])
+                  st.gamma[None], st.time[None])
 
     def run(idx, path, into):
         s, step, h, v, gam, roll = path
-        veh = case.vehicle
-        if arr.aero:
-            veh = replace(veh, aero={**veh.aero, **{k: _PerCase(a[idx])
-                                                    for k, a in arr.aero.items()}})
-        out = grid_metrics(_coefficients(veh, table, s, step, h, v, gam, roll, gravity),
-                           xi0, dxi0[idx])
+        aero = {k: a[idx] for k, a in arr.aero.items()}
+        out = grid_metrics(_coefficients(case.vehicle, table, s, step, h, v, gam, roll,
+                                         gravity, aero), xi0, dxi0[idx])
         for key, val in out.items():
             into[key][idx] = val
 
@@ -763,7 +764,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
         note = getattr(progress, 'note', None)
         if note and maps_numba.needs_compile(('grid', 'coast') if coasts else ('grid',)):
             note('compiling map kernels (first run only)...')
-        ev = maps_numba.GridEvaluator(case, arr, table, n, dxi0, total, workers)
+        ev = maps_numba.GridEvaluator(case, arr, table, spin, n, dxi0, total, workers)
 
     if coasts:
         keys = np.stack([arr.altitude0, arr.speed0, arr.gamma0], axis=1)
@@ -785,10 +786,9 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
                 continue
 
             def task(idx, nodes=nodes, b0=b0):
-                s, h, v, gam = nodes.sample(inverse[idx] - b0, n)
+                s, t, h, v, gam = nodes.sample(inverse[idx] - b0, n, with_time=True)
                 step = (s[:, 1] - s[:, 0])[:, None]
-                roll = arr.roll_rate0[idx, None] * _spin_factor(spin, v,
-                                                                arr.speed0[idx, None])
+                roll = spin.roll_rate(arr.roll_rate0[idx, None], v, arr.speed0[idx, None], t)
                 run(idx, (s, step, h, v, gam, roll), cols)
             _run_tasks(task, chunks, workers, report)
     else:
@@ -796,9 +796,9 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
         if ev is not None:
             mode, path = maps_numba.MODE_STRAIGHT, None
             if shared is not None:
-                _, step, h, v, gam, fac = shared
-                # Rows: altitude, speed, gamma, spin factor, sin(gamma) (numpy's sin).
-                path = (np.ascontiguousarray(np.concatenate([h, v, gam, fac, np.sin(gam)])),
+                _, step, h, v, gam, t = shared
+                # Rows: altitude, speed, sin(gamma) (numpy's sin), time.
+                path = (np.ascontiguousarray(np.concatenate([h, v, np.sin(gam), t])),
                         float(step[0, 0]))
                 mode = maps_numba.MODE_SHARED
             for idx in chunks:
@@ -806,7 +806,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
                 report(len(idx))
         else:
             def task(idx):
-                run(idx, _straight_or_shared(case, arr, shared, idx, n), cols)
+                run(idx, _straight_or_shared(case, arr, spin, shared, idx, n), cols)
             _run_tasks(task, chunks, workers, report)
     if ev is not None:
         cols.update(ev.columns())

@@ -428,24 +428,6 @@ def fit_two_modes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
 
 
 @jitable
-def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
-    """
-    K0, K1 (complex) with K0 xi_n + K1 xi_p = xi and its S-derivative = dxi_ds at a point.
-
-    mode_n, mode_p: the modes there; r_n, r_p: their log-derivatives
-    (`mode_log_derivatives`). Coincident modes (u = 0: r_n = r_p) or a vanishing mode
-    give K0 = K1 = 0 (the regime rule calls such points non-oscillatory).
-    """
-    det = r_n - r_p
-    bad = np.logical_or(np.abs(det) < TINY,
-                        np.logical_or(np.abs(mode_n) < TINY, np.abs(mode_p) < TINY))
-    det = select(bad, 1.0 + 0j, det)
-    k0 = (dxi_ds - r_p * xi) / (select(bad, 1.0 + 0j, mode_n + 0j) * det)
-    k1 = (r_n * xi - dxi_ds) / (select(bad, 1.0 + 0j, mode_p + 0j) * det)
-    return select(bad, 0j, k0), select(bad, 0j, k1)
-
-
-@jitable
 def mode_log_amplitudes(int_re_p, mod_f, int_w):
     """
     ln|xi_n|, ln|xi_p| of the unit modes: -1/2 Int Re P - 1/4 ln|F| -+ Int w.
