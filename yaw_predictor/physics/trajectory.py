@@ -10,7 +10,9 @@ Flight paths parameterised by S, the distance flown along the path (m).
 
       dt/dS = 1/V,  dh/dS = sin(gamma),
       dV/dS = -rho V A CD / (2 m) - g sin(gamma) / V,
-      dgamma/dS = -(g / V^2 - 1 / (R + h)) cos(gamma),   g = g0 (R / (R + h))^2.
+      dgamma/dS = -(g / V^2 - 1 / (R + h)) cos(gamma),   g = g0 (R / (R + h))^2
+
+  (kernels.coast_rhs and kernels.gravity; the spin models are kernels.roll_rate).
 
   The coast ends at apogee (gamma = 0), at `until_altitude`, at the ground when
   descending, or where the speed falls below `MIN_SPEED` (a vertical shot).
@@ -23,13 +25,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .errors import InputError
+from ..theory import kernels as K
+from ..theory.kernels import EARTH_RADIUS, G0, MIN_SPEED  # noqa: F401 (imported from here)
 
-G0 = 9.80665              # m/s^2
-EARTH_RADIUS = 6371000.0  # m, mean
-MIN_SPEED = 10.0          # m/s: below this S stops being a useful independent variable
 # Spin models: canted fins hold p/V (Eq. 2); constant p; or p decaying exponentially in
 # time with roll_decay_time (s), as roll damping does once the fins stop driving it.
-SPIN_MODELS = ('constant_p_over_v', 'constant_p', 'decaying')
+SPIN_MODELS = K.SPIN_MODELS
 
 
 @dataclass
@@ -101,15 +102,12 @@ class BallisticCoast:
         self.roll_rate0, self.spin = roll_rate0, spin
         drag = vehicle.reference_area / (2.0 * vehicle.mass)
 
+        cd = vehicle.aero['CD']
+
         def rhs(s, y):
             _, h, v, gam = y
-            rho = atmosphere.density(h)
             mach = v / atmosphere.speed_of_sound(h)
-            r = EARTH_RADIUS + h
-            g = G0 * (EARTH_RADIUS / r) ** 2
-            return [1.0 / v, np.sin(gam),
-                    -rho * v * drag * vehicle.aero['CD'](mach) - g * np.sin(gam) / v,
-                    -(g / v ** 2 - 1.0 / r) * np.cos(gam)]
+            return K.coast_rhs(h, v, gam, atmosphere.density(h), cd(mach), drag)
 
         def apogee(s, y):
             return y[3]
@@ -145,11 +143,7 @@ class BallisticCoast:
     def state(self, s):
         s = np.asarray(s, dtype=float)
         t, h, v, gam = self._sol(np.clip(s, 0.0, self.s_end))
-        if self.spin == 'constant_p_over_v':
-            p = self.roll_rate0 * v / self.speed0
-        elif self.spin == 'decaying':
-            p = self.roll_rate0 * np.exp(-t / self.roll_decay_time)
-        else:
-            p = self.roll_rate0 * np.ones_like(v)
+        p = K.roll_rate(SPIN_MODELS.index(self.spin), self.roll_rate0, v, self.speed0, t,
+                        self.roll_decay_time)
         return PathState(s=s, time=t, altitude=h, speed=v, gamma=gam,
                          roll_rate=p * np.ones_like(v))
