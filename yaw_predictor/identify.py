@@ -46,6 +46,7 @@ from .physics.atmosphere import us76
 from .physics.errors import InputError
 from .sixdof.compare import (common_times, measured_yaw, path_coefficients,
                              with_gravity_deceleration)
+from .theory import kernels as K
 
 PARAMETERS = ('D', 'M', 'T')
 UNITS = {'D': 'm^2/kg', 'M': 'm/kg', 'T': 'm^2/kg'}
@@ -258,7 +259,7 @@ def updated_vehicle_mapping(vehicle, scale, name=None):
     grids = [c.mach for c in vehicle.aero.values() if not c.is_constant]
     grid = np.unique(np.concatenate(grids)) if grids else np.array([1.0])
     const = not grids
-    a, m = vehicle.reference_area, vehicle.mass
+    props = vehicle.mass_props
     cna = _table(vehicle.aero['CN_alpha'], grid)
     cd = _table(vehicle.aero['CD'], grid)
     cma = _table(vehicle.aero['CM_alpha'], grid)
@@ -269,10 +270,10 @@ def updated_vehicle_mapping(vehicle, scale, name=None):
         cma = cma * scale['M']
     if 'D' in scale:
         d_new = np.asarray(par.D) * scale['D']
-        cmq = vehicle.kt2 * (cna - 2.0 * cd - 2.0 * m * d_new / a)
+        cmq = K.eq4_cmq(d_new, cna, cd, props)
     if 'T' in scale:
         t_new = np.asarray(par.T) * scale['T']
-        cmp_ = vehicle.ka2 * (2.0 * m * t_new / a - cna + cd)
+        cmp_ = K.eq4_cmp(t_new, cna, cd, props)
 
     def out(values, key):
         values = np.broadcast_to(values, grid.shape)

@@ -3,21 +3,24 @@
 """
 Magnus effects: the exact complex u = v + i w and the paper's approximations.
 
-The predictor uses the exact square root of u^2 (wkb.normal_form_u2). The functions
-here are the paper's small-z approximations, kept by name so that tests measure how
-far each is from the exact root. With u^2 = X + i Y, X = G^2/4 - rho M + k rho D/2
-- rho^2 D^2/4 and Y = -G rho (T - D/2) (Eqs. 47-48 with the k D/2 correction), the
-paper drops the last two terms of X (Eq. 50) and expands in
+The predictor uses the exact square root of u^2 (kernels.normal_form_u2 and
+complex_sqrt). The functions here are the paper's small-z approximations, kept by
+name so that tests measure how far each is from the exact root. With u^2 = X + i Y,
+X = G^2/4 - rho M + k rho D/2 - rho^2 D^2/4 and Y = -G rho (T - D/2) (Eqs. 47-48
+with the k D/2 correction), the paper drops the last two terms of X (Eq. 50) and expands in
 z = rho^2 G^2 (T - D/2)^2 / (G^2/4 - rho M)^2 (Eq. 53-54).
 """
 
 import numpy as np
 
+from ..theory import kernels as K
+
 
 def exact_vw(rho, k, D, M, T, G, printed=False):
     """Exact (v, w), principal root, v >= 0 (Eqs. 46-48 solved without approximation)."""
-    from .wkb import complex_sqrt, normal_form_u2
-    return complex_sqrt(*normal_form_u2(rho, k, D, M, T, G, printed=printed))
+    re, im = K.normal_form_u2(rho, k, D, M, T, G, 0.0, 0.0, K.kd_factor(printed), 0.0, 0.0)
+    with np.errstate(divide='ignore', invalid='ignore'):   # both branches are evaluated
+        return K.complex_sqrt(re, im)
 
 
 def z_parameter(rho, D, M, T, G):

@@ -3,9 +3,9 @@
 """
 Exact references for the WKB theory: the numerical solution of Eq. 3 and Kummer's.
 
-- `solve_numerical`: Eq. 3 integrated with solve_ivp (DOP853, complex state) along any
-  path, the coefficients evaluated directly from the path, atmosphere and vehicle at
-  every step (no sampled tables shared with the WKB code).
+- `solve_numerical`: Eq. 3 (kernels.eq3_pq) integrated with solve_ivp (DOP853, complex
+  state) along any path, the coefficients evaluated directly from the path, atmosphere
+  and vehicle at every step (no sampled tables shared with the WKB code).
 - `solve_kummer`: Eq. 18 for constant coefficients in the exponential atmosphere,
   rho = rho0 exp(-k S). With x = rho D / k, Eq. 3 becomes Kummer's equation
   x xi_xx + (c - x) xi_x - a xi = 0, c = 1 + iG/k, a = (M + iGT)/(kD), solved by
@@ -19,6 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .quadrature import cumulative_integral
+from ..theory import kernels as K
 
 
 def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None):
@@ -36,8 +37,8 @@ def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None
     def rhs(s, y):
         rho, D, M, T, G, *pg = coefficients_at(s)
         xi, dxi = y
-        p = rho * D + (pg[0] if pg else 0.0)
-        return [dxi, -(p - 1j * G) * dxi + rho * (M + 1j * G * T) * xi]
+        p, q = K.eq3_pq(rho, D, M, T, G, pg[0] if pg else 0.0)
+        return [dxi, -p * dxi - q * xi]
 
     sol = solve_ivp(rhs, (s_eval[0], s_eval[-1]), [complex(xi0), complex(dxi0_ds)],
                     method='DOP853', t_eval=s_eval, rtol=rtol, atol=atol)

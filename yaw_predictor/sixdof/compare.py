@@ -30,7 +30,8 @@ from ..physics import wkb
 from ..physics.coefficients import coefficients_from_state
 from ..physics.quadrature import cumulative_integral
 from ..physics.reference import solve_numerical
-from ..physics.trajectory import EARTH_RADIUS, G0, PathState
+from ..physics.trajectory import PathState
+from ..theory import kernels as K
 
 
 PATH_TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
@@ -102,12 +103,11 @@ def with_gravity_deceleration(c, g=None):
     drag (high up) the dropped part matters: in vacuum a spinning body's coning angle
     is constant in time (its angular momentum is), while Eq. 3 without it shrinks the
     angle in proportion to V. This variant puts it back, as a diagnostic:
-    D_eff = D - g sin(gamma) / (rho V^2), with g (m/s^2) a constant or, by default,
-    the inverse-square gravity of physics.trajectory.
+    D_eff = D + pg / rho, pg = -g sin(gamma) / V^2 (kernels.gravity_share), with g
+    (m/s^2) a constant or, by default, the inverse-square kernels.gravity.
     """
-    if g is None:
-        g = G0 * (EARTH_RADIUS / (EARTH_RADIUS + c.altitude)) ** 2
-    d = c.D - g * np.sin(c.gamma) / (c.density * c.speed ** 2)
+    g = K.gravity(c.altitude) if g is None else g
+    d = c.D + K.gravity_share(g, c.speed, np.sin(c.gamma)) / c.density
     ds = np.gradient(d, c.s, edge_order=2) if len(c.s) > 2 else np.zeros_like(d)
     return replace(c, D=d, dD_ds=ds)
 
