@@ -253,11 +253,14 @@ def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
           f'error max {max(errors):.4f} s')
     assert max(errors) < TTG_TOL_S, max(errors)
     assert all(t_d < t_cross for t_d, _, _, _ in warned)
-    # After the crossing: no warning; divergent regime is an ERROR.
+    # After the crossing: no warning; the divergent regime is a WARN (no alarm fatigue)
+    # naming the predicted peak and where it comes.
     late = [d.status[0] for d in rig.diags if d.header.stamp.sec - 1.0 > t_cross + 1.0]
     assert late and all('critical density in' not in st.message for st in late)
-    assert all(st.level == DiagnosticStatus.ERROR and 'divergent' in st.message
-               for st in late if values(st)['regime'] == 'divergent')
+    divergent = [st for st in late if values(st)['regime'] == 'divergent']
+    assert divergent and all(
+        st.level == DiagnosticStatus.WARN and 'divergent regime' in st.message
+        and 'predicted peak' in st.message for st in divergent), divergent[-1].message
     v = values(late[-1])
     for key in ('regime', 'density [kg/m^3]', 'critical density [kg/m^3]',
                 'critical altitude [m]', 'time to critical [s]', 'wkb delta',

@@ -65,8 +65,8 @@ SPECS = (
          'no output, s.', (0.001, 3600.0)),
     Spec('update_rate', 0.0, 'Prediction updates per second; 0: one per input sample that '
          'advances the newest stamp, Hz.', (0.0, 10000.0)),
-    Spec('forecast_rate', 10.0, 'Refresh rate of the forecast over the rest of the coast; '
-         '0: no forecast, Hz.', (0.0, 100.0)),
+    Spec('forecast_rate', 10.0, 'Refresh rate of the forecast over the rest of the coast '
+         '(wall clock, whatever the replay speed); 0: no forecast, Hz.', (0.0, 100.0)),
     Spec('forecast_spin', 'constant_p_over_v', 'Roll rate along the forecast: '
          'constant_p_over_v (canted fins) or constant_p.', choices=SPIN_MODELS),
     Spec('forecast_until_altitude', 120000.0, 'The forecast ends here (or at apogee), m.',
@@ -107,8 +107,9 @@ SPECS = (
          'this (the paper: 0.1 for engineering accuracy).', (0.0, 1.0e6)),
     Spec('resonance_band', 0.2, 'WARN when |roll rate / pitch frequency - 1| is below '
          'this (coning risk near resonance).', (0.0, 10.0)),
-    Spec('diagnostic_period', 1.0, 'Period of /diagnostics (node clock), s; changes of '
-         'level are published at once as well.', (0.01, 3600.0)),
+    Spec('diagnostic_period', 1.0, 'Period of /diagnostics (wall clock, so that it goes on '
+         'when /clock stops), s; changes of level are published at once as well. A refused '
+         'sample or a caught exception is an ERROR for at least this long.', (0.01, 3600.0)),
     Spec('frame_id', 'base_link', 'header.frame_id of the outputs.'),
     Spec('altitude_msg_type', DEFAULT_TYPES['altitude'], 'Message type of altitude.',
          choices=tuple(ADAPTERS['altitude'])),

@@ -64,9 +64,11 @@ import struct
 import sys
 import threading
 import time
+import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -164,20 +166,32 @@ class PredictorNode(Node):
     """The ROS 2 node around StreamingPredictor (see the module docstring)."""
 
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+        # Set before Node.__init__, which creates the first (guarded) callbacks.
         self._ready = False
+        self.callback_errors = 0
+        self.last_callback_error = None
+        self._errors_seen = 0
+        self._error_hold_ns = 0
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        super().__init__(NODE_NAME, **kwargs)
         self._loaded = {}
         self.config = dict(params.DEFAULTS)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._post_set_parameters)
+        self.add_on_set_parameters_callback(self._guarded(
+            self._on_set_parameters, lambda e: SetParametersResult(
+                successful=False, reason=f'internal error: {e!r}')))
+        self.add_post_set_parameters_callback(self._guarded(self._post_set_parameters))
         params.declare(self)
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        reason = params.check_cross(self.config)
+        if reason:
+            name = reason.split()[0]
+            raise rclpy.exceptions.InvalidParameterValueException(name, self.config[name],
+                                                                  reason)
         self._taps = []
         self.recorder = None
 
         self.vehicle = self._loaded.pop('vehicle')
         self.atmosphere = self._loaded.pop('atmosphere')
-        self.fusion = InputFusion(self.config['min_speed'])
+        self.fusion = InputFusion(self.config['min_speed'], params.gates(self.config))
         self.predictor = self._new_predictor()
         self.last_estimate = None
         self.forecast_result = None
@@ -195,6 +209,11 @@ class PredictorNode(Node):
         self.rejections = 0
         self.last_rejection = None
         self._rejected_seen = 0
+        self._rejection_hold_ns = 0
+        self.record_error = None
+        self.last_stamp_ns = None
+        self._complete_since_ns = None   # newest input stamp when all inputs first came
+        self._input_wall_ns = None       # monotonic time of the last accepted input
         self._last_level = None
         self._last_immediate_ns = 0
 
@@ -235,13 +254,61 @@ class PredictorNode(Node):
             f'vehicle {self.vehicle.name!r}, atmosphere {self.atmosphere.name}; inputs '
             + ', '.join(f'{t} ({self._msg_type(t)})' for t in INPUTS))
 
+    # -- every callback guarded -----------------------------------------------------
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        """Create a subscription whose callback can never end the node (see _guarded)."""
+        return super().create_subscription(msg_type, topic, self._guarded(callback), *args,
+                                           **kwargs)
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        """Create a timer whose callback can never end the node (see _guarded)."""
+        return super().create_timer(timer_period_sec, self._guarded(callback), *args,
+                                    **kwargs)
+
+    def _guarded(self, callback, on_error=None):
+        """
+        Return callback wrapped: an exception is logged, counted, an ERROR on /diagnostics.
+
+        on_error(exception) gives the value returned instead (None without it).
+        """
+        name = getattr(callback, '__name__', None) or getattr(
+            getattr(callback, 'func', None), '__name__', repr(callback))
+
+        def guarded(*args):
+            try:
+                return callback(*args)
+            except Exception as e:  # noqa: B902 - no callback may end the node
+                self._callback_failed(name, e)
+                return None if on_error is None else on_error(e)
+        return guarded
+
+    def _hold_until(self):
+        """Return the monotonic time until which a fault just seen stays on /diagnostics."""
+        period = getattr(self, 'config', params.DEFAULTS)['diagnostic_period']
+        return time.monotonic_ns() + int(period * 1e9)
+
+    def _callback_failed(self, name, exc):
+        self.callback_errors += 1
+        self.last_callback_error = f'{name}: {type(exc).__name__}: {exc}'
+        self._error_hold_ns = self._hold_until()
+        self.get_logger().error(
+            f'callback {name} failed (the node goes on): '
+            + ''.join(traceback.format_exception(exc)).rstrip(), throttle_duration_sec=1.0)
+        if self._ready:
+            try:
+                self._maybe_publish_now()
+            except Exception as e:  # noqa: B902 - e.g. the failure was in the diagnostics
+                self.get_logger().error(f'diagnostics failed too: {e!r}',
+                                        throttle_duration_sec=1.0)
+
     # -- parameters -----------------------------------------------------------------
 
     def _on_set_parameters(self, parameters):
         changes = {p.name: p.value for p in parameters if p.name in params.SPEC}
         if not changes:
             return SetParametersResult(successful=True)
-        reason, loaded = params.validate(changes, self.config)
+        reason, loaded = params.validate(changes, self.config, startup=not self._ready)
         if reason is None and self._ready:
             reason = self._swap_subscriptions(changes)
         if reason is not None:
@@ -298,6 +365,8 @@ class PredictorNode(Node):
             self.vehicle = self._loaded.pop('vehicle')
         if 'atmosphere' in self._loaded:
             self.atmosphere = self._loaded.pop('atmosphere')
+        if set(changes) & set(params.GATE_KEYS):
+            self.fusion.gates = params.gates(c)
         if set(changes) & set(params.REBUILD_KEYS):
             self.fusion.min_speed = c['min_speed']
             old = self.predictor
@@ -369,7 +438,10 @@ class PredictorNode(Node):
             self._worker = ForecastProcess(self._forecast_ready, self._forecast_error)
         self._worker_mode = mode if self._worker is not None else 'inline'
         if rate > 0:
-            self._forecast_timer = self.create_timer(1.0 / rate, self._on_forecast_timer)
+            # Wall clock: under a fast replay a sim-time timer fired once per sim period,
+            # i.e. rate times the replay speed, each forecast a few ms of CPU.
+            self._forecast_timer = self.create_timer(1.0 / rate, self._on_forecast_timer,
+                                                     clock=self._steady)
 
     def _stop_worker(self):
         if self._worker is not None:
@@ -380,8 +452,9 @@ class PredictorNode(Node):
     def _make_diag_timer(self):
         if self._diag_timer is not None:
             self.destroy_timer(self._diag_timer)
+        # Wall clock: /diagnostics keeps coming (and says STALE) when /clock stops.
         self._diag_timer = self.create_timer(self.config['diagnostic_period'],
-                                             self.publish_diagnostics)
+                                             self.publish_diagnostics, clock=self._steady)
 
     # -- taps (recorder hook) -----------------------------------------------------------
 
@@ -418,13 +491,25 @@ class PredictorNode(Node):
             self.remove_tap(self.recorder)
             self.recorder.close()
             self.recorder = None
+        self.record_error = None
         if not path:
             return
         if RECORDER_FACTORY is None:
             self.get_logger().warn(f'record_path {path!r} set, but no recorder is '
                                    'installed in this node: not recording')
             return
-        self.recorder = RECORDER_FACTORY(self, path)
+        # Refused when set at run time; at start-up an unusable path is an ERROR on
+        # /diagnostics and the node predicts on without recording.
+        reason = params.check_record_path(path)
+        if reason is None:
+            try:
+                self.recorder = RECORDER_FACTORY(self, path)
+            except Exception as e:  # noqa: B902 - whatever the recorder raises: not fatal
+                reason = f'record_path {path!r}: {type(e).__name__}: {e}'
+        if reason is not None:
+            self.record_error = reason
+            self.get_logger().error(f'not recording: {reason}; still predicting')
+            return
         self.add_tap(self.recorder)
 
     # -- inputs ----------------------------------------------------------------------
@@ -479,6 +564,7 @@ class PredictorNode(Node):
             self._bad_input(reason)
             return
         self._stamp_ns[topic] = ns
+        self._input_wall_ns = time.monotonic_ns()
         if self._update_timer is None:
             self._step()
 
@@ -486,15 +572,17 @@ class PredictorNode(Node):
         """Forget the flown path (a bag looped, a replay restarted): predict anew."""
         self.get_logger().warn(why)
         old = self.fusion
-        self.fusion = InputFusion(self.config['min_speed'])
+        self.fusion = InputFusion(self.config['min_speed'], params.gates(self.config))
         # Counters stay those since start-up (as /diagnostics reports them).
         self.fusion.accepted, self.fusion.rejected = old.accepted, old.rejected
+        self.fusion.reanchored = old.reanchored
         self.predictor = self._new_predictor()
         self.last_estimate = None
         self.forecast_result = None
         self._epoch_ns = None
         self._stamp_ns = dict.fromkeys(self._stamp_ns)
         self._stale_inputs = []
+        self.last_stamp_ns = self._complete_since_ns = None
         self.flight_restarts += 1
 
     def _on_measured(self, ad, type_name, msg):
@@ -520,6 +608,7 @@ class PredictorNode(Node):
     def _bad_input(self, reason):
         self.rejections += 1
         self.last_rejection = reason
+        self._rejection_hold_ns = self._hold_until()
         self.get_logger().warn(f'input refused: {reason}', throttle_duration_sec=1.0)
         self._maybe_publish_now()
 
@@ -533,6 +622,8 @@ class PredictorNode(Node):
         if not f.advanced():
             self.inputs_merged += 1   # taken, used by the next update
             return
+        if self._complete_since_ns is None:
+            self._complete_since_ns = self._newest_ns()
         stale = f.stale(f.newest(), self.config['stale_timeout'])
         if stale:
             if stale != self._stale_inputs:
@@ -667,6 +758,43 @@ class PredictorNode(Node):
         self._last_immediate_ns = self._steady.now().nanoseconds
         self.publish_diagnostics()
 
+    def _diagnose_output(self, levels, msgs):
+        """ERROR when the inputs are fresh but the outputs have stopped."""
+        c = self.config
+        since = self.last_stamp_ns if self.last_stamp_ns is not None else \
+            self._complete_since_ns
+        if since is None:
+            return
+        allowed = c['stale_timeout']
+        if c['update_rate'] > 0:
+            allowed = max(allowed, 2.0 / c['update_rate'])
+        gap = (self._newest_ns() - since) * 1e-9
+        if gap > allowed:
+            why = []
+            if self.suppressed_nonfinite:
+                why.append(f'{self.suppressed_nonfinite} non-finite estimate(s) suppressed')
+            if self.predictor.last_rejection:
+                why.append(f'last update refused: {self.predictor.last_rejection}')
+            if self.last_callback_error:
+                why.append(f'last exception: {self.last_callback_error}')
+            levels.append(ERROR)
+            msgs.append(f'output stopped: nothing published for the last {gap:.3g} s of '
+                        'fresh input' + (f' ({"; ".join(why)})' if why else ''))
+
+    @staticmethod
+    def _peak_ahead(est, fc, t_now):
+        """Return (peak upper bound ahead, its altitude, time to it): None, None for now."""
+        if fc is None:
+            return est.upper, None, None
+        times = fc.path.time
+        i0 = int(np.searchsorted(times, est.t))
+        if i0 >= len(times):
+            return est.upper, None, None
+        j = i0 + int(np.argmax(fc.upper[i0:]))
+        if fc.upper[j] <= est.upper:
+            return est.upper, None, None
+        return float(fc.upper[j]), float(fc.path.altitude[j]), float(times[j]) - t_now
+
     def diagnose(self):
         """Return the DiagnosticStatus of the node now."""
         c = self.config
@@ -684,36 +812,64 @@ class PredictorNode(Node):
         else:
             old = [t for t in INPUTS if ages[t] > c['stale_timeout']]
             old += [t for t in self._stale_inputs if t not in old]
+            wall_gap = max(c['stale_timeout'], 2.0 * c['diagnostic_period'])
+            silent = (None if self._input_wall_ns is None else
+                      (time.monotonic_ns() - self._input_wall_ns) * 1e-9)
             if old:
                 levels.append(STALE)
                 msgs.append('stale input: ' + ', '.join(
                     f'{t} ({ages[t]:.3g} s)' for t in old)
                     + f' older than stale_timeout {c["stale_timeout"]:g} s: no output')
-        if self.rejections > self._rejected_seen:
+            elif silent is not None and silent > wall_gap:
+                # The node clock stands still (/clock stopped), so the ages do not grow.
+                levels.append(STALE)
+                msgs.append(f'no input accepted for {silent:.3g} s of wall-clock time: no '
+                            'output')
+            else:
+                self._diagnose_output(levels, msgs)
+        mono = time.monotonic_ns()
+        if self.rejections > self._rejected_seen or mono < self._rejection_hold_ns:
             levels.append(ERROR)
             msgs.append(f'invalid input: {self.rejections - self._rejected_seen} sample(s) '
-                        f'refused since the last report, last: {self.last_rejection}')
+                        f'refused since the last report ({self.rejections} in all), last: '
+                        f'{self.last_rejection}')
             self._rejected_seen = self.rejections
+        if self.callback_errors > self._errors_seen or mono < self._error_hold_ns:
+            levels.append(ERROR)
+            msgs.append(f'internal error: {self.callback_errors} exception(s) caught in '
+                        f'callbacks, last: {self.last_callback_error}; still running')
+            self._errors_seen = self.callback_errors
         est = self.last_estimate
         fc = self.forecast_result
         crossing = fc.crossing if fc is not None else None
         ttg = None
+        peak = (None, None, None)
         if est is not None:
+            # From now on the node clock (the newest input if the clock is not usable).
+            t_now = est.t if now_ns == 0 or self._epoch_ns is None else \
+                (now_ns - self._epoch_ns) * 1e-9
             if crossing is not None:
-                # From now on the node clock (the newest input if the clock is not usable).
-                t_now = est.t if now_ns == 0 or self._epoch_ns is None else \
-                    (now_ns - self._epoch_ns) * 1e-9
                 ttg = crossing.time - t_now
                 if ttg > 0:
                     levels.append(WARN)
                     msgs.append(fc.warning(now=t_now))
+            peak = self._peak_ahead(est, fc, t_now)
+            where = (f'{math.degrees(peak[0]):.3g} deg '
+                     + ('now' if peak[1] is None else
+                        f'at {peak[1] / 1e3:.1f} km in {max(peak[2], 0.0):.1f} s'))
             if est.regime == 'non-oscillatory':
                 levels.append(ERROR)
                 msgs.append('non-oscillatory motion (Re u^2 <= 0): the WKB bounds do not '
                             'apply')
             elif est.regime == 'divergent':
+                levels.append(WARN)
+                msgs.append('divergent regime: the yaw envelope is growing; predicted peak '
+                            + where)
+            limit = math.radians(c['yaw_limit_deg'])
+            if limit > 0.0 and peak[0] > limit:
                 levels.append(ERROR)
-                msgs.append('divergent regime: the yaw envelope is growing')
+                msgs.append(f'yaw limit: predicted peak upper bound {where}, above '
+                            f'yaw_limit_deg {c["yaw_limit_deg"]:g}')
             if est.delta_max > c['delta_warn']:
                 levels.append(WARN)
                 msgs.append(f'WKB accuracy degrading: max |delta| {est.delta_max:.3g} > '
@@ -722,7 +878,10 @@ class PredictorNode(Node):
             if m is not None and abs(m - 1.0) < c['resonance_band']:
                 levels.append(WARN)
                 msgs.append(f'roll rate near the pitch frequency (margin {m:.3f})')
-        if self.recorder is not None:
+        if self.record_error is not None:
+            levels.append(ERROR)
+            msgs.append(f'recording failed ({self.record_error}); still predicting')
+        elif self.recorder is not None:
             rs = self.recorder.status()
             if not rs.ok:
                 levels.append(ERROR)
@@ -733,7 +892,9 @@ class PredictorNode(Node):
         level = max(levels)
         st = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                               name=STATUS_NAME, hardware_id=self.vehicle.name)
-        st.message = '; '.join(msgs) if msgs else 'ok'
+        # The most severe first (every msgs entry has its level in levels[1:]).
+        order = sorted(range(len(msgs)), key=lambda i: -levels[i + 1][0])
+        st.message = '; '.join(msgs[i] for i in order) if msgs else 'ok'
         e = est
 
         def g(name):
@@ -754,6 +915,12 @@ class PredictorNode(Node):
             ('yaw lower [rad]', _fmt(g('lower'))),
             ('yaw upper [rad]', _fmt(g('upper'))),
             ('forecast peak upper [rad]', _fmt(fc.peak_upper if fc else None)),
+            ('predicted peak ahead [rad]', _fmt(peak[0])),
+            ('predicted peak altitude [m]', _fmt(peak[1], '.1f')),
+            ('time to predicted peak [s]', _fmt(peak[2], '.3f')),
+            ('yaw limit [rad]', _fmt(math.radians(c['yaw_limit_deg'])
+                                     if c['yaw_limit_deg'] > 0 else None)),
+            ('callback exceptions', str(self.callback_errors)),
             ('altitude [m]', _fmt(g('altitude'), '.1f')),
             ('speed [m/s]', _fmt(g('speed'), '.2f')),
             ('mach', _fmt(g('mach'), '.4g')),
@@ -767,12 +934,15 @@ class PredictorNode(Node):
             ('samples before /clock', str(self.waiting_for_clock)),
             ('forecasts failed', str(self.forecasts_failed)),
             ('flight restarts (time jumped back)', str(self.flight_restarts)),
-            ('recording', str(self.recorder.path) if self.recorder else 'off'),
+            ('recording', str(self.recorder.path) if self.recorder else
+             'failed' if self.record_error else 'off'),
         ]
         values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
         values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
                    sorted(self.fusion.rejected.items())]
         values += [(f'rejected {k}', str(n)) for k, n in sorted(self.predictor.rejected.items())]
+        values += [(f're-anchored {t} (a step, not an outlier)', str(n))
+                   for t, n in sorted(self.fusion.reanchored.items())]
         st.values = [KeyValue(key=k, value=v) for k, v in values]
         return st
 
