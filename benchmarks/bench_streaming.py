@@ -54,6 +54,7 @@ def flight_samples(path, rate_hz):
 
 
 def predictor(case):
+    """Return a StreamingPredictor of the case's vehicle, atmosphere and disturbance."""
     return StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                               initial_yaw_rate=case.xi_rate0)
 
@@ -89,24 +90,37 @@ def run_step(case, samples, step):
     return time.perf_counter() - t0
 
 
+# A fresh process whose numba cache is NUMBA_CACHE_DIR alone (the in-tree locators,
+# numba's own and the kernel-aware one of theory/jit.py if present, would find the
+# cache next to the source): prints compile_step()'s seconds and the cache hits.
+_COLD = """
+from numba.core import caching
+import yaw_predictor.theory.kernels
+caching.CacheImpl._locator_classes[:] = [caching.UserProvidedCacheLocator]
+from yaw_predictor.physics import streaming
+print(streaming.compile_step(), sum(streaming._step_c.stats.cache_hits.values()))
+"""
+
+
 def fresh_process_compile(cache_dir):
     """
-    Return (wall s, CPU s, stderr) of compile_step() in a new process using cache_dir.
+    Return (wall s, CPU s, stderr, cache hits) of compile_step() in a new process.
 
     The CPU time (user + system of the child) is the figure that does not depend on
     what else the shared machine runs at the time.
     """
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    code = 'from yaw_predictor.physics import streaming; print(streaming.compile_step())'
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    r = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+    r = subprocess.run([sys.executable, '-c', _COLD], env=env, capture_output=True,
                        text=True, check=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return float(r.stdout.split()[-1]), cpu, r.stderr.strip()
+    seconds, hits = r.stdout.split()
+    return float(seconds), cpu, r.stderr.strip(), int(hits)
 
 
 def main():
+    """Run the timings and print them with the command and the date."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--rate', type=float, default=1000.0, help='sample rate, Hz')
     ap.add_argument('--repeat', type=int, default=5, help='whole-flight runs')
@@ -119,12 +133,13 @@ def main():
           f'cpus: {os.cpu_count()}')
 
     with tempfile.TemporaryDirectory() as cache:
-        first, first_cpu, said = fresh_process_compile(cache)
-        cached, cached_cpu, said_again = fresh_process_compile(cache)
+        first, first_cpu, said, hits0 = fresh_process_compile(cache)
+        cached, cached_cpu, said_again, hits1 = fresh_process_compile(cache)
     print(f'first-run compile (fresh process, empty cache): {first:.2f} s wall in '
-          f'compile_step (process CPU incl. imports {first_cpu:.2f} s); stderr: {said!r}')
+          f'compile_step (process CPU incl. imports {first_cpu:.2f} s, cache hits {hits0}); '
+          f'stderr: {said!r}')
     print(f'cached load (fresh process): {cached:.2f} s wall (process CPU '
-          f'{cached_cpu:.2f} s); stderr: {said_again!r}')
+          f'{cached_cpu:.2f} s, cache hits {hits1}); stderr: {said_again!r}')
 
     case = load_case(default_case_path())
     samples = flight_samples(case.path, args.rate)
