@@ -5,11 +5,12 @@ yaw_predictor_node: the streaming yaw predictor on ROS 2 (a thin rclpy layer).
 
 Inputs (sensor-data QoS): altitude, velocity (ENU), roll_rate, and optionally
 yaw_measured, their message types chosen per `<name>_msg_type` through the one table
-of adapters.py. Every sample is validated and fused (physics.streaming.InputFusion):
-the latest of each input by stamp; an unstamped message (std_msgs/Float64) is stamped
-with its receive time on the node clock, so with use_sim_time the samples received
-before the first /clock (time 0) are not used. Each sample that advances the newest
-stamp triggers one StreamingPredictor update (or a timer does, at `update_rate`).
+of adapters.py. Every sample is validated (plausibility gates: params.py, Gates in
+physics/fusion.py) and fused (physics.fusion.InputFusion): the latest of each input by
+stamp; an unstamped message (std_msgs/Float64) is stamped with its receive time on the
+node clock, so with use_sim_time the samples received before the first /clock (time 0)
+are not used. Each sample that advances the newest stamp triggers one
+StreamingPredictor update (or a timer does, at `update_rate`).
 
 Outputs (reliable QoS), each stamped with the newest input stamp used:
   ~/yaw_bounds         geometry_msgs/Vector3Stamped: x lower, y upper bound of the
@@ -24,10 +25,16 @@ Outputs (reliable QoS), each stamped with the newest input stamp used:
   /diagnostics         diagnostic_msgs/DiagnosticArray, status 'yaw_predictor: stability'
 
 Nothing is published from stale data (an input older than stale_timeout relative to
-the newest one) and nothing non-finite is published.
+the newest one) and nothing non-finite is published. Every subscription, timer and
+parameter callback is wrapped once (create_subscription, create_timer, _guarded): an
+exception is logged, counted and an ERROR on /diagnostics, and the node goes on.
 
-The forecast (physics.forecast, ~3 ms) runs at `forecast_rate` from a timer that only
-snapshots the state; `forecast_worker` says where the work is done: 'thread' (the
+The forecast and /diagnostics timers run on the steady clock: the forecast's CPU does
+not grow with a replay's speed, and /diagnostics goes on (STALE) when /clock stops.
+
+The forecast (physics.forecast, ~3 ms) runs at `forecast_rate` (wall clock) from a
+timer that only snapshots the state; `forecast_worker` says where the work is done:
+'thread' (the
 default: a worker thread that sleeps briefly every ~0.1 ms of work to hand the GIL
 over), 'process' (a child process, forecast_worker.py, sharing no GIL: better where a
 core is free, but on the 2-core test machine, with publisher and receiver running too,
