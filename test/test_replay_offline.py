@@ -117,7 +117,7 @@ def test_local_peak_equals_brute_force():
 
 
 def _thinned(flight, keep):
-    """The flight's series with each topic's samples kept where keep(key, t) is True."""
+    """Return the flight's series with the samples kept where keep(key, t) is True."""
     out = {}
     for key, ser in flight.series.items():
         k = keep(key, ser.time)
@@ -127,12 +127,12 @@ def _thinned(flight, keep):
 
 def test_lost_samples_do_not_bias_the_fit(case, clean_flight):
     """
-    Losing most velocity samples and a block of everything in the fit window leaves
-    the fitted amplitudes as they were.
+    Lost samples and a gap in the fit window leave the fitted amplitudes as they were.
 
-    The modes oscillate at about 1 Hz at the start: interpolated linearly across the
-    gaps between velocity instants (0.3 s here) they come out about 90 % low. Evaluated
-    at the measured yaw instants from the interpolated smooth path they agree to 0.5 %.
+    Most velocity samples and 0.3 s of everything are lost. The modes oscillate at
+    about 1 Hz at the start: interpolated linearly across the gaps between velocity
+    instants (0.3 s here) they come out about 90 % low. Evaluated at the measured yaw
+    instants from the interpolated smooth path they agree to 0.5 %.
     """
     full = predict_flight(clean_flight.series, case.vehicle, case.atmosphere)
     t0 = clean_flight.series['yaw_measured'].time[0]

@@ -123,7 +123,7 @@ def _window_gaps(times, lo, hi):
 
 
 def _take(obj, index, n):
-    """A copy of a dataclass with every array over the n path points taken at index."""
+    """Return a copy of a dataclass, every array over the n path points taken at index."""
     values = {}
     for f in fields(obj):
         v = getattr(obj, f.name)
