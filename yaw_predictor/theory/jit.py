@@ -1,0 +1,95 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Compiling the engines: numba's njit with the project's options, and the first-run note.
+
+Engines are plain Python loops over the kernels (theory/kernels.py); `njit` compiles
+them where numba is installed (cached on disk, so a machine compiles once) and returns
+them unchanged where it is not.
+"""
+
+import os
+import sys
+import threading
+
+try:
+    import numba
+except ImportError:
+    numba = None
+
+AVAILABLE = numba is not None
+_NOTED = set()
+_LOCK = threading.Lock()
+_KERNELS_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'kernels.py')
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _install_kernel_aware_cache():
+    """
+    Key the on-disk cache of this package's compiled functions on kernels.py too.
+
+    numba's cache is keyed on the source file of the compiled function alone, so an
+    engine compiled against an older kernels.py would load stale machine code after an
+    edit or upgrade of the kernel; this locator adds kernels.py's content hash to the
+    stamp that numba compares. (numba internals: without them the default stands.)
+    """
+    try:
+        from numba.core import caching
+
+        class KernelAwareLocator(caching.InTreeCacheLocator):
+            def get_source_stamp(self):
+                st = os.stat(_KERNELS_FILE)
+                return (super().get_source_stamp(),
+                        caching._hash_source_file(_KERNELS_FILE, st.st_mtime, st.st_size))
+
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if not os.path.abspath(py_file).startswith(_PACKAGE_DIR + os.sep):
+                    return None
+                return super().from_function(py_func, py_file)
+
+        if not any(c.__name__ == 'KernelAwareLocator'
+                   for c in caching.CacheImpl._locator_classes):
+            caching.CacheImpl._locator_classes.insert(0, KernelAwareLocator)
+    except (ImportError, AttributeError):
+        pass
+
+
+if AVAILABLE:
+    _install_kernel_aware_cache()
+
+
+def njit(fn=None, **options):
+    """Compile fn with numba (cache=True, numpy's error model) or return it unchanged."""
+    if fn is None:
+        return lambda f: njit(f, **options)
+    if not AVAILABLE:
+        return fn
+    opts = dict(cache=True, error_model='numpy')
+    opts.update(options)
+    return numba.njit(**opts)(fn)
+
+
+def needs_compile(*dispatchers):
+    """Tell whether calling these compiled functions will compile them (no cache yet)."""
+    if not AVAILABLE:
+        return False
+    for disp in dispatchers:
+        if disp.signatures:
+            continue
+        try:
+            if not disp._cache._cache_file._load_index():
+                return True
+        except Exception:   # numba internals moved: assume a compile
+            return True
+    return False
+
+
+def note_compile(what, *dispatchers, stream=None):
+    """Say once per process on stderr that `what` compiles now (only if it will)."""
+    with _LOCK:
+        if what in _NOTED or not needs_compile(*dispatchers):
+            return
+        _NOTED.add(what)
+    print(f'yaw-predictor: compiling {what} (once per machine, cached after) ...',
+          file=stream or sys.stderr, flush=True)
