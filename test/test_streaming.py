@@ -20,11 +20,10 @@ from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
 from yaw_predictor.physics.coefficients import sample_path
 from yaw_predictor.physics.forecast import forecast, propagate
 from yaw_predictor.physics.fusion import InputFusion
-from yaw_predictor.physics.streaming import (
-    physical_root_scalar, scalar_atmosphere, ScalarVehicle, StreamingPredictor)
+from yaw_predictor.physics.streaming import physical_root_scalar, StreamingPredictor
 from yaw_predictor.physics.trajectory import BallisticCoast
 from yaw_predictor.physics.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.predict import predict
+from yaw_predictor.batch import predict
 
 # Streaming (trapezoid, chain-rule dF/dS, 100 Hz samples) vs batch (4th-order
 # quadrature, 2000 points in S, interpolated to the sample times): measured 1.8e-4
@@ -119,26 +118,27 @@ def test_streaming_against_the_numerical_solution(make_flight):
     assert np.max(np.abs(column(est, 'lower') - lo) / up) < 0.01
 
 
-def test_scalar_lookups_match_the_vectorised_models(default_case):
-    rng = np.random.default_rng(1)
-    h = rng.uniform(-4000.0, 990e3, 2000)
-    for atm in (us76(), ExponentialAtmosphere(1.1, 7100.0, 310.0)):
-        sa = scalar_atmosphere(atm)
-        got = np.array([sa.at(float(x)) for x in h])
-        np.testing.assert_allclose(got[:, 0], atm.density(h), rtol=1e-9, atol=0)
-        np.testing.assert_allclose(got[:, 1], atm.log_density_slope(h), rtol=1e-9,
-                                   atol=1e-15)
-        np.testing.assert_allclose(got[:, 2], atm.speed_of_sound(h), rtol=1e-12)
-        np.testing.assert_allclose([sa.density_sound(float(x)) for x in h[:50]],
-                                   got[:50, [0, 2]], rtol=0)
+def test_lookups_match_the_vectorised_models(default_case, make_flight):
+    """Density, Mach and Eq. 4 (through pitch frequency and damping) per sample."""
     veh = default_case.vehicle
-    sv = ScalarVehicle(veh)
-    mach = rng.uniform(0.0, 7.0, 500)
-    par = veh.parameters(mach, 1.0, 1.0)
-    got = np.array([sv.at(float(m)) for m in mach])
-    np.testing.assert_allclose(got, np.stack([par.D, np.broadcast_to(par.M, mach.shape),
-                                              par.T], axis=1), rtol=1e-12)
-    assert sv.g_factor == pytest.approx(veh.axial_inertia / veh.transverse_inertia)
+    for atm in (us76(), ExponentialAtmosphere(1.1, 7100.0, 310.0)):
+        path = BallisticCoast(veh, atm, 2000.0, 1600.0, math.radians(70.0), 15.0)
+        flight = make_flight(path, 20.0)
+        est = run(StreamingPredictor(veh, atm), flight)
+        h, speed = flight.altitude, column(est, 'speed')
+        np.testing.assert_allclose(column(est, 'density'), atm.density(h), rtol=1e-12)
+        np.testing.assert_allclose(column(est, 'k'),
+                                   -atm.log_density_slope(h) * np.sin(flight.gamma),
+                                   rtol=1e-9, atol=1e-15)
+        mach = column(est, 'mach')
+        np.testing.assert_allclose(mach, speed / atm.speed_of_sound(h), rtol=1e-12)
+        par = veh.parameters(mach, flight.roll_rate, speed)
+        rho = atm.density(h)
+        wp = np.sqrt(-rho * par.M)
+        np.testing.assert_allclose(column(est, 'pitch_frequency'), wp * speed, rtol=1e-12)
+        np.testing.assert_allclose(column(est, 'damping_ratio'), rho * par.D / (2 * wp),
+                                   rtol=1e-12)
+        assert np.ptp(mach) > 1.0   # the Mach tables are crossed
 
 
 def test_physical_root_scalar_matches_critical():

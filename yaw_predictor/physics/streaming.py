@@ -62,7 +62,6 @@ from collections import Counter, deque
 import math
 import sys
 from typing import NamedTuple, Optional
-import weakref
 
 import numpy as np
 
@@ -312,62 +311,6 @@ def _capped_exp(z):
     x = z.real if z.real < K.LOG_CAP else K.LOG_CAP
     y = z.imag if math.isfinite(z.imag) else 0.0
     return cmath.exp(complex(x, y)) if x == x else 0j
-
-
-# -- thin wrappers over the kernel, for physics/forecast.py until it calls the kernel --
-
-class ScalarAtmosphere:
-    """Scalar lookups of an atmosphere through `kernels.atmosphere_at`."""
-
-    def __init__(self, atmosphere):
-        self.atmosphere = atmosphere
-        self.table = np.ascontiguousarray(atmosphere.table, dtype=float)
-
-    def _at(self, h):
-        return [float(x) for x in K.atmosphere_at(float(h), self.table)]
-
-    def at(self, h):
-        """Return (density kg/m^3, d ln rho/dh 1/m, speed of sound m/s) at h (m)."""
-        rho, slope, _, a = self._at(h)
-        return rho, slope, a
-
-    def curvature(self, h):
-        """Return d^2(ln rho)/dh^2 (1/m^2) at h (m)."""
-        return self._at(h)[2]
-
-    def density_sound(self, h):
-        """Return (density kg/m^3, speed of sound m/s) at h (m)."""
-        rho, _, _, a = self._at(h)
-        return rho, a
-
-
-_ATM_CACHE = weakref.WeakKeyDictionary()
-
-
-def scalar_atmosphere(atmosphere):
-    """Return the (cached) ScalarAtmosphere of an atmosphere object."""
-    try:
-        return _ATM_CACHE[atmosphere]
-    except KeyError:
-        pass
-    except TypeError:  # not weak-referenceable: no caching
-        return ScalarAtmosphere(atmosphere)
-    out = _ATM_CACHE[atmosphere] = ScalarAtmosphere(atmosphere)
-    return out
-
-
-class ScalarVehicle:
-    """Scalar D, M, T of Eq. 4 over Mach (`kernels.aero_at`, `eq4_dmt`) and Ix / I."""
-
-    def __init__(self, vehicle):
-        self.vehicle = vehicle
-        self._props, self._aero = vehicle.pack()
-        self.g_factor = float(K.eq4_g(1.0, 1.0, self._props))
-
-    def at(self, mach):
-        """Return (D, M, T) at a Mach number (m^2/kg, m/kg, m^2/kg)."""
-        coef = K.aero_at(float(mach), self._aero)
-        return tuple(float(x) for x in K.eq4_dmt(*coef, self._props))
 
 
 def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False, pg=0.0):
