@@ -57,7 +57,7 @@ def default_case():
 @pytest.fixture(scope='session')
 def default_batch(default_case):
     """Return predict() of the embedded default case: (columns, summary)."""
-    from yaw_predictor.predict import predict
+    from yaw_predictor.batch import predict
     return predict(default_case)
 
 

@@ -24,7 +24,7 @@ from yaw_predictor.physics.errors import InputError
 from yaw_predictor.physics.reference import solve_numerical
 from yaw_predictor.physics.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
-from yaw_predictor.predict import predict
+from yaw_predictor.batch import predict
 
 
 @pytest.fixture(scope='module')

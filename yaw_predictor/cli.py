@@ -156,7 +156,7 @@ def _fmt_alt(h):
 
 def cmd_predict(args):
     from .case import default_case_path, load_case
-    from .predict import predict, write_csv
+    from .batch import predict, write_csv
 
     case_path = Path(args.case) if args.case else default_case_path()
     case = load_case(case_path)

@@ -1,6 +1,6 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
-"""Batch prediction of a case: the table behind `yaw-predictor predict`."""
+"""Batch prediction of a case: the table behind `yaw-predictor predict` and the API."""
 
 import csv
 
@@ -135,6 +135,29 @@ def predict(case, method='wkb', engine=None):
         summary['critical_altitude_m'] = float(lerp @ alt[i:i + 2])
         summary['critical_density_kg_m3'] = float(lerp @ rho_cr[i:i + 2])
     return cols, summary
+
+
+class Prediction(dict):
+    """The columns of a prediction (name -> numpy array, batch.COLUMNS) and its `summary`."""
+
+    def __init__(self, cols, summary):
+        super().__init__(cols)
+        self.summary = summary
+
+
+def predict_columns(case, method='wkb', engine=None):
+    """
+    Predict the yaw motion of a case: the public `yaw_predictor.predict`.
+
+    case: a Case (load_case) or the path of a case YAML file. method: 'wkb' (the
+    closed form) or 'exact' (the numerical solution of Eq. 3 for the bounds and the
+    motion). Returns a Prediction: the CSV's columns as arrays, `.summary` beside them.
+    """
+    if not hasattr(case, 'path'):
+        from .case import load_case
+        case = load_case(case)
+    cols, summary = predict(case, method=method, engine=engine)
+    return Prediction(cols, summary)
 
 
 def write_csv(path, cols):
