@@ -39,6 +39,7 @@ from ..theory import kernels as K
 
 if K.HAVE_NUMBA:
     from numba import njit
+    from numba.extending import overload
     _compiled = njit(cache=True, nogil=True, error_model='numpy')
 else:
     def _compiled(fn):
@@ -109,7 +110,7 @@ def _event(code, h, v, gam, until):
 @_compiled
 def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots, values,
                counts, drag):
-    """Return (n, reason, s, t, h, V, gamma): the first n entries are the path."""
+    """Return (n, end reason code, s, rows of (t, h, V, gamma)); n entries are the path."""
     s_out = np.empty(max_points + 2)
     y_out = np.empty((max_points + 2, 4))
     climbing = gam0 > 0.0
@@ -213,6 +214,56 @@ def _path(vehicle, atmosphere, tables, code, decay, t0, s0, altitude0, speed0, g
                           end_reason=END_REASONS[reason])
 
 
+def _points(n):
+    """Return what the stages below index with: all n points at once (numpy)."""
+    return (slice(None),)
+
+
+if K.HAVE_NUMBA:
+    @overload(_points)
+    def _points_compiled(n):
+        def impl(n):
+            return range(n)   # compiled: one point at a time
+        return impl
+
+
+@K.jitable
+def _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg):
+    """Eq. 3's coefficients at point(s) j (an index, or a slice): fill rho ... pg."""
+    rho[j], slope, _, a = K.atmosphere_at(h[j], table)
+    sg = np.sin(gam[j])
+    k[j] = K.density_gradient(slope, sg)
+    cna, cd, cma, cmq, cmp = K.aero_at(v[j] / a, aero)
+    D[j], M[j], T[j] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+    G[j] = K.eq4_g(p[j], v[j], mass_props)
+    if gravity:
+        pg[j] = K.gravity_damping(h[j], v[j], sg)
+
+
+@K.jitable
+def _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p):
+    """u^2 = F, |F|, w = Im u on the nutation branch and Re P at point(s) j."""
+    re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
+                              pg[j], dpg[j])
+    F[j] = re + 1j * im
+    mod_f[j] = np.sqrt(re * re + im * im)
+    w[j] = K.modal_root(re, im, sign)[1]
+    re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
+
+
+@K.jitable
+def _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
+                lower, upper, regime):
+    """Fill the bounds and the regime at point(s) j from the mode envelopes."""
+    ln_n, ln_p = K.mode_log_amplitudes(int_re_p[j], mod_f[j], int_w[j])
+    amp_n = K.scaled_amplitude(abs_n, ln_n - ln0)
+    amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
+    lower[j] = np.abs(amp_n - amp_p)
+    upper[j] = amp_n + amp_p
+    growth = K.growth_rate(amp_n, amp_p, re_p[j], (dF[j] / K.safe_f(F[j])).real, w[j])
+    regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
+
+
 @_compiled
 def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, c,
             gravity, abs_n, abs_p, sign):
@@ -224,25 +275,18 @@ def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, 
     the damping, only if `gravity`; the regime from the growth of the upper bound
     (kernels.growth_rate, kernels.regime). sign: that of Re u on the nutation branch,
     0 for the sign of G at the first point. rho_cr: the physical critical density,
-    for air up to the densest of rho_max and the path's.
+    for air up to the densest of rho_max and the path's. Compiled, each stage runs
+    point by point; as Python, on whole arrays (`_points`).
     """
     n = s.shape[0]
     aero = (knots, values, counts)
     rho, k, D, M, T, G, pg = (np.empty(n), np.empty(n), np.empty(n), np.empty(n),
                               np.empty(n), np.empty(n), np.zeros(n))
-    rho_top = rho_max
-    for j in range(n):
-        rho[j], slope, _, a = K.atmosphere_at(h[j], table)
-        sg = np.sin(gam[j])
-        k[j] = K.density_gradient(slope, sg)
-        cna, cd, cma, cmq, cmp = K.aero_at(v[j] / a, aero)
-        D[j], M[j], T[j] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
-        G[j] = K.eq4_g(p[j], v[j], mass_props)
-        if gravity:
-            pg[j] = K.gravity_damping(h[j], v[j], sg)
-        rho_top = max(rho_top, rho[j])
+    for j in _points(n):
+        _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg)
+    rho_top = max(rho_max, rho.max())
     rho_cr = np.empty(n)
-    for j in range(n):
+    for j in _points(n):
         rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c,
                                                 pg[j])
     lower, upper = np.empty(n), np.empty(n)
@@ -256,23 +300,14 @@ def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, 
     dD, dG, dpg = gradient_1d(D, s), gradient_1d(G, s), gradient_1d(pg, s)
     F = np.empty(n, dtype=np.complex128)
     re_p, w, mod_f = np.empty(n), np.empty(n), np.empty(n)
-    for j in range(n):
-        re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
-                                  pg[j], dpg[j])
-        F[j] = re + 1j * im
-        mod_f[j] = np.sqrt(re * re + im * im)
-        _, w[j] = K.modal_root(re, im, sign)
-        re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
+    for j in _points(n):
+        _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p)
     int_re_p, int_w = cumulative_integral_1d(re_p, s), cumulative_integral_1d(w, s)
     dF = gradient_1d(F, s)
-    ln0, _ = K.mode_log_amplitudes(0.0, mod_f[0], 0.0)
-    for j in range(n):
-        ln_n, ln_p = K.mode_log_amplitudes(int_re_p[j], mod_f[j], int_w[j])
-        amp_n = K.scaled_amplitude(abs_n, ln_n - ln0)
-        amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
-        lower[j], upper[j] = abs(amp_n - amp_p), amp_n + amp_p
-        growth = K.growth_rate(amp_n, amp_p, re_p[j], (dF[j] / K.safe_f(F[j])).real, w[j])
-        regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
+    ln0 = K.mode_log_amplitudes(0.0, mod_f[0], 0.0)[0]
+    for j in _points(n):
+        _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
+                    lower, upper, regime)
     return lower, upper, regime, rho, rho_cr
 
 
@@ -375,11 +410,12 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     pause()
     table, mass_props, knots, values, counts, _ = tables
     (m_n, _), (m_p, _) = arms
-    lower, upper, codes, rho, rho_cr = _bounds(
-        path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table, mass_props,
-        knots, values, counts, float(rho_max), K.kd_factor(printed), bool(gravity_damping),
-        float(abs(m_n)), float(abs(m_p)),
-        0.0 if branch_sign is None else float(branch_sign))
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):   # numpy path
+        lower, upper, codes, rho, rho_cr = _bounds(
+            path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table,
+            mass_props, knots, values, counts, float(rho_max), K.kd_factor(printed),
+            bool(gravity_damping), float(abs(m_n)), float(abs(m_p)),
+            0.0 if branch_sign is None else float(branch_sign))
     regime = np.asarray(K.REGIME_NAMES)[codes]
     crossing = None
     found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None

@@ -1,0 +1,127 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The forecast on the kernels: decaying spin, the Python path, and threads.
+
+test_streaming.py checks the forecast against BallisticCoast and predict() for the
+default (p/V held) case; here the decaying spin model of the case schema, the same
+source run uncompiled (the path without numba), and forecasts of two vehicles from
+several threads at once (nothing shared between calls).
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from yaw_predictor.case import case_from_mapping, default_case_path
+from yaw_predictor.physics import forecast as F
+from yaw_predictor.physics.streaming import StreamingPredictor
+from yaw_predictor.physics.trajectory import BallisticCoast
+from yaw_predictor.batch import predict
+from yaw_predictor.theory import kernels as K
+
+DECAY_S = 20.0
+
+
+@pytest.fixture(scope='module')
+def decaying_case():
+    data = yaml.safe_load(default_case_path().read_text())
+    data['trajectory'].update(spin='decaying', roll_decay_time_s=DECAY_S)
+    return case_from_mapping(data, default_case_path().parent)
+
+
+@pytest.fixture(scope='module')
+def decaying_start(decaying_case, make_flight):
+    """Return a StreamingPredictor fed the decaying-spin coast for 5 s (14 km)."""
+    case = decaying_case
+    flight = make_flight(case.path, 100.0, 5.0)
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0)
+    for i in range(len(flight)):
+        sp.update(*flight.sample(i))
+    return sp
+
+
+def test_forecast_with_decaying_spin_matches_the_batch(decaying_case, decaying_start):
+    """The forecast continues p0 exp(-t / tau) as predict() does; p/V held does not."""
+    case, sp = decaying_case, decaying_start
+    cols, summary = predict(case)
+    err = {}
+    for spin in ('decaying', 'constant_p_over_v'):
+        fc = F.forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max,
+                        spin=spin, roll_decay_time=DECAY_S)
+        ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_rad'])
+        ok = np.interp(fc.path.time, cols['time_s'], cols['wkb_delta_max']) < K.TRUST_LIMIT
+        assert ok.sum() > 40
+        err[spin] = np.max(np.abs(fc.upper - ref)[ok] / ref[ok])
+        if spin == 'decaying':
+            c = fc.crossing
+            assert c is not None and c.upward
+            assert c.altitude == pytest.approx(summary['critical_altitude_m'], abs=5.0)
+    # test_streaming's tolerance for the forecast (5e-5 measured); p/V held: 6.5e-3.
+    assert err['decaying'] < 2e-3 < err['constant_p_over_v']
+
+
+def test_propagate_decaying_roll_rate(decaying_case):
+    veh, atm = decaying_case.vehicle, decaying_case.atmosphere
+    t0, p0 = 3.0, 15.0
+    p = F.propagate(veh, atm, t0, 100.0, 8000.0, 1500.0, math.radians(82.0), p0,
+                    spin='decaying', roll_decay_time=DECAY_S)
+    np.testing.assert_allclose(p.roll_rate, p0 * np.exp(-(p.time - t0) / DECAY_S),
+                               rtol=1e-12)
+    ref = BallisticCoast(veh, atm, 8000.0, 1500.0, math.radians(82.0), p0, spin='decaying',
+                         until_altitude=120e3, roll_decay_time=DECAY_S)
+    # The RK4 path's times are within 0.02 s of the reference (test_streaming).
+    np.testing.assert_allclose(p.roll_rate, ref.state(p.s - 100.0).roll_rate, rtol=2e-3)
+
+
+@pytest.mark.parametrize('time', [None, 0.0, -5.0, math.nan])
+def test_decaying_spin_without_a_decay_time_is_refused(decaying_case, time):
+    veh, atm = decaying_case.vehicle, decaying_case.atmosphere
+    with pytest.raises(ValueError, match="spin 'decaying': roll_decay_time"):
+        F.propagate(veh, atm, 0.0, 0.0, 8000.0, 1500.0, 1.4, 15.0, spin='decaying',
+                    roll_decay_time=time)
+    with pytest.raises(ValueError, match="spin: 'spinning'"):
+        F.propagate(veh, atm, 0.0, 0.0, 8000.0, 1500.0, 1.4, 15.0, spin='spinning')
+
+
+@pytest.mark.skipif(not K.HAVE_NUMBA, reason='the compiled path needs numba')
+def test_the_python_path_is_the_compiled_one(decaying_case, decaying_start):
+    """Without numba the same source runs as Python: the same numbers to rounding."""
+    case, sp = decaying_case, decaying_start
+    tables = F._tables(case.vehicle, case.atmosphere)
+    table, mass_props, knots, values, counts, drag = tables
+    t, s, h, v, g, p = sp.state()
+    args = (t, s, h, v, g, 120e3, 1000.0, 5000.0, 2000, table, knots, values, counts, drag)
+    fast, slow = F._propagate(*args), F._propagate.py_func(*args)
+    n = fast[0]
+    assert (n, fast[1]) == (slow[0], slow[1])
+    np.testing.assert_allclose(slow[2][:n], fast[2][:n], rtol=1e-12)
+    np.testing.assert_allclose(slow[3][:n], fast[3][:n], rtol=1e-12)
+    path = F.propagate(case.vehicle, case.atmosphere, t, s, h, v, g, p, spin='decaying',
+                       roll_decay_time=DECAY_S)
+    (m_n, _), (m_p, _) = sp.arms()
+    args = (path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table,
+            mass_props, knots, values, counts, sp.rho_max, 0.5, True, abs(m_n), abs(m_p), 0.0)
+    for a, b in zip(F._bounds(*args), F._bounds.py_func(*args)):
+        np.testing.assert_allclose(np.asarray(b, dtype=a.dtype), a, rtol=1e-12, atol=1e-300)
+
+
+def test_forecasts_of_two_vehicles_from_several_threads(decaying_case, decaying_start):
+    """Each call packs its own vehicle: concurrent calls give the sequential results."""
+    case, sp = decaying_case, decaying_start
+    vehicles = [case.vehicle, case.vehicle.with_aero(CM_alpha=-12.0)]
+
+    def run(i):
+        return F.forecast(vehicles[i % 2], case.atmosphere, sp.state(), sp.arms(),
+                          sp.rho_max).upper
+
+    alone = [run(0), run(1)]
+    assert not np.allclose(alone[0][-1], alone[1][-1], rtol=1e-3)
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(run, range(40)))
+    for i, up in enumerate(got):
+        np.testing.assert_array_equal(up, alone[i % 2])
