@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from yaw_predictor.batch import predict
 from yaw_predictor.case import case_from_mapping, default_case_path
 from yaw_predictor.physics import critical, wkb
 from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
@@ -23,7 +24,6 @@ from yaw_predictor.physics.fusion import InputFusion
 from yaw_predictor.physics.streaming import physical_root_scalar, StreamingPredictor
 from yaw_predictor.physics.trajectory import BallisticCoast
 from yaw_predictor.physics.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.batch import predict
 
 # Streaming (trapezoid, chain-rule dF/dS, 100 Hz samples) vs batch (4th-order
 # quadrature, 2000 points in S, interpolated to the sample times): measured 1.8e-4
