@@ -26,6 +26,7 @@ from scipy.integrate import solve_ivp
 
 from .errors import InputError
 from ..theory import kernels as K
+from ..theory.jit import AVAILABLE, njit
 from ..theory.kernels import EARTH_RADIUS, G0, MIN_SPEED  # noqa: F401 (imported from here)
 
 # Spin models: canted fins hold p/V (Eq. 2); constant p; or p decaying exponentially in
@@ -81,6 +82,57 @@ class StraightPath:
                          roll_rate=self.roll_rate0 * one)
 
 
+class DenseSolution:
+    """
+    solve_ivp's DOP853 dense output evaluated for many points at once (same values).
+
+    scipy's OdeSolution loops in Python over the steps the points fall in; this gathers
+    every step's polynomial coefficients once and evaluates them in one compiled loop
+    (or as arrays without numba), with OdeSolution's choice of step (side 'left') and
+    the Horner scheme of its Dop853DenseOutput.
+    """
+
+    def __init__(self, solution):
+        steps = solution.interpolants
+        self.ts = np.asarray(solution.ts, dtype=float)
+        self.t_old = np.array([d.t_old for d in steps])
+        self.h = np.array([d.h for d in steps])
+        self.y_old = np.array([d.y_old for d in steps])          # (steps, states)
+        self.F = np.array([d.F for d in steps])                  # (steps, order, states)
+
+    def __call__(self, s):
+        s = np.asarray(s, dtype=float)
+        flat = np.ascontiguousarray(np.atleast_1d(s).ravel())
+        seg = np.clip(np.searchsorted(self.ts, flat, side='left') - 1, 0, len(self.h) - 1)
+        if AVAILABLE:
+            out = np.empty((self.y_old.shape[1], len(flat)))
+            _dense_eval(flat, seg, self.t_old, self.h, self.y_old, self.F, out)
+        else:   # the same Horner scheme over arrays
+            x = ((flat - self.t_old[seg]) / self.h[seg])[:, None]
+            F = self.F[seg]
+            y = np.zeros(self.y_old[seg].shape)
+            for k in range(F.shape[1]):
+                y += F[:, F.shape[1] - 1 - k]
+                y *= x if k % 2 == 0 else 1.0 - x
+            out = (y + self.y_old[seg]).T
+        return out.reshape((out.shape[0],) + s.shape)
+
+
+@njit(_nrt=False)
+def _dense_eval(s, seg, t_old, h, y_old, F, out):
+    """Horner evaluation of Dop853DenseOutput at s[i] in step seg[i] (into out)."""
+    order, states = F.shape[1], F.shape[2]
+    for i in range(s.shape[0]):
+        j = seg[i]
+        x = (s[i] - t_old[j]) / h[j]
+        for c in range(states):
+            y = 0.0
+            for k in range(order):
+                y += F[j, order - 1 - k, c]
+                y *= x if k % 2 == 0 else 1.0 - x
+            out[c, i] = y + y_old[j, c]
+
+
 class BallisticCoast:
     """Point-mass coast with gravity and drag (see the module docstring)."""
 
@@ -131,7 +183,7 @@ class BallisticCoast:
                         dense_output=True, events=events)
         if sol.status < 0:
             raise InputError(f'trajectory: the coast could not be integrated ({sol.message})')
-        self._sol = sol.sol
+        self._sol = DenseSolution(sol.sol)
         self.s_end = float(sol.t[-1])
         names = ['apogee', 'until_altitude', 'ground', 'min_speed']
         hit = [names[i] for i, e in enumerate(sol.t_events) if len(e)]

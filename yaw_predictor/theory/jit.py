@@ -36,21 +36,26 @@ def _install_kernel_aware_cache():
     try:
         from numba.core import caching
 
-        class KernelAwareLocator(caching.InTreeCacheLocator):
-            def get_source_stamp(self):
-                st = os.stat(_KERNELS_FILE)
-                return (super().get_source_stamp(),
-                        caching._hash_source_file(_KERNELS_FILE, st.st_mtime, st.st_size))
+        def stamp(locator):
+            st = os.stat(_KERNELS_FILE)
+            own = super(type(locator), locator).get_source_stamp()
+            return own, caching._hash_source_file(_KERNELS_FILE, st.st_mtime, st.st_size)
 
-            @classmethod
-            def from_function(cls, py_func, py_file):
-                if not os.path.abspath(py_file).startswith(_PACKAGE_DIR + os.sep):
+        def ours(py_file):
+            return os.path.abspath(py_file).startswith(_PACKAGE_DIR + os.sep)
+
+        # NUMBA_CACHE_DIR first (numba's own order), then __pycache__ beside the source.
+        locators = []
+        for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator):
+            def from_function(cls, py_func, py_file, _base=base):
+                if not ours(py_file):
                     return None
-                return super().from_function(py_func, py_file)
-
-        if not any(c.__name__ == 'KernelAwareLocator'
-                   for c in caching.CacheImpl._locator_classes):
-            caching.CacheImpl._locator_classes.insert(0, KernelAwareLocator)
+                return super(cls, cls).from_function.__func__(cls, py_func, py_file)
+            locators.append(type('KernelAware' + base.__name__, (base,), {
+                'get_source_stamp': stamp, 'from_function': classmethod(from_function)}))
+        classes = caching.CacheImpl._locator_classes
+        if not any(c.__name__.startswith('KernelAware') for c in classes):
+            classes[0:0] = locators
     except (ImportError, AttributeError):
         pass
 

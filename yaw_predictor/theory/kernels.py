@@ -51,7 +51,8 @@ jitable = register_jitable
 G0 = 9.80665              # m/s^2, standard gravity at sea level
 EARTH_RADIUS = 6371000.0  # m, mean radius of a spherical earth
 MIN_SPEED = 10.0          # m/s: below this S stops being a useful independent variable
-TINY = 1e-300             # floor of |F| where it is divided by or its log is taken
+TINY = 1e-300             # floor of magnitudes whose log is taken or that divide once
+F_FLOOR = 1e-100          # floor of |F| (1/m^2) where F^3 divides (`safe_f`)
 LOG_CAP = 690.0           # exp(690) ~ 1e300: amplitudes are capped below overflow
 REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = 0, 1, 2
 REGIME_NAMES = ('convergent', 'divergent', 'non-oscillatory')
@@ -363,8 +364,13 @@ def local_f_terms(rho, k, dk_ds, D, M, T, G, c):
 
 @jitable
 def safe_f(F):
-    """F with |F| < TINY replaced by TINY (where it divides or its log is taken)."""
-    return select(np.abs(F) < TINY, TINY + 0j, F)
+    """
+    F with |F| < F_FLOOR replaced by F_FLOOR (where it divides: Eq. 28 divides by F^3).
+
+    The floor is 1e-100 (1/m^2), not TINY: TINY^3 underflows to 0 and compiled complex
+    division raises on 0 where numpy returns inf.
+    """
+    return select(np.abs(F) < F_FLOOR, F_FLOOR + 0j, F)
 
 
 @jitable
