@@ -36,15 +36,12 @@ from . import critical
 from .quadrature import cumulative_integral_1d, gradient_1d
 from .vehicle import AERO_KEYS
 from ..theory import kernels as K
+from ..theory.jit import njit, note_compile
 
 if K.HAVE_NUMBA:
-    from numba import njit
     from numba.extending import overload
-    _compiled = njit(cache=True, nogil=True, error_model='numpy')
-else:
-    def _compiled(fn):
-        """Return the function itself (no compiler)."""
-        return fn
+
+_compiled = njit(nogil=True)
 
 # The models the node offers (forecast_spin): they need nothing beyond the state.
 SPIN_MODELS = ('constant_p_over_v', 'constant_p')
@@ -71,7 +68,12 @@ class PropagatedPath:
     end_reason: str
 
 
-@K.jitable
+# Helpers compiled as functions of their own, not inlined into their callers: the
+# inlined bodies (20 copies of the RK4 right-hand side) took far longer to compile.
+_stage = K.register_jitable
+
+
+@_stage
 def _rhs(h, v, gam, table, knots, values, counts, drag):
     """kernels.coast_rhs with the density, sound speed and CD looked up at (h, v)."""
     rho, _, _, a = K.atmosphere_at(h, table)
@@ -79,7 +81,7 @@ def _rhs(h, v, gam, table, knots, values, counts, drag):
     return K.coast_rhs(h, v, gam, rho, cd, drag)
 
 
-@K.jitable
+@_stage
 def _rk4(t, h, v, gam, ds, table, knots, values, counts, drag):
     """One classical RK4 step of length ds in S from (t, h, V, gamma)."""
     a0, a1, a2, a3 = _rhs(h, v, gam, table, knots, values, counts, drag)
@@ -95,7 +97,7 @@ def _rk4(t, h, v, gam, ds, table, knots, values, counts, drag):
             v + c * (a2 + 2.0 * (b2 + c2) + d2), gam + c * (a3 + 2.0 * (b3 + c3) + d3))
 
 
-@K.jitable
+@_stage
 def _event(code, h, v, gam, until):
     """Return the event function of an end reason: the coast ends where it falls to 0."""
     if code == _APOGEE:
@@ -227,7 +229,7 @@ if K.HAVE_NUMBA:
         return impl
 
 
-@K.jitable
+@_stage
 def _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg):
     """Eq. 3's coefficients at point(s) j (an index, or a slice): fill rho ... pg."""
     rho[j], slope, _, a = K.atmosphere_at(h[j], table)
@@ -240,7 +242,13 @@ def _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G
         pg[j] = K.gravity_damping(h[j], v[j], sg)
 
 
-@K.jitable
+@_stage
+def _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr):
+    """Fill the physical critical density at point(s) j (kernels)."""
+    rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c, pg[j])
+
+
+@_stage
 def _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p):
     """u^2 = F, |F|, w = Im u on the nutation branch and Re P at point(s) j."""
     re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
@@ -251,7 +259,7 @@ def _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p):
     re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
 
 
-@K.jitable
+@_stage
 def _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
                 lower, upper, regime):
     """Fill the bounds and the regime at point(s) j from the mode envelopes."""
@@ -287,8 +295,7 @@ def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, 
     rho_top = max(rho_max, rho.max())
     rho_cr = np.empty(n)
     for j in _points(n):
-        rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c,
-                                                pg[j])
+        _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr)
     lower, upper = np.empty(n), np.empty(n)
     regime = np.zeros(n, dtype=np.int64)
     if n < 3:
@@ -401,6 +408,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)
+    note_compile('the forecast', _propagate, _bounds)
     t0, s0, h0, v0, g0, p0 = state
     if not v0 > 0:
         raise ValueError('speed0 must be positive')

@@ -4,7 +4,7 @@
 
 import numpy as np
 
-from ..theory.kernels import jitable
+from ..theory.kernels import register_jitable
 
 
 def cumulative_integral(f, s):
@@ -50,30 +50,35 @@ def cumulative_integral(f, s):
     return out
 
 
-@jitable
+@register_jitable
 def cumulative_integral_1d(f, s):
     """
     `cumulative_integral` of one 1-D series (real or complex), in numba-compilable form.
 
-    The same corrected trapezoid rule on plain slices, so that a compiled engine
-    (forecast.py) calls it from nopython code; n < 2 gives zeros.
+    The same corrected trapezoid rule as a plain loop (numba compiles loops far faster
+    than array expressions), so that a compiled engine (forecast.py) calls it from
+    nopython code; n < 2 gives zeros.
     """
     n = f.shape[0]
     out = np.zeros(n, dtype=f.dtype)
     if n < 2:
         return out
-    h = s[1:] - s[:-1]
-    piece = 0.5 * h * (f[1:] + f[:-1])
-    if n > 2:
-        df = gradient_1d(f, s)
-        # Inside: the plain central difference of `cumulative_integral`.
-        df[1:-1] = (f[2:] - f[:-2]) / (s[2:] - s[:-2])
-        piece = piece - h * h * (df[1:] - df[:-1]) / 12.0
-    out[1:] = np.cumsum(piece)
+    df = gradient_1d(f, s) if n > 2 else np.zeros(n, dtype=f.dtype)
+    total = out[0]
+    for i in range(n - 1):
+        h = s[i + 1] - s[i]
+        piece = 0.5 * h * (f[i + 1] + f[i])
+        if n > 2:
+            # Inside: the plain central difference of `cumulative_integral`.
+            d0 = df[i] if i == 0 else (f[i + 1] - f[i - 1]) / (s[i + 1] - s[i - 1])
+            d1 = df[i + 1] if i + 1 == n - 1 else (f[i + 2] - f[i]) / (s[i + 2] - s[i])
+            piece = piece - h * h * (d1 - d0) / 12.0
+        total = total + piece
+        out[i + 1] = total
     return out
 
 
-@jitable
+@register_jitable
 def gradient_1d(f, s):
     """
     df/dS on uneven steps (n >= 3), numba-compilable: np.gradient(f, s, edge_order=2).
@@ -83,10 +88,10 @@ def gradient_1d(f, s):
     """
     n = f.shape[0]
     out = np.empty(n, dtype=f.dtype)
-    a = s[1:-1] - s[:-2]
-    b = s[2:] - s[1:-1]
-    out[1:-1] = (-(b / (a * (a + b))) * f[:-2] + ((b - a) / (a * b)) * f[1:-1]
-                 + (a / (b * (a + b))) * f[2:])
+    for i in range(1, n - 1):
+        a, b = s[i] - s[i - 1], s[i + 1] - s[i]
+        out[i] = (-(b / (a * (a + b))) * f[i - 1] + ((b - a) / (a * b)) * f[i]
+                  + (a / (b * (a + b))) * f[i + 1])
     a0, b0 = s[1] - s[0], s[2] - s[1]
     out[0] = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
               - a0 / (b0 * (a0 + b0)) * f[2])
