@@ -8,15 +8,13 @@ Run:  .venv/bin/python benchmarks/bench_forecast.py [--repeat 200]
 The state and mode arms come from a StreamingPredictor fed the embedded default coast
 at 100 Hz for `--at` seconds (5 s: 14 km, below the critical crossing, so the forecast
 runs to apogee and finds it). Reported: the median wall time of forecast() and of
-propagate() alone, and how much a second Python thread progresses while a worker thread
-forecasts at 10 Hz, as the node's does, against its progress alone (1.0: the forecast
-never holds the GIL), with its longest stall.
+propagate() alone, and of the compiled stages that run without the GIL (the node's
+worker thread holds the interpreter only for the rest).
 """
 
 import argparse
 import math
 import statistics
-import threading
 import time
 
 import numpy as np
@@ -53,38 +51,25 @@ def state_at(case, seconds, rate=100.0):
     return sp
 
 
-def ticks(seconds):
-    """Return the iterations of a tiny Python loop over `seconds`, and its longest gap (s)."""
-    n, gap = 0, 0.0
-    now = time.perf_counter()
-    end = now + seconds
-    while now < end:
-        last, now = now, time.perf_counter()
-        gap = max(gap, now - last)
-        n += 1
-    return n, gap
-
-
-def concurrent_share(run, seconds, rate_hz=10.0):
+def nogil_share(fc_mod, veh, atm, sp, repeat):
     """
-    Return a Python loop's progress with `run` at rate_hz in a worker thread, over alone.
+    Median time (s) of the forecast's compiled stages, which run without the GIL.
 
-    The node's forecast worker does the same at ~10 Hz: what the GIL-holding part of
-    each run costs the executor thread shows as lost progress and as its longest stall.
+    None where the forecast has none (before the kernels port, or without numba): then
+    it holds the GIL for all of its wall time.
     """
-    alone, gap_alone = ticks(seconds)
-    stop = threading.Event()
-
-    def worker():
-        while not stop.wait(1.0 / rate_hz):
-            run()
-
-    th = threading.Thread(target=worker)
-    th.start()
-    shared, gap = ticks(seconds)
-    stop.set()
-    th.join()
-    return shared / alone, gap_alone, gap
+    stages = [getattr(fc_mod, name, None) for name in ('_propagate', '_bounds')]
+    if not all(hasattr(f, 'py_func') for f in stages):
+        return None
+    tables = fc_mod._tables(veh, atm)
+    table, mass_props, knots, values, counts, drag = tables
+    t, s, h, v, g, p = sp.state()
+    (m_n, _), (m_p, _) = sp.arms()
+    path = fc_mod.propagate(veh, atm, t, s, h, v, g, p)
+    a = (t, s, h, v, g, 120e3, 1000.0, 5000.0, 2000, table, knots, values, counts, drag)
+    b = (path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table, mass_props,
+         knots, values, counts, sp.rho_max, 0.5, False, abs(m_n), abs(m_p), 0.0)
+    return median_time(lambda: (stages[0](*a), stages[1](*b)), repeat)
 
 
 def main():
@@ -108,15 +93,18 @@ def main():
 
     t_fc = median_time(one, args.repeat)
     t_prop = median_time(prop, args.repeat)
-    share, gap_alone, gap = concurrent_share(one, 3.0)
+    t_nogil = nogil_share(fc_mod, veh, atm, sp, args.repeat)
     print(f'forecast from t = {args.at:g} s: {len(first.path.s)} points, '
           f'end {first.path.end_reason}, crossing '
           f'{"none" if first.crossing is None else f"{first.crossing.altitude:.0f} m"}')
     print(f'first call (compile or cache load included): {t_first * 1e3:.1f} ms')
     print(f'forecast(): median {t_fc * 1e3:.3f} ms over {args.repeat}')
     print(f'propagate(): median {t_prop * 1e3:.3f} ms')
-    print(f'a Python thread while a worker thread forecasts at 10 Hz: {share:.3f} of its '
-          f'progress alone; longest stall {gap * 1e3:.2f} ms ({gap_alone * 1e3:.2f} alone)')
+    if t_nogil is None:
+        print('GIL held: all of it (no compiled stages)')
+    else:
+        print(f'compiled stages (no GIL): {t_nogil * 1e3:.3f} ms; GIL held about '
+              f'{max(t_fc - t_nogil, 0.0) * 1e3:.3f} ms a call')
 
 
 if __name__ == '__main__':
