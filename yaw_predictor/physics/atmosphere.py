@@ -32,6 +32,21 @@ from scipy.ndimage import gaussian_filter1d
 
 from .errors import InputError
 from ..theory import kernels
+from ..theory.jit import AVAILABLE, njit
+
+
+@njit
+def _at_point(h, table):
+    """kernels.atmosphere_at for one altitude, compiled (the ODE references call it)."""
+    return kernels.atmosphere_at(h, table)
+
+
+def atmosphere_lookup(h, table):
+    """kernels.atmosphere_at over an array, or compiled for a single altitude (m)."""
+    if AVAILABLE and np.ndim(h) == 0:
+        return _at_point(float(h), table)
+    return kernels.atmosphere_at(np.asarray(h, dtype=float), table)
+
 
 # US Standard Atmosphere 1976 densities above ambiance's ceiling: altitude (m), kg/m^3.
 _US76_UPPER = np.array([
@@ -76,7 +91,7 @@ class ExponentialAtmosphere:
 
     def at(self, h):
         """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
-        return kernels.atmosphere_at(np.asarray(h, dtype=float), self.table)
+        return atmosphere_lookup(h, self.table)
 
     def density(self, h):
         """Density (kg/m^3) at altitude h (m)."""
@@ -128,12 +143,19 @@ class TabulatedAtmosphere:
         self._slope = np.asarray(slope, float)
         self._a = np.asarray(a, float)
         self._curv = np.gradient(self._slope, self._h)
-        # Rows of kernels.atmosphere_at: the one lookup every engine uses.
-        self.table = np.stack([self._h, self._ln_rho, self._slope, self._curv, self._a])
+        # Rows of kernels.atmosphere_at, the one lookup every engine uses, on evenly
+        # spaced nodes (index arithmetic instead of a search): the finest spacing of the
+        # table. US76's nodes (10 m, 100 m above 81.1 km) all lie on the 10 m grid, so
+        # its piecewise-linear functions are reproduced to rounding.
+        step = float(np.min(np.diff(self._h)))
+        count = int(round((self._h[-1] - self._h[0]) / step))
+        grid = self._h[0] + step * np.arange(count + 1)
+        self.table = np.stack([grid] + [np.interp(grid, self._h, y) for y in
+                                        (self._ln_rho, self._slope, self._curv, self._a)])
 
     def at(self, h):
         """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
-        return kernels.atmosphere_at(np.asarray(h, dtype=float), self.table)
+        return atmosphere_lookup(h, self.table)
 
     def density(self, h):
         """Density (kg/m^3) at altitude h (m)."""

@@ -93,6 +93,7 @@ class DenseSolution:
     """
 
     def __init__(self, solution):
+        self._scipy = solution   # single points: its own scalar path is the cheaper one
         steps = solution.interpolants
         self.ts = np.asarray(solution.ts, dtype=float)
         self.t_old = np.array([d.t_old for d in steps])
@@ -102,7 +103,9 @@ class DenseSolution:
 
     def __call__(self, s):
         s = np.asarray(s, dtype=float)
-        flat = np.ascontiguousarray(np.atleast_1d(s).ravel())
+        if s.ndim == 0:
+            return self._scipy(s)
+        flat = np.ascontiguousarray(s.ravel())
         seg = np.clip(np.searchsorted(self.ts, flat, side='left') - 1, 0, len(self.h) - 1)
         if AVAILABLE:
             out = np.empty((self.y_old.shape[1], len(flat)))

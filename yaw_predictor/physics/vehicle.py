@@ -17,6 +17,14 @@ import yaml
 
 from .errors import InputError
 from ..theory import kernels
+from ..theory.jit import AVAILABLE, njit
+
+
+@njit
+def _mach_point(mach, knots, values, count):
+    """kernels.mach_table at one Mach number, compiled (the ODE references call it)."""
+    return kernels.mach_table(mach, knots, values, count)
+
 
 # The order of the rows of Vehicle.pack() and of kernels.aero_at / kernels.eq4_dmt.
 AERO_KEYS = ('CN_alpha', 'CD', 'CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
@@ -41,6 +49,8 @@ class Coefficient:
         if self.is_constant:
             return np.full(np.shape(mach), self.value[0]) if np.ndim(mach) else \
                 float(self.value[0])
+        if AVAILABLE and np.ndim(mach) == 0:
+            return _mach_point(float(mach), self.mach, self.value, len(self.mach))
         return kernels.mach_table(mach, self.mach, self.value, len(self.mach))
 
 

@@ -76,6 +76,19 @@ if HAVE_NUMBA:
         return impl
 
 
+def any_nonzero(x):
+    """Tell whether any element of x is nonzero (a plain test on compiled scalars)."""
+    return bool(np.any(np.asarray(x) != 0.0))
+
+
+if HAVE_NUMBA:
+    @overload(any_nonzero)
+    def _any_nonzero_compiled(x):
+        def impl(x):
+            return x != 0.0
+        return impl
+
+
 def kd_factor(printed):
     """Return c of the c k D term: 1/2 (derived), or 1 as the paper prints it."""
     return KD_PRINTED if printed else KD_CORRECTED
@@ -145,10 +158,11 @@ def atmosphere_at(h, table):
     """
     Density (kg/m^3), d ln rho/dh (1/m), d^2 ln rho/dh^2 (1/m^2), speed of sound (m/s).
 
-    table: rows (h, ln rho, slope, curvature, a) over increasing altitude nodes (m), the
-    atmosphere's own table (atmosphere.py); linear between nodes, held outside them.
+    table: rows (h, ln rho, slope, curvature, a) over evenly spaced altitude nodes (m),
+    the atmosphere's own table (atmosphere.py); linear between nodes, held outside them.
     """
-    i, f = table_cell(h, table[0])
+    h0 = table[0, 0]
+    i, f = uniform_cell(h, h0, 1.0 / (table[0, 1] - h0), table.shape[1] - 2)
     return atmosphere_in_cell(table, i, f)
 
 
@@ -559,6 +573,8 @@ def critical_roots(k, D, M, G, c, pg):
     r1 = select(q2 != 0.0, q / select(q2 != 0.0, q2, 1.0),
                 select(q1 != 0.0, -q0 / select(q1 != 0.0, q1, 1.0), np.nan))
     r2 = select(np.logical_and(q2 != 0.0, q != 0.0), q0 / select(q != 0.0, q, 1.0), np.nan)
+    if not any_nonzero(pg):
+        return r1, r2
     p1, p2 = r1, r2
     for _ in range(3):
         f1 = ((q2 * p1 + q1) * p1 + q0) * p1 + b0
