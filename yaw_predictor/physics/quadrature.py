@@ -56,26 +56,40 @@ def cumulative_integral_1d(f, s):
     `cumulative_integral` of one 1-D series (real or complex), in numba-compilable form.
 
     The same corrected trapezoid rule as a plain loop (numba compiles loops far faster
-    than array expressions), so that a compiled engine (forecast.py) calls it from
-    nopython code; n < 2 gives zeros.
+    than array expressions), so that compiled engines call it from nopython code;
+    n < 2 gives zeros.
     """
+    out = np.empty(f.shape[0], dtype=f.dtype)
+    cumulative_integral_into(f, s, out)
+    return out
+
+
+@register_jitable
+def cumulative_integral_into(f, s, out):
+    """`cumulative_integral_1d` written into `out` (allocates nothing)."""
     n = f.shape[0]
-    out = np.zeros(n, dtype=f.dtype)
+    total = 0.0 * f[0]
+    out[0] = total
     if n < 2:
-        return out
-    df = gradient_1d(f, s) if n > 2 else np.zeros(n, dtype=f.dtype)
-    total = out[0]
+        return
+    e0 = e1 = 0.0 * f[0]
+    if n > 2:   # the second-order one-sided end derivatives of `cumulative_integral`
+        a0, b0 = s[1] - s[0], s[2] - s[1]
+        e0 = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
+              - a0 / (b0 * (a0 + b0)) * f[2])
+        a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
+        e1 = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
+              + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
     for i in range(n - 1):
         h = s[i + 1] - s[i]
         piece = 0.5 * h * (f[i + 1] + f[i])
         if n > 2:
             # Inside: the plain central difference of `cumulative_integral`.
-            d0 = df[i] if i == 0 else (f[i + 1] - f[i - 1]) / (s[i + 1] - s[i - 1])
-            d1 = df[i + 1] if i + 1 == n - 1 else (f[i + 2] - f[i]) / (s[i + 2] - s[i])
+            d0 = e0 if i == 0 else (f[i + 1] - f[i - 1]) / (s[i + 1] - s[i - 1])
+            d1 = e1 if i + 1 == n - 1 else (f[i + 2] - f[i]) / (s[i + 2] - s[i])
             piece = piece - h * h * (d1 - d0) / 12.0
         total = total + piece
         out[i + 1] = total
-    return out
 
 
 @register_jitable
@@ -86,8 +100,19 @@ def gradient_1d(f, s):
     Central differences of second order inside, second-order one-sided ones at the ends
     (those of `cumulative_integral`).
     """
+    out = np.empty(f.shape[0], dtype=f.dtype)
+    gradient_into(f, s, out)
+    return out
+
+
+@register_jitable
+def gradient_into(f, s, out):
+    """`gradient_1d` written into `out` (allocates nothing); zeros for n < 3."""
     n = f.shape[0]
-    out = np.empty(n, dtype=f.dtype)
+    if n < 3:
+        for i in range(n):
+            out[i] = 0.0 * f[i]
+        return
     for i in range(1, n - 1):
         a, b = s[i] - s[i - 1], s[i + 1] - s[i]
         out[i] = (-(b / (a * (a + b))) * f[i - 1] + ((b - a) / (a * b)) * f[i]
@@ -98,4 +123,3 @@ def gradient_1d(f, s):
     a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
     out[n - 1] = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
                   + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
-    return out

@@ -5,9 +5,9 @@ The compiled batch engine: `sample_path` + `wkb.evaluate` along one path, in one
 
 The same solution as the numpy engine (coefficients.sample_path, wkb.evaluate with
 fit_index 0 and delta='numeric'), built from the same kernels (theory/kernels.py)
-compiled by numba, with the numpy engine's finite differences (wkb._derivative) and
-quadrature (quadrature.cumulative_integral) written as loops in the same order of
-operations: the two engines agree to rounding (test/test_kernel_agreement.py). Why: the
+compiled by numba, with the compiled forms of the numpy engine's finite differences
+and quadrature (quadrature.gradient_into, cumulative_integral_into): the two engines
+agree to rounding (test/test_kernel_agreement.py). Why: the
 numpy engine makes some forty passes over temporaries of the path and most of its time
 is the temporaries, not the arithmetic.
 
@@ -16,6 +16,7 @@ Compiled once per machine (`cache=True`); the first run says so on stderr.
 
 import numpy as np
 
+from .quadrature import cumulative_integral_into, gradient_into
 from ..theory import kernels as K
 from ..theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (AVAILABLE: for callers)
 # Rows of the float output block (`evaluate_path`), in this order.
@@ -23,51 +24,6 @@ ROWS = ('density', 'k', 'mach', 'D', 'M', 'T', 'G', 'nutation_rate', 'precession
         'nutation_amp', 'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta',
         'delta_max', 'critical_density', 'oscillatory', 'regime', 'pg')
 _R = {name: i for i, name in enumerate(ROWS)}
-
-
-def _derivative(y, s, out):
-    """wkb._derivative along one path: central inside, second-order one-sided ends."""
-    n = y.shape[0]
-    if n < 3:
-        for i in range(n):
-            out[i] = 0.0 * y[0] if n < 2 else (y[1] - y[0]) / (s[1] - s[0])
-        return
-    for i in range(1, n - 1):
-        h0 = s[i] - s[i - 1]
-        h1 = s[i + 1] - s[i]
-        out[i] = (h0 * h0 * y[i + 1] + (h1 * h1 - h0 * h0) * y[i]
-                  - h1 * h1 * y[i - 1]) / (h0 * h1 * (h0 + h1))
-    a, b = s[1] - s[0], s[2] - s[1]
-    out[0] = (-(2 * a + b) / (a * (a + b)) * y[0] + (a + b) / (a * b) * y[1]
-              - a / (b * (a + b)) * y[2])
-    a, b = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
-    out[n - 1] = (b / (a * (a + b)) * y[n - 3] - (a + b) / (a * b) * y[n - 2]
-                  + (a + 2 * b) / (b * (a + b)) * y[n - 1])
-
-
-def _cumulative(f, s, df, out):
-    """quadrature.cumulative_integral along one path (df: scratch of f's shape)."""
-    n = f.shape[0]
-    out[0] = 0.0 * f[0]
-    if n < 2:
-        return
-    if n > 2:
-        for i in range(1, n - 1):
-            df[i] = (f[i + 1] - f[i - 1]) / (s[i + 1] - s[i - 1])
-        a, b = s[1] - s[0], s[2] - s[1]
-        df[0] = (-(2.0 * a + b) / (a * (a + b)) * f[0]
-                 + (a + b) / (a * b) * f[1] - a / (b * (a + b)) * f[2])
-        a, b = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
-        df[n - 1] = (b / (a * (a + b)) * f[n - 3] - (a + b) / (a * b) * f[n - 2]
-                     + (a + 2.0 * b) / (b * (a + b)) * f[n - 1])
-    acc = 0.0 * f[0]
-    for i in range(n - 1):
-        h = s[i + 1] - s[i]
-        piece = 0.5 * h * (f[i + 1] + f[i])
-        if n > 2:
-            piece = piece - h * h * (df[i + 1] - df[i]) / 12.0
-        acc = acc + piece
-        out[i + 1] = acc
 
 
 def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c, gravity,
@@ -109,27 +65,23 @@ def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c,
         gsum += G[i]
         if r > rho_max:
             rho_max = r
-    if n >= 3:
-        _derivative(D, s, dD)
-        _derivative(G, s, dG)
-        _derivative(pg, s, dpg)
-    else:
-        for i in range(n):
-            dD[i] = dG[i] = dpg[i] = 0.0
+    gradient_into(D, s, dD)
+    gradient_into(G, s, dG)
+    gradient_into(pg, s, dpg)
     sign = K.branch_sign(gsum)
     for i in range(n):
         re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
                                         c, pg[i], dpg[i])
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
         rd[i] = rho[i] * D[i] + pg[i]
-    _cumulative(rd, s, tmp, int_rd)
-    _cumulative(G, s, tmp, int_g)
-    _cumulative(v, s, tmp, int_v)
-    _cumulative(w, s, tmp, int_w)
+    cumulative_integral_into(rd, s, int_rd)
+    cumulative_integral_into(G, s, int_g)
+    cumulative_integral_into(v, s, int_v)
+    cumulative_integral_into(w, s, int_w)
     for i in range(n):
         F[i] = complex(re[i], im[i])
-    _derivative(F, s, dF)
-    _derivative(dF, s, d2F)
+    gradient_into(F, s, dF)
+    gradient_into(dF, s, d2F)
     ln_n = tmp
     ln_p = tmp2
     for i in range(n):
@@ -185,8 +137,6 @@ def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c,
     return k0, k1
 
 
-_derivative = njit(_derivative, _nrt=False)
-_cumulative = njit(_cumulative, _nrt=False)
 _evaluate_path = njit(_evaluate_path, _nrt=False)
 
 
