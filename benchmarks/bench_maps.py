@@ -31,10 +31,10 @@ import time
 import numpy as np
 
 from yaw_predictor import maps
+from yaw_predictor.batch import predict
 from yaw_predictor.case import default_case_path, load_case
 from yaw_predictor.physics import critical, wkb
 from yaw_predictor.physics.coefficients import sample_path
-from yaw_predictor.predict import predict
 
 ASCENTS = ('gamma_deg=60:88:100', 'speed0=900:1600:100')
 SHARED = ('roll_rate=5:40:100', 'CM_alpha=-30:-5:100')

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from yaw_predictor import maps
+from yaw_predictor.batch import predict
 from yaw_predictor.case import case_from_mapping
 from yaw_predictor.physics import wkb
 from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
@@ -24,7 +25,6 @@ from yaw_predictor.physics.coefficients import PathCoefficients
 from yaw_predictor.physics.errors import InputError
 from yaw_predictor.physics.trajectory import BallisticCoast
 from yaw_predictor.physics.vehicle import default_vehicle_path
-from yaw_predictor.predict import predict
 
 ROOT = Path(__file__).resolve().parents[1]
 EXE = ROOT / '.venv' / 'bin' / 'yaw-predictor'

@@ -6,12 +6,12 @@ The numba map engine against the numpy engine (the reference).
 (test_maps.py checks both engines against predict() case by case, and the default
 engine, numba, against the numerical solution in its spot checks.)
 
-Both engines evaluate the same arithmetic; only exp, sin, cos and sqrt may round
-differently (the C library here, numpy's loops there). Measured on these grids: bounds
-and amplifications within 1e-15 relative, wkb_delta_max and the critical altitude
-identical, regimes and crossings identical; coast nodes bit for bit. The tolerances
-below (1e-12 on bounds, 1e-10 on wkb_delta_max, a micrometre on altitudes) leave room
-for another C library, and are far inside the 1e-9 the engines are required to meet.
+Both engines call the same kernels (theory/kernels.py) in the same order; only exp,
+sin, cos, sqrt and complex division may round differently (the C library and numba's
+complex arithmetic here, numpy's loops there). Measured on the 100 x 100 benchmark grid
+(benchmarks/bench_maps.py): amplifications within 1.2e-15 relative. The tolerances below
+(1e-12 on bounds, 1e-10 on wkb_delta_max, a micrometre on altitudes, regimes equal)
+leave room for another C library, and are far inside the 1e-9 the engines must meet.
 """
 
 import os

@@ -14,12 +14,22 @@ vehicle's `CM_alpha` (static margin), `CMq_plus_CMalphadot` (damping) and
 `CMp_alpha` (Magnus). A swept aero coefficient replaces the case's constant or Mach
 table by a constant per grid point (as `Vehicle.with_aero`).
 
+Physics. Every formula of the theory comes from yaw_predictor/theory/kernels.py (`K`):
+the atmosphere lookup, Mach tables, Eq. 4, the spin models, gravity's share of the
+damping, the coast's right-hand side, the normal form, the modal root, the mode fit,
+Eq. 28, the growth rate, the regime rule (G = 0 and M >= 0: non-oscillatory) and the
+critical density; this module calls them on arrays, maps_numba.py compiles the same
+calls. What is written here is numerical machinery: finite differences, the
+end-corrected quadrature, cubic Hermite sampling, RK4 and bisection. Every model a
+case file allows (both paths, every spin model, gravity damping, Mach tables, both
+atmospheres) is supported; anything else is an InputError naming it.
+
 Paths. Aero coefficients other than CD do not change a point-mass coast, and the roll
 rate only scales G, so for those sweeps the case's own path is sampled once and
 shared. The straight path is analytic. Sweeps of gamma_deg, altitude0 or speed0 of a
 ballistic coast need one coast per distinct start state; they are integrated all at
-once by `integrate_coasts`: the equations of `trajectory.BallisticCoast` (without
-time, which the map does not need) in the normalised variable sigma = S / L, L a
+once by `integrate_coasts`: `kernels.coast_rhs` (time, altitude, speed, gamma; the
+time drives the decaying spin model) in the normalised variable sigma = S / L, L a
 per-case length, with a fixed-step classical Runge-Kutta (`COAST_STEPS` steps, the
 same for every case so one step is one array operation over all cases). The end
 (apogee, until_altitude or the minimum speed) is located inside its step by bisection
@@ -29,23 +39,18 @@ better L. The case's `points` samples, evenly spaced in its own S, come from the
 cubic Hermite interpolant of the RK4 nodes. test/test_maps.py checks the states and
 the end of the path against BallisticCoast (DOP853, rtol 1e-10).
 
-Evaluation (`grid_metrics`). `wkb.evaluate` computes everything a single prediction
-needs (phases, the running delta, complex arrays); a map only needs reductions of the
-envelope, so this module evaluates the same WKB solution with real arithmetic on the
-uniform S grid of each case, reusing wkb's normal form, modal root, mode
-log-derivatives and amplitude fit, and the 4th-order quadrature. On a 10 x 2000
-grid `wkb.evaluate(motion=False)` took 5.6 ms here and `grid_metrics` about 1.5 ms;
-test/test_maps.py asserts that both give the same bounds, delta and regimes. The
-atmosphere is read from a 10 m table of ln(rho), d(ln rho)/dh and the speed of
-sound, sampled from the case's atmosphere on nodes that are multiples of 10 m (the
-nodes of the US76 table, which interpolates linearly between them, and exact for the
-exponential model): np.interp's search cost 30 ns a point, the table lookup a few.
+Evaluation (`grid_metrics`). A map only needs reductions of the envelope, so the WKB
+solution of `wkb.evaluate` is reduced on the uniform S grid of each case (no phases);
+test/test_maps.py asserts that both give the same bounds, delta and regimes, and that
+a one-point map equals `predict`. The atmosphere's kernel table is resampled every
+10 m (`AtmosphereTable`, exact for US76's 10 m / 100 m nodes and the exponential
+model) so that a lookup is index arithmetic rather than a search.
 
 Engines. `evaluate_grid(engine=...)`: 'numba' (the default when numba can be imported)
-runs the fused kernels of maps_numba.py, the same arithmetic case by case in a few
-passes over each case's points, and the coast RK4 one scalar integrator per coast;
-'numpy' is this module's array code, the reference and the fallback. Both give the
-same columns to rounding (test/test_maps_numba.py).
+runs maps_numba.py, the kernels compiled case by case in a few passes over each
+case's points, and the coast RK4 one scalar integrator per coast; 'numpy' is this
+module's array code, the reference and the fallback. Both give the same columns to
+rounding (test/test_maps_numba.py).
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -340,7 +345,7 @@ def _hermite(y0, y1, d0, d1, t, dt):
 
 
 def coast_drag(vehicle):
-    """(A / 2m, (knots, values, count) of CD) for kernels.coast_rhs and kernels.mach_table."""
+    """Return A / 2m and (knots, values, count) of CD, for coast_rhs and mach_table."""
     mass_props, (knots, values, counts) = vehicle.pack()
     j = AERO_KEYS.index('CD')
     return (float(mass_props[0] / (2.0 * mass_props[2])),
@@ -519,7 +524,7 @@ def _uniform_cumulative(f, h):
 
 def _coefficients(vehicle, table, s, step, h, v, gam, roll, gravity=False, aero=None):
     """
-    The atmosphere, Eq. 4 and gravity's share of Re P at the samples (the kernels).
+    Evaluate the atmosphere, Eq. 4 and gravity's share of Re P at the samples (kernels).
 
     Arrays broadcast to (m, n): s, h, v, gam, roll (rad/s) per case and sample, step
     (m, 1); aero: {AERO_KEYS name: per-case constants (m,)} replacing the vehicle's.
@@ -877,7 +882,7 @@ def exact_spot_checks(case, result, indices):
     indices: grid index tuples. Returns a list of row dicts (grid indices, swept values,
     the grid's WKB amplifications beside the exact ones and their relative difference).
     """
-    from .predict import predict
+    from .batch import predict
 
     rows = []
     for index in indices:
@@ -1039,7 +1044,7 @@ class _Plotter:
         from matplotlib.patches import Patch
         z = self._field('peak_amplification')
         # Where the motion is not oscillatory the "bounds" are exponential growth, not
-        # an oscillation's envelope (Re u^2 <= 0): shown apart, off the colour scale.
+        # an oscillation's envelope (kernels.oscillatory): shown apart, off the scale.
         non = self._field('non_oscillatory_fraction') > 0
         zo = np.where(non, np.nan, z)
         norm = _amplification_norm(zo)
@@ -1091,7 +1096,7 @@ class _Plotter:
         handles = []
         if self.two_d:
             m = self._mesh(ax, z, cmap='Greys', vmin=0.0, vmax=max(float(z.max()), 0.01))
-            ax.figure.colorbar(m, ax=ax, label='fraction of the path, Re(u^2) <= 0')
+            ax.figure.colorbar(m, ax=ax, label='fraction of the path not oscillatory')
             sx, sy = self.r.grid.sweeps
             if 0 < z.max() and z.min() == 0:
                 ax.contour(sx.values, sy.values, (z > 0).T.astype(float), levels=[0.5],
@@ -1099,7 +1104,7 @@ class _Plotter:
         else:
             sw, y = self._line_x(z)
             ax.plot(sw.values, y, '.-', color='0.2')
-            ax.set_ylabel('fraction of the path, Re(u^2) <= 0')
+            ax.set_ylabel('fraction of the path not oscillatory')
             ax.set_ylim(bottom=0)
         self._hatch(ax, handles)
         self._finish(ax, handles, 'Where the motion stops being oscillatory')

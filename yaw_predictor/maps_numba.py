@@ -445,7 +445,7 @@ def _threads(workers):
 
 
 def table_arrays(table):
-    """The table of a maps.AtmosphereTable and (h0, 1/step, last) for the kernels."""
+    """Return the table of a maps.AtmosphereTable and (h0, 1/step, last), for the kernels."""
     return table.table, np.array([table.h0, table.inv_step, float(table.last)])
 
 

@@ -166,44 +166,12 @@ def atmosphere_at(h, table):
     return atmosphere_in_cell(table, i, f)
 
 
-def interp(x, xp, fp):
-    """np.interp(x, xp, fp); in compiled code a scalar loop that allocates nothing."""
-    return np.interp(x, xp, fp)
-
-
-if HAVE_NUMBA:
-    @overload(interp)
-    def _interp_compiled(x, xp, fp):
-        # numba's np.interp allocates an array per call, even for a scalar x: per point
-        # that is an allocation (and needs the reference counting the engines turn off).
-        def impl(x, xp, fp):
-            n = xp.shape[0]
-            if n == 1 or x < xp[0]:
-                return fp[0]
-            if x > xp[n - 1]:
-                return fp[n - 1]
-            j = 0
-            while j < n - 1 and xp[j + 1] <= x:
-                j += 1
-            if j == n - 1 or xp[j] == x:
-                return fp[j]
-            # numpy's compiled_base.c arithmetic, NaN fallbacks included.
-            slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
-            y = slope * (x - xp[j]) + fp[j]
-            if y != y:
-                y = slope * (x - xp[j + 1]) + fp[j + 1]
-                if y != y and fp[j] == fp[j + 1]:
-                    y = fp[j]
-            return y
-        return impl
-
-
 @jitable
 def mach_table(mach, knots, values, count):
     """
     Return a coefficient over Mach: linear between its `count` knots, held outside them.
 
-    By `table_cell` and `lerp` rather than `interp`: one search and no slice of values,
+    By `table_cell` and `lerp` rather than np.interp: one search and no slice of values,
     2-3x cheaper per point in compiled code; the same values as np.interp to rounding.
     """
     if count == 1:
