@@ -19,7 +19,9 @@ yaw_predictor_node:
     yaw_fit_window: 0.5         # s of yaw_measured used for each least-squares re-fit
     record_path: ''             # MCAP recording; '' = none
     stale_timeout: 0.5          # s
-    update_rate: 0.0            # Hz; 0 = one update per input sample
+    input_period: 0.005         # s between takes of all queued inputs; 0 = a callback each
+    input_queue_depth: 2000     # messages kept per input while the node is held up
+    update_rate: 0.0            # Hz; 0 = one update per input batch (per sample if input_period 0)
     forecast_rate: 10.0         # Hz; 0 = no forecast
     forecast_spin: constant_p_over_v   # or constant_p
     forecast_until_altitude: 120000.0  # m (or apogee)

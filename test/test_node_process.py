@@ -118,11 +118,11 @@ def _exercise(exe, env, sig, worker):
             ex.spin_once(timeout_sec=0.02)
         end = time.monotonic() + 30.0   # generous: a loaded CI machine
         while (len(got) < 20 or not forecasts) and time.monotonic() < end:
-            if len(got) >= 20:   # keep the inputs fresh until the forecast comes
-                v.header.stamp = node.get_clock().now().to_msg()
-                pa.publish(Float64(data=9000.0))
-                pr.publish(Float64(data=18.85))
-                pv.publish(v)
+            # Fresh inputs until both came (the node updates once an input_period batch).
+            v.header.stamp = node.get_clock().now().to_msg()
+            pa.publish(Float64(data=9000.0))
+            pr.publish(Float64(data=18.85))
+            pv.publish(v)
             ex.spin_once(timeout_sec=0.05)
         # The forecast comes from the node's forecast process or thread.
         assert forecasts, 'no ~/forecast received'

@@ -14,12 +14,14 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import PointStamped, Vector3Stamped
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter as rclpy_parameter
+from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from sensor_msgs.msg import Imu
 from test_node import fly, ns_of, Rig, stamp, values
-from yaw_predictor.predict import predict
+from yaw_predictor.batch import predict
 
 # Comparisons need the same updates in both runs: no forecast (its timer is on the
 # wall clock), one input at a time.
@@ -332,7 +334,8 @@ def test_yaw_limit_deg_makes_the_predicted_peak_an_error(flight, measured_yaw):
             f'yaw limit: predicted peak upper bound {math.degrees(peak):.3g} deg at '
             f'{alt_km:.1f} km in '), st.message
         assert f'above yaw_limit_deg {limit:g}' in st.message
-        assert float(values(st)['yaw limit [rad]']) == pytest.approx(math.radians(limit))
+        limit_rad = float(values(st)['yaw limit [rad]'])   # printed with 6 digits
+        assert limit_rad == pytest.approx(math.radians(limit), rel=1e-5)
         # Above the peak: no alarm; refused out of range.
         (res,) = node.set_parameters([rclpy_parameter('yaw_limit_deg',
                                                       value=math.degrees(peak) * 1.1)])
@@ -374,5 +377,47 @@ def test_the_forecast_runs_at_a_wall_clock_rate(flight, measured_yaw):
         print(f'{n} forecasts in {wall:.2f} s wall, {sim:.2f} s sim')
         assert sim > 2.0 * wall   # a sim-time timer would have fired sim x 10 times
         assert 1 <= n <= 10.0 * wall + 2
+    finally:
+        run.close()
+
+
+def test_a_stall_loses_no_input_and_costs_one_batch(flight, measured_yaw):
+    """2 s of 1 kHz roll rate (and velocity, altitude) queued while the node is held up."""
+    run = Run(measured_yaw)
+    try:
+        node, rig = run.node, run.rig
+        t_ns = _fly(run, flight, 0, 10)
+        qos = QoSProfile(depth=5000, reliability=qos_profile_sensor_data.reliability)
+        pubs = {t: rig.drv.create_publisher(c, t, qos) for t, c in (
+            ('altitude', PointStamped), ('velocity', Vector3Stamped), ('roll_rate', Imu))}
+        rig.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()))
+        before = dict(node.received)
+        batches = node.batches
+        _, h, vx, vy, vz, p = flight.sample(10)
+        n = 2000
+        for k in range(1, n + 1):   # not spinning: the node is "stalled"
+            ns = t_ns + k * 1_000_000
+            m = Imu()
+            m.header.stamp = stamp(ns)
+            m.angular_velocity.x = p
+            pubs['roll_rate'].publish(m)
+            if k % 10 == 0:
+                v = Vector3Stamped()
+                v.header.stamp = stamp(ns)
+                v.vector.x, v.vector.y, v.vector.z = vx, vy, vz - 0.01 * k
+                pubs['velocity'].publish(v)
+            if k % 50 == 0:
+                a = PointStamped()
+                a.header.stamp = stamp(ns)
+                a.point.z = h + vz * k * 1e-3
+                pubs['altitude'].publish(a)
+        rig.clock(t_ns + n * 1_000_000)
+        want = {'roll_rate': n, 'velocity': n // 10, 'altitude': n // 50}
+        rig.spin_until(lambda: all(node.received[t] - before[t] == want[t] for t in want))
+        assert not node.fusion.rejected
+        assert node.largest_batch >= 1000   # taken in a few batches, not 2240 callbacks
+        assert node.batches - batches < 50
+        rig.drain()
+        assert rig.bounds[-1].header.stamp == stamp(t_ns + n * 1_000_000)
     finally:
         run.close()

@@ -82,7 +82,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import adapters, params
@@ -115,6 +115,10 @@ def _recorder_factory(node, path):
 
 
 RECORDER_FACTORY = _recorder_factory
+
+
+def _stamp_order(item):
+    return item[0], item[1]
 
 
 def _worker_pause():
@@ -212,6 +216,9 @@ class PredictorNode(Node):
         self._epoch_ns = None
         self.flight_restarts = 0
         self._stamp_ns = dict.fromkeys(INPUTS + ('yaw_measured',))
+        self.received = dict.fromkeys(INPUTS + ('yaw_measured',), 0)   # messages taken
+        self.batches = self.largest_batch = 0
+        self._batch = None   # inputs fused in the batch being taken, None outside one
         self._stale_inputs = []
         self.rejections = 0
         self.last_rejection = None
@@ -243,9 +250,11 @@ class PredictorNode(Node):
             ('forecast', self.pub_forecast))}
         self._in_names = {}
         self._subs = {}
-        for topic in INPUTS + ('yaw_measured',):
-            self._subscribe(topic)
+        self._input_cbs = {}
+        self._inputs_node = None
+        self._drain_timer = None
         self._update_timer = self._forecast_timer = self._diag_timer = None
+        self._make_inputs()
         self._worker = None
         self._worker_mode = 'inline'
         self._make_update_timer()
@@ -392,6 +401,8 @@ class PredictorNode(Node):
         for topic in INPUTS:
             if f'{topic}_msg_type' in changes:
                 log.info(f'{topic}: now {c[topic + "_msg_type"]}')
+        if {'input_period', 'input_queue_depth'} & set(changes):
+            self._make_inputs()
         if 'update_rate' in changes:
             self._make_update_timer()
         if {'forecast_rate', 'forecast_worker'} & set(changes):
@@ -408,19 +419,135 @@ class PredictorNode(Node):
     def _msg_type(self, topic):
         return self.config.get(f'{topic}_msg_type', adapters.DEFAULT_TYPES[topic])
 
+    def _make_inputs(self):
+        """
+        (Re)create the input subscriptions and, with input_period > 0, the drain timer.
+
+        input_period > 0: the subscriptions belong to a second node of this context
+        that no executor waits on, and a steady timer takes every queued message of
+        every input each period (Subscription handle take_message), in stamp order: the
+        executor's dispatch, which costs far more than a take, runs once a period
+        instead of once a message. input_period 0: one executor callback a message.
+        """
+        for topic in list(self._subs):
+            self._drop_subscription(topic)
+        if self._drain_timer is not None:
+            self.destroy_timer(self._drain_timer)
+            self._drain_timer = None
+        period = self.config['input_period']
+        if period > 0 and self._inputs_node is None:
+            self._inputs_node = Node(f'{self.get_name()}_inputs',
+                                     namespace=self.get_namespace(), context=self.context,
+                                     use_global_arguments=False,
+                                     start_parameter_services=False, enable_rosout=False)
+        for topic in INPUTS + ('yaw_measured',):
+            self._subscribe(topic)
+        if period > 0:
+            self._drain_timer = self.create_timer(period, self._drain_inputs,
+                                                  clock=self._steady)
+        elif self._inputs_node is not None:
+            self._inputs_node.destroy_node()
+            self._inputs_node = None
+
+    def _drop_subscription(self, topic):
+        old = self._subs.pop(topic, None)
+        if old is None:
+            return
+        if self._inputs_node is not None and old in self._inputs_node.subscriptions:
+            self._inputs_node.destroy_subscription(old)
+        else:
+            self.destroy_subscription(old)
+
     def _subscribe(self, topic, type_name=None):
         type_name = type_name or self._msg_type(topic)
         ad = adapters.adapter(topic, type_name)
-        old = self._subs.pop(topic, None)
-        if old is not None:
-            self.destroy_subscription(old)
+        self._drop_subscription(topic)
         cb = (partial(self._on_measured, ad, type_name) if topic == 'yaw_measured'
               else partial(self._on_input, topic, ad, type_name))
+        # Keep-last deep enough for the longest stall of the node at the input's rate
+        # (input_queue_depth); best effort, like sensor-data QoS.
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                         depth=self.config['input_queue_depth'],
+                         reliability=qos_profile_sensor_data.reliability,
+                         durability=qos_profile_sensor_data.durability)
+        events = SubscriptionEventCallbacks(use_default_callbacks=False)
         # Raw: the adapter reads the few fields used from the CDR bytes (adapters.py).
-        self._subs[topic] = self.create_subscription(
-            ad.msg_class, topic, cb, qos_profile_sensor_data, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        if self.config['input_period'] > 0:
+            # The name resolved (remapped) by this node, taken as is by the other.
+            self._subs[topic] = self._inputs_node.create_subscription(
+                ad.msg_class, self.resolve_topic_name(topic), cb, qos, raw=True,
+                event_callbacks=events)
+        else:
+            self._subs[topic] = self.create_subscription(
+                ad.msg_class, topic, cb, qos, raw=True, event_callbacks=events)
+        self._input_cbs[topic] = (cb, ad)
         self._in_names[topic] = self._subs[topic].topic_name
+
+    def _take_clock(self):
+        """
+        Apply a /clock that arrived with the inputs before taking them (use_sim_time).
+
+        The executor runs timers before subscriptions, so in the wake-up that brings a
+        /clock and inputs together the drain would come first and see the older time
+        (as receive time of unstamped inputs and the recorder's log time). The
+        subscription is rclpy's TimeSource's (private name, looked up defensively).
+        """
+        sub = getattr(getattr(self, '_time_source', None), '_clock_sub', None)
+        if sub is None:
+            return
+        with sub.handle:
+            got = last = sub.handle.take_message(sub.msg_type, sub.raw)
+            while got is not None:
+                last = got
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+        if last is not None:
+            sub.callback(last[0])
+
+    def _drain_inputs(self):
+        """Take every queued input message and process them in the order of their stamps."""
+        self._take_clock()
+        batch = []
+        now = None
+        for topic, sub in self._subs.items():
+            cb, ad = self._input_cbs[topic]
+            handle = sub.handle
+            take, cls = handle.take_message, sub.msg_type
+            with handle:
+                while True:
+                    got = take(cls, True)
+                    if got is None:
+                        break
+                    data = got[0]
+                    try:
+                        key = ad.decode(data)[0]
+                    except ValueError:
+                        key = 0   # refused by its callback; its place does not matter
+                    if not key:   # stamped on receipt: now, after every stamped one
+                        if now is None:
+                            now = self._now_ns()
+                        key = now
+                    batch.append((key, len(batch), cb, data))
+        if not batch:
+            return
+        if len(batch) > 1:
+            batch.sort(key=_stamp_order)
+        self._batch = 0
+        try:
+            for _, _, cb, data in batch:
+                try:
+                    cb(data)
+                except Exception as e:  # noqa: B902 - one bad message must not drop the rest
+                    self._callback_failed(cb.func.__name__, e)
+        finally:
+            taken, self._batch = self._batch, None
+        # One update from the newest of each input (update_rate 0): every sample has
+        # been validated and fused; the outputs come once a batch.
+        if taken and self._update_timer is None:
+            self.inputs_merged += taken - 1
+            self._step()
+        self.batches += 1
+        if len(batch) > self.largest_batch:
+            self.largest_batch = len(batch)
 
     def _make_update_timer(self):
         if self._update_timer is not None:
@@ -543,6 +670,7 @@ class PredictorNode(Node):
         return (ns - self._epoch_ns) * 1e-9
 
     def _on_input(self, topic, ad, type_name, msg):
+        self.received[topic] += 1
         sample = None
         try:
             sample = self._decode(topic, ad, type_name, msg)
@@ -572,7 +700,9 @@ class PredictorNode(Node):
             return
         self._stamp_ns[topic] = ns
         self._input_wall_ns = time.monotonic_ns()
-        if self._update_timer is None:
+        if self._batch is not None:
+            self._batch += 1   # one update after the batch (_drain_inputs)
+        elif self._update_timer is None:
             self._step()
 
     def _restart_flight(self, why):
@@ -593,6 +723,7 @@ class PredictorNode(Node):
         self.flight_restarts += 1
 
     def _on_measured(self, ad, type_name, msg):
+        self.received['yaw_measured'] += 1
         if self._taps:
             self._tap('in', self._in_names['yaw_measured'], type_name, msg, self._now_ns())
         sample = self._decode('yaw_measured', ad, type_name, msg)
@@ -908,6 +1039,7 @@ class PredictorNode(Node):
             return None if e is None else getattr(e, name)
 
         values = [
+            ('node', self.get_name()),
             ('regime', g('regime') or 'none'),
             ('density [kg/m^3]', _fmt(g('density'))),
             ('critical density [kg/m^3]', _fmt(g('critical_density'))),
@@ -937,6 +1069,8 @@ class PredictorNode(Node):
             ('outputs published', str(self.published)),
             ('inputs accepted', str(sum(self.fusion.accepted.values()))),
             ('inputs merged', str(self.inputs_merged)),
+            ('input batches', str(self.batches)),
+            ('largest input batch', str(self.largest_batch)),
             ('suppressed non-finite outputs', str(self.suppressed_nonfinite)),
             ('samples before /clock', str(self.waiting_for_clock)),
             ('forecasts failed', str(self.forecasts_failed)),
@@ -945,6 +1079,7 @@ class PredictorNode(Node):
              'failed' if self.record_error else 'off'),
         ]
         values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
+        values += [(f'received {t}', str(n)) for t, n in self.received.items()]
         values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
                    sorted(self.fusion.rejected.items())]
         values += [(f'rejected {k}', str(n)) for k, n in sorted(self.predictor.rejected.items())]
@@ -969,6 +1104,10 @@ class PredictorNode(Node):
     def close(self):
         """Stop the forecast worker and the recorder (before destroy_node)."""
         self._stop_worker()
+        if self._inputs_node is not None:
+            self._subs.clear()
+            self._inputs_node.destroy_node()
+            self._inputs_node = None
         if self.recorder is not None:
             self.remove_tap(self.recorder)
             self.recorder.close()
