@@ -584,7 +584,7 @@ def grid_metrics(c, xi0, dxi0_ds):
     amp_n = K.scaled_amplitude(np.abs(K0)[:, None], log_n)
     amp_p = K.scaled_amplitude(np.abs(K1)[:, None], log_p)
     upper = amp_n + amp_p
-    growth = K.growth_rate(amp_n, amp_p, re_p, (dF / K.safe_f(F)).real, w)
+    growth = K.growth_rate(amp_n, amp_p, re_p, K.log_rate(F, dF), w)
     regime = K.regime(K.oscillatory(re, G, M), growth).astype(np.int8)
     # Critical density and where the path first crosses it.
     rho_max = np.max(rho, axis=-1, keepdims=True)

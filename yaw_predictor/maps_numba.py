@@ -252,7 +252,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         d = abs(K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv))))
         if d > dmax or d != d:
             dmax = d
-        growth = K.growth_rate(amp_n, amp_p, a_rp[i], (dF / K.safe_f(F)).real, w)
+        growth = K.growth_rate(amp_n, amp_p, a_rp[i], K.log_rate(F, dF), w)
         reg = K.regime(K.oscillatory(re, a_g[i], a_m[i]), growth)
         if reg == K.REGIME_NON_OSCILLATORY:
             if non_count == 0:

@@ -268,7 +268,7 @@ def _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G,
     amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
     lower[j] = np.abs(amp_n - amp_p)
     upper[j] = amp_n + amp_p
-    growth = K.growth_rate(amp_n, amp_p, re_p[j], (dF[j] / K.safe_f(F[j])).real, w[j])
+    growth = K.growth_rate(amp_n, amp_p, re_p[j], K.log_rate(F[j], dF[j]), w[j])
     regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
 
 

@@ -208,7 +208,7 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     st[_LOG_N], st[_LOG_P] = K.mode_log_amplitudes(st[_IRP], mod_f, st[_IUIM])
     r_n, r_p = K.mode_log_derivatives(re_p, G, F, dF, complex(v, w))
     st[_RN_RE], st[_RN_IM], st[_RP_RE], st[_RP_IM] = r_n.real, r_n.imag, r_p.real, r_p.imag
-    st[_DLNF] = (dF / K.safe_f(F)).real
+    st[_DLNF] = K.log_rate(F, dF)
     st[_W] = w
     st[_OSC] = 1.0 if K.oscillatory(re, G, M) else 0.0
     st[_N] += 1.0

@@ -293,7 +293,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         xi = _complex(x_re * pc - x_im * ps, x_re * ps + x_im * pc)
 
     oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
-    growth = K.growth_rate(amp_n, amp_p, rho_d, np.real(dF / K.safe_f(F)), w)
+    growth = K.growth_rate(amp_n, amp_p, rho_d, K.log_rate(F, dF), w)
     regime = K.regime(oscillatory, growth).astype(np.int8)
     dabs = np.abs(delta)
     nutation_rate, precession_rate = K.modal_rates(c.G, v)

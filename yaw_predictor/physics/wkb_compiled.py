@@ -129,7 +129,7 @@ def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c,
             dmax = dl
         out[16, i] = dmax
         osc = K.oscillatory(re[i], G[i], M[i])
-        growth = K.growth_rate(amp_n, amp_p, rd[i], (dF[i] / K.safe_f(F[i])).real, w[i])
+        growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
         out[18, i] = 1.0 if osc else 0.0
         out[19, i] = K.regime(osc, growth)
         out[17, i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,

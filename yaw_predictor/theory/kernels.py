@@ -357,9 +357,21 @@ def safe_f(F):
 
 @jitable
 def eq28_delta(F, F1, F2):
-    """Eq. 28 in terms of F = u^2: delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2) (complex)."""
-    Fs = safe_f(F)
-    return 5.0 * F1 * F1 / (16.0 * Fs * Fs * Fs) - F2 / (4.0 * Fs * Fs)
+    """
+    Eq. 28 in terms of F = u^2: delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2) (complex).
+
+    As (5/16) F'^2 z^3 - (1/4) F'' z^2 with z = 1/F: one complex division, not three.
+    """
+    z = 1.0 / safe_f(F)
+    z2 = z * z
+    return (0.3125 * F1 * F1 * z - 0.25 * F2) * z2
+
+
+@jitable
+def log_rate(F, dF):
+    """Return Re(F'/F) (1/m), the rate of ln|F| along S, in real arithmetic."""
+    mod2 = F.real * F.real + F.imag * F.imag
+    return (dF.real * F.real + dF.imag * F.imag) / np.maximum(mod2, F_FLOOR * F_FLOOR)
 
 
 @jitable
