@@ -1,0 +1,151 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Property test (issue 13): every engine built on the one kernel agrees on the same case.
+
+Random cases (hypothesis) over the case schema: straight and ballistic paths, G = 0
+with M of both signs (CM_alpha from -30 to +1e-2, and exactly 0), every spin model,
+gravity's damping on and off, both atmospheres, constant coefficients and Mach tables.
+On each:
+
+- batch: the compiled engine (numba) and the numpy engine give every column of the
+  CSV to 1e-9 of the column's scale (|a - b| <= 1e-9 (|b| + max|b|); for beta, alpha
+  and the lower bound the scale is that of the motion, the upper bound) and identical
+  regimes;
+- map: a one-point map of the same case (a roll-rate sweep at its own value, so the
+  case's own path), in both map engines, gives predict's peak and final bound, WKB
+  error, critical altitude, regimes and non-oscillatory share to 1e-9;
+- streaming: fed the batch's samples, the node's engine gives the same density, k,
+  Mach number and critical density (1e-9), and the same verdict where the rule of the
+  kernel is decisive (G = 0 and M >= 0: non-oscillatory everywhere). Its integrals are
+  trapezoidal and its derivatives come from knots, so its bounds agree only to the
+  discretisation (test_streaming.py holds those tolerances), not to rounding.
+"""
+
+import math
+
+from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
+import pytest
+
+from yaw_predictor import maps
+from yaw_predictor.batch import COLUMNS, predict
+from yaw_predictor.case import case_from_mapping, default_case_path
+from yaw_predictor.physics.coefficients import path_has_gravity
+from yaw_predictor.physics.streaming import StreamingPredictor
+from yaw_predictor.theory import kernels as K
+
+RTOL = 1e-9
+TABLE_CD = {'mach': [0.8, 1.2, 3.0, 5.0], 'value': [0.4, 0.62, 0.45, 0.35]}
+TABLE_CNA = {'mach': [0.8, 2.0, 5.0], 'value': [11.0, 11.0, 8.8]}
+
+
+@st.composite
+def cases(draw):
+    """Case mappings over the schema (see the module docstring)."""
+    cma = draw(st.one_of(st.sampled_from([0.0, 1e-4, 1e-2, -20.0]),
+                         st.floats(-30.0, -1.0)))
+    tables = draw(st.booleans())
+    aero = {'CN_alpha': TABLE_CNA if tables else 10.0,
+            'CD': TABLE_CD if tables else 0.4, 'CM_alpha': cma,
+            'CMq_plus_CMalphadot': draw(st.floats(-800.0, 0.0)),
+            'CMp_alpha': draw(st.floats(-20.0, 20.0))}
+    vehicle = {'name': 'property', 'reference_area': 0.04104, 'reference_length': 0.2286,
+               'mass': draw(st.floats(100.0, 300.0)), 'axial_inertia': 1.3,
+               'transverse_inertia': 267.0, 'aero': aero}
+    roll = draw(st.one_of(st.just(0.0), st.floats(3.0, 40.0)))
+    if draw(st.booleans()):
+        trajectory = {'model': 'straight', 'altitude0': draw(st.floats(0.0, 20000.0)),
+                      'speed': draw(st.floats(400.0, 2000.0)),
+                      'gamma_deg': draw(st.floats(20.0, 90.0)), 'roll_rate': roll}
+    else:
+        trajectory = {'model': 'ballistic', 'altitude0': draw(st.floats(3000.0, 15000.0)),
+                      'speed0': draw(st.floats(900.0, 2000.0)),
+                      'gamma0_deg': draw(st.floats(55.0, 88.0)), 'roll_rate0': roll,
+                      'spin': draw(st.sampled_from(K.SPIN_MODELS)),
+                      'roll_decay_time_s': draw(st.floats(2.0, 60.0))}
+    atmosphere = draw(st.sampled_from([{'model': 'us76'},
+                                       {'model': 'exponential', 'rho0': 1.225,
+                                        'scale_height': 7000.0}]))
+    return {'vehicle': vehicle, 'atmosphere': atmosphere, 'trajectory': trajectory,
+            'initial_yaw': {'alpha_deg': draw(st.floats(0.5, 3.0)),
+                            'beta_rate_deg_s': draw(st.floats(-5.0, 5.0))},
+            'output': {'until_altitude': draw(st.floats(50000.0, 100000.0)),
+                       'points': draw(st.integers(120, 400))},
+            'theory': {'gravity_damping': draw(st.booleans())}}
+
+
+def _close(a, b, what, scale_of=None):
+    """|a - b| <= RTOL (|b| + max|c|): c is b, or the column that sets b's scale."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.array_equal(np.isfinite(a), np.isfinite(b)), what
+    ok = np.isfinite(b)
+    if not ok.any():
+        return
+    c = np.abs(b[ok] if scale_of is None else np.asarray(scale_of, float)[ok])
+    scale = np.abs(b[ok]) + np.max(c)
+    err = np.abs(a[ok] - b[ok])
+    assert np.all(err <= RTOL * scale), (what, float(np.max(err / scale)))
+
+
+def _relative(a, b, what):
+    if b is None or (isinstance(b, float) and math.isnan(b)):
+        assert a is None or not np.isfinite(a), what
+        return
+    assert a == pytest.approx(b, rel=RTOL, abs=1e-300), what
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=cases())
+def test_engines_agree_on_the_same_case(data):
+    """Batch (numba, numpy), map (numba, numpy) and streaming on one random case."""
+    case = case_from_mapping(data, default_case_path().parent, name='property')
+    fast, s_fast = predict(case, engine='numba')
+    ref, s_ref = predict(case, engine='numpy')
+    for key in COLUMNS:
+        if key == 'regime':
+            assert list(fast[key]) == list(ref[key])
+        else:
+            # The motion's components and the lower bound on the scale of the motion.
+            big = ref['yaw_upper_rad'] if key in ('beta_rad', 'alpha_rad',
+                                                  'yaw_lower_rad') else None
+            _close(fast[key], ref[key], key, big)
+
+    # One-point maps share the case's own path: the same samples as predict.
+    p0 = data['trajectory'].get('roll_rate', data['trajectory'].get('roll_rate0'))
+    sweep = [maps.parse_sweep(f'roll_rate={p0!r}:{p0!r}:1')]
+    amp = abs(case.xi0)
+    for engine in maps.ENGINES:
+        c = maps.evaluate_grid(case, sweep, engine=engine).columns
+        _relative(c['peak_amplification'][0] * amp, s_ref['peak_upper_rad'], 'peak')
+        _relative(c['final_amplification'][0] * amp, s_ref['final_upper_rad'], 'final')
+        _relative(c['wkb_delta_max'][0], s_ref['wkb_delta_max'], 'delta_max')
+        _relative(c['critical_altitude_m'][0], s_ref['critical_altitude_m'], 'critical')
+        assert maps.REGIMES[c['regime_start'][0]] == ref['regime'][0]
+        assert maps.REGIMES[c['regime_end'][0]] == ref['regime'][-1]
+        assert c['non_oscillatory_fraction'][0] == pytest.approx(
+            s_ref['non_oscillatory_rows'] / case.points, abs=1e-12)
+
+    # Streaming, fed the same samples (a time series as a sensor would give it); gravity's
+    # damping as the batch has it (a straight path prescribes its speed: no gravity term).
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0,
+                            gravity_damping=case.gravity_damping
+                            and path_has_gravity(case.path))
+    V, gam = ref['speed_m_s'], ref['gamma_rad']
+    got = {k: [] for k in ('density', 'k', 'mach', 'critical_density', 'regime')}
+    for i in range(case.points):
+        e = sp.update(float(ref['time_s'][i]), float(ref['altitude_m'][i]),
+                      float(V[i] * math.cos(gam[i])), 0.0, float(V[i] * math.sin(gam[i])),
+                      float(ref['roll_rate_rad_s'][i]))
+        assert e is not None and e.finite
+        for key in got:
+            v = getattr(e, key)
+            got[key].append(np.nan if v is None else v)
+    _close(got['density'], ref['density_kg_m3'], 'streaming density')
+    _close(got['k'], ref['k_1_m'], 'streaming k')
+    _close(got['mach'], ref['mach'], 'streaming mach')
+    _close(got['critical_density'], ref['critical_density_kg_m3'], 'streaming rho_cr')
+    if p0 == 0.0 and data['vehicle']['aero']['CM_alpha'] >= 0.0:
+        assert set(ref['regime']) == {'non-oscillatory'}
+        assert set(got['regime']) == {'non-oscillatory'}
