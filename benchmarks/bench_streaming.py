@@ -36,6 +36,7 @@ import numpy as np
 from yaw_predictor.case import default_case_path, load_case
 from yaw_predictor.physics import streaming
 from yaw_predictor.physics.streaming import StreamingPredictor
+from yaw_predictor.theory import jit
 
 HEADING_DEG = 30.0
 
@@ -90,13 +91,9 @@ def run_step(case, samples, step):
     return time.perf_counter() - t0
 
 
-# A fresh process whose numba cache is NUMBA_CACHE_DIR alone (the in-tree locators,
-# numba's own and the kernel-aware one of theory/jit.py if present, would find the
-# cache next to the source): prints compile_step()'s seconds and the cache hits.
+# A fresh process whose numba cache is NUMBA_CACHE_DIR (an empty one: a compile; theory/jit
+# honours it): prints compile_step()'s seconds and the cache hits.
 _COLD = """
-from numba.core import caching
-import yaw_predictor.theory.kernels
-caching.CacheImpl._locator_classes[:] = [caching.UserProvidedCacheLocator]
 from yaw_predictor.physics import streaming
 print(streaming.compile_step(), sum(streaming._step_c.stats.cache_hits.values()))
 """
@@ -129,7 +126,7 @@ def main():
     args = ap.parse_args()
     print(f'command: {" ".join([os.path.basename(sys.executable)] + sys.argv)}')
     print(f'date: {datetime.datetime.now().astimezone().isoformat(timespec="seconds")}')
-    print(f'numba: {streaming.numba.__version__ if streaming.numba else "absent"}; '
+    print(f'numba: {jit.numba.__version__ if jit.AVAILABLE else "absent"}; '
           f'cpus: {os.cpu_count()}')
 
     with tempfile.TemporaryDirectory() as cache:

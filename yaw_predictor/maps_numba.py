@@ -30,7 +30,7 @@ from numba import njit, prange
 import numpy as np
 
 from .physics.vehicle import AERO_KEYS
-from .theory import kernels as K
+from .theory import jit, kernels as K
 
 _OPTS = dict(cache=True, error_model='numpy')
 # The per-case and per-coast code runs without numba's reference counting: it only
@@ -428,16 +428,7 @@ _KERNELS = {'grid': grid_kernel, 'coast': coast_kernel}
 
 def needs_compile(names=('grid', 'coast')):
     """Tell whether calling these kernels will compile them (no valid cache, not loaded)."""
-    for name in names:
-        disp = _KERNELS[name]
-        if disp.signatures:
-            continue
-        try:
-            if not disp._cache._cache_file._load_index():
-                return True
-        except Exception:   # numba internals moved: assume a compile
-            return True
-    return False
+    return jit.needs_compile(*(_KERNELS[name] for name in names))
 
 
 def _threads(workers):

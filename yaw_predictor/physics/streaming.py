@@ -60,13 +60,13 @@ Regimes and limits, all finite (nothing here returns NaN):
 import cmath
 from collections import Counter, deque
 import math
-import sys
 from typing import NamedTuple, Optional
 
 import numpy as np
 
 from . import wkb
-from ..theory import kernels as K
+from ..theory import jit, kernels as K
+from ..theory.jit import njit
 
 REGIME_NAMES = K.REGIME_NAMES
 HISTORY_SPACING_M = 100.0     # path kept for re-building the state with a new vehicle
@@ -244,28 +244,9 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     return OK
 
 
-try:
-    import numba
-except ImportError:   # the same step, uncompiled
-    numba = None
-
-if numba is not None:
-    _NJIT = dict(cache=True, error_model='numpy')
-    _step_c = numba.njit(**_NJIT)(_step)
-else:
-    _step_c = _step
-
+# Compiled without reference counting: the step only reads and writes its arguments.
+_step_c = njit(_step, _nrt=False)
 _COMPILED = [False]
-
-
-def _needs_compile():
-    """Tell whether the first call of the compiled step will compile it (no cache)."""
-    if _step_c.signatures:
-        return False
-    try:
-        return not _step_c._cache._cache_file._load_index()
-    except Exception:   # numba internals moved: assume a compile
-        return True
 
 
 def compile_step():
@@ -274,13 +255,11 @@ def compile_step():
 
     Called by the first StreamingPredictor; says so once on stderr when it compiles.
     """
-    if _COMPILED[0] or numba is None:
+    if _COMPILED[0] or not jit.AVAILABLE:
         return 0.0
     import time
     t0 = time.perf_counter()
-    if _needs_compile():
-        print('yaw-predictor: compiling the streaming kernels (once) ...', file=sys.stderr,
-              flush=True)
+    jit.note_compile('the streaming kernels', _step_c)
     veh = _packed_dummy()
     st, out = np.zeros(STATE_SIZE), np.zeros(OUT_SIZE)
     st[_MIN_SPEED], st[_C], st[_SPACING] = 10.0, K.KD_CORRECTED, 50.0
