@@ -46,6 +46,8 @@ NODE_VARIANTS = {   # extra arguments of the node's variants
     'node': [],
     'node_noforecast': ['-p', 'forecast_rate:=0.0'],
     'node_percallback': ['-p', 'input_period:=0.0'],
+    'node_p10ms': ['-p', 'input_period:=0.01'],
+    'node_p20ms': ['-p', 'input_period:=0.02'],
 }
 NODE_ARGS = ['--ros-args', '-p', 'altitude_msg_type:=geometry_msgs/msg/PointStamped',
              '-p', 'roll_rate_msg_type:=sensor_msgs/msg/Imu', '-p', 'stale_timeout:=1.0']
@@ -126,7 +128,8 @@ def run_publisher(args):
     speed = args.speed
     base = BASE_RATES['roll_rate'] * speed
     total = args.warmup + args.duration
-    h, vx, vz, p = flight_table(total / speed + 1.0, BASE_RATES['roll_rate'])
+    # The flight in real time, sampled at the fastest rate (--speed multiplies rates).
+    h, vx, vz, p = flight_table(total + 1.0, base)
     rclpy.init()
     node = rclpy.create_node('bench_inputs_publisher')
     cls = _classes()
@@ -138,6 +141,8 @@ def run_publisher(args):
         time.sleep(0.02)
     msgs = {t: cls[t]() for t in TOPICS}
     every = {t: round(BASE_RATES['roll_rate'] / BASE_RATES[t]) for t in TOPICS}
+    if (n_short := int(total * base) - len(h)) > 0:
+        print(f'publisher: the coast ends {n_short / base:.1f} s early', file=sys.stderr)
     counts = dict.fromkeys(TOPICS, 0)
     n = min(int(total * base), len(h))
     print(json.dumps({'start': time.monotonic()}), flush=True)
@@ -256,7 +261,7 @@ def report(args, procs, pub, diag):
     window = time.monotonic() - w0
     published = json.loads(pub.stdout.readline())
     pub.wait()
-    time.sleep(1.5)   # the node's next /diagnostics has the final counts
+    time.sleep(2.5)   # a /diagnostics of the node after its last input (1 s period)
     taken = {}
     for name, p in procs.items():
         p.send_signal(signal.SIGINT)
@@ -290,7 +295,7 @@ def report(args, procs, pub, diag):
 
 def cpu_ratio(result, a, b):
     s = result['subscribers']
-    return s[a]['cores'] / s[b]['cores']
+    return s[a]['cores'] / s[b]['cores'] if s[b]['cores'] else float('nan')
 
 
 if __name__ == '__main__':

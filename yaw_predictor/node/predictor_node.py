@@ -9,8 +9,10 @@ of adapters.py. Every sample is validated (plausibility gates: params.py, Gates 
 physics/fusion.py) and fused (physics.fusion.InputFusion): the latest of each input by
 stamp; an unstamped message (std_msgs/Float64) is stamped with its receive time on the
 node clock, so with use_sim_time the samples received before the first /clock (time 0)
-are not used. Each sample that advances the newest stamp triggers one
-StreamingPredictor update (or a timer does, at `update_rate`).
+are not used. The inputs are taken in batches every `input_period` (_make_inputs,
+_drain_inputs): each batch that advances the newest stamp triggers one
+StreamingPredictor update (or a timer does, at `update_rate`; with input_period 0 each
+such sample does).
 
 Outputs (reliable QoS), each stamped with the newest input stamp used:
   ~/yaw_bounds         geometry_msgs/Vector3Stamped: x lower, y upper bound of the
