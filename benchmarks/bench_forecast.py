@@ -14,26 +14,14 @@ worker thread holds the interpreter only for the rest).
 
 import argparse
 import math
-import statistics
 import time
 
 import numpy as np
 
+from timing import median_time
 from yaw_predictor.case import default_case_path, load_case
 from yaw_predictor.physics import forecast as fc_mod
 from yaw_predictor.physics.streaming import StreamingPredictor
-
-
-def median_time(fn, repeat, warmup=3):
-    """Median wall time (s) of fn() over `repeat` calls after `warmup` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def state_at(case, seconds, rate=100.0):
@@ -69,7 +57,7 @@ def nogil_share(fc_mod, veh, atm, sp, repeat):
     a = (t, s, h, v, g, 120e3, 1000.0, 5000.0, 2000, table, knots, values, counts, drag)
     b = (path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table, mass_props,
          knots, values, counts, sp.rho_max, 0.5, False, abs(m_n), abs(m_p), 0.0)
-    return median_time(lambda: (stages[0](*a), stages[1](*b)), repeat)
+    return median_time(lambda: (stages[0](*a), stages[1](*b)), repeat, warmup=3)
 
 
 def main():
@@ -91,8 +79,8 @@ def main():
         t, s, h, v, g, p = sp.state()
         return fc_mod.propagate(veh, atm, t, s, h, v, g, p)
 
-    t_fc = median_time(one, args.repeat)
-    t_prop = median_time(prop, args.repeat)
+    t_fc = median_time(one, args.repeat, warmup=3)
+    t_prop = median_time(prop, args.repeat, warmup=3)
     t_nogil = nogil_share(fc_mod, veh, atm, sp, args.repeat)
     print(f'forecast from t = {args.at:g} s: {len(first.path.s)} points, '
           f'end {first.path.end_reason}, crossing '

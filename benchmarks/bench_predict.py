@@ -18,24 +18,12 @@ import argparse
 from dataclasses import replace
 import datetime
 import os
-import statistics
 import sys
 import time
 
+from timing import median_time
 from yaw_predictor.batch import predict
 from yaw_predictor.case import default_case_path, load_case
-
-
-def median_time(fn, repeat, warmup=1):
-    """Median wall time (s) of fn() over `repeat` calls after `warmup` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main(argv=None):

@@ -34,24 +34,13 @@ import time
 
 import numpy as np
 
+from timing import median_time
 from yaw_predictor.case import default_case_path, load_case
 from yaw_predictor.physics import wkb
 from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
 from yaw_predictor.physics.coefficients import coefficient_function, sample_path
 from yaw_predictor.physics.reference import solve_kummer, solve_numerical
 from yaw_predictor.physics.trajectory import StraightPath
-
-
-def median_time(fn, repeat, warmup=1):
-    """Median wall time (s) of fn() over `repeat` calls after `warmup` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def error_table(r, xn, xp, thresholds=(1e-4, 1e-3, 1e-2, 0.05, 0.1)):
