@@ -61,7 +61,7 @@ def _classes():
 
 
 def run_plain(raw):
-    """A plain subscriber of the four topics; prints its counts as JSON on SIGINT."""
+    """Run a plain subscriber of the four topics; print its counts as JSON on SIGINT."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import qos_profile_sensor_data
@@ -85,7 +85,7 @@ def run_plain(raw):
 
 def run_poll(period):
     """
-    Subscriptions on a node no executor waits on, drained by a timer every `period` s.
+    Run subscriptions on a node no executor waits on, drained by a timer every `period` s.
 
     What the executor's dispatch costs shows as the difference to `plain_raw`: here it
     runs 1/period times a second instead of once a message.
