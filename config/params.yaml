@@ -21,7 +21,7 @@ yaw_predictor_node:
     stale_timeout: 0.5          # s
     input_period: 0.005         # s between takes of all queued inputs; 0 = a callback each
     input_queue_depth: 2000     # messages kept per input while the node is held up
-    update_rate: 0.0            # Hz; 0 = one update per input batch (per sample if input_period 0)
+    update_rate: 0.0            # Hz; 0 = an update per sample, outputs once an input batch
     forecast_rate: 10.0         # Hz; 0 = no forecast
     forecast_spin: constant_p_over_v   # or constant_p
     forecast_until_altitude: 120000.0  # m (or apogee)

@@ -66,15 +66,15 @@ SPECS = (
     Spec('input_period', 0.005, 'Inputs are taken every this many seconds (wall clock), all '
          'queued messages of every input at once, in the order of their stamps: the rclpy '
          'executor then runs once a period, not once a message (it costs far more than '
-         'the message). With update_rate 0 the prediction is updated once a period from '
-         'the newest of each input (every sample validated and fused). 0: one executor '
-         'callback and one update per message, s.', (0.0, 1.0)),
+         'the message). Every sample updates the prediction as one at a time would; the '
+         'outputs are published once a batch, of its newest update. 0: one executor '
+         'callback per message, outputs per update, s.', (0.0, 1.0)),
     Spec('input_queue_depth', 2000, 'Keep-last depth of each input subscription (best '
          'effort): messages kept while the node is held up, e.g. 2 s of a 1 kHz input.',
          (1, 1000000)),
-    Spec('update_rate', 0.0, 'Prediction updates per second (node clock); 0: one per '
-         'input_period batch that advances the newest stamp (one per such sample with '
-         'input_period 0), Hz.', (0.0, 10000.0)),
+    Spec('update_rate', 0.0, 'Prediction updates per second (node clock), from the newest '
+         'of each input; 0: one per input sample that advances the newest stamp (outputs '
+         'once an input_period batch), Hz.', (0.0, 10000.0)),
     Spec('forecast_rate', 10.0, 'Refresh rate of the forecast over the rest of the coast '
          '(wall clock, whatever the replay speed); 0: no forecast, Hz.', (0.0, 100.0)),
     Spec('forecast_spin', 'constant_p_over_v', 'Roll rate along the forecast: '

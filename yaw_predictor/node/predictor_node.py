@@ -10,9 +10,9 @@ physics/fusion.py) and fused (physics.fusion.InputFusion): the latest of each in
 stamp; an unstamped message (std_msgs/Float64) is stamped with its receive time on the
 node clock, so with use_sim_time the samples received before the first /clock (time 0)
 are not used. The inputs are taken in batches every `input_period` (_make_inputs,
-_drain_inputs): each batch that advances the newest stamp triggers one
-StreamingPredictor update (or a timer does, at `update_rate`; with input_period 0 each
-such sample does).
+_drain_inputs), in stamp order: each sample that advances the newest stamp triggers one
+StreamingPredictor update (or a timer does, at `update_rate`), and the outputs of the
+batch's newest update are published after it (every update's with input_period 0).
 
 Outputs (reliable QoS), each stamped with the newest input stamp used:
   ~/yaw_bounds         geometry_msgs/Vector3Stamped: x lower, y upper bound of the
@@ -220,7 +220,8 @@ class PredictorNode(Node):
         self._stamp_ns = dict.fromkeys(INPUTS + ('yaw_measured',))
         self.received = dict.fromkeys(INPUTS + ('yaw_measured',), 0)   # messages taken
         self.batches = self.largest_batch = 0
-        self._batch = None   # inputs fused in the batch being taken, None outside one
+        self._batch = False        # inside _drain_inputs
+        self._unpublished = None   # (estimate, stamp ns) of the batch's newest update
         self._stale_inputs = []
         self.rejections = 0
         self.last_rejection = None
@@ -533,7 +534,9 @@ class PredictorNode(Node):
             return
         if len(batch) > 1:
             batch.sort(key=_stamp_order)
-        self._batch = 0
+        # Every sample updates the prediction as it would one at a time (the same state,
+        # the offline replay's); the outputs of the batch's newest update go out after it.
+        self._batch = True
         try:
             for _, _, cb, data in batch:
                 try:
@@ -541,12 +544,10 @@ class PredictorNode(Node):
                 except Exception as e:  # noqa: B902 - one bad message must not drop the rest
                     self._callback_failed(cb.func.__name__, e)
         finally:
-            taken, self._batch = self._batch, None
-        # One update from the newest of each input (update_rate 0): every sample has
-        # been validated and fused; the outputs come once a batch.
-        if taken and self._update_timer is None:
-            self.inputs_merged += taken - 1
-            self._step()
+            self._batch = False
+            pending, self._unpublished = self._unpublished, None
+        if pending is not None:
+            self._publish(*pending)
         self.batches += 1
         if len(batch) > self.largest_batch:
             self.largest_batch = len(batch)
@@ -702,9 +703,7 @@ class PredictorNode(Node):
             return
         self._stamp_ns[topic] = ns
         self._input_wall_ns = time.monotonic_ns()
-        if self._batch is not None:
-            self._batch += 1   # one update after the batch (_drain_inputs)
-        elif self._update_timer is None:
+        if self._update_timer is None:
             self._step()
 
     def _restart_flight(self, why):
@@ -721,6 +720,7 @@ class PredictorNode(Node):
         self._epoch_ns = None
         self._stamp_ns = dict.fromkeys(self._stamp_ns)
         self._stale_inputs = []
+        self._unpublished = None
         self.last_stamp_ns = self._complete_since_ns = None
         self.flight_restarts += 1
 
@@ -779,6 +779,13 @@ class PredictorNode(Node):
             self.suppressed_nonfinite += 1
             return
         ns = self._newest_ns()
+        if self._batch and self.last_estimate is not None:
+            self._unpublished = (est, ns)   # published after the batch
+            return
+        self._publish(est, ns)
+
+    def _publish(self, est, ns):
+        """Publish the outputs of an estimate stamped ns (and tap them)."""
         peak = est.upper
         fc = self.forecast_result
         if fc is not None:
