@@ -55,18 +55,15 @@ def _numpy_columns(case, s):
 def _compiled_columns(case, s):
     """The compiled engine (wkb_compiled): the same columns in one pass over the path."""
     st = case.path.state(s)
-    dgamma = getattr(case.path, 'dgamma_ds', None)
-    dgamma = (K.gravity_turn(st.altitude, st.speed, np.cos(st.gamma)) if dgamma is None
-              else dgamma(st))
     gravity = bool(case.gravity_damping and path_has_gravity(case.path))
-    out, _, _ = wkb_compiled.evaluate_path(st, dgamma, case.atmosphere, case.vehicle,
-                                           K.KD_CORRECTED, gravity, case.xi0, case.dxi0_ds)
+    out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
+                                           gravity, case.xi0, case.dxi0_ds)
     speed = np.asarray(st.speed, float)
     cols = {
         's_m': s, 'time_s': st.time, 'altitude_m': st.altitude, 'density_kg_m3': out['density'],
         'speed_m_s': speed, 'roll_rate_rad_s': st.roll_rate * np.ones_like(speed),
-        'nutation_rate_rad_s': out['nutation_rate'] * speed,
-        'precession_rate_rad_s': out['precession_rate'] * speed,
+        'nutation_rate_rad_s': out['nutation_rate'],
+        'precession_rate_rad_s': out['precession_rate'],
         'nutation_amp_rad': out['nutation_amp'], 'precession_amp_rad': out['precession_amp'],
         'yaw_lower_rad': out['lower'], 'yaw_upper_rad': out['upper'],
         'beta_rad': out['beta'], 'alpha_rad': out['alpha'],

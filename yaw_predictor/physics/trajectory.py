@@ -108,8 +108,11 @@ class DenseSolution:
         flat = np.ascontiguousarray(s.ravel())
         seg = np.clip(np.searchsorted(self.ts, flat, side='left') - 1, 0, len(self.h) - 1)
         if AVAILABLE:
-            out = np.empty((self.y_old.shape[1], len(flat)))
+            # One array per state (not one block): under glibc's mmap threshold for
+            # ordinary sizes, so no fresh pages to fault in on each call.
+            out = tuple(np.empty(len(flat)) for _ in range(self.y_old.shape[1]))
             _dense_eval(flat, seg, self.t_old, self.h, self.y_old, self.F, out)
+            return tuple(y.reshape(s.shape) for y in out)
         else:   # the same Horner scheme over arrays
             x = ((flat - self.t_old[seg]) / self.h[seg])[:, None]
             F = self.F[seg]
@@ -123,7 +126,7 @@ class DenseSolution:
 
 @njit(_nrt=False)
 def _dense_eval(s, seg, t_old, h, y_old, F, out):
-    """Horner evaluation of Dop853DenseOutput at s[i] in step seg[i] (into out)."""
+    """Horner evaluation of Dop853DenseOutput at s[i] in step seg[i] (into out[state])."""
     order, states = F.shape[1], F.shape[2]
     for i in range(s.shape[0]):
         j = seg[i]
@@ -133,7 +136,7 @@ def _dense_eval(s, seg, t_old, h, y_old, F, out):
             for k in range(order):
                 y += F[j, order - 1 - k, c]
                 y *= x if k % 2 == 0 else 1.0 - x
-            out[c, i] = y + y_old[j, c]
+            out[c][i] = y + y_old[j, c]
 
 
 class BallisticCoast:

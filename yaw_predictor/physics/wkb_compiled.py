@@ -14,57 +14,61 @@ is the temporaries, not the arithmetic.
 Compiled once per machine (`cache=True`); the first run says so on stderr.
 """
 
+from concurrent.futures import ThreadPoolExecutor
+import os
+import threading
+
 import numpy as np
 
 from .quadrature import cumulative_integral_into, gradient_into
 from ..theory import kernels as K
 from ..theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (AVAILABLE: for callers)
 # Rows of the float output block (`evaluate_path`), in this order.
-ROWS = ('density', 'k', 'mach', 'D', 'M', 'T', 'G', 'nutation_rate', 'precession_rate',
-        'nutation_amp', 'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta',
-        'delta_max', 'critical_density', 'oscillatory', 'regime', 'pg')
-_R = {name: i for i, name in enumerate(ROWS)}
+ROWS = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp',
+        'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta', 'delta_max',
+        'critical_density', 'regime')
+SCRATCH_ROWS, COMPLEX_ROWS = 21, 3
 
 
-def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c, gravity,
-                   xi0, dxi0, motion, out, scratch, cscratch):
-    """
-    Fill `out` (len(ROWS), n) for one path; return (K0, K1).
-
-    scratch (16, n) float and cscratch (3, n) complex: work rows, so that nothing is
-    allocated here (compiled without reference counting, which cost 15x on the
-    per-point lookups' array views under load, measured).
-
-    s, h, speed, gamma, roll: the path's state at the samples (m, m, m/s, rad, rad/s);
-    dgamma: dgamma/dS there (1/m); table: atmosphere rows; mass_props, aero: Vehicle.pack;
-    c: kernels.kd_factor; gravity: add gravity's share of Re P; xi0 (rad), dxi0 (rad/m).
-    """
-    n = s.shape[0]
-    sg, dk, re, im, v, w, rd, tmp, tmp2, dD, dG, dpg, int_rd, int_g, int_v, int_w = (
-        scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], scratch[6],
-        scratch[7], scratch[8], scratch[9], scratch[10], scratch[11], scratch[12],
-        scratch[13], scratch[14], scratch[15])
-    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
-    rho, kk, D, M, T, G, pg = (out[0], out[1], out[3], out[4], out[5], out[6], out[20])
-    rho_max = -np.inf
-    gsum = 0.0
-    for i in range(n):
-        r, slope, curv, a = K.atmosphere_at(h[i], table)
+def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, out,
+                  scratch):
+    """Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise)."""
+    rho, kk, mach = out[0], out[1], out[2]
+    sg, D, M, T, G, pg = (scratch[0], scratch[16], scratch[17], scratch[18], scratch[19],
+                          scratch[20])
+    for i in range(lo, hi):
+        r, slope, _, a = K.atmosphere_at(h[i], table)
         sgi = np.sin(gamma[i])
-        cgi = np.cos(gamma[i])
         sg[i] = sgi
         rho[i] = r
         kk[i] = K.density_gradient(slope, sgi)
-        dk[i] = K.density_gradient_rate(slope, curv, sgi, cgi, dgamma[i])
-        mach = speed[i] / a
-        out[2, i] = mach
-        cna, cd, cma, cmq, cmp = K.aero_at(mach, aero)
+        mach[i] = speed[i] / a
+        cna, cd, cma, cmq, cmp = K.aero_at(mach[i], aero)
         D[i], M[i], T[i] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
         G[i] = K.eq4_g(roll[i], speed[i], mass_props)
         pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
+
+
+def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
+    """
+    Stage 2, the whole path: the normal form, the integrals, F', F'' and the fit.
+
+    Returns (K0, K1, branch sign, densest air of the path).
+    """
+    n = s.shape[0]
+    re, im, v, w, rd, ln_n, ln_p, dD, dG, dpg, int_rd, int_g, int_v, int_w = (
+        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
+        scratch[9], scratch[10], scratch[11], scratch[12], scratch[13], scratch[14],
+        scratch[15])
+    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
+    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
+    rho, kk = out[0], out[1]
+    rho_max = -np.inf
+    gsum = 0.0
+    for i in range(n):
         gsum += G[i]
-        if r > rho_max:
-            rho_max = r
+        if rho[i] > rho_max:
+            rho_max = rho[i]
     gradient_into(D, s, dD)
     gradient_into(G, s, dG)
     gradient_into(pg, s, dpg)
@@ -74,40 +78,47 @@ def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c,
                                         c, pg[i], dpg[i])
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
         rd[i] = rho[i] * D[i] + pg[i]
+        F[i] = complex(re[i], im[i])
     cumulative_integral_into(rd, s, int_rd)
     cumulative_integral_into(G, s, int_g)
     cumulative_integral_into(v, s, int_v)
     cumulative_integral_into(w, s, int_w)
-    for i in range(n):
-        F[i] = complex(re[i], im[i])
     gradient_into(F, s, dF)
     gradient_into(dF, s, d2F)
-    ln_n = tmp
-    ln_p = tmp2
     for i in range(n):
         ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
                                                                     + im[i] * im[i]), int_w[i])
     # The amplitudes K0, K1 from xi0, dxi0 at the first sample.
-    u0 = complex(v[0], w[0])
-    r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], u0)
+    r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], complex(v[0], w[0]))
     a0, b0 = K.complex_sqrt(sign * v[0], sign * w[0])
     norm = max(np.sqrt(a0 * a0 + b0 * b0), K.TINY)
     half = complex(a0 / norm, -b0 / norm)
     mode_n = np.exp(complex(ln_n[0], 0.5 * int_g[0] + int_v[0])) * half
     mode_p = np.exp(complex(ln_p[0], 0.5 * int_g[0] - int_v[0])) * half
     k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
+    return k0, k1, sign, rho_max
+
+
+def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
+    """Stage 3, points lo..hi-1: bounds, rates, motion, Eq. 28, regime, critical density."""
+    re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5],
+                                              scratch[6], scratch[7], scratch[8],
+                                              scratch[13], scratch[14])
+    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
+    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
+    kk = out[1]
     ak0, ak1 = abs(k0), abs(k1)
-    dmax = 0.0
-    for i in range(n):
+    for i in range(lo, hi):
         e_n = np.exp(ln_n[i])
         e_p = np.exp(ln_p[i])
         amp_n = ak0 * e_n
         amp_p = ak1 * e_p
-        out[9, i] = amp_n
-        out[10, i] = amp_p
-        out[11, i] = abs(amp_n - amp_p)
-        out[12, i] = amp_n + amp_p
-        out[7, i], out[8, i] = K.modal_rates(G[i], v[i])
+        out[5][i] = amp_n
+        out[6][i] = amp_p
+        out[7][i] = abs(amp_n - amp_p)
+        out[8][i] = amp_n + amp_p
+        nut, prec = K.modal_rates(G[i], v[i])
+        out[3][i], out[4][i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
         if motion:
             a, b = K.complex_sqrt(sign * v[i], sign * w[i])
             nm = max(np.sqrt(a * a + b * b), K.TINY)
@@ -118,46 +129,82 @@ def _evaluate_path(s, h, speed, gamma, roll, dgamma, table, mass_props, aero, c,
             rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
             x_re = e_n * (k0.real * rn - k0.imag * in_) + e_p * (k1.real * rp - k1.imag * ip)
             x_im = e_n * (k0.real * in_ + k0.imag * rn) + e_p * (k1.real * ip + k1.imag * rp)
-            out[13, i] = x_re * pc - x_im * ps
-            out[14, i] = x_re * ps + x_im * pc
+            out[9][i] = x_re * pc - x_im * ps
+            out[10][i] = x_re * ps + x_im * pc
         else:
-            out[13, i] = np.nan
-            out[14, i] = np.nan
-        dl = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
-        out[15, i] = dl
-        if dl > dmax or dl != dl:
-            dmax = dl
-        out[16, i] = dmax
+            out[9][i] = np.nan
+            out[10][i] = np.nan
+        out[11][i] = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
         osc = K.oscillatory(re[i], G[i], M[i])
         growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
-        out[18, i] = 1.0 if osc else 0.0
-        out[19, i] = K.regime(osc, growth)
-        out[17, i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
+        out[14][i] = K.regime(osc, growth)
+        out[13][i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
                                                  pg[i])
-    return k0, k1
 
 
-_evaluate_path = njit(_evaluate_path, _nrt=False)
+# Stages 1 and 3 release the GIL: a long path is split between two threads.
+_coefficients = njit(_coefficients, _nrt=False, nogil=True)
+_modes = njit(_modes, _nrt=False)
+_bounds = njit(_bounds, _nrt=False, nogil=True)
 
 
-def evaluate_path(state, dgamma, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True):
+PARALLEL_POINTS = 4096   # paths at least this long run stages 1 and 3 on two threads
+_LOCAL = threading.local()
+_POOL = []
+
+
+def _scratch(n):
+    """
+    Work rows for n points, kept per thread and reused.
+
+    Fresh multi-megabyte blocks come from mmap and page-fault on first touch: that
+    doubled the engine's time on 10,000 points (measured, default glibc malloc).
+    """
+    held = getattr(_LOCAL, 'blocks', None)
+    if held is None or held[0].shape[1] < n:
+        held = _LOCAL.blocks = (np.empty((SCRATCH_ROWS, n)),
+                                np.empty((COMPLEX_ROWS, n), dtype=complex))
+    return held[0][:, :n], held[1][:, :n]
+
+
+def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True):
     """
     Return (columns dict of ROWS arrays, K0, K1) of the WKB motion along one path.
 
-    state: the path's PathState at the samples; dgamma: dgamma/dS there (1/m).
+    state: the path's PathState at the samples. The rates come in rad/s (times V).
     """
-    note_compile('the batch engine', _evaluate_path)
+    note_compile('the batch engine', _coefficients, _modes, _bounds)
     n = len(state.s)
-    out = np.empty((len(ROWS), n))
-    scratch = np.empty((16, n))
-    cscratch = np.empty((3, n), dtype=complex)
+    # One array per column: blocks under glibc's mmap threshold come back from the
+    # heap without page faults, where one (rows, n) block is mapped afresh each call.
+    out = tuple(np.empty(n) for _ in ROWS)
+    scratch, cscratch = _scratch(n)
     mass_props, aero = vehicle.pack()
     f = np.ascontiguousarray
-    k0, k1 = _evaluate_path(f(state.s, dtype=float), f(state.altitude, dtype=float),
-                            f(state.speed, dtype=float), f(state.gamma, dtype=float),
-                            f(np.broadcast_to(state.roll_rate, (n,)), dtype=float),
-                            f(np.broadcast_to(dgamma, (n,)), dtype=float),
-                            atmosphere.table, mass_props, aero, float(c), bool(gravity),
-                            complex(xi0), complex(dxi0), bool(motion), out, scratch,
-                            cscratch)
-    return {name: out[i] for i, name in enumerate(ROWS)}, complex(k0), complex(k1)
+    s = f(state.s, dtype=float)
+    h, speed, gamma = (f(state.altitude, dtype=float), f(state.speed, dtype=float),
+                       f(state.gamma, dtype=float))
+    roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
+    _split(_coefficients, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
+           bool(gravity), out, scratch)
+    k0, k1, sign, rho_max = _modes(s, float(c), complex(xi0), complex(dxi0), out, scratch,
+                                   cscratch)
+    _split(_bounds, n, speed, float(c), rho_max, sign, k0, k1, bool(motion), out, scratch,
+           cscratch)
+    cols = {name: out[i] for i, name in enumerate(ROWS)}
+    # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
+    np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
+    return cols, complex(k0), complex(k1)
+
+
+def _split(stage, n, *args):
+    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads for long paths."""
+    if n < PARALLEL_POINTS or not AVAILABLE or (os.cpu_count() or 1) < 2:
+        stage(0, n, *args)
+        return
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='wkb-batch'))
+    half = n // 2
+    other = _POOL[0].submit(stage, half, n, *args)
+    stage(0, half, *args)
+    other.result()
