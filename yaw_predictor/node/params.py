@@ -259,3 +259,8 @@ def validate(changes, config, startup=False):
         if reason:
             return reason, loaded
     return None, loaded
+
+
+def inputs_node_name(name):
+    """Name of the node that holds a predictor's input subscriptions (taken in batches)."""
+    return f'{name}_inputs'

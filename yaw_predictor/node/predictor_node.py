@@ -439,7 +439,7 @@ class PredictorNode(Node):
             self._drain_timer = None
         period = self.config['input_period']
         if period > 0 and self._inputs_node is None:
-            self._inputs_node = Node(f'{self.get_name()}_inputs',
+            self._inputs_node = Node(params.inputs_node_name(self.get_name()),
                                      namespace=self.get_namespace(), context=self.context,
                                      use_global_arguments=False,
                                      start_parameter_services=False, enable_rosout=False)

@@ -32,6 +32,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
+from .params import inputs_node_name
 from ..case import default_case_path, load_case
 from ..physics.errors import InputError
 from ..replay import flight_io
@@ -143,11 +144,15 @@ class FlightSimulatorNode(Node):
         def matched():
             # Every discovered subscription (the predictor's among them) is matched.
             if fqn:
-                try:
-                    theirs = {t for t, _ in self.get_subscriber_names_and_types_by_node(
-                        name, ns or '/')}
-                except Exception:  # noqa: B902 - not in this participant's graph yet
-                    return False
+                # The predictor subscribes from itself or, taking its inputs in batches,
+                # from its inputs node (predictor_node.inputs_node_name).
+                theirs = set()
+                for node in (name, inputs_node_name(name)):
+                    try:
+                        theirs |= {t for t, _ in self.get_subscriber_names_and_types_by_node(
+                            node, ns or '/')}
+                    except Exception:  # noqa: B902 - not in this participant's graph yet
+                        pass
                 if not set(topics) <= theirs:
                     return False
             return all(self.player.pubs[t].get_subscription_count()
