@@ -23,7 +23,8 @@ yaw_predictor_node:
     input_queue_depth: 2000     # messages kept per input while the node is held up
     update_rate: 0.0            # Hz; 0 = an update per sample, outputs once an input batch
     forecast_rate: 10.0         # Hz; 0 = no forecast
-    forecast_spin: constant_p_over_v   # or constant_p
+    forecast_spin: constant_p_over_v   # or constant_p, or decaying
+    forecast_roll_decay_time: 30.0     # s, with forecast_spin decaying
     forecast_until_altitude: 120000.0  # m (or apogee)
     forecast_step: 1000.0       # m of altitude per forecast RK4 step
     forecast_worker: thread     # thread | process | inline: where the forecast runs

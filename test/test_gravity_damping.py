@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+from yaw_predictor.batch import predict
 from yaw_predictor.case import case_from_mapping, default_case_path, load_case
 from yaw_predictor.physics import wkb
 from yaw_predictor.physics.atmosphere import us76
@@ -24,7 +25,6 @@ from yaw_predictor.physics.errors import InputError
 from yaw_predictor.physics.reference import solve_numerical
 from yaw_predictor.physics.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
-from yaw_predictor.batch import predict
 
 
 @pytest.fixture(scope='module')

@@ -76,7 +76,7 @@ def cases(draw):
 
 
 def _close(a, b, what, scale_of=None):
-    """|a - b| <= RTOL (|b| + max|c|): c is b, or the column that sets b's scale."""
+    """Assert |a - b| <= RTOL (|b| + max|c|), c being b or the column of b's scale."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     assert np.array_equal(np.isfinite(a), np.isfinite(b)), what
     ok = np.isfinite(b)

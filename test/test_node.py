@@ -31,6 +31,7 @@ import yaml
 
 from yaw_predictor.node import params
 from yaw_predictor.node.predictor_node import PredictorNode, STATUS_NAME
+from yaw_predictor.physics.forecast import forecast
 from yaw_predictor.physics.vehicle import default_vehicle_path, load_yaml
 
 NS = '/yaw_predictor_node/'
@@ -194,6 +195,23 @@ def fly(rig, flight, start, stop, step=1, settle=True):
 @pytest.fixture(scope='module')
 def flight25(default_case, make_flight):
     return make_flight(default_case.path, 25.0, t_end=25.0)
+
+
+@pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'), ('forecast_spin', 'decaying'),
+                                  ('forecast_roll_decay_time', 2.0))], indirect=True)
+def test_forecast_with_decaying_spin(rig, flight25):
+    """Forecast with forecast_spin decaying: the roll rate ahead falls as exp(-t / tau)."""
+    fly(rig, flight25, 0, 200)
+    rig.spin_until(lambda: len(rig.forecasts) > 0)
+    data = np.array(rig.forecasts[-1].data).reshape(4, -1)
+    assert np.all(np.isfinite(data)) and data.shape[1] > 3
+    p = rig.node.predictor
+    fc = forecast(p.vehicle, p.atmosphere, p.state(), p.arms(), p.rho_max, 'decaying',
+                  120000.0, 1000.0, branch_sign=p.branch_sign, roll_decay_time=2.0)
+    t0 = fc.path.time[0]
+    np.testing.assert_allclose(fc.path.roll_rate,
+                               fc.path.roll_rate[0] * np.exp(-(fc.path.time - t0) / 2.0),
+                               rtol=1e-9)
 
 
 @pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'),)], indirect=True)

@@ -29,7 +29,7 @@ def default_engine():
 
 
 def _numpy_columns(case, s):
-    """The numpy engine: sample the path's coefficients, then wkb.evaluate."""
+    """Return the columns by the numpy engine: sample_path, then wkb.evaluate."""
     c = sample_path(case.path, case.vehicle, case.atmosphere, s,
                     with_gravity=case.gravity_damping)
     r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
@@ -53,7 +53,7 @@ def _numpy_columns(case, s):
 
 
 def _compiled_columns(case, s):
-    """The compiled engine (wkb_compiled): the same columns in one pass over the path."""
+    """Return the same columns by the compiled engine (wkb_compiled)."""
     st = case.path.state(s)
     gravity = bool(case.gravity_damping and path_has_gravity(case.path))
     out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,

@@ -41,11 +41,12 @@ def serve(conn):
         elif kind == 'atmosphere':
             atmosphere = atmosphere_from_mapping(msg[1])
         elif kind == 'job':
-            _, key, state, arms, rho_max, sign, spin, until, dh, gravity = msg
+            _, key, state, arms, rho_max, sign, spin, until, dh, gravity, decay = msg
             try:
                 out = ('result', key, forecast(vehicle, atmosphere, state, arms, rho_max,
                                                spin, until, dh, branch_sign=sign,
-                                               gravity_damping=gravity))
+                                               gravity_damping=gravity,
+                                               roll_decay_time=decay))
             except Exception as e:  # reported to the parent, which logs it
                 out = ('error', key, f'{type(e).__name__}: {e}')
             try:
@@ -88,7 +89,7 @@ class ForecastProcess:
         return self._proc.is_alive()
 
     def submit(self, vehicle, atmosphere_mapping, key, state, arms, rho_max, sign, spin,
-               until, dh, gravity=False):
+               until, dh, gravity=False, roll_decay_time=None):
         """Queue a forecast; vehicle/atmosphere are sent only when they change."""
         msgs = []
         if self._sent.get('vehicle') is not vehicle:
@@ -97,7 +98,8 @@ class ForecastProcess:
         if self._sent.get('atmosphere') != atmosphere_mapping:
             msgs.append(('atmosphere', atmosphere_mapping))
             self._sent['atmosphere'] = atmosphere_mapping
-        job = ('job', key, state, arms, rho_max, sign, spin, until, dh, gravity)
+        job = ('job', key, state, arms, rho_max, sign, spin, until, dh, gravity,
+               roll_decay_time)
         with self._lock:
             if self._closed:
                 return

@@ -21,7 +21,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from .adapters import ADAPTERS, DEFAULT_TYPES
 from ..physics.atmosphere import atmosphere_from_mapping
 from ..physics.errors import InputError
-from ..physics.forecast import SPIN_MODELS
+from ..physics.forecast import ALL_SPIN_MODELS
 from ..physics.fusion import Gates
 from ..physics.vehicle import default_vehicle_path, load_vehicle
 
@@ -78,7 +78,10 @@ SPECS = (
     Spec('forecast_rate', 10.0, 'Refresh rate of the forecast over the rest of the coast '
          '(wall clock, whatever the replay speed); 0: no forecast, Hz.', (0.0, 100.0)),
     Spec('forecast_spin', 'constant_p_over_v', 'Roll rate along the forecast: '
-         'constant_p_over_v (canted fins) or constant_p.', choices=SPIN_MODELS),
+         'constant_p_over_v (canted fins), constant_p, or decaying (p0 exp(-t / '
+         'forecast_roll_decay_time)).', choices=ALL_SPIN_MODELS),
+    Spec('forecast_roll_decay_time', 30.0, 'Decay time of the roll rate along the '
+         'forecast with forecast_spin decaying, s.', (0.01, 1.0e6)),
     Spec('forecast_until_altitude', 120000.0, 'The forecast ends here (or at apogee), m.',
          (1000.0, 1.0e6)),
     Spec('forecast_step', 1000.0, 'Forecast resolution: altitude change per RK4 step, m.',

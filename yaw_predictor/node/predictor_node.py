@@ -831,22 +831,24 @@ class PredictorNode(Node):
                                 self.last_stamp_ns, p.state(), p.arms(), p.rho_max,
                                 p.branch_sign, c['forecast_spin'],
                                 c['forecast_until_altitude'], c['forecast_step'],
-                                p.gravity_damping)
+                                p.gravity_damping, c['forecast_roll_decay_time'])
             return
         job = (self.vehicle, self.atmosphere, p.state(), p.arms(), p.rho_max, p.branch_sign,
                c['forecast_spin'], c['forecast_until_altitude'], c['forecast_step'],
-               self.last_stamp_ns, p.gravity_damping)
+               self.last_stamp_ns, p.gravity_damping, c['forecast_roll_decay_time'])
         if self._worker_mode == 'thread':
             self._worker.submit(job)
         else:
             self._run_forecast(job)
 
     def _run_forecast(self, job):
-        vehicle, atmosphere, state, arms, rho_max, sign, spin, until, dh, ns, gravity = job
+        (vehicle, atmosphere, state, arms, rho_max, sign, spin, until, dh, ns, gravity,
+         decay) = job
         pause = _worker_pause if threading.current_thread() is self._worker else None
         try:
             fc = forecast(vehicle, atmosphere, state, arms, rho_max, spin, until, dh,
-                          pause=pause, branch_sign=sign, gravity_damping=gravity)
+                          pause=pause, branch_sign=sign, gravity_damping=gravity,
+                          roll_decay_time=decay)
         except (ValueError, ArithmeticError) as e:
             self._forecast_error(ns, str(e))
             return

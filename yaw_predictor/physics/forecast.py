@@ -43,8 +43,6 @@ if K.HAVE_NUMBA:
 
 _compiled = njit(nogil=True)
 
-# The models the node offers (forecast_spin): they need nothing beyond the state.
-SPIN_MODELS = ('constant_p_over_v', 'constant_p')
 # Every model of the case schema; 'decaying' also needs roll_decay_time (s).
 ALL_SPIN_MODELS = K.SPIN_MODELS
 # The regime just past a critical crossing is decided by a growth rate that is zero
