@@ -46,6 +46,8 @@ lint: venv
 	$(BIN)/python -m pytest -q test/test_flake8.py test/test_pep257.py test/test_copyright.py
 
 bench: venv
+	$(BIN)/python benchmarks/bench_predict.py
+	$(BIN)/python benchmarks/bench_streaming.py
 	$(BIN)/python benchmarks/bench_wkb.py
 	$(BIN)/python benchmarks/bench_replay.py --repeat 3
 	$(BIN)/python benchmarks/bench_recording.py --repeat 3
