@@ -89,7 +89,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import adapters, params
 from .forecast_worker import ForecastProcess
-from ..physics.forecast import forecast
+from ..physics.forecast import forecast, warm_up as forecast_warm_up
 from ..physics.fusion import InputFusion
 from ..physics.streaming import StreamingPredictor
 from ..recording import cdr
@@ -205,7 +205,11 @@ class PredictorNode(Node):
         self.vehicle = self._loaded.pop('vehicle')
         self.atmosphere = self._loaded.pop('atmosphere')
         self.fusion = InputFusion(self.config['min_speed'], params.gates(self.config))
-        self.predictor = self._new_predictor()
+        self.predictor = self._new_predictor()   # compiles the streaming step if needed
+        if self.config['forecast_rate'] > 0:
+            # Compiled before the node answers anyone: the first forecast of a flight
+            # must not wait for a compile (seconds on a machine's first run).
+            forecast_warm_up(self.vehicle, self.atmosphere)
         self.last_estimate = None
         self.forecast_result = None
         self.forecast_stamp_ns = 0

@@ -442,5 +442,16 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
                     peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]))
 
 
+def warm_up(vehicle, atmosphere):
+    """
+    Compile (or load from the cache) the forecast's stages with one small forecast.
+
+    The node calls it before it starts: on a machine's first run the compile takes
+    seconds, which a flight in progress cannot wait for.
+    """
+    forecast(vehicle, atmosphere, (0.0, 0.0, 10000.0, 1000.0, 1.3, 10.0),
+             ((1e-3 + 0j, 0j), (1e-3 + 0j, 0j)), until_altitude=20000.0)
+
+
 def _no_pause():
     pass
