@@ -24,6 +24,7 @@ from ..physics.errors import InputError
 from ..physics.forecast import ALL_SPIN_MODELS
 from ..physics.fusion import Gates
 from ..physics.vehicle import default_vehicle_path, load_vehicle
+from ..theory import kernels as K
 
 
 class Spec(NamedTuple):
@@ -116,7 +117,7 @@ SPECS = (
     Spec('gravity_damping', False, "Add gravity's share of V'/V, -g sin(gamma)/V^2, to the "
          'damping of Eq. 3 (the paper neglects it; against a 6-DOF simulator it is the '
          'largest error above ~30 km). Changing it re-builds the prediction.'),
-    Spec('delta_warn', 0.1, 'WARN when the running max of the WKB error |delta| exceeds '
+    Spec('delta_warn', K.TRUST_LIMIT, 'WARN when the running max of the WKB error |delta| exceeds '
          'this (the paper: 0.1 for engineering accuracy).', (0.0, 1.0e6)),
     Spec('resonance_band', 0.2, 'WARN when |roll rate / pitch frequency - 1| is below '
          'this (coning risk near resonance).', (0.0, 10.0)),

@@ -62,16 +62,6 @@ def quadratic_coefficients(k, D, M, G=0.0, printed=False, pg=0.0):
     return a2, a1, a0
 
 
-def _polish(r, a2, a1, a0, b0, steps=3):
-    """Newton steps on a2 r^3 + a1 r^2 + a0 r + b0 = 0 (transitional, for streaming.py)."""
-    for _ in range(steps):
-        f = ((a2 * r + a1) * r + a0) * r + b0
-        df = (3.0 * a2 * r + 2.0 * a1) * r + a0
-        with np.errstate(divide='ignore', invalid='ignore'):
-            r = np.where(df != 0, r - f / np.where(df != 0, df, 1.0), r)
-    return r
-
-
 def roots(k, D, M, G=0.0, printed=False, pg=0.0):
     """Solve Eq. 36/41 for both of its roots, NaN where complex; vectorised (kernel)."""
     args = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (k, D, M, G, pg)))

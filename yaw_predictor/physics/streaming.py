@@ -426,8 +426,9 @@ class StreamingPredictor:
             else:
                 f = self.nutation_fraction
                 self.K0, self.K1 = f * xi0 / mode_n, (1.0 - f) * xi0 / mode_p
-        except (ValueError, ZeroDivisionError, OverflowError):
+        except (ZeroDivisionError, OverflowError):
             self.K0 = self.K1 = 0j
+        if self.K0 == 0 and self.K1 == 0 and xi0 != 0:   # kernels.fit_two_modes: u = 0
             self.fit_source = 'none (modes coincide at the first sample)'
             return
         if not (cmath.isfinite(self.K0) and cmath.isfinite(self.K1)):
@@ -527,13 +528,11 @@ class StreamingPredictor:
     def _modes(self):
         """Return the unit modes (xi_n, xi_p) at the newest sample (complex)."""
         st = self._st
-        sq = cmath.sqrt(complex(st[_UP_RE], st[_UP_IM]))
-        norm = abs(sq)
-        half = sq.conjugate() / norm if norm > 0.0 else 1.0
-        g_half = 0.5 * float(st[_IG])
-        iv = float(st[_IURE])
-        return (_capped_exp(complex(st[_LOG_N], g_half + iv)) * half,
-                _capped_exp(complex(st[_LOG_P], g_half - iv)) * half)
+        # The principal root's half phase (branch sign 1), as the batch engines.
+        pc, ps = K.half_phase(float(st[_UP_RE]), float(st[_UP_IM]), 1.0)
+        xn, xp = K.unit_modes(float(st[_LOG_N]), float(st[_LOG_P]), float(st[_IG]),
+                              float(st[_IURE]), float(pc), float(ps))
+        return complex(xn), complex(xp)
 
     # -- the current modes, for forecasts and fits --------------------------------------
 

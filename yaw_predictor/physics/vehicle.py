@@ -75,16 +75,6 @@ class Vehicle:
     aero: dict
 
     @property
-    def kt2(self):
-        """Transverse radius of gyration squared, I / (m l^2)."""
-        return self.transverse_inertia / (self.mass * self.reference_length ** 2)
-
-    @property
-    def ka2(self):
-        """Axial radius of gyration squared, Ix / (m l^2)."""
-        return self.axial_inertia / (self.mass * self.reference_length ** 2)
-
-    @property
     def is_constant(self):
         """Tell whether no coefficient depends on Mach."""
         return all(c.is_constant for c in self.aero.values())

@@ -87,15 +87,8 @@ def modal_u(re, im, G):
 
 
 def inverse_sqrt_phase(v, w, sign):
-    """
-    exp(-i arg(u)/2) on a branch continuous along the path, as (cos, sin) parts.
-
-    Uses the principal root u_p = sign * u (Re u_p >= 0, so its square root has no
-    branch cut on the path); the constant factor from `sign` is absorbed by K0, K1.
-    """
-    a, b = complex_sqrt(sign * v, sign * w)
-    norm = np.maximum(np.sqrt(a * a + b * b), _TINY)
-    return a / norm, -b / norm
+    """exp(-i arg(u)/2) as (cos, sin) parts (kernels.half_phase)."""
+    return K.half_phase(v, w, sign)
 
 
 def _derivative(y, s):
@@ -210,11 +203,8 @@ def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
 
     mode_n, mode_p: the mode values there; r_n, r_p: their log-derivatives.
     """
-    if np.ndim(r_n) == 0 and (abs(r_n - r_p) < _TINY or abs(mode_n) < _TINY
-                              or abs(mode_p) < _TINY):
-        raise ValueError('the two WKB modes coincide here (u = 0): amplitudes undefined')
-    # Array case (parameter grids): degenerate cases get K = 0 (kernels.fit_two_modes),
-    # flagged by their non-oscillatory regime.
+    # Where the modes coincide (u = 0) K = 0 (kernels.fit_two_modes), in every engine;
+    # the regime there is non-oscillatory.
     K0, K1 = K.fit_two_modes(xi, dxi_ds, mode_n, mode_p, r_n, r_p)
     return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
 
@@ -238,7 +228,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     u = _complex(v, w)
     F = _complex(re, im)
     # Re P: rho D, plus gravity's share where the coefficients carry it.
-    rho_d = rho * c.D + pg
+    rho_d = K.damping_re_p(rho, c.D, pg)
     if np.shape(rho_d) == np.shape(c.G) == np.shape(v):
         # One pass over the four integrands (the same arithmetic, row by row).
         int_rho_D, int_G, int_v, int_w = cumulative_integral(np.stack((rho_d, c.G, v, w)), s)
@@ -262,35 +252,25 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
 
     r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
                                     u[..., j], at(pg))
-    pc, ps = inverse_sqrt_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
-                                if np.ndim(sign) else sign)
-    half = pc + 1j * ps
-    mode_n = np.exp(log_amp_n[..., j] + 1j * (0.5 * int_G[..., j] + int_v[..., j])) * half
-    mode_p = np.exp(log_amp_p[..., j] + 1j * (0.5 * int_G[..., j] - int_v[..., j])) * half
+    pc, ps = K.half_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
+                          if np.ndim(sign) else sign)
+    mode_n, mode_p = K.unit_modes(log_amp_n[..., j], log_amp_p[..., j], int_G[..., j],
+                                  int_v[..., j], pc, ps)
     K0, K1 = fit_amplitudes(np.asarray(xi0, complex), np.asarray(dxi0_ds, complex),
                             mode_n, mode_p, r_n, r_p)
     k0 = np.asarray(K0)[..., None] if np.ndim(K0) else K0
     k1 = np.asarray(K1)[..., None] if np.ndim(K1) else K1
 
-    e_n, e_p = np.exp(log_amp_n), np.exp(log_amp_p)
-    amp_n = np.abs(k0) * e_n
-    amp_p = np.abs(k1) * e_p
+    amp_n = K.scaled_amplitude(np.abs(k0), log_amp_n)
+    amp_p = K.scaled_amplitude(np.abs(k1), log_amp_p)
     upper = amp_n + amp_p
     lower = np.abs(amp_n - amp_p)
     xi = None
     if motion:
-        # Real cos/sin instead of complex exp (see the module docstring), and the
-        # complex products written out in real parts.
-        pc, ps = inverse_sqrt_phase(v, w, sign)
-        g_half = 0.5 * int_G
-        cg, sg, cv, sv = np.cos(g_half), np.sin(g_half), np.cos(int_v), np.sin(int_v)
-        # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv), times e^{-i arg(u)/2}.
-        p_, q_, r_, t_ = cg * cv, sg * sv, sg * cv, cg * sv
-        rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
-        k0r, k0i, k1r, k1i = np.real(k0), np.imag(k0), np.real(k1), np.imag(k1)
-        x_re = e_n * (k0r * rn - k0i * in_) + e_p * (k1r * rp - k1i * ip)
-        x_im = e_n * (k0r * in_ + k0i * rn) + e_p * (k1r * ip + k1i * rp)
-        xi = _complex(x_re * pc - x_im * ps, x_re * ps + x_im * pc)
+        # Real cos/sin instead of complex exp (see the module docstring).
+        pc, ps = K.half_phase(v, w, sign)
+        e_n, e_p = K.scaled_amplitude(1.0, log_amp_n), K.scaled_amplitude(1.0, log_amp_p)
+        xi = _complex(*K.motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps))
 
     oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
     growth = K.growth_rate(amp_n, amp_p, rho_d, K.log_rate(F, dF), w)

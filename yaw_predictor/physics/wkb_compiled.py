@@ -77,7 +77,7 @@ def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
         re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
                                         c, pg[i], dpg[i])
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
-        rd[i] = rho[i] * D[i] + pg[i]
+        rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
         F[i] = complex(re[i], im[i])
     cumulative_integral_into(rd, s, int_rd)
     cumulative_integral_into(G, s, int_g)
@@ -90,11 +90,8 @@ def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
                                                                     + im[i] * im[i]), int_w[i])
     # The amplitudes K0, K1 from xi0, dxi0 at the first sample.
     r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], complex(v[0], w[0]))
-    a0, b0 = K.complex_sqrt(sign * v[0], sign * w[0])
-    norm = max(np.sqrt(a0 * a0 + b0 * b0), K.TINY)
-    half = complex(a0 / norm, -b0 / norm)
-    mode_n = np.exp(complex(ln_n[0], 0.5 * int_g[0] + int_v[0])) * half
-    mode_p = np.exp(complex(ln_p[0], 0.5 * int_g[0] - int_v[0])) * half
+    pc, ps = K.half_phase(v[0], w[0], sign)
+    mode_n, mode_p = K.unit_modes(ln_n[0], ln_p[0], int_g[0], int_v[0], pc, ps)
     k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
     return k0, k1, sign, rho_max
 
@@ -109,10 +106,10 @@ def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscra
     kk = out[1]
     ak0, ak1 = abs(k0), abs(k1)
     for i in range(lo, hi):
-        e_n = np.exp(ln_n[i])
-        e_p = np.exp(ln_p[i])
-        amp_n = ak0 * e_n
-        amp_p = ak1 * e_p
+        e_n = K.scaled_amplitude(1.0, ln_n[i])
+        e_p = K.scaled_amplitude(1.0, ln_p[i])
+        amp_n = K.scaled_amplitude(ak0, ln_n[i])
+        amp_p = K.scaled_amplitude(ak1, ln_p[i])
         out[5][i] = amp_n
         out[6][i] = amp_p
         out[7][i] = abs(amp_n - amp_p)
@@ -120,17 +117,8 @@ def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscra
         nut, prec = K.modal_rates(G[i], v[i])
         out[3][i], out[4][i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
         if motion:
-            a, b = K.complex_sqrt(sign * v[i], sign * w[i])
-            nm = max(np.sqrt(a * a + b * b), K.TINY)
-            pc, ps = a / nm, -b / nm
-            gh = 0.5 * int_g[i]
-            cg, sgh, cv, sv = np.cos(gh), np.sin(gh), np.cos(int_v[i]), np.sin(int_v[i])
-            p_, q_, r_, t_ = cg * cv, sgh * sv, sgh * cv, cg * sv
-            rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
-            x_re = e_n * (k0.real * rn - k0.imag * in_) + e_p * (k1.real * rp - k1.imag * ip)
-            x_im = e_n * (k0.real * in_ + k0.imag * rn) + e_p * (k1.real * ip + k1.imag * rp)
-            out[9][i] = x_re * pc - x_im * ps
-            out[10][i] = x_re * ps + x_im * pc
+            pc, ps = K.half_phase(v[i], w[i], sign)
+            out[9][i], out[10][i] = K.motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
         else:
             out[9][i] = np.nan
             out[10][i] = np.nan
@@ -161,10 +149,12 @@ def _scratch(n):
     doubled the engine's time on 10,000 points (measured, default glibc malloc).
     """
     held = getattr(_LOCAL, 'blocks', None)
-    if held is None or held[0].shape[1] < n:
-        held = _LOCAL.blocks = (np.empty((SCRATCH_ROWS, n)),
-                                np.empty((COMPLEX_ROWS, n), dtype=complex))
-    return held[0][:, :n], held[1][:, :n]
+    if held is None or held[0].size < SCRATCH_ROWS * n:
+        held = _LOCAL.blocks = (np.empty(SCRATCH_ROWS * n),
+                                np.empty(COMPLEX_ROWS * n, dtype=complex))
+    # Contiguous (rows, n) views of the front of the flat blocks: one compiled layout.
+    return (held[0][:SCRATCH_ROWS * n].reshape(SCRATCH_ROWS, n),
+            held[1][:COMPLEX_ROWS * n].reshape(COMPLEX_ROWS, n))
 
 
 def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True):
@@ -175,6 +165,8 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     """
     note_compile('the batch engine', _coefficients, _modes, _bounds)
     n = len(state.s)
+    if n < 3:
+        raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
     # One array per column: blocks under glibc's mmap threshold come back from the
     # heap without page faults, where one (rows, n) block is mapped afresh each call.
     out = tuple(np.empty(n) for _ in ROWS)

@@ -32,9 +32,10 @@ import numpy as np
 from ..physics import critical, wkb
 from ..physics.coefficients import coefficients_from_state
 from ..physics.errors import InputError
+from ..theory import kernels as K
 
 REQUIRED_TOPICS = ('altitude', 'velocity', 'roll_rate')
-TRUSTED_DELTA = 0.1   # the paper's |delta| <~ 0.1, applied to the running maximum
+TRUSTED_DELTA = K.TRUST_LIMIT   # the paper's |delta| <~ 0.1, on the running maximum
 
 
 @dataclass
@@ -139,14 +140,10 @@ def unit_modes(c, r):
     pg, dpg = wkb.gravity_terms(c)
     re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
                                 pg=pg, dpg_ds=dpg)
-    log_base = -0.5 * r.int_rho_D - 0.25 * np.log(np.maximum(np.hypot(re, im), 1e-300))
-    sign = 1.0 if np.sum(c.G) >= 0 else -1.0
-    pc, ps = wkb.inverse_sqrt_phase(v, w, sign)
-    ph = pc + 1j * ps
-    iv, iw = r.int_u.real, r.int_u.imag
-    xn = np.exp(log_base - iw + 1j * (0.5 * r.int_G + iv)) * ph
-    xp = np.exp(log_base + iw + 1j * (0.5 * r.int_G - iv)) * ph
-    return xn, xp
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
+    _, _, sign = wkb.modal_u(re, im, c.G)
+    pc, ps = K.half_phase(v, w, sign)
+    return K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
 
 
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),

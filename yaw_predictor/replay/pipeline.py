@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from . import flight_io
-from .offline import flight_metrics, predict_flight
+from .offline import flight_metrics, predict_flight, TRUSTED_DELTA
 from .report import write_report
 
 NODE_NS = '/yaw_predictor_node'
@@ -64,8 +64,9 @@ def _diagnostics_message(pred, i, stamp_ns):
     text = 'prediction valid'
     if not oscill:
         level, text = DiagnosticStatus.ERROR, 'non-oscillatory: WKB form invalid'
-    elif r.delta_max[i] > 0.1:
-        level, text = DiagnosticStatus.WARN, 'WKB accuracy degrading (delta_max > 0.1)'
+    elif r.delta_max[i] > TRUSTED_DELTA:
+        level, text = DiagnosticStatus.WARN, (f'WKB accuracy degrading (delta_max > '
+                                              f'{TRUSTED_DELTA:g})')
     elif r.regime[i] == 1:
         level, text = DiagnosticStatus.WARN, 'divergent: motion grows with altitude'
     omega = math.sqrt(max(-c.density[i] * c.M[i], 0.0)) * c.speed[i]

@@ -20,34 +20,42 @@ except ImportError:
 AVAILABLE = numba is not None
 _NOTED = set()
 _LOCK = threading.Lock()
-_KERNELS_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'kernels.py')
 _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# The files whose functions the compiled engines inline (besides their own source).
+_DEPENDENCIES = tuple(os.path.join(_PACKAGE_DIR, *p) for p in (
+    ('theory', 'kernels.py'), ('physics', 'quadrature.py')))
 
 
 def _install_kernel_aware_cache():
     """
-    Key the on-disk cache of this package's compiled functions on kernels.py too.
+    Key the on-disk cache of this package's compiled functions on its kernels too.
 
     numba's cache is keyed on the source file of the compiled function alone, so an
-    engine compiled against an older kernels.py would load stale machine code after an
-    edit or upgrade of the kernel; this locator adds kernels.py's content hash to the
-    stamp that numba compares. (numba internals: without them the default stands.)
+    engine compiled against an older kernels.py (or quadrature.py) would load stale
+    machine code after an edit or upgrade; these locators add the content hashes of
+    _DEPENDENCIES to the stamp that numba compares. (numba internals: without them the
+    default stands.)
     """
     try:
         from numba.core import caching
 
         def stamp(locator):
-            st = os.stat(_KERNELS_FILE)
             own = super(type(locator), locator).get_source_stamp()
-            return own, caching._hash_source_file(_KERNELS_FILE, st.st_mtime, st.st_size)
+            deps = []
+            for path in _DEPENDENCIES:
+                st = os.stat(path)
+                deps.append(caching._hash_source_file(path, st.st_mtime, st.st_size))
+            return own, tuple(deps)
 
         def ours(py_file):
             return os.path.abspath(py_file).startswith(_PACKAGE_DIR + os.sep)
 
-        # NUMBA_CACHE_DIR first (numba's own order), then __pycache__ beside the source.
+        # numba's own order: NUMBA_CACHE_DIR, __pycache__ beside the source, then the
+        # user-wide cache (a read-only install).
         locators = []
-        for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator):
-            def from_function(cls, py_func, py_file, _base=base):
+        for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                     caching.UserWideCacheLocator):
+            def from_function(cls, py_func, py_file):
                 if not ours(py_file):
                     return None
                 return super(cls, cls).from_function.__func__(cls, py_func, py_file)

@@ -449,6 +449,53 @@ def mode_log_amplitudes(int_re_p, mod_f, int_w):
 
 
 @jitable
+def half_phase(v, w, sign):
+    """
+    Return exp(-i arg(u) / 2) as (cos, sin) parts, on a branch continuous along the path.
+
+    From the principal root u_p = sign * u (Re u_p >= 0, so its square root has no branch
+    cut on the path); the constant factor of `sign` is absorbed by K0, K1. Eq. 29's
+    u^(-1/2) is |F|^(-1/4) (in `mode_log_amplitudes`) times this phase.
+    """
+    a, b = complex_sqrt(sign * v, sign * w)
+    norm = np.maximum(np.sqrt(a * a + b * b), TINY)
+    return a / norm, -b / norm
+
+
+@jitable
+def unit_modes(ln_n, ln_p, int_g, int_v, pc, ps):
+    """
+    Eq. 29's unit-amplitude modes xi_n, xi_p (complex) from their log-amplitudes.
+
+    xi_(n,p) = exp(ln_(n,p) + i (Int G dS / 2 +- Int v dS)) (pc + i ps), with (pc, ps)
+    from `half_phase`; log-amplitudes capped at LOG_CAP.
+    """
+    half = pc + 1j * ps
+    ln_n = np.minimum(ln_n, LOG_CAP)
+    ln_p = np.minimum(ln_p, LOG_CAP)
+    return (np.exp(ln_n + 1j * (0.5 * int_g + int_v)) * half,
+            np.exp(ln_p + 1j * (0.5 * int_g - int_v)) * half)
+
+
+@jitable
+def motion(e_n, e_p, k0, k1, int_g, int_v, pc, ps):
+    """
+    Return the total motion K0 xi_n + K1 xi_p as (beta, alpha) (rad), in real arithmetic.
+
+    e_n, e_p: the unit modes' magnitudes (exp of their log-amplitudes); the phases
+    exp(i (Int G/2 +- Int v)) and the half phase (pc, ps) of `half_phase`.
+    """
+    gh = 0.5 * int_g
+    cg, sg, cv, sv = np.cos(gh), np.sin(gh), np.cos(int_v), np.sin(int_v)
+    # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv).
+    p_, q_, r_, t_ = cg * cv, sg * sv, sg * cv, cg * sv
+    rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
+    x_re = e_n * (k0.real * rn - k0.imag * in_) + e_p * (k1.real * rp - k1.imag * ip)
+    x_im = e_n * (k0.real * in_ + k0.imag * rn) + e_p * (k1.real * ip + k1.imag * rp)
+    return x_re * pc - x_im * ps, x_re * ps + x_im * pc
+
+
+@jitable
 def scaled_amplitude(abs_k, log_amp):
     """|K| exp(log_amp) (rad), capped at exp(LOG_CAP) instead of overflowing."""
     return abs_k * np.exp(np.minimum(log_amp, LOG_CAP))
