@@ -566,7 +566,7 @@ def grid_metrics(c, xi0, dxi0_ds):
     dpg = zero if c.dPg_ds is None else c.dPg_ds
     m = D.shape[0]
     re, im = K.normal_form_u2(rho, k, D, M, T, G, c.dD_ds, c.dG_ds, C_KD, pg, dpg)
-    sign = K.branch_sign(np.sum(G, axis=-1, keepdims=True))
+    sign = K.branch_sign(G[..., :1])   # the rule of every engine: G at the start
     v, w = K.modal_root(re, im, sign)
     re_p = K.damping_re_p(rho, D, pg)
     F = re + 1j * im

@@ -162,7 +162,6 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
             a_h[i], a_v[i], a_sg[i], a_t[i] = h0 + s * sgs, v0, sgs, s / v0
 
     # Pass 1: the atmosphere, Eq. 4, the spin model and gravity's share at each point.
-    gsum = 0.0
     rho_max = -np.inf
     for i in range(n):
         h, v, sg = a_h[i], a_v[i], a_sg[i]
@@ -178,7 +177,6 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         a_rho[i], a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i] = (
             rho, K.density_gradient(slope, sg), D, M, T, G, pg)
         a_rp[i] = K.damping_re_p(rho, D, pg)
-        gsum += G
         if rho > rho_max or rho != rho:    # np.max: a NaN stays
             rho_max = rho
     for i in range(n):
@@ -187,7 +185,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         a_dpg[i] = _fd(a_pg, i, n, inv) if gravity else 0.0
 
     # Pass 2: normal form, modal root, critical density.
-    sign = K.branch_sign(gsum)
+    sign = K.branch_sign(a_g[0])   # the rule of every engine: G at the start
     v00 = 0.0
     for i in range(n):
         k, D, M, T, G, pg = a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i]

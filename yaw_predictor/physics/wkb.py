@@ -76,10 +76,10 @@ def modal_u(re, im, G):
     Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
 
     Returns (v, w, sign) where sign = +-1 multiplies the principal root; along a path
-    (the last axis) the sign is that of the summed G, fixed for the path.
+    (the last axis) the sign is that of G at its first sample (kernels.branch_sign),
+    fixed for the path.
     """
-    g = np.sum(np.broadcast_to(G, np.shape(re)), axis=-1, keepdims=True) if np.ndim(re) \
-        else np.sum(G)
+    g = np.broadcast_to(G, np.shape(re))[..., :1] if np.ndim(re) else G
     sign = K.branch_sign(g)
     with np.errstate(divide='ignore', invalid='ignore'):
         v, w = K.modal_root(re, im, sign)

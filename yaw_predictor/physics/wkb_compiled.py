@@ -64,15 +64,13 @@ def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
     F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
     rho, kk = out[0], out[1]
     rho_max = -np.inf
-    gsum = 0.0
     for i in range(n):
-        gsum += G[i]
-        if rho[i] > rho_max:
+        if rho[i] > rho_max or rho[i] != rho[i]:    # np.max: a NaN stays
             rho_max = rho[i]
     gradient_into(D, s, dD)
     gradient_into(G, s, dG)
     gradient_into(pg, s, dpg)
-    sign = K.branch_sign(gsum)
+    sign = K.branch_sign(G[0])   # the rule of every engine: G at the start
     for i in range(n):
         re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
                                         c, pg[i], dpg[i])

@@ -398,7 +398,12 @@ def modal_root(re, im, sign):
 
 @jitable
 def branch_sign(G):
-    """Sign of Re u that labels the nutation mode: that of G (+1 for G = 0)."""
+    """
+    Return the sign of Re u that labels the nutation mode: that of G (+1 for G = 0).
+
+    Every engine takes it at the first sample of the path and keeps it (the streaming
+    one cannot know more), so the nutation and precession labels never swap.
+    """
     return select(G >= 0.0, 1.0, -1.0)
 
 
