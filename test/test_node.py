@@ -242,6 +242,13 @@ def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
         assert np.max(np.abs(arr[:, j] - ref) / np.abs(ref)) < NODE_BOUND_RTOL
     # z of the bounds: the forecast peak ahead, never below the current upper bound.
     assert np.all(arr[:, 3] >= arr[:, 2])
+    # /diagnostics counts each input against what its stamps say was sent: none lost
+    # (the last report came some ticks before the end).
+    last = values(rig.diags[-1].status[0])
+    for topic in ('altitude', 'velocity', 'roll_rate'):
+        got = int(last[f'received {topic}'])
+        assert int(last[f'expected {topic} (from the stamps)']) == got > n // 2
+        assert float(last[f'largest gap {topic} [s]']) == pytest.approx(1.0 / 25.0, rel=1e-3)
     # The forecast topic: 4 labelled rows.
     fc = rig.forecasts[-1]
     assert fc.layout.dim[0].label == 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'

@@ -14,6 +14,7 @@ import pytest
 
 from yaw_predictor.case import default_case_path, load_case
 from yaw_predictor.physics.errors import InputError
+from yaw_predictor.replay import offline
 from yaw_predictor.replay.offline import flight_metrics, predict_flight
 from yaw_predictor.simulation import simulate, simulation_config_from_mapping, TopicSeries
 
@@ -178,3 +179,19 @@ def test_metrics_count_received_expected_and_gaps(case):
     assert abs(topics['roll_rate']['received'] / topics['roll_rate']['expected'] - 0.5) < 0.01
     assert abs(topics['velocity']['largest_gap_s'] - 0.51) < 0.011
     assert topics['altitude']['largest_gap_s'] == pytest.approx(1 / 20, rel=1e-6)
+
+
+def test_topic_counter_agrees_with_topic_statistics():
+    """The node's running count: received, expected from the stamps, the largest gap."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 20.0, 0.01) + rng.normal(0.0, 2e-4, 2000)
+    kept = np.concatenate([t[:700], t[711:1500:2], t[1500:]])   # a gap, then half lost
+    counter = offline.TopicCounter()
+    for x in kept:
+        counter.add(float(x))
+    got, ref = counter.summary(), offline.topic_statistics(kept)
+    assert got['received'] == ref['received'] == len(kept)
+    assert got['expected'] == pytest.approx(2000, abs=2)
+    assert ref['expected'] == pytest.approx(2000, abs=2)
+    assert got['largest_gap_s'] == pytest.approx(ref['largest_gap_s'])
+    assert got['largest_gap_s'] == pytest.approx(0.12, abs=2e-3)

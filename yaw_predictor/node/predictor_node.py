@@ -93,6 +93,7 @@ from ..physics.forecast import forecast, warm_up as forecast_warm_up
 from ..physics.fusion import InputFusion
 from ..physics.streaming import StreamingPredictor
 from ..recording import cdr
+from ..replay.offline import TopicCounter
 
 NODE_NAME = 'yaw_predictor_node'
 STATUS_NAME = 'yaw_predictor: stability'
@@ -223,6 +224,8 @@ class PredictorNode(Node):
         self.flight_restarts = 0
         self._stamp_ns = dict.fromkeys(INPUTS + ('yaw_measured',))
         self.received = dict.fromkeys(INPUTS + ('yaw_measured',), 0)   # messages taken
+        # Per topic, from the stamps: received against expected, the largest gap.
+        self.streams = {k: TopicCounter() for k in INPUTS + ('yaw_measured',)}
         self.batches = self.largest_batch = 0
         self._batch = False        # inside _drain_inputs
         self._unpublished = None   # (estimate, stamp ns) of the batch's newest update
@@ -701,7 +704,9 @@ class PredictorNode(Node):
             self._restart_flight(f'{topic} stamp {(newest - ns) * 1e-9:.3f} s behind the '
                                  'newest input: time jumped back (a new flight or a '
                                  'restarted replay), prediction restarted')
-        reason = self.fusion.offer(topic, self._rel(ns), value, same_stamp_ok=not stamped)
+        t_rel = self._rel(ns)
+        self.streams[topic].add(t_rel)
+        reason = self.fusion.offer(topic, t_rel, value, same_stamp_ok=not stamped)
         if reason is not None:
             self._bad_input(reason)
             return
@@ -722,6 +727,7 @@ class PredictorNode(Node):
         self.last_estimate = None
         self.forecast_result = None
         self._epoch_ns = None
+        self.streams = {k: TopicCounter() for k in self.streams}   # stamps of the new run
         self._stamp_ns = dict.fromkeys(self._stamp_ns)
         self._stale_inputs = []
         self._unpublished = None
@@ -740,6 +746,7 @@ class PredictorNode(Node):
             self.waiting_for_clock += 1
             return
         self._stamp_ns['yaw_measured'] = ns
+        self.streams['yaw_measured'].add(self._rel(ns))
         before = sum(self.predictor.rejected.values())
         self.measure_status = self.predictor.measure(self._rel(ns), beta, alpha,
                                                      window=self.config['yaw_fit_window'])
@@ -1095,6 +1102,10 @@ class PredictorNode(Node):
         ]
         values += [(f'age {t} [s]', _fmt(ages[t], '.4f')) for t in ages]
         values += [(f'received {t}', str(n)) for t, n in self.received.items()]
+        for t, counter in self.streams.items():
+            sm = counter.summary()
+            values += [(f'expected {t} (from the stamps)', str(sm['expected'])),
+                       (f'largest gap {t} [s]', _fmt(sm['largest_gap_s'], '.4f'))]
         values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
                    sorted(self.fusion.rejected.items())]
         values += [(f'rejected {k}', str(n)) for k, n in sorted(self.predictor.rejected.items())]
