@@ -63,7 +63,6 @@ def _classes():
 def run_plain(raw):
     """Run a plain subscriber of the four topics; print its counts as JSON on SIGINT."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.qos import qos_profile_sensor_data
 
     rclpy.init()
@@ -73,6 +72,13 @@ def run_plain(raw):
         def cb(msg, topic=topic):
             counts[topic] += 1
         node.create_subscription(cls, topic, cb, qos_profile_sensor_data, raw=raw)
+    _spin_and_report(node, counts)
+
+
+def _spin_and_report(node, counts):
+    """Spin `node` until interrupted, then print the counts as JSON and shut down."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -91,7 +97,6 @@ def run_poll(period):
     runs 1/period times a second instead of once a message.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
     rclpy.init()
@@ -110,14 +115,7 @@ def run_poll(period):
                 while take(sub.msg_type, True) is not None:
                     counts[topic] += 1
     node.create_timer(period, drain)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(json.dumps(counts), flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    _spin_and_report(node, counts)
 
 
 def run_publisher(args):

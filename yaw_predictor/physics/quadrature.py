@@ -73,13 +73,8 @@ def cumulative_integral_into(f, s, out):
     if n < 2:
         return
     e0 = e1 = 0.0 * f[0]
-    if n > 2:   # the second-order one-sided end derivatives of `cumulative_integral`
-        a0, b0 = s[1] - s[0], s[2] - s[1]
-        e0 = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
-              - a0 / (b0 * (a0 + b0)) * f[2])
-        a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
-        e1 = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
-              + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
+    if n > 2:
+        e0, e1 = end_derivatives(f, s)
     for i in range(n - 1):
         h = s[i + 1] - s[i]
         piece = 0.5 * h * (f[i + 1] + f[i])
@@ -90,6 +85,19 @@ def cumulative_integral_into(f, s, out):
             piece = piece - h * h * (d1 - d0) / 12.0
         total = total + piece
         out[i + 1] = total
+
+
+@register_jitable
+def end_derivatives(f, s):
+    """df/dS at both ends of a 1-D series (n >= 3), second-order one-sided differences."""
+    n = f.shape[0]
+    a0, b0 = s[1] - s[0], s[2] - s[1]
+    d0 = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
+          - a0 / (b0 * (a0 + b0)) * f[2])
+    a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
+    d1 = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
+          + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
+    return d0, d1
 
 
 @register_jitable
@@ -117,9 +125,4 @@ def gradient_into(f, s, out):
         a, b = s[i] - s[i - 1], s[i + 1] - s[i]
         out[i] = (-(b / (a * (a + b))) * f[i - 1] + ((b - a) / (a * b)) * f[i]
                   + (a / (b * (a + b))) * f[i + 1])
-    a0, b0 = s[1] - s[0], s[2] - s[1]
-    out[0] = (-(2.0 * a0 + b0) / (a0 * (a0 + b0)) * f[0] + (a0 + b0) / (a0 * b0) * f[1]
-              - a0 / (b0 * (a0 + b0)) * f[2])
-    a1, b1 = s[n - 2] - s[n - 3], s[n - 1] - s[n - 2]
-    out[n - 1] = (b1 / (a1 * (a1 + b1)) * f[n - 3] - (a1 + b1) / (a1 * b1) * f[n - 2]
-                  + (a1 + 2.0 * b1) / (b1 * (a1 + b1)) * f[n - 1])
+    out[0], out[n - 1] = end_derivatives(f, s)
