@@ -14,12 +14,11 @@ Prints messages per second, multiple of real time and the ratios to the floor.
 
 import argparse
 from pathlib import Path
-import statistics
 import tempfile
-import time
 
 from mcap.reader import make_reader
 
+from timing import median_time
 from yaw_predictor.case import case_from_mapping, default_case_path
 from yaw_predictor.physics.atmosphere import us76
 from yaw_predictor.replay.flight_io import read_flight, write_flight
@@ -43,15 +42,6 @@ def make_flight(seconds, path):
     return case, write_flight(flight, path)
 
 
-def timed(fn, repeat):
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--seconds', type=float, default=600.0)
@@ -70,16 +60,16 @@ def main():
             return n
 
         n = floor()
-        t_floor = timed(floor, args.repeat)
+        t_floor = median_time(floor, args.repeat, warmup=0)
 
         def core():
             series, _ = read_flight(path)
             pred = predict_flight(series, case.vehicle, us76())
             return flight_metrics(series, pred)
 
-        t_core = timed(core, args.repeat)
-        t_full = timed(lambda: replay(path, Path(d) / 'rep', case.vehicle, us76(),
-                                      quiet=True), args.repeat)
+        t_core = median_time(core, args.repeat, warmup=0)
+        t_full = median_time(lambda: replay(path, Path(d) / 'rep', case.vehicle, us76(),
+                                            quiet=True), args.repeat, warmup=0)
     print(f'file: {n} messages, {size / 2**20:.1f} MiB, {args.seconds:g} s of flight')
     print(f'{"":34s} {"median s":>9s} {"msg/s":>10s} {"x real time":>12s} '
           f'{"/ floor":>8s}')
