@@ -30,9 +30,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'yaw-predictor = yaw_predictor.cli:main',
-            'yaw_predictor_node = yaw_predictor.node.predictor_node:main',
-            'flight_simulator_node = yaw_predictor.node.simulator_node:main',
+            'yaw-predictor = yaw_predictor.apps.cli:main',
+            'yaw_predictor_node = yaw_predictor.ros.predictor_node:main',
+            'flight_simulator_node = yaw_predictor.ros.simulator_node:main',
         ],
     },
 )

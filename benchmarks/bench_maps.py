@@ -30,11 +30,11 @@ import time
 
 import numpy as np
 
-from yaw_predictor import maps
-from yaw_predictor.batch import predict
-from yaw_predictor.case import default_case_path, load_case
-from yaw_predictor.physics import critical, wkb
-from yaw_predictor.physics.coefficients import sample_path
+from yaw_predictor.flight.case import default_case_path, load_case
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory.coefficients import sample_path
 
 ASCENTS = ('gamma_deg=60:88:100', 'speed0=900:1600:100')
 SHARED = ('roll_rate=5:40:100', 'CM_alpha=-30:-5:100')
@@ -63,8 +63,8 @@ def _loop_case(ci):
 _COLD = """
 import time
 t0 = time.perf_counter()
-from yaw_predictor import maps
-from yaw_predictor.case import default_case_path, load_case
+from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.flight.case import default_case_path, load_case
 case = load_case(default_case_path())
 case.points = 50
 t1 = time.perf_counter()

@@ -99,7 +99,7 @@ def flight_table(duration, rate):
     """Return arrays (altitude, vx, vz, roll_rate) of the default coast at `rate` Hz."""
     import numpy as np
 
-    from yaw_predictor.case import default_case_path, load_case
+    from yaw_predictor.flight.case import default_case_path, load_case
     case = load_case(default_case_path())
     path = case.path
     s = np.linspace(0.0, path.s_end, 200001)

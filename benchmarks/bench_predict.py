@@ -22,8 +22,8 @@ import sys
 import time
 
 from timing import median_time
-from yaw_predictor.batch import predict
-from yaw_predictor.case import default_case_path, load_case
+from yaw_predictor.flight.case import default_case_path, load_case
+from yaw_predictor.predict.batch import predict
 
 
 def main(argv=None):

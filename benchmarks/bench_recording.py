@@ -46,11 +46,11 @@ from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Float64
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from yaw_predictor.recording import schemas  # noqa: E402
-from yaw_predictor.recording.mcap_writer import ChunkedWriter  # noqa: E402
-from yaw_predictor.recording.reader import FlightReader  # noqa: E402
-from yaw_predictor.recording.writer import McapRecorder  # noqa: E402
-from yaw_predictor.recording.writer_process import ProcessRecorder  # noqa: E402
+from yaw_predictor.io.mcap.chunked_writer import ChunkedWriter  # noqa: E402
+from yaw_predictor.io.mcap.reader import FlightReader  # noqa: E402
+from yaw_predictor.io.mcap.writer import McapRecorder  # noqa: E402
+from yaw_predictor.io.mcap.writer_process import ProcessRecorder  # noqa: E402
+from yaw_predictor.io.rosbag2 import schemas  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 
@@ -109,7 +109,7 @@ def bench_writer_process(ticks, tmp):
     import resource
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
-    from yaw_predictor.recording import cdr
+    from yaw_predictor.io.mcap import cdr
 
     imu, vec = Imu(), Vector3Stamped()
     pack_imu, pack_vec = cdr.serializer(Imu), cdr.serializer(Vector3Stamped)
@@ -140,8 +140,8 @@ def bench_ticks(seconds, tmp):
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
-    from yaw_predictor.recording import cdr
-    from yaw_predictor.recording.node_tap import make_tap
+    from yaw_predictor.io.mcap import cdr
+    from yaw_predictor.ros.recording_tap import make_tap
 
     rclpy.init()
     node = rclpy.create_node('bench_recording_ticks')

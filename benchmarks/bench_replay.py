@@ -19,12 +19,12 @@ import tempfile
 from mcap.reader import make_reader
 
 from timing import median_time
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.physics.atmosphere import us76
-from yaw_predictor.replay.flight_io import read_flight, write_flight
-from yaw_predictor.replay.offline import flight_metrics, predict_flight
-from yaw_predictor.replay.pipeline import replay
-from yaw_predictor.simulation import simulate, simulation_config_from_mapping
+from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
+from yaw_predictor.analysis.replay.pipeline import replay
+from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
+from yaw_predictor.io.flight_io import read_flight, write_flight
 
 
 def make_flight(seconds, path):

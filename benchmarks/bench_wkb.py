@@ -35,12 +35,12 @@ import time
 import numpy as np
 
 from timing import median_time
-from yaw_predictor.case import default_case_path, load_case
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
-from yaw_predictor.physics.coefficients import coefficient_function, sample_path
-from yaw_predictor.physics.reference import solve_kummer, solve_numerical
-from yaw_predictor.physics.trajectory import StraightPath
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere
+from yaw_predictor.flight.case import default_case_path, load_case
+from yaw_predictor.flight.trajectory import StraightPath
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import coefficient_function, sample_path
+from yaw_predictor.theory.reference import solve_kummer, solve_numerical
 
 
 def error_table(r, xn, xp, thresholds=(1e-4, 1e-3, 1e-2, 0.05, 0.1)):

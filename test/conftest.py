@@ -50,14 +50,14 @@ class Flight:
 
 @pytest.fixture(scope='session')
 def default_case():
-    from yaw_predictor.case import default_case_path, load_case
+    from yaw_predictor.flight.case import default_case_path, load_case
     return load_case(default_case_path())
 
 
 @pytest.fixture(scope='session')
 def default_batch(default_case):
     """Return predict() of the embedded default case: (columns, summary)."""
-    from yaw_predictor.batch import predict
+    from yaw_predictor.predict.batch import predict
     return predict(default_case)
 
 

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from yaw_predictor.physics.coefficients import PathCoefficients
-from yaw_predictor.physics.vehicle import vehicle_from_mapping
+from yaw_predictor.flight.vehicle import vehicle_from_mapping
+from yaw_predictor.theory.coefficients import PathCoefficients
 
 # The embedded 9-inch rocket's mass properties, and a short spin-stabilised body.
 ROCKET = dict(reference_area=0.04104, reference_length=0.2286, mass=200.0,

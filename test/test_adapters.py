@@ -19,8 +19,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_msgs.msg import Float64
 
-from yaw_predictor.node.adapters import ADAPTERS, stamp_ns
-from yaw_predictor.recording.cdr import LAYOUTS
+from yaw_predictor.io.mcap.cdr import LAYOUTS
+from yaw_predictor.io.messages import ADAPTERS, stamp_ns
 
 CASES = [(topic, type_name) for topic, table in ADAPTERS.items() for type_name in table]
 

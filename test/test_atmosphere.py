@@ -22,9 +22,9 @@ import ambiance
 import numpy as np
 import pytest
 
-from yaw_predictor.physics.atmosphere import (atmosphere_from_mapping,
-                                              ExponentialAtmosphere, us76)
-from yaw_predictor.physics.errors import InputError
+from yaw_predictor.environment.atmosphere import (
+    atmosphere_from_mapping, ExponentialAtmosphere, us76)
+from yaw_predictor.errors import InputError
 
 # US Standard Atmosphere 1976, Table I, geometric altitude (m) -> density (kg/m^3).
 US76_TABLE = {86e3: 6.958e-6, 90e3: 3.416e-6, 100e3: 5.604e-7, 110e3: 9.708e-8,

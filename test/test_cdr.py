@@ -21,8 +21,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
-from yaw_predictor.recording import cdr
-from yaw_predictor.recording.schemas import type_name_of
+from yaw_predictor.io.mcap import cdr
+from yaw_predictor.io.rosbag2.schemas import type_name_of
 
 FAST = (Float64, Vector3Stamped, PointStamped, TwistStamped, Imu, NavSatFix)
 

@@ -20,9 +20,9 @@ import sys
 import pytest
 import yaml
 
-from yaw_predictor import cli
-from yaw_predictor.case import default_case_path
-from yaw_predictor.maps import MAX_CASES
+from yaw_predictor.apps import cli
+from yaw_predictor.flight.case import default_case_path
+from yaw_predictor.predict.maps.grid import MAX_CASES
 
 VEHICLE = str(default_case_path().parent / 'sounding_rocket_9in.yaml')
 # /sys refuses new files even to root (which passes os.access and chmod checks).
@@ -164,7 +164,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tree, capsys, argv, 
 def test_entry_point_prints_one_line_no_traceback(tree):
     """The installed script, as a user runs it: the same one line, exit 2."""
     exe = Path(sys.executable).with_name('yaw-predictor')
-    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m', 'yaw_predictor.cli']
+    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m', 'yaw_predictor.apps.cli']
     for argv, word in ((['simulate', 'case.yaml', '--seed', '-1'], '--seed'),
                        (['predict', 'latin1.yaml'], 'UTF-8'),
                        (['map', 'case.yaml', '--sweep', 'roll_rate=-1e308:1e308:3'],

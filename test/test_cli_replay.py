@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from yaw_predictor.case import default_case_path
+from yaw_predictor.flight.case import default_case_path
 
 EXE = Path(sys.executable).parent / 'yaw-predictor'
 
@@ -99,7 +99,7 @@ def test_bad_replay_input_exits_2_with_one_line(flight, tmp_path, args, word):
 
 def test_identify_cli(flight, tmp_path):
     """The identify command recovers the M of the simulator and writes a vehicle file."""
-    from yaw_predictor.physics.vehicle import load_vehicle
+    from yaw_predictor.flight.vehicle import load_vehicle
     p = run('identify', flight, '-o', tmp_path, '--fit', 'D,M', '--window', '0:20')
     m = json.loads((tmp_path / 'identify.json').read_text())
     assert m['fitted'] == ['D', 'M'] and 'residual rms' in p.stdout

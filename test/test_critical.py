@@ -44,9 +44,9 @@ import numpy as np
 import pytest
 from stone_cases import constant_closure, constant_coefficients, lsq_extremum
 
-from yaw_predictor.physics import critical, wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
-from yaw_predictor.physics.reference import solve_numerical
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere
+from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory.reference import solve_numerical
 
 K, D = 1.5e-4, 2.9e-3
 RHO_22 = K / (2.0 * D)

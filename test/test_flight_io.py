@@ -10,8 +10,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Float64
 
-from yaw_predictor.replay import flight_io
-from yaw_predictor.simulation import SimulatedFlight, SimulationConfig, TopicSeries
+from yaw_predictor.flight.simulation import SimulatedFlight, SimulationConfig, TopicSeries
+from yaw_predictor.io import flight_io
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 frame = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/', max_size=13)
@@ -102,8 +102,8 @@ def test_write_then_read_round_trip(tmp_path):
 
 
 def test_unsupported_type_is_refused(tmp_path):
-    from yaw_predictor.physics.errors import InputError
-    from yaw_predictor.recording.writer import McapRecorder
+    from yaw_predictor.errors import InputError
+    from yaw_predictor.io.mcap.writer import McapRecorder
     from std_msgs.msg import String
     rec = McapRecorder(tmp_path / 'x.mcap')
     rec.write('/altitude', 'std_msgs/msg/String', serialize_message(String(data='hi')), 1, 1)

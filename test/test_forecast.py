@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 import yaml
 
-from yaw_predictor.batch import predict
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.physics import forecast as F
-from yaw_predictor.physics.streaming import StreamingPredictor
-from yaw_predictor.physics.trajectory import BallisticCoast
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.trajectory import BallisticCoast
+from yaw_predictor.predict import forecast as F
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.predict.streaming import StreamingPredictor
 from yaw_predictor.theory import kernels as K
 
 DECAY_S = 20.0

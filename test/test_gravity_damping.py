@@ -15,16 +15,15 @@ import math
 import numpy as np
 import pytest
 
-from yaw_predictor.batch import predict
-from yaw_predictor.case import case_from_mapping, default_case_path, load_case
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import us76
-from yaw_predictor.physics.coefficients import (coefficient_function, gravity_damping,
-                                                sample_path)
-from yaw_predictor.physics.errors import InputError
-from yaw_predictor.physics.reference import solve_numerical
-from yaw_predictor.physics.trajectory import BallisticCoast, StraightPath
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import case_from_mapping, default_case_path, load_case
+from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import coefficient_function, gravity_damping, sample_path
+from yaw_predictor.theory.reference import solve_numerical
 
 
 @pytest.fixture(scope='module')
@@ -145,8 +144,8 @@ def gravity_batch(gravity_case):
 def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravity_batch,
                                                              default_flight):
     """The node's path (streaming, knots for dpg/dS) and its forecast, with the term."""
-    from yaw_predictor.physics.forecast import forecast
-    from yaw_predictor.physics.streaming import StreamingPredictor
+    from yaw_predictor.predict.forecast import forecast
+    from yaw_predictor.predict.streaming import StreamingPredictor
     case, (cols, _) = gravity_case, gravity_batch
     sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                             initial_yaw_rate=case.xi_rate0, gravity_damping=True)
@@ -185,8 +184,8 @@ def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravi
 
 def test_offline_replay_with_gravity_covers_a_gravity_truth(gravity_case):
     """A flight simulated with the term is covered by a replay with it, not without."""
-    from yaw_predictor.replay.offline import flight_metrics, predict_flight
-    from yaw_predictor.simulation import simulate
+    from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
+    from yaw_predictor.flight.simulation import simulate
     flight = simulate(gravity_case)
     on = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere,
                         gravity_damping=True)
@@ -221,8 +220,8 @@ def test_critical_density_with_gravity_moves_with_the_envelope_minimum():
 
 
 def test_scalar_critical_root_with_gravity_matches_the_vectorised_one():
-    from yaw_predictor.physics import critical
-    from yaw_predictor.physics.streaming import physical_root_scalar
+    from yaw_predictor.predict.streaming import physical_root_scalar
+    from yaw_predictor.theory import critical
     rng = np.random.default_rng(3)
     n = 400
     k = rng.uniform(1e-5, 2e-4, n)

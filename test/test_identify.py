@@ -3,7 +3,7 @@
 """
 Coefficients from flights: identify() on flights of the reference simulator.
 
-The truth is Eq. 3 integrated numerically (yaw_predictor.simulation) for a vehicle
+The truth is Eq. 3 integrated numerically (yaw_predictor.flight.simulation) for a vehicle
 whose static moment, damping and Magnus moment differ from the prior's; the fit must
 recover them within its stated uncertainty, over several noise draws, and refuse a
 flight with no usable oscillation.
@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.identify import identify, IdentifyError, plot
-from yaw_predictor.physics.errors import InputError
-from yaw_predictor.physics.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.simulation import (simulate, SimulatedFlight, simulation_config_from_mapping,
-                                      TopicSeries)
+from yaw_predictor.analysis.identify import identify, IdentifyError, plot
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.simulation import (
+    simulate, SimulatedFlight, simulation_config_from_mapping, TopicSeries)
+from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
 
 NOISE = 5e-4   # rad, 1-sigma per axis (0.03 deg)
 

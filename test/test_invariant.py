@@ -28,12 +28,12 @@ import numpy as np
 import pytest
 from stone_cases import constant_coefficients
 
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
-from yaw_predictor.physics.coefficients import coefficient_function, sample_path
-from yaw_predictor.physics.reference import nonrolling_invariant, solve_numerical
-from yaw_predictor.physics.trajectory import StraightPath
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
+from yaw_predictor.flight.trajectory import StraightPath
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import coefficient_function, sample_path
+from yaw_predictor.theory.reference import nonrolling_invariant, solve_numerical
 
 
 def _path(spin_hz):

@@ -28,12 +28,12 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
-from yaw_predictor import maps
-from yaw_predictor.batch import COLUMNS, predict
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.physics.coefficients import path_has_gravity
-from yaw_predictor.physics.streaming import StreamingPredictor
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.predict.batch import COLUMNS, predict
+from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.predict.streaming import StreamingPredictor
 from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.coefficients import path_has_gravity
 
 RTOL = 1e-9
 TABLE_CD = {'mach': [0.8, 1.2, 3.0, 5.0], 'value': [0.4, 0.62, 0.45, 0.35]}

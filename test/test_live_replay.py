@@ -28,16 +28,16 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.node.predictor_node import PredictorNode
-from yaw_predictor.physics.atmosphere import us76
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
-from yaw_predictor.recording.reader import FlightReader
-from yaw_predictor.replay import flight_io
-from yaw_predictor.replay.flight_io import read_flight, write_flight
-from yaw_predictor.replay.live import CLOCK_PERIOD_S, Player, recorded_types
-from yaw_predictor.replay.offline import predict_flight
-from yaw_predictor.simulation import simulate, simulation_config_from_mapping, TopicSeries
+from yaw_predictor.analysis.replay.offline import predict_flight
+from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping, TopicSeries
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.io import flight_io
+from yaw_predictor.io.flight_io import read_flight, write_flight
+from yaw_predictor.io.mcap.reader import FlightReader
+from yaw_predictor.ros.live_replay import CLOCK_PERIOD_S, Player, recorded_types
+from yaw_predictor.ros.predictor_node import PredictorNode
 
 # Measured (two runs): median 0.12-0.21 %, 99th percentile 0.19-0.30 % of the upper
 # bound. The node fuses the latest altitude and roll rate, the offline replay

@@ -28,11 +28,11 @@ import numpy as np
 import pytest
 from stone_cases import SPINNER, vehicle
 
-from yaw_predictor.physics import magnus, wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
-from yaw_predictor.physics.coefficients import sample_path
-from yaw_predictor.physics.reference import solve_numerical
-from yaw_predictor.physics.trajectory import StraightPath
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere
+from yaw_predictor.flight.trajectory import StraightPath
+from yaw_predictor.theory import magnus, wkb
+from yaw_predictor.theory.coefficients import sample_path
+from yaw_predictor.theory.reference import solve_numerical
 
 RHO, M, G, K = 0.05, -3.5e-4, 0.02, 1.5e-4
 

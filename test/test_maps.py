@@ -16,15 +16,15 @@ import subprocess
 import numpy as np
 import pytest
 
-from yaw_predictor import maps
-from yaw_predictor.batch import predict
-from yaw_predictor.case import case_from_mapping
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
-from yaw_predictor.physics.coefficients import PathCoefficients
-from yaw_predictor.physics.errors import InputError
-from yaw_predictor.physics.trajectory import BallisticCoast
-from yaw_predictor.physics.vehicle import default_vehicle_path
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import case_from_mapping
+from yaw_predictor.flight.trajectory import BallisticCoast
+from yaw_predictor.flight.vehicle import default_vehicle_path
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import PathCoefficients
 
 ROOT = Path(__file__).resolve().parents[1]
 EXE = ROOT / '.venv' / 'bin' / 'yaw-predictor'
@@ -404,7 +404,7 @@ def test_one_d_plots(tmp_path):
 
 
 def test_uniform_cumulative_equals_quadrature():
-    from yaw_predictor.physics.quadrature import cumulative_integral
+    from yaw_predictor.theory.quadrature import cumulative_integral
     s = np.linspace(0.0, 3.0e4, 500)
     f = np.stack([np.exp(-s / 7000.0), np.sin(s / 900.0) + 0.1 * (s / 1e4) ** 3])
     got = maps._uniform_cumulative(f, np.array([[s[1] - s[0]]]))

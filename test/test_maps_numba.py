@@ -22,10 +22,10 @@ import sys
 import numpy as np
 import pytest
 
-from yaw_predictor import maps
-from yaw_predictor.case import case_from_mapping
-from yaw_predictor.physics.atmosphere import us76
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_yaml
+from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.flight.case import case_from_mapping
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
+from yaw_predictor.predict.maps import grid as maps
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
@@ -151,8 +151,8 @@ def test_numpy_fallback_without_numba(tmp_path):
     code = """
 import sys
 sys.modules['numba'] = None   # import numba raises ImportError
-from yaw_predictor import maps
-from yaw_predictor.case import default_case_path, load_case
+from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.flight.case import default_case_path, load_case
 assert maps.default_engine() == 'numpy'
 case = load_case(default_case_path())
 case.points = 200
@@ -198,7 +198,7 @@ def test_progress_note_is_one_prefixed_line(capsys):
 
 def test_us76_table_kernel_lookup_matches_numpy():
     # The kernel's table lookup against AtmosphereTable.lookup, at and between nodes.
-    from yaw_predictor import maps_numba
+    from yaw_predictor.predict.maps import compiled as maps_numba
     table = maps.AtmosphereTable(us76(), 0.0, 150000.0)
     h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
     for g, r in zip(maps_numba.lookup(table, h), table.lookup(h)):

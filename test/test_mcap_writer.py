@@ -17,7 +17,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
 import pytest
 
-from yaw_predictor.recording.mcap_writer import ChunkedWriter
+from yaw_predictor.io.mcap.chunked_writer import ChunkedWriter
 
 
 def _feed(writer, seed, n_messages, with_metadata=True):

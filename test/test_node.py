@@ -29,10 +29,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
-from yaw_predictor.node import params
-from yaw_predictor.node.predictor_node import PredictorNode, STATUS_NAME
-from yaw_predictor.physics.forecast import forecast
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_yaml
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
+from yaw_predictor.predict.forecast import forecast
+from yaw_predictor.ros import params
+from yaw_predictor.ros.predictor_node import PredictorNode, STATUS_NAME
 
 NS = '/yaw_predictor_node/'
 REPO = Path(__file__).resolve().parent.parent

@@ -26,7 +26,7 @@ from rosbags.highlevel import AnyReader
 from std_msgs.msg import Float64
 from test_node import fly, NS, Rig
 from test_recording_process import _wait_dead
-from yaw_predictor.recording.reader import MessageDecoder, read_messages
+from yaw_predictor.io.mcap.reader import MessageDecoder, read_messages
 
 REPO = Path(__file__).resolve().parent.parent
 ERROR = DiagnosticStatus.ERROR[0]

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from stone_cases import constant_closure, ROCKET, vehicle
 
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
-from yaw_predictor.physics.coefficients import coefficient_function
-from yaw_predictor.physics.reference import solve_kummer, solve_numerical
-from yaw_predictor.physics.trajectory import StraightPath
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere
+from yaw_predictor.flight.trajectory import StraightPath
+from yaw_predictor.theory.coefficients import coefficient_function
+from yaw_predictor.theory.reference import solve_kummer, solve_numerical
 
 K = 1.47e-4  # 1/m: scale height 6.7 km, gamma 80 deg
 

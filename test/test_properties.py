@@ -18,9 +18,9 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 from stone_cases import constant_coefficients
 
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.coefficients import PathCoefficients
-from yaw_predictor.physics.quadrature import cumulative_integral
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import PathCoefficients
+from yaw_predictor.theory.quadrature import cumulative_integral
 
 finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
 

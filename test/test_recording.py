@@ -36,12 +36,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 import yaml
-from yaw_predictor.recording import qos as qos_mod
-from yaw_predictor.recording import schemas
-from yaw_predictor.recording.reader import (
+from yaw_predictor.io.mcap.reader import (
     bag_info, FlightReader, format_bag_info, MessageDecoder, parse_remap, read_messages,
     RecordingOpenError)
-from yaw_predictor.recording.writer import McapRecorder, record_message
+from yaw_predictor.io.mcap.writer import McapRecorder, record_message
+from yaw_predictor.io.rosbag2 import qos as qos_mod
+from yaw_predictor.io.rosbag2 import schemas
 
 REPO = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_000_000_000
@@ -461,7 +461,7 @@ def test_disk_full_is_an_error_state(tmp_path, threaded):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (150000, resource.RLIM_INFINITY))
         from std_msgs.msg import Float64
-        from yaw_predictor.recording.writer import McapRecorder, record_message
+        from yaw_predictor.io.mcap.writer import McapRecorder, record_message
         rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05,
                            threaded=sys.argv[2] == 'True')
         raised = None
@@ -661,7 +661,7 @@ def test_write_trusted_writes_what_write_writes(tmp_path):
 CRASH_CHILD = textwrap.dedent("""
     import sys, time
     from std_msgs.msg import Float64
-    from yaw_predictor.recording.writer import McapRecorder, record_message
+    from yaw_predictor.io.mcap.writer import McapRecorder, record_message
     rec = McapRecorder(sys.argv[1])
     print(rec.path, flush=True)
     i = 0

@@ -27,9 +27,9 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from std_msgs.msg import Float64
 from test_recording import EXPECTED_TYPES, sample_messages, T0
 import yaml
-from yaw_predictor.recording import schemas
-from yaw_predictor.recording.reader import bag_info, FlightReader, read_messages
-from yaw_predictor.recording.writer_process import ProcessRecorder
+from yaw_predictor.io.mcap.reader import bag_info, FlightReader, read_messages
+from yaw_predictor.io.mcap.writer_process import ProcessRecorder
+from yaw_predictor.io.rosbag2 import schemas
 
 REPO = Path(__file__).resolve().parents[1]
 F64 = 'std_msgs/msg/Float64'
@@ -199,7 +199,7 @@ def test_disk_full_in_the_child_is_an_error_state(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (150000, resource.RLIM_INFINITY))
         from rclpy.serialization import serialize_message
         from std_msgs.msg import Float64
-        from yaw_predictor.recording.writer_process import ProcessRecorder
+        from yaw_predictor.io.mcap.writer_process import ProcessRecorder
         rec = ProcessRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05)
         accepted = 0
         for i in range(20000):
@@ -280,7 +280,7 @@ CRASH_PARENT = textwrap.dedent("""
     import sys, time
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
-    from yaw_predictor.recording.writer_process import ProcessRecorder
+    from yaw_predictor.io.mcap.writer_process import ProcessRecorder
     rec = ProcessRecorder(sys.argv[1])
     print(rec.path, rec.pid, flush=True)
     i = 0

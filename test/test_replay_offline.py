@@ -12,11 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from yaw_predictor.case import default_case_path, load_case
-from yaw_predictor.physics.errors import InputError
-from yaw_predictor.replay import offline
-from yaw_predictor.replay.offline import flight_metrics, predict_flight
-from yaw_predictor.simulation import simulate, simulation_config_from_mapping, TopicSeries
+from yaw_predictor.analysis.replay import offline
+from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import default_case_path, load_case
+from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping, TopicSeries
 
 
 @pytest.fixture(scope='module')
@@ -106,7 +106,7 @@ def test_without_measurement_uses_initial_disturbance(case, clean_flight):
 
 
 def test_local_peak_equals_brute_force():
-    from yaw_predictor.replay.offline import local_peak
+    from yaw_predictor.analysis.replay.offline import local_peak
     rng = np.random.default_rng(1)
     t = np.sort(rng.random(2000)) * 100
     x = rng.random(2000)

@@ -18,15 +18,16 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere
-from yaw_predictor.physics.coefficients import coefficients_from_state
-from yaw_predictor.physics.vehicle import load_yaml
-from yaw_predictor.simulation import simulate
-from yaw_predictor.sixdof import compare as cmp
-from yaw_predictor.sixdof.frames import (attitude_along, body_to_inertial, nonrolling_yaw,
-                                         quaternion_from_matrix, total_angle_of_attack)
+from yaw_predictor.analysis.sixdof import compare as cmp
+from yaw_predictor.analysis.sixdof.frames import (
+    attitude_along, body_to_inertial, nonrolling_yaw, quaternion_from_matrix,
+    total_angle_of_attack)
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.simulation import simulate
+from yaw_predictor.flight.vehicle import load_yaml
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import coefficients_from_state
 
 CASES = Path(__file__).resolve().parent.parent / 'validation' / 'cases'
 
@@ -115,7 +116,7 @@ def test_pure_spin_about_a_fixed_tilted_axis_gives_constant_xi():
 
 
 def _constant_vehicle(axial=1.2, transverse=120.0):
-    from yaw_predictor.physics.vehicle import vehicle_from_mapping
+    from yaw_predictor.flight.vehicle import vehicle_from_mapping
     return vehicle_from_mapping({
         'reference_area': 0.04, 'reference_length': 0.23, 'mass': 150.0,
         'axial_inertia': axial, 'transverse_inertia': transverse,
@@ -140,7 +141,7 @@ def reference_flight():
     data['output'] = {'until_altitude': 25000.0, 'points': 2000}
     data['simulation'] = {'rates_hz': {'yaw_measured': 200.0, 'altitude': 20.0}}
     case = case_from_mapping(data, default_case_path().parent)
-    from yaw_predictor.simulation import simulation_config_from_mapping
+    from yaw_predictor.flight.simulation import simulation_config_from_mapping
     return case, simulate(case, simulation_config_from_mapping(data['simulation']))
 
 
@@ -196,15 +197,15 @@ def test_gravity_term_keeps_the_vacuum_cone_angle_constant():
 @pytest.fixture(scope='module')
 def rocketpy_case_a():
     pytest.importorskip('rocketpy')
-    from yaw_predictor.sixdof.cases import load_sixdof_case, run_case
+    from yaw_predictor.analysis.sixdof.cases import load_sixdof_case, run_case
     case = load_sixdof_case(CASES / 'fin_spin_4hz.yaml')
     case.data['flight']['duration_s'] = 0.05
     return run_case(case)
 
 
 def test_vehicle_conversion_matches_rocketpy(rocketpy_case_a):
-    from yaw_predictor.physics.vehicle import vehicle_from_mapping
-    from yaw_predictor.sixdof.rocketpy_io import vehicle_mapping_from_rocket
+    from yaw_predictor.analysis.sixdof.rocketpy_io import vehicle_mapping_from_rocket
+    from yaw_predictor.flight.vehicle import vehicle_from_mapping
     flight, rocket, env = rocketpy_case_a
     veh = vehicle_from_mapping(vehicle_mapping_from_rocket(rocket))
     assert veh.mass == pytest.approx(rocket.dry_mass)   # motor burnt out
@@ -232,11 +233,10 @@ def test_vehicle_conversion_matches_rocketpy(rocketpy_case_a):
 
 def test_rocketpy_flight_to_topics_and_fit():
     pytest.importorskip('rocketpy')
-    from yaw_predictor.physics.vehicle import vehicle_from_mapping
-    from yaw_predictor.sixdof.cases import load_sixdof_case, run_case
-    from yaw_predictor.sixdof.rocketpy_io import (EnvironmentAtmosphere,
-                                                  flight_from_rocketpy,
-                                                  vehicle_mapping_from_rocket)
+    from yaw_predictor.analysis.sixdof.cases import load_sixdof_case, run_case
+    from yaw_predictor.analysis.sixdof.rocketpy_io import (
+        EnvironmentAtmosphere, flight_from_rocketpy, vehicle_mapping_from_rocket)
+    from yaw_predictor.flight.vehicle import vehicle_from_mapping
     case = load_sixdof_case(CASES / 'gyro_spin_15hz.yaml')
     case.data['flight']['duration_s'] = 2.0
     flight, rocket, env = run_case(case)

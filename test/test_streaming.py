@@ -14,16 +14,16 @@ import math
 import numpy as np
 import pytest
 
-from yaw_predictor.batch import predict
-from yaw_predictor.case import case_from_mapping, default_case_path
-from yaw_predictor.physics import critical, wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
-from yaw_predictor.physics.coefficients import sample_path
-from yaw_predictor.physics.forecast import forecast, propagate
-from yaw_predictor.physics.fusion import InputFusion
-from yaw_predictor.physics.streaming import physical_root_scalar, StreamingPredictor
-from yaw_predictor.physics.trajectory import BallisticCoast
-from yaw_predictor.physics.vehicle import load_yaml, vehicle_from_mapping
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
+from yaw_predictor.flight.trajectory import BallisticCoast
+from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.predict.forecast import forecast, propagate
+from yaw_predictor.predict.fusion import InputFusion
+from yaw_predictor.predict.streaming import physical_root_scalar, StreamingPredictor
+from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory.coefficients import sample_path
 
 # Streaming (trapezoid, chain-rule dF/dS, 100 Hz samples) vs batch (4th-order
 # quadrature, 2000 points in S, interpolated to the sample times): measured 1.8e-4
@@ -398,7 +398,7 @@ def test_forecast_continues_the_streaming_bounds(default_case, default_batch,
 def test_plain_python_step_matches_the_compiled_one(default_case, default_flight,
                                                     monkeypatch):
     """Without numba the same step runs uncompiled on the same kernels: same numbers."""
-    from yaw_predictor.physics import streaming
+    from yaw_predictor.predict import streaming
     case, n = default_case, 400
     compiled = run(StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                                       gravity_damping=True), default_flight, n)

@@ -35,8 +35,8 @@ import pytest
 from scipy.signal import argrelextrema
 from stone_cases import constant_closure, constant_coefficients
 
-from yaw_predictor.physics import critical, wkb
-from yaw_predictor.physics.reference import solve_numerical
+from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory.reference import solve_numerical
 
 K, DABS = 1.5e-4, 2.9e-3
 RHO_CR = K / (2.0 * DABS)

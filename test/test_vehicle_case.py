@@ -24,10 +24,9 @@ import numpy as np
 import pytest
 import yaml
 
-from yaw_predictor.case import case_from_mapping, default_case_path, load_case
-from yaw_predictor.physics.errors import InputError
-from yaw_predictor.physics.vehicle import (default_vehicle_path, load_vehicle,
-                                           vehicle_from_mapping)
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import case_from_mapping, default_case_path, load_case
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle, vehicle_from_mapping
 
 SPEC_COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s',
                 'roll_rate_rad_s', 'nutation_rate_rad_s', 'precession_rate_rad_s',
@@ -166,7 +165,7 @@ def _cli():
     if exe.exists():
         return [str(exe)]
     found = shutil.which('yaw-predictor')
-    return [found] if found else [sys.executable, '-m', 'yaw_predictor.cli']
+    return [found] if found else [sys.executable, '-m', 'yaw_predictor.apps.cli']
 
 
 def _start(args, cwd):

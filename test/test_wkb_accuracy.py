@@ -44,13 +44,13 @@ import numpy as np
 import pytest
 from stone_cases import ROCKET, SPINNER, vehicle
 
-from yaw_predictor.physics import wkb
-from yaw_predictor.physics.atmosphere import ExponentialAtmosphere, us76
-from yaw_predictor.physics.coefficients import coefficient_function, sample_path
-from yaw_predictor.physics.quadrature import cumulative_integral
-from yaw_predictor.physics.reference import solve_numerical
-from yaw_predictor.physics.trajectory import StraightPath
-from yaw_predictor.physics.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
+from yaw_predictor.flight.trajectory import StraightPath
+from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.coefficients import coefficient_function, sample_path
+from yaw_predictor.theory.quadrature import cumulative_integral
+from yaw_predictor.theory.reference import solve_numerical
 
 EXP = ExponentialAtmosphere(1.225, 6700.0, 300.0)
 THRESHOLDS = (1e-4, 1e-3, 1e-2, 0.05, 0.1)

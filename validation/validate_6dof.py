@@ -5,7 +5,7 @@ Stone's WKB theory against the RocketPy 6-DOF simulator (`make validate-6dof`).
 
 For each case in validation/cases/: fly it in RocketPy from its disturbed burnout
 state, convert the rocket to a vehicle mapping and the flight to the node's input
-topics (yaw_predictor.sixdof.rocketpy_io), evaluate the WKB motion along the flown
+topics (yaw_predictor.analysis.sixdof.rocketpy_io), evaluate the WKB motion along the flown
 path with its two mode amplitudes fitted to the first --fit-window seconds of the
 6-DOF yaw, and score the prediction against the 6-DOF total angle of attack. Two
 theory variants are scored: Eq. 3 as the library implements it, and the same with
@@ -15,7 +15,7 @@ The same flight is also re-predicted by replay's offline pipeline
 its own metrics; with --mcap-dir it is written as a flight MCAP with the node's input
 topics, next to the converted vehicle file, for `yaw-predictor replay`.
 
-Identification (yaw_predictor.identify): from the 6-DOF yaw with white noise added
+Identification (yaw_predictor.analysis.identify): from the 6-DOF yaw with white noise added
 (IDENTIFY_NOISE), starting from a deliberately wrong prior (CM_alpha x 0.8, pitch
 damping x 1.5, CMp_alpha = 3), D, M and T are fitted and compared with the converted
 vehicle's, which are RocketPy's own equivalent values.
@@ -42,13 +42,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from yaw_predictor.physics import wkb  # noqa: E402
-from yaw_predictor.physics.vehicle import vehicle_from_mapping  # noqa: E402
-from yaw_predictor.sixdof import compare as cmp  # noqa: E402
-from yaw_predictor.sixdof.cases import load_sixdof_case, run_case  # noqa: E402
-from yaw_predictor.sixdof.rocketpy_io import (  # noqa: E402
+from yaw_predictor.analysis.sixdof import compare as cmp  # noqa: E402
+from yaw_predictor.analysis.sixdof.cases import load_sixdof_case, run_case  # noqa: E402
+from yaw_predictor.analysis.sixdof.rocketpy_io import (  # noqa: E402
     EnvironmentAtmosphere, flight_from_rocketpy, flight_states, vehicle_mapping_from_rocket,
     yaw_at_nodes)
+from yaw_predictor.flight.vehicle import vehicle_from_mapping  # noqa: E402
+from yaw_predictor.theory import wkb  # noqa: E402
 
 IDENTIFY_NOISE = 1e-4      # rad (0.006 deg) per axis, added to the 6-DOF yaw
 IDENTIFY_WINDOWS = ((0.0, 15.0), None)   # s after burnout; None: the whole record
@@ -110,7 +110,7 @@ def analyse(case_path, fit_window, gravity_off=False):
     t = base.time
     window = (t > 0.0) & (t <= fit_window)
     results = {}
-    from yaw_predictor.replay.offline import flight_metrics, predict_flight
+    from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
     for key, _ in VARIANTS:
         c = base if key == 'eq3' else cmp.with_gravity_deceleration(
             base, g=float(case.data.get('environment', {}).get('gravity', 9.80665)))
@@ -158,8 +158,8 @@ def wrong_prior(mapping):
 
 def identify_case(sim, mapping, vehicle, atm, gravity):
     """Identify D, M, T from the noisy 6-DOF yaw, starting from a wrong prior."""
-    from yaw_predictor.identify import identify
-    from yaw_predictor.simulation import SimulatedFlight, TopicSeries
+    from yaw_predictor.analysis.identify import identify
+    from yaw_predictor.flight.simulation import SimulatedFlight, TopicSeries
 
     y = sim.series['yaw_measured']
     rng = np.random.default_rng(6)
@@ -326,14 +326,14 @@ def main(argv=None):
                 with open(folder / f'{out["case"].name}_vehicle.yaml', 'w') as f:
                     yaml.safe_dump(out['mapping'], f, sort_keys=False)
         if args.mcap_dir:
-            from yaw_predictor.replay.flight_io import write_flight
+            from yaw_predictor.io.flight_io import write_flight
             mcap = write_flight(out['sim'], args.mcap_dir / f'{out["case"].name}.mcap')
             print(f'  wrote {mcap}')
         if not args.no_plots:
             args.img_dir.mkdir(parents=True, exist_ok=True)
             png = args.img_dir / f'sixdof_{out["case"].name}.png'
             plot_case(out, png)
-            from yaw_predictor.identify import plot
+            from yaw_predictor.analysis.identify import plot
             ident = args.img_dir / f'sixdof_identify_{out["case"].name}.png'
             plot(out['identify'][2]['result'], ident)
             for p in (png, ident):

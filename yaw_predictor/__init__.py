@@ -20,16 +20,16 @@ __all__ = ('default_case', 'load_case', 'predict', 'Prediction')
 
 def __getattr__(name):
     if name == 'load_case':
-        from .case import load_case
+        from yaw_predictor.flight.case import load_case
         return load_case
     if name == 'default_case':
-        from .case import default_case_path, load_case
+        from yaw_predictor.flight.case import default_case_path, load_case
 
         def default_case():
             """Return the embedded default case (a representative 9-inch sounding rocket)."""
             return load_case(default_case_path())
         return default_case
     if name in ('predict', 'Prediction'):
-        from . import batch
+        from yaw_predictor.predict import batch
         return getattr(batch, 'predict_columns' if name == 'predict' else name)
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -32,7 +32,7 @@ Equations (Stone, the seed paper; derivations in docs/physics.md and the docstri
 
 import numpy as np
 
-from . import jit  # noqa: F401 (keys compiled engines' caches on this file)
+from yaw_predictor.theory import jit  # noqa: F401 (keys compiled engines' caches on this file)
 
 try:
     from numba.extending import overload, register_jitable

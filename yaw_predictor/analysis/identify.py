@@ -1,0 +1,330 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Aerodynamic parameters from a flown yaw history: least squares on the WKB motion.
+
+What is fitted. Along the flown path (rebuilt from the altitude, velocity and
+roll_rate topics, yaw_predictor.analysis.sixdof.compare.path_from_flight) the WKB motion
+xi = K0 xi_n + K1 xi_p (wkb.evaluate) depends on Eq. 4's damping D, static M and
+Magnus T parameters. The prior vehicle gives their shapes over Mach; the fit scales
+them: D(S) = a_D D_prior(S), M(S) = a_M M_prior(S), T(S) = a_T T_prior(S), for the
+subset chosen (`fit`, default all three), and reports each as its value at the
+reference Mach (the median Mach of the fitted samples) with its 1-sigma uncertainty.
+The mode amplitudes enter linearly: for each trial (a_D, a_M, a_T) the start state
+(xi, dxi/dS) at the first fitted sample is solved by complex linear least squares
+(variable projection), so the nonlinear search is over the scale factors only.
+
+Uncertainty: the covariance s^2 (J^T J)^-1 of the scale factors from the Jacobian J
+of the projected residual at the optimum, with s^2 = RSS / (N - p) (N real residuals:
+2 per sample; p = fitted scales + 4 real amplitude parameters). It assumes white
+measurement noise and a correct model shape; the WKB model's own error (about 1 % of
+the motion where |delta| stays small, see physics.md) biases the fit when the noise
+is far below it.
+
+Refusals (IdentifyError, an InputError): no yaw_measured, a yaw amplitude not
+clearly above the measurement noise (estimated from fourth differences of the yaw
+samples), fewer than MIN_CYCLES oscillation cycles in the record by the prior's
+Eq. 42 rates, a prior motion that is not oscillatory over the record, or a fit that
+leaves a residual far above both the noise and a tenth of the signal. A residual
+between (model error above the noise, as on noise-free 6-DOF data) is reported in
+`note`: sigma then measures the misfit, not the noise.
+
+The updated vehicle (`IdentifyResult.vehicle_mapping`) realises the fitted values
+through the least-known coefficient of each: CM_alpha scaled by a_M; D through
+CMq_plus_CMalphadot (CN_alpha and CD, which also set the trajectory, kept); T through
+CMp_alpha. Tables keep the prior's Mach grid.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from yaw_predictor.analysis.sixdof.compare import (
+    common_times, measured_yaw, path_coefficients, with_gravity_deceleration)
+from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.errors import InputError
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory import wkb
+
+PARAMETERS = ('D', 'M', 'T')
+UNITS = {'D': 'm^2/kg', 'M': 'm/kg', 'T': 'm^2/kg'}
+MIN_CYCLES = 2.0
+MIN_SNR = 5.0        # 90th percentile of |yaw| over the noise rms
+MAX_RESIDUAL = 3.0   # residual rms over noise rms ...
+MAX_MISFIT = 0.1     # ... and over the signal rms, beyond both of which the fit is refused
+
+
+class IdentifyError(InputError):
+    """The flight cannot support the fit (no usable oscillation, or the model fails)."""
+
+
+@dataclass
+class IdentifyResult:
+    names: tuple                 # fitted parameters, a subset of PARAMETERS in order
+    values: dict                 # name -> value at reference_mach (SI, see UNITS)
+    sigma: dict                  # name -> 1-sigma of values
+    scale: dict                  # name -> fitted factor on the prior's profile
+    scale_sigma: dict
+    prior: dict                  # name -> prior value at reference_mach
+    covariance: np.ndarray       # of the fitted scale factors, in `names` order
+    correlation: np.ndarray
+    reference_mach: float
+    residual_rms: float          # rad, complex residual rms over the fitted samples
+    noise_rms: float             # rad, estimated per-component measurement noise
+    cycles: float                # oscillation cycles in the record (prior's Eq. 42)
+    samples: int
+    xi0: complex                 # fitted start state at the first fitted sample
+    dxi0_ds: complex
+    time: np.ndarray             # s, fitted samples
+    measured: np.ndarray         # complex yaw at `time`
+    fitted: np.ndarray           # complex WKB motion of the fit at `time`
+    prior_fitted: np.ndarray     # complex WKB motion of the prior (amplitudes fitted)
+    altitude: np.ndarray
+    note: str = ''
+    vehicle: object = field(repr=False, default=None)
+
+    def vehicle_mapping(self, name=None):
+        """Return the prior vehicle's mapping with the fitted parameters (module docstring)."""
+        return updated_vehicle_mapping(self.vehicle, self.scale, name=name)
+
+    def summary(self):
+        """Return a JSON-friendly dict of the fit."""
+        return {
+            'fitted': list(self.names),
+            'reference_mach': self.reference_mach,
+            'values': self.values, 'sigma': self.sigma, 'prior': self.prior,
+            'scale': self.scale, 'scale_sigma': self.scale_sigma,
+            'correlation': self.correlation.tolist(),
+            'residual_rms_rad': self.residual_rms, 'noise_rms_rad': self.noise_rms,
+            'cycles': self.cycles, 'samples': self.samples, 'note': self.note,
+            'units': {k: UNITS[k] for k in self.names},
+        }
+
+
+def noise_rms(values):
+    """Per-component white-noise rms from fourth differences (robust: MAD-based)."""
+    d4 = np.diff(np.asarray(values, dtype=float), n=4, axis=0)
+    # Var of the fourth difference of white noise is C(8, 4) sigma^2 = 70 sigma^2; a
+    # signal sampled at w dt << 1 contributes only (w dt)^4 of its amplitude.
+    mad = np.median(np.abs(d4 - np.median(d4, axis=0)), axis=0)
+    return float(np.mean(1.4826 * mad / math.sqrt(70.0)))
+
+
+def _scaled(c, names, a, extra=None):
+    """Scale D, M, T of c; extra = (d, dd_ds) added to the damping after scaling."""
+    kw = {}
+    for name, factor in zip(names, a):
+        kw[name] = getattr(c, name) * factor
+        if name == 'D':
+            kw['dD_ds'] = c.dD_ds * factor
+    if extra is not None:
+        kw['D'] = kw.get('D', c.D) + extra[0]
+        kw['dD_ds'] = kw.get('dD_ds', c.dD_ds) + extra[1]
+    return replace(c, **kw)
+
+
+def _basis(c, j, span):
+    x1 = wkb.evaluate(c, 1.0, 0.0, fit_index=j).xi
+    x2 = wkb.evaluate(c, 0.0, 1.0 / span, fit_index=j).xi
+    return np.stack([x1, x2], axis=1)
+
+
+def _project(c, xi, j, span):
+    """Best amplitudes for coefficients c: (motion, start state scaled, residual)."""
+    a = _basis(c, j, span)
+    sol, *_ = np.linalg.lstsq(a, xi, rcond=None)
+    motion = a @ sol
+    return motion, sol, motion - xi
+
+
+def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
+             gravity=None):
+    """
+    Fit D, M, T (a subset: `fit`) and the mode amplitudes to a flight's yaw_measured.
+
+    flight: a SimulatedFlight-like object (series of altitude, velocity, roll_rate,
+    yaw_measured); vehicle: the prior (its Mach shapes are kept); atmosphere: default
+    US76; window: (t0, t1) in s to restrict the fitted samples. gravity: None fits
+    Eq. 3 as it stands; a value in m/s^2 (or 'inverse-square') adds gravity's share of
+    V'/V to the damping (sixdof.compare.with_gravity_deceleration) so that the fitted D
+    is the aerodynamic one on a real, gravity-decelerated coast. Returns IdentifyResult;
+    raises IdentifyError when the record cannot support the fit.
+    """
+    names = tuple(fit)
+    bad = [n for n in names if n not in PARAMETERS]
+    if bad or not names or len(set(names)) != len(names):
+        raise InputError(f'--fit: expected a subset of {",".join(PARAMETERS)}, got '
+                         f'{",".join(names) or "nothing"}')
+    names = tuple(n for n in PARAMETERS if n in names)
+    if 'yaw_measured' not in flight.series or len(flight.series['yaw_measured'].time) < 16:
+        raise IdentifyError('identify: the flight has no (or too few) yaw_measured samples')
+    atmosphere = atmosphere or us76()
+    t_all = common_times(flight)
+    keep = np.ones(len(t_all), dtype=bool)
+    if window is not None:
+        keep = (t_all >= window[0]) & (t_all <= window[1])
+    t = t_all[keep]
+    if len(t) < 16:
+        raise IdentifyError('identify: fewer than 16 yaw samples in the fit window')
+    c = path_coefficients(flight, vehicle, atmosphere, t)
+    extra = None
+    if gravity is not None:
+        cg = with_gravity_deceleration(c, g=None if gravity == 'inverse-square'
+                                       else float(gravity))
+        extra = (cg.D - c.D, cg.dD_ds - c.dD_ds)
+    xi = measured_yaw(flight, t)
+    y = flight.series['yaw_measured']
+    sel = (y.time >= t[0]) & (y.time <= t[-1])
+    noise = max(noise_rms(y.values[sel]), 1e-12)
+    # The 90th percentile of |xi - mean|: about 2.1 sigma for noise alone.
+    amp = float(np.percentile(np.abs(xi - xi.mean()), 90))
+    if amp < MIN_SNR * noise:
+        raise IdentifyError(
+            f'identify: no usable oscillation: yaw amplitude {math.degrees(amp):.3g} deg '
+            f'(90th percentile) is below {MIN_SNR:g} x the measurement noise '
+            f'({math.degrees(noise):.3g} deg rms per axis)')
+    prior = wkb.evaluate(_scaled(c, (), (), extra), 0.0, 0.0, motion=False)
+    if np.mean(prior.oscillatory) < 0.9:
+        raise IdentifyError('identify: no usable oscillation: the motion of the prior vehicle '
+                            'is not oscillatory over most of the record (Re u^2 <= 0)')
+    beat = 0.5 * np.abs(prior.nutation_rate - prior.precession_rate) * c.speed
+    cycles = float(np.trapezoid(beat, t) / (2 * math.pi))
+    if cycles < MIN_CYCLES:
+        raise IdentifyError(f'identify: no usable oscillation: only {cycles:.2g} cycles in '
+                            f'the record (at least {MIN_CYCLES:g} needed)')
+
+    j = 0
+    span = max(float(c.s[-1] - c.s[0]), 1.0)
+    scale_r = 1.0 / noise
+
+    def residual(a):
+        _, _, r = _project(_scaled(c, names, a, extra), xi, j, span)
+        return np.concatenate([r.real, r.imag]) * scale_r
+
+    a0 = np.ones(len(names))
+    sol = least_squares(residual, a0, method='lm', x_scale='jac', diff_step=1e-6)
+    a = sol.x
+    if not np.all(np.isfinite(a)):
+        raise IdentifyError('identify: the fit did not converge')
+    cf = _scaled(c, names, a, extra)
+    motion, amp, r = _project(cf, xi, j, span)
+    n_res, p = 2 * len(t), len(names) + 4
+    rss = float(np.sum(np.abs(r) ** 2))
+    s2 = rss / max(n_res - p, 1)
+    jac = sol.jac / scale_r
+    try:
+        cov = s2 * np.linalg.inv(jac.T @ jac)
+    except np.linalg.LinAlgError:
+        raise IdentifyError('identify: the parameters are not identifiable from this record '
+                            '(singular Jacobian)') from None
+    res_rms = math.sqrt(rss / len(t))
+    signal_rms = float(np.sqrt(np.mean(np.abs(xi) ** 2)))
+    if res_rms > max(MAX_RESIDUAL * math.sqrt(2.0) * noise, MAX_MISFIT * signal_rms):
+        raise IdentifyError(
+            f'identify: the WKB motion does not fit this record (residual '
+            f'{math.degrees(res_rms):.3g} deg rms against noise {math.degrees(noise):.3g} '
+            f'deg and signal {math.degrees(signal_rms):.3g} deg): check the vehicle, the '
+            'window, or the data')
+    note = ''
+    if res_rms > 2.0 * math.sqrt(2.0) * noise:
+        note = ('residual well above the noise: the model error dominates, and sigma '
+                'scales it as if it were noise (not a statistical uncertainty)')
+    sig = np.sqrt(np.diag(cov))
+    corr = cov / np.outer(sig, sig)
+    mach_ref = float(np.median(c.mach))
+    ref = vehicle.parameters(mach_ref, 0.0, 1.0)
+    prior_vals = {'D': float(ref.D), 'M': float(ref.M), 'T': float(ref.T)}
+    prior_motion, _, _ = _project(_scaled(c, (), (), extra), xi, j, span)
+    return IdentifyResult(
+        names=names,
+        values={n: prior_vals[n] * float(a[i]) for i, n in enumerate(names)},
+        sigma={n: abs(prior_vals[n]) * float(sig[i]) for i, n in enumerate(names)},
+        scale={n: float(a[i]) for i, n in enumerate(names)},
+        scale_sigma={n: float(sig[i]) for i, n in enumerate(names)},
+        prior={n: prior_vals[n] for n in names}, covariance=cov, correlation=corr,
+        reference_mach=mach_ref, residual_rms=res_rms, noise_rms=noise, cycles=cycles,
+        samples=len(t), xi0=complex(amp[0]), dxi0_ds=complex(amp[1] / span), time=t,
+        measured=xi, fitted=motion, prior_fitted=prior_motion, altitude=c.altitude,
+        note=note, vehicle=vehicle)
+
+
+def _table(coef, grid):
+    return coef(grid) if not coef.is_constant else np.full(len(grid), coef.value[0])
+
+
+def updated_vehicle_mapping(vehicle, scale, name=None):
+    """Vehicle mapping with D, M, T scaled by `scale` ({name: factor}), as in the docstring."""
+    grids = [c.mach for c in vehicle.aero.values() if not c.is_constant]
+    grid = np.unique(np.concatenate(grids)) if grids else np.array([1.0])
+    const = not grids
+    props = vehicle.mass_props
+    cna = _table(vehicle.aero['CN_alpha'], grid)
+    cd = _table(vehicle.aero['CD'], grid)
+    cma = _table(vehicle.aero['CM_alpha'], grid)
+    cmq = _table(vehicle.aero['CMq_plus_CMalphadot'], grid)
+    cmp_ = _table(vehicle.aero['CMp_alpha'], grid)
+    par = vehicle.parameters(grid, 0.0, 1.0)
+    if 'M' in scale:
+        cma = cma * scale['M']
+    if 'D' in scale:
+        d_new = np.asarray(par.D) * scale['D']
+        cmq = K.eq4_cmq(d_new, cna, cd, props)
+    if 'T' in scale:
+        t_new = np.asarray(par.T) * scale['T']
+        cmp_ = K.eq4_cmp(t_new, cna, cd, props)
+
+    def out(values, key):
+        values = np.broadcast_to(values, grid.shape)
+        if const or vehicle.aero[key].is_constant and np.ptp(values) == 0:
+            return float(f'{float(values[0]):.6g}')
+        return {'mach': [float(f'{x:.6g}') for x in grid],
+                'value': [float(f'{x:.6g}') for x in values]}
+
+    fitted = ', '.join(f'{k} x {v:.4g}' for k, v in scale.items())
+    return {
+        'name': name or f'{vehicle.name} (identified)',
+        'notes': f'yaw_predictor identify: {fitted} on the prior {vehicle.name!r}.',
+        'reference_area': vehicle.reference_area,
+        'reference_length': vehicle.reference_length,
+        'mass': vehicle.mass, 'axial_inertia': vehicle.axial_inertia,
+        'transverse_inertia': vehicle.transverse_inertia,
+        'aero': {'CN_alpha': out(cna, 'CN_alpha'), 'CD': out(cd, 'CD'),
+                 'CM_alpha': out(cma, 'CM_alpha'),
+                 'CMq_plus_CMalphadot': out(cmq, 'CMq_plus_CMalphadot'),
+                 'CMp_alpha': out(cmp_, 'CMp_alpha')},
+    }
+
+
+def plot(result, path):
+    """Write a PNG: measured yaw against the fitted and the prior WKB motion, residual."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    t = result.time
+    fig, ax = plt.subplots(3, 1, figsize=(7.5, 7.5), dpi=80, sharex=True)
+    for k, (part, lab) in enumerate(((np.real, 'beta'), (np.imag, 'alpha'))):
+        ax[k].plot(t, np.degrees(part(result.measured)), '.', ms=1.5, color='0.4',
+                   label='measured')
+        ax[k].plot(t, np.degrees(part(result.prior_fitted)), color='tab:orange', lw=0.8,
+                   label='prior vehicle (amplitudes fitted)')
+        ax[k].plot(t, np.degrees(part(result.fitted)), color='tab:blue', lw=0.8,
+                   label='identified')
+        ax[k].set_ylabel(f'{lab} (deg)')
+    ax[0].legend(fontsize=7, loc='upper right')
+    txt = ', '.join(f'{n} = {result.values[n]:.4g} +- {result.sigma[n]:.2g} {UNITS[n]}'
+                    for n in result.names)
+    ax[0].set_title(f'identify at Mach {result.reference_mach:.2f}: {txt}', fontsize=8)
+    ax[2].plot(t, np.degrees(np.abs(result.measured - result.fitted)), lw=0.6,
+               label='|measured - identified|')
+    ax[2].axhline(math.degrees(result.noise_rms * math.sqrt(2)), color='k', ls=':',
+                  label='noise rms (complex)')
+    ax[2].set_ylabel('residual (deg)')
+    ax[2].set_xlabel('time (s)')
+    ax[2].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

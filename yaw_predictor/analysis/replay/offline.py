@@ -1,0 +1,375 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Offline re-prediction of a recorded flight, vectorised (pure: no rclpy, no file I/O).
+
+Input: per-topic sample series (time in s, values) as yaw_predictor.flight.simulation makes and
+as the MCAP reader returns: altitude (m), velocity (ENU m/s), roll_rate (rad/s),
+optional yaw_measured (beta, alpha rad).
+
+The flown path is rebuilt at the velocity samples (each gives speed and flight-path
+angle) and at the yaw_measured instants of the fit window: altitude, roll rate, speed
+and flight-path angle, all smooth, are interpolated linearly to those instants (the
+node uses the latest sample; both agree to the sampling error), S is the trapezoid
+integral of speed. Along that path the WKB integrals are exactly those of the batch
+theory (wkb.evaluate), so the whole flight costs a few array passes: the same physics
+as the streaming node, without its per-sample Python overhead.
+
+Mode amplitudes: fitted by linear least squares of xi_measured ~ K0 xi_n + K1 xi_p over
+the first `fit_window` seconds after yaw_measured appears, then frozen, so the rest is
+a true prediction; the oscillating modes are evaluated at the measured instants
+themselves, so lost samples (gaps) leave the fit unbiased; gaps inside the window are
+reported in `fit['gaps']` and `fit['note']`. Without yaw_measured, the configured
+initial disturbance at the first sample. Invalid samples (NaN, inf, non-positive
+speed, time going backwards) are dropped and counted.
+"""
+
+from collections import deque
+from dataclasses import dataclass, field, fields
+import math
+
+import numpy as np
+
+from yaw_predictor.errors import InputError
+from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.coefficients import coefficients_from_state
+
+REQUIRED_TOPICS = ('altitude', 'velocity', 'roll_rate')
+TRUSTED_DELTA = K.TRUST_LIMIT   # the paper's |delta| <~ 0.1, on the running maximum
+
+
+@dataclass
+class OfflinePrediction:
+    """Predicted quantities at the update instants (arrays over `time`)."""
+
+    time: np.ndarray
+    coefficients: object          # PathCoefficients of the flown path
+    result: object                # wkb.WKBResult
+    lower: np.ndarray             # rad
+    upper: np.ndarray             # rad
+    peak_ahead: np.ndarray        # rad: max of upper over the rest of the flight
+    nutation_rate: np.ndarray     # rad/s
+    precession_rate: np.ndarray   # rad/s
+    critical_density: np.ndarray  # kg/m^3, NaN where none
+    critical_altitude_m: float    # first crossing, None if none
+    fit: dict                     # how the amplitudes were obtained
+    rejected: dict = field(default_factory=dict)   # topic -> count of dropped samples
+
+
+def _clean(topic, t, vals, rejected):
+    """Drop NaN/inf samples and samples whose time does not increase; count them."""
+    t = np.asarray(t, dtype=float)
+    vals = np.asarray(vals, dtype=float).reshape(len(t), -1)
+    ok = np.isfinite(t) & np.all(np.isfinite(vals), axis=1)
+    if topic == 'velocity':
+        ok &= np.linalg.norm(vals, axis=1) > 0.0
+    t, vals = t[ok], vals[ok]
+    # Keep only strictly increasing stamps (out-of-order and duplicate samples dropped).
+    if len(t):
+        keep = t > np.concatenate([[-np.inf], np.maximum.accumulate(t)[:-1]])
+        t, vals = t[keep], vals[keep]
+    rejected[topic] = int(len(ok) - len(t))
+    return t, vals
+
+
+def nominal_period(t):
+    """
+    Return a topic's sample period estimated from its stamps (s), or None.
+
+    The median of the intervals no longer than 1.5 times their 10th percentile: the
+    sensor's own spacing, unaffected by lost samples (longer intervals).
+    """
+    return period_of_intervals(np.diff(np.asarray(t, dtype=float)))
+
+
+def period_of_intervals(d):
+    """`nominal_period` from the intervals between successive stamps (s), or None."""
+    d = np.asarray(d, dtype=float)
+    d = d[d > 0]
+    if len(d) == 0:
+        return None
+    short = d[d <= 1.5 * np.percentile(d, 10)]
+    return float(np.median(short))
+
+
+class TopicCounter:
+    """
+    `topic_statistics` kept up to date one stamp at a time (the node's /diagnostics).
+
+    The period comes from the last RECENT intervals (`period_of_intervals`), the
+    expected count from the span of the stamps and that period.
+    """
+
+    RECENT = 256
+
+    def __init__(self):
+        self.received = 0
+        self.first = self.last = None
+        self.largest_gap = 0.0
+        self._recent = deque(maxlen=self.RECENT)
+
+    def add(self, t):
+        """Count a sample stamped t (s)."""
+        self.received += 1
+        if self.last is None:
+            self.first = self.last = t
+            return
+        d = t - self.last
+        if d > 0:
+            self._recent.append(d)
+            if d > self.largest_gap:
+                self.largest_gap = d
+            self.last = t
+
+    def summary(self):
+        """Return {'received', 'expected', 'largest_gap_s', 'period_s'} so far."""
+        period = period_of_intervals(self._recent) if self._recent else None
+        out = {'received': self.received, 'expected': self.received,
+               'largest_gap_s': None, 'period_s': period}
+        if period is not None:
+            out.update(expected=int(round((self.last - self.first) / period)) + 1,
+                       largest_gap_s=self.largest_gap)
+        return out
+
+
+def topic_statistics(t):
+    """Return {'received', 'expected', 'largest_gap_s', 'period_s'} of sample times t."""
+    t = np.asarray(t, dtype=float)
+    t = t[np.isfinite(t)]
+    out = {'received': int(len(t)), 'expected': int(len(t)), 'largest_gap_s': None,
+           'period_s': None}
+    period = nominal_period(t) if len(t) > 1 else None
+    if period is None:
+        return out
+    span = float(t.max() - t.min())
+    out.update(expected=int(round(span / period)) + 1,
+               largest_gap_s=float(np.max(np.diff(np.sort(t)))), period_s=period)
+    return out
+
+
+GAP_FACTOR = 1.5   # an interval this many periods long has lost a sample at least
+
+
+def _window_gaps(times, lo, hi):
+    """Return {topic: {'count', 'largest_s', 'missing'}} of gaps inside [lo, hi]."""
+    out = {}
+    for key, t in times.items():
+        period = nominal_period(t)
+        if period is None:
+            continue
+        inside = t[(t >= lo) & (t <= hi)]
+        # The interval into the window counts too (the window may start in a gap).
+        edges = np.concatenate([t[t < lo][-1:], inside, t[t > hi][:1]])
+        d = np.diff(edges)
+        big = d > GAP_FACTOR * period
+        if big.any():
+            out[key] = {'count': int(np.count_nonzero(big)), 'largest_s': float(d.max()),
+                        'missing': int(np.sum(np.round(d[big] / period) - 1))}
+    return out
+
+
+def _take(obj, index, n):
+    """Return a copy of a dataclass, every array over the n path points taken at index."""
+    values = {}
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
+            v = v[index]
+        values[f.name] = v
+    return type(obj)(**values)
+
+
+def unit_modes(c, r):
+    """Unit-amplitude WKB modes xi_n, xi_p along the path, normalised as wkb.evaluate."""
+    v, w = r.u.real, r.u.imag
+    pg, dpg = wkb.gravity_terms(c)
+    re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
+                                pg=pg, dpg_ds=dpg)
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
+    _, _, sign = wkb.modal_u(re, im, c.G)
+    pc, ps = K.half_phase(v, w, sign)
+    return K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
+
+
+def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
+                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=False):
+    """
+    Re-predict a flight from its sample series (see the module docstring).
+
+    gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping).
+    """
+    missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
+    if missing:
+        raise InputError(f'flight: no samples on required topic(s) {", ".join(missing)}')
+    rejected = {}
+    th, h = _clean('altitude', series['altitude'].time, series['altitude'].values, rejected)
+    tv, vel = _clean('velocity', series['velocity'].time, series['velocity'].values,
+                     rejected)
+    tp, p = _clean('roll_rate', series['roll_rate'].time, series['roll_rate'].values,
+                   rejected)
+    if min(len(th), len(tv), len(tp)) < 2:
+        raise InputError('flight: fewer than two valid samples on a required topic')
+    # Update instants: velocity samples once every input has started.
+    t0 = max(th[0], tv[0], tp[0])
+    sel = tv >= t0
+    t, vel = tv[sel], vel[sel]
+    if len(t) < 3:
+        raise InputError('flight: fewer than three velocity samples after all inputs start')
+    speed_v = np.linalg.norm(vel, axis=1)
+    gamma_v = np.arcsin(np.clip(vel[:, 2] / speed_v, -1.0, 1.0))
+
+    ym = series.get('yaw_measured')
+    if ym is not None and len(ym.time) > 0:
+        ty, y = _clean('yaw_measured', ym.time, ym.values, rejected)
+    else:
+        ty = np.empty(0)
+    fit_t = np.empty(0)
+    if len(ty) >= 4:
+        start = max(ty[0], t[0])
+        win = (ty >= start) & (ty <= start + fit_window) & (ty <= t[-1])
+        if np.count_nonzero(win) < 4:
+            raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
+                             f'{fit_window:g} s fit window')
+        fit_t = ty[win]
+    # The path at the update instants and at the measured yaw instants of the fit:
+    # the modes oscillate, so they are evaluated where yaw was measured, from the
+    # smooth path quantities (speed, flight-path angle, altitude, spin) interpolated
+    # there, never interpolated themselves.
+    grid = np.union1d(t, fit_t)
+    at_update = np.searchsorted(grid, t)
+    speed = np.interp(grid, t, speed_v)
+    gamma = np.interp(grid, t, gamma_v)
+    alt = np.interp(grid, th, h[:, 0])
+    roll = np.interp(grid, tp, p[:, 0])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+    c = coefficients_from_state(vehicle, atmosphere, s, grid, alt, speed, gamma, roll,
+                                smooth_derivatives=True, with_gravity=gravity_damping)
+
+    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
+                     delta='local')
+    if len(fit_t):
+        xn, xp = unit_modes(c, r)
+        at_fit = np.searchsorted(grid, fit_t)
+        xm = y[win, 0] + 1j * y[win, 1]
+        a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
+        (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
+        xn, xp = xn[at_update], xp[at_update]
+        amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
+        fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
+               'window_start_s': float(start), 'window_end_s': float(start + fit_window),
+               'samples': int(len(fit_t)), 'K0': [k0.real, k0.imag],
+               'K1': [k1.real, k1.imag],
+               'residual_rms_rad': float(np.sqrt(np.mean(np.abs(xm - a @ [k0, k1]) ** 2)))}
+        fit['gaps'] = _window_gaps({'yaw_measured': ty, 'velocity': tv, 'altitude': th,
+                                    'roll_rate': tp}, start, start + fit_window)
+        if fit['gaps']:
+            fit['note'] = ('gaps in the fit window: ' + '; '.join(
+                f'{k} {g["largest_s"]:.3g} s (about {g["missing"]} samples missing)'
+                for k, g in fit['gaps'].items()) + '. The modes are evaluated at the '
+                'measured instants, so the fit is not biased by them; it has fewer '
+                'samples.')
+    else:
+        amp_n, amp_p = r.nutation_amp[at_update], r.precession_amp[at_update]
+    c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))
+    s, alt, speed = s[at_update], alt[at_update], speed[at_update]
+    upper = amp_n + amp_p
+    lower = np.abs(amp_n - amp_p)
+    peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
+    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)),
+                                    pg=wkb.gravity_terms(c)[0])
+    cross = critical.first_crossing(s, c.density, rho_cr)
+    crit_alt = None
+    if cross is not None:
+        s_cr, i = cross
+        crit_alt = float(np.interp(s_cr, s[i:i + 2], alt[i:i + 2]))
+    return OfflinePrediction(
+        time=t, coefficients=c, result=r, lower=lower, upper=upper, peak_ahead=peak_ahead,
+        nutation_rate=r.nutation_rate * speed, precession_rate=r.precession_rate * speed,
+        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=fit, rejected=rejected)
+
+
+def local_peak(t, x, period):
+    """
+    Max of x over [t - P/2, t + P/2] at each sample, P = period(t) in s.
+
+    Range-maximum queries on a sparse table (max over 2^k samples from each start),
+    vectorised: O(n log n) with no Python loop over the samples.
+    """
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    lo = np.searchsorted(t, t - 0.5 * period, side='left')
+    hi = np.searchsorted(t, t + 0.5 * period, side='right')   # exclusive, > lo
+    table = [x]
+    span = 1
+    while 2 * span <= n:
+        prev = table[-1]
+        table.append(np.maximum(prev[:n - 2 * span + 1], prev[span:span + n - 2 * span + 1]))
+        span *= 2
+    width = np.maximum(hi - lo, 1)
+    k = np.floor(np.log2(width)).astype(int)
+    out = np.empty(n)
+    for level in np.unique(k):
+        sel = k == level
+        row = table[level]
+        out[sel] = np.maximum(row[lo[sel]], row[hi[sel] - (1 << level)])
+    return out
+
+
+def flight_metrics(series, pred):
+    """Compare predicted bounds with measured |xi| (the spec's metrics.json fields)."""
+    out = {'samples': 0, 'coverage': None, 'upper_bound_ratio_median': None,
+           'critical_altitude_m': pred.critical_altitude_m,
+           'fit_window_s': pred.fit.get('window_s', 0.0),
+           'rejected_samples': pred.rejected, 'fit': pred.fit,
+           # Per topic: samples received, expected from the span of the stamps and the
+           # period they show (nominal_period), and the longest interval between two.
+           'topics': {k: topic_statistics(ser.time) for k, ser in series.items()}}
+    ym = series.get('yaw_measured')
+    if ym is None or len(ym.time) == 0:
+        out['note'] = 'no yaw_measured: nothing to compare with'
+        return out
+    ty = np.asarray(ym.time, float)
+    y = np.asarray(ym.values, float)
+    ok = np.isfinite(ty) & np.all(np.isfinite(y), axis=1) & (ty >= pred.time[0]) & \
+        (ty <= pred.time[-1])
+    ty, y = ty[ok], y[ok]
+    mag = np.hypot(y[:, 0], y[:, 1])
+    lower = np.interp(ty, pred.time, pred.lower)
+    upper = np.interp(ty, pred.time, pred.upper)
+    nut = np.interp(ty, pred.time, pred.nutation_rate)
+    prec = np.interp(ty, pred.time, pred.precession_rate)
+    # One beat of the two arms: |xi| swings between lower and upper at |w_n - w_p|.
+    beat = 2.0 * math.pi / np.maximum(np.abs(nut - prec), 1e-3)
+    first_cycle = ty[0] + 2.0 * math.pi / max(abs(nut[0]), 1e-3)
+    start = max(first_cycle, pred.fit.get('window_end_s', ty[0]))
+    m = ty > start
+    if np.count_nonzero(m) == 0:
+        out['note'] = 'no measured samples after the fit window and first nutation cycle'
+        return out
+    # Local peaks: samples that are the maximum of |xi| within one beat around them;
+    # the ratio compares the upper bound with the measured motion at those peaks.
+    peak = local_peak(ty, mag, np.minimum(beat, 0.5 * (ty[-1] - ty[0])))
+    at_peak = m & (mag >= peak) & (mag > 0)
+    if np.count_nonzero(at_peak) == 0:
+        at_peak = m
+    inside = (mag >= lower * (1 - 1e-9)) & (mag <= upper * (1 + 1e-9))
+    ratio = upper[at_peak] / np.maximum(mag[at_peak], 1e-12)
+    dmax = np.interp(ty, pred.time, pred.result.delta_max)
+    trusted = m & (dmax <= TRUSTED_DELTA)
+    out.update({
+        'samples': int(np.count_nonzero(m)),
+        'coverage': float(np.mean(inside[m])),
+        'coverage_trusted': float(np.mean(inside[trusted])) if trusted.any() else None,
+        'trusted_samples': int(np.count_nonzero(trusted)),
+        'trusted_delta_max': TRUSTED_DELTA,
+        'peaks': int(np.count_nonzero(at_peak)),
+        'upper_bound_ratio_median': float(np.median(ratio)),
+        'upper_bound_ratio_p05': float(np.percentile(ratio, 5)),
+        'upper_bound_ratio_p95': float(np.percentile(ratio, 95)),
+        'metrics_start_s': float(start),
+        'measured_peak_rad': float(mag[m].max()),
+        'predicted_peak_rad': float(upper[m].max()),
+    })
+    return out

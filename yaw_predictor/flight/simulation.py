@@ -1,0 +1,161 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Reference flight simulator: a case flown as sensor samples, with the true yaw.
+
+The coast is the case's trajectory (a ballistic point-mass coast over the case's
+atmosphere, CD over Mach, spin held at constant p/V, constant or decaying). The truth
+`yaw_measured` is the linear yaw equation (Eq. 3) integrated numerically along that
+path (reference.solve_numerical, DOP853, coefficients evaluated at every step), not the
+WKB theory under test. Each topic is sampled at its own rate, with optional Gaussian
+noise, a constant bias and random dropouts, deterministically for a given seed.
+
+Topics and units (the node's inputs): altitude (m MSL), velocity (ENU m/s: x east,
+y north, z up; the path's plane is at `heading_deg` from north towards east),
+roll_rate (rad/s), yaw_measured (beta, alpha in rad, non-rolling frame).
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from yaw_predictor.errors import InputError
+from yaw_predictor.theory.coefficients import coefficient_function
+from yaw_predictor.theory.reference import solve_numerical
+
+TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
+SIM_KEYS = ('rates_hz', 'noise', 'bias', 'dropout', 'seed', 'heading_deg', 'start_stamp_s')
+DEFAULT_RATES_HZ = {'altitude': 20.0, 'velocity': 100.0, 'roll_rate': 1000.0,
+                    'yaw_measured': 100.0}
+
+
+@dataclass
+class SimulationConfig:
+    """Sampling and sensor-error settings; per-topic dicts keyed by TOPICS."""
+
+    rates_hz: dict = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    noise: dict = field(default_factory=dict)      # 1-sigma, topic units
+    bias: dict = field(default_factory=dict)       # constant offset, topic units
+    dropout: dict = field(default_factory=dict)    # probability that a sample is lost
+    seed: int = 0
+    heading_deg: float = 0.0
+    start_stamp_s: float = 1000.0   # stamp of t = 0: sim time well clear of 0
+
+
+@dataclass
+class TopicSeries:
+    """Samples of one topic: time since burnout (s) and values (n, width)."""
+
+    time: np.ndarray
+    values: np.ndarray
+
+
+def _per_topic(section, data, lo, hi):
+    if not isinstance(data, dict):
+        raise InputError(f'simulation.{section}: expected a mapping of topic: value')
+    out = {}
+    for k, v in data.items():
+        if k not in TOPICS:
+            raise InputError(f'simulation.{section}: unknown topic {k!r} (expected '
+                             f'{", ".join(TOPICS)})')
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or not lo <= v <= hi:
+            raise InputError(f'simulation.{section}.{k}: expected a number in [{lo}, {hi}], '
+                             f'got {v!r}')
+        out[k] = float(v)
+    return out
+
+
+def simulation_config_from_mapping(data):
+    """Validate the optional `simulation:` section of a case file."""
+    if data is None:
+        return SimulationConfig()
+    if not isinstance(data, dict):
+        raise InputError('simulation: expected a mapping')
+    unknown = set(data) - set(SIM_KEYS)
+    if unknown:
+        raise InputError(f'simulation: unknown key(s) {sorted(unknown)} (expected '
+                         f'{", ".join(SIM_KEYS)})')
+    cfg = SimulationConfig()
+    if 'rates_hz' in data:
+        cfg.rates_hz.update(_per_topic('rates_hz', data['rates_hz'], 0.0, 10000.0))
+    cfg.noise = _per_topic('noise', data.get('noise', {}), 0.0, 1e6)
+    cfg.bias = _per_topic('bias', data.get('bias', {}), -1e6, 1e6)
+    cfg.dropout = _per_topic('dropout', data.get('dropout', {}), 0.0, 0.99)
+    seed = data.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f'simulation.seed: expected a non-negative integer, got {seed!r}')
+    cfg.seed = seed
+    for key in ('heading_deg', 'start_stamp_s'):
+        if key in data:
+            v = data[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f'simulation.{key}: expected a finite number, got {v!r}')
+            setattr(cfg, key, float(v))
+    if cfg.start_stamp_s < 0:
+        raise InputError('simulation.start_stamp_s: must be >= 0')
+    return cfg
+
+
+@dataclass
+class SimulatedFlight:
+    """Everything a simulated flight produced; `series` holds the sensor topics."""
+
+    series: dict
+    config: SimulationConfig
+    duration_s: float
+    truth_time: np.ndarray   # s, the yaw truth before noise and dropouts
+    truth_xi: np.ndarray     # complex beta + i alpha, rad
+
+
+def simulate(case, config=None, progress=None):
+    """
+    Fly `case` and sample its topics (see the module docstring).
+
+    progress(fraction, text) is called on long steps when given.
+    """
+    cfg = config or SimulationConfig()
+    path = case.path
+    # Fine map between time and S, to sample topics at their own times.
+    s_fine = np.linspace(0.0, path.s_end, max(4000, case.points))
+    st = path.state(s_fine)
+    duration = float(st.time[-1])
+    rng = np.random.default_rng(cfg.seed)
+    series = {}
+    heading = math.radians(cfg.heading_deg)
+    truth_t = truth_xi = None
+    for topic in TOPICS:
+        rate = cfg.rates_hz.get(topic, 0.0)
+        if rate <= 0:
+            continue
+        t = np.arange(0.0, duration, 1.0 / rate)
+        s = np.interp(t, st.time, s_fine)
+        p = path.state(s)
+        if topic == 'altitude':
+            vals = p.altitude[:, None]
+        elif topic == 'velocity':
+            horiz = p.speed * np.cos(p.gamma)
+            vals = np.stack([horiz * math.sin(heading), horiz * math.cos(heading),
+                             p.speed * np.sin(p.gamma)], axis=1)
+        elif topic == 'roll_rate':
+            vals = p.roll_rate[:, None]
+        else:
+            if progress:
+                progress(0.0, f'integrating Eq. 3 over {duration:.0f} s of flight')
+            at = coefficient_function(path, case.vehicle, case.atmosphere,
+                                      with_gravity=case.gravity_damping)
+            xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds)
+            truth_t, truth_xi = t, xi
+            vals = np.stack([xi.real, xi.imag], axis=1)
+        vals = vals + cfg.bias.get(topic, 0.0)
+        sigma = cfg.noise.get(topic, 0.0)
+        noise = rng.standard_normal(vals.shape)  # drawn always: same stream per seed
+        if sigma > 0:
+            vals = vals + sigma * noise
+        keep = rng.random(len(t)) >= cfg.dropout.get(topic, 0.0)
+        series[topic] = TopicSeries(time=t[keep], values=vals[keep])
+    if progress:
+        progress(1.0, 'flight simulated')
+    return SimulatedFlight(series=series, config=cfg, duration_s=duration,
+                           truth_time=truth_t, truth_xi=truth_xi)

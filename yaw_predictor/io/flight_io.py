@@ -1,0 +1,260 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Flights as MCAP files: write a sample series as the node's input topics, read one back.
+
+Reading decodes the few input message types by their CDR field offsets (LAYOUTS),
+in bulk with numpy for each group of same-size messages, since replay must run
+hundreds of times faster than real time; any other type is refused with a message
+naming it. The offsets are checked against rclpy's serializer in test/test_flight_io.py.
+
+Times: a sample's time is its header stamp where the type has one, else the
+message's log time (std_msgs/Float64 carries no stamp). Series times are in seconds
+of the recording's clock (sim time for simulated flights).
+"""
+
+from functools import lru_cache
+import struct
+
+import numpy as np
+
+from yaw_predictor.errors import InputError
+from yaw_predictor.flight.simulation import TopicSeries
+from yaw_predictor.io.mcap.cdr import decode, ENCAPSULATION, LAYOUTS, vector3_stamped_packer
+
+TOPIC_NAMES = {'altitude': '/altitude', 'velocity': '/velocity', 'roll_rate': '/roll_rate',
+               'yaw_measured': '/yaw_measured'}
+_D = struct.Struct('<d')
+
+
+# topic key -> the ROS types accepted for it
+DECODERS = {
+    'altitude': ('std_msgs/msg/Float64', 'sensor_msgs/msg/NavSatFix',
+                 'geometry_msgs/msg/PointStamped'),
+    'velocity': ('geometry_msgs/msg/Vector3Stamped', 'geometry_msgs/msg/TwistStamped'),
+    'roll_rate': ('std_msgs/msg/Float64', 'sensor_msgs/msg/Imu'),
+    'yaw_measured': ('geometry_msgs/msg/Vector3Stamped',),
+}
+WIDTH = {'altitude': 1, 'velocity': 3, 'roll_rate': 1, 'yaw_measured': 2}
+
+
+def _ns_to_s(ns):
+    """
+    Nanoseconds to seconds as a header stamp is converted (sec + nanosec * 1e-9).
+
+    The same rounding as stamped messages, so that equal instants compare equal
+    (1e12 * 1e-9 is not 1000.0 in floating point).
+    """
+    ns = np.asarray(ns, dtype=np.int64)
+    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
+
+
+def _bulk_decode(type_name, blobs, log_ns, width):
+    """
+    Decode many same-size messages of one type at once with numpy, or return None.
+
+    Where their frame_id lengths agree too (the usual case), every field sits at the same
+    offset in all of them and is read as one strided float64 column.
+    """
+    n, size = len(blobs), len(blobs[0])
+    raw = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(n, size)
+    fields = LAYOUTS[type_name]
+    if fields is None:
+        return _ns_to_s(log_ns), raw[:, 4:12].copy().view('<f8')
+    flen = raw[:, 12:16].copy().view('<u4')[:, 0]
+    if not np.all(flen == flen[0]):
+        return None
+    offs = fields(int(flen[0]))[:width]
+    if offs[-1] + 8 > size:
+        return None
+    cols = [raw[:, o:o + 8].copy().view('<f8')[:, 0] for o in offs]
+    sec = raw[:, 4:8].copy().view('<i4')[:, 0]
+    nsec = raw[:, 8:12].copy().view('<u4')[:, 0]
+    return sec + nsec * 1e-9, np.stack(cols, axis=1)
+
+
+def read_flight(path, remap=None, progress=None):
+    """
+    Read a flight MCAP into {topic key: TopicSeries}; returns (series, read report).
+
+    Topics are matched by name after `remap` ({from: to} or ['from:=to']): '/altitude'
+    (or 'altitude') etc. A truncated or damaged file is read up to the damage; the
+    report says what happened. Messages are grouped by type and size and decoded in
+    bulk (numpy); a group that does not share one layout is decoded message by message.
+    """
+    from yaw_predictor.io.mcap.reader import FlightReader
+
+    by_name = {}
+    for key, name in TOPIC_NAMES.items():
+        by_name[name] = key
+        by_name[name.lstrip('/')] = key
+    groups = {}
+    with FlightReader(path, remap=remap) as reader:
+        total = reader.report.messages_in_summary or 0
+        for i, m in enumerate(reader.messages()):
+            key = by_name.get(m.topic)
+            if key is None:
+                continue
+            g = groups.get((key, m.type_name, len(m.data)))
+            if g is None:
+                if m.type_name not in DECODERS[key]:
+                    raise InputError(f'{m.topic}: message type {m.type_name} is not supported '
+                                     f'for {key} (supported: '
+                                     f'{", ".join(DECODERS[key])})')
+                g = groups[(key, m.type_name, len(m.data))] = ([], [])
+            g[0].append(m.data)
+            g[1].append(m.log_time_ns)
+            if progress is not None and i % 100000 == 0:
+                progress(i, total)
+        report = reader.report
+    times = {k: [] for k in TOPIC_NAMES}
+    values = {k: [] for k in TOPIC_NAMES}
+    for (key, type_name, _), (blobs, log_ns) in groups.items():
+        # The shortest message the bulk decoder can read: a Float64 (no header), or
+        # a header's stamp and frame_id length; shorter ones go one by one (refused).
+        shortest = 12 if LAYOUTS[type_name] is None else 16
+        out = _bulk_decode(type_name, blobs, np.asarray(log_ns, dtype=np.int64),
+                           WIDTH[key]) if len(blobs[0]) >= shortest else None
+        if out is None:
+            t_list, v_list = [], []
+            for data in blobs:
+                try:
+                    t, v = decode(type_name, data)
+                except struct.error:
+                    continue   # a short message: skipped, as the node would
+                # A stamped type: a Float64 group of readable size was decoded in bulk.
+                t_list.append(t)
+                v_list.append(v[:WIDTH[key]])
+            out = (np.asarray(t_list, float),
+                   np.asarray(v_list, float).reshape(-1, WIDTH[key]))
+        times[key].append(out[0])
+        values[key].append(out[1])
+    series = {}
+    for k in TOPIC_NAMES:
+        if not times[k]:
+            continue
+        t = np.concatenate(times[k])
+        v = np.concatenate(values[k])
+        order = np.argsort(t, kind='stable')
+        series[k] = TopicSeries(time=t[order], values=v[order])
+    return series, report
+
+
+def encode_float64(value):
+    """CDR bytes of std_msgs/msg/Float64."""
+    return ENCAPSULATION + _D.pack(value)
+
+
+def encode_vector3_stamped(stamp_ns, frame_id, x, y, z):
+    """CDR bytes of geometry_msgs/msg/Vector3Stamped."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return vector3_stamped_packer(frame_id)(sec, nsec, x, y, z)
+
+
+def encode_point_stamped(stamp_ns, frame_id, x, y, z):
+    """CDR bytes of geometry_msgs/msg/PointStamped (the layout of a Vector3Stamped)."""
+    return encode_vector3_stamped(stamp_ns, frame_id, x, y, z)
+
+
+@lru_cache(maxsize=16)
+def _imu_struct(frame_id):
+    fid = frame_id.encode()
+    n = len(fid) + 1
+    pad = -(12 + n) & 7        # the doubles start 8-aligned in the payload
+    return struct.Struct('<4siII%ds%dx37d' % (n, pad)), fid, n
+
+
+# Imu fields after angular_velocity.x: the other two rates (unknown, 0), their
+# covariance (0: unknown), linear_acceleration (0) with covariance[0] = -1 (not given).
+_IMU_TAIL = (0.0, 0.0) + (0.0,) * 9 + (0.0, 0.0, 0.0, -1.0) + (0.0,) * 8
+
+
+def encode_imu_roll_rate(stamp_ns, frame_id, roll_rate):
+    """
+    CDR bytes of sensor_msgs/msg/Imu carrying only angular_velocity.x = roll_rate.
+
+    No orientation and no linear acceleration: their covariance[0] is -1, as the
+    message definition asks for a field that is not provided.
+    """
+    packer, fid, n = _imu_struct(frame_id)
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return packer.pack(ENCAPSULATION, sec, nsec, n, fid, 0.0, 0.0, 0.0, 1.0,
+                       -1.0, *((0.0,) * 8), roll_rate, *_IMU_TAIL)
+
+
+# The types `simulate` writes (the node's default input types).
+TYPE_OF = {'altitude': 'std_msgs/msg/Float64', 'roll_rate': 'std_msgs/msg/Float64',
+           'velocity': 'geometry_msgs/msg/Vector3Stamped',
+           'yaw_measured': 'geometry_msgs/msg/Vector3Stamped'}
+# The types flight_simulator_node publishes by default: every sample carries its stamp.
+STAMPED_TYPE_OF = dict(TYPE_OF, altitude='geometry_msgs/msg/PointStamped',
+                       roll_rate='sensor_msgs/msg/Imu')
+FRAME_OF = {'altitude': 'enu', 'velocity': 'enu', 'roll_rate': 'base_link',
+            'yaw_measured': 'aeroballistic'}
+
+
+def _encoder(key, type_name):
+    """Return enc(stamp_ns, values) -> CDR bytes of one sample of `key` as type_name."""
+    frame = FRAME_OF[key]
+    if type_name not in DECODERS[key] or type_name == 'sensor_msgs/msg/NavSatFix' \
+            or type_name == 'geometry_msgs/msg/TwistStamped':
+        raise InputError(f'{key}: cannot write {type_name} (writes '
+                         f'{", ".join(sorted({TYPE_OF[key], STAMPED_TYPE_OF[key]}))})')
+    if type_name == 'std_msgs/msg/Float64':
+        return lambda t, v: encode_float64(v[0])
+    if type_name == 'geometry_msgs/msg/PointStamped':
+        return lambda t, v: encode_point_stamped(t, frame, 0.0, 0.0, v[0])
+    if type_name == 'sensor_msgs/msg/Imu':
+        return lambda t, v: encode_imu_roll_rate(t, frame, v[0])
+    return lambda t, v: encode_vector3_stamped(t, frame, v[0], v[1],
+                                               v[2] if len(v) > 2 else 0.0)
+
+
+def flight_records(flight, start_stamp_s=None, types=None):
+    """
+    Yield (log_time_ns, topic key, cdr bytes) of a simulated flight in time order.
+
+    types: {topic key: type name}, TYPE_OF where not given (STAMPED_TYPE_OF: stamped).
+    """
+    t0 = flight.config.start_stamp_s if start_stamp_s is None else start_stamp_s
+    types = dict(TYPE_OF, **(types or {}))
+    streams = []
+    for key, ser in flight.series.items():
+        streams.append((key, np.round((ser.time + t0) * 1e9).astype(np.int64), ser.values))
+    order = np.argsort(np.concatenate([st[1] for st in streams]), kind='stable')
+    which = np.concatenate([np.full(len(st[1]), i) for i, st in enumerate(streams)])
+    index = np.concatenate([np.arange(len(st[1])) for st in streams])
+    values = [st[2].tolist() for st in streams]
+    stamps = [st[1].tolist() for st in streams]
+    keys = [st[0] for st in streams]
+    encoders = [_encoder(k, types[k]) for k in keys]
+    for w, i in zip(which[order].tolist(), index[order].tolist()):
+        t = stamps[w][i]
+        yield t, keys[w], encoders[w](t, values[w][i])
+
+
+def write_flight(flight, path, progress=None, types=None):
+    """
+    Write a simulated flight's topics to a new MCAP file; returns the path written.
+
+    types: {topic key: type name} as flight_records takes (default TYPE_OF).
+    """
+    from rclpy.qos import qos_profile_sensor_data
+
+    from yaw_predictor.io.mcap.writer import McapRecorder
+
+    total = sum(len(st.time) for st in flight.series.values())
+    # A large queue: this producer is far faster than any sensor, and must lose nothing.
+    # Chunks of 128 KiB: a damaged file loses little more than the chunk it was cut in.
+    rec = McapRecorder(path, queue_size=max(total + 16, 1024), chunk_size=128 << 10)
+    types = dict(TYPE_OF, **(types or {}))
+    for key in flight.series:
+        rec.register_topic(TOPIC_NAMES[key], types[key], qos=qos_profile_sensor_data)
+    for i, (t, key, data) in enumerate(flight_records(flight, types=types)):
+        rec.write(TOPIC_NAMES[key], types[key], data, t, t)
+        if progress is not None and i % 50000 == 0:
+            progress(i, total)
+    status = rec.close()
+    if not status.ok:
+        raise InputError(f'{path}: recording failed ({status.error})')
+    return rec.path

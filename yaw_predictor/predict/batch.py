@@ -1,0 +1,169 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""Batch prediction of a case: the table behind `yaw-predictor predict` and the API."""
+
+import csv
+
+import numpy as np
+
+from yaw_predictor.flight.case import sample_distances
+from yaw_predictor.theory import critical, wkb, wkb_compiled
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity, sample_path
+from yaw_predictor.theory.reference import solve_numerical
+
+COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s', 'roll_rate_rad_s',
+           'nutation_rate_rad_s', 'precession_rate_rad_s', 'nutation_amp_rad',
+           'precession_amp_rad', 'yaw_lower_rad', 'yaw_upper_rad', 'beta_rad', 'alpha_rad',
+           'wkb_delta', 'wkb_delta_max', 'regime',
+           # Extensions beyond the spec's minimum:
+           'mach', 'gamma_rad', 'k_1_m', 'critical_density_kg_m3')
+
+
+ENGINES = ('numba', 'numpy')
+
+
+def default_engine():
+    """Return 'numba' where the compiled engine can run, else 'numpy'."""
+    return 'numba' if wkb_compiled.AVAILABLE else 'numpy'
+
+
+def _numpy_columns(case, s):
+    """Return the columns by the numpy engine: sample_path, then wkb.evaluate."""
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s,
+                    with_gravity=case.gravity_damping)
+    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T,
+                                        rho_max=float(np.max(c.density)),
+                                        pg=wkb.gravity_terms(c)[0])
+    cols = {
+        's_m': s, 'time_s': c.time, 'altitude_m': c.altitude, 'density_kg_m3': c.density,
+        'speed_m_s': c.speed, 'roll_rate_rad_s': c.roll_rate,
+        'nutation_rate_rad_s': r.nutation_rate * c.speed,
+        'precession_rate_rad_s': r.precession_rate * c.speed,
+        'nutation_amp_rad': r.nutation_amp, 'precession_amp_rad': r.precession_amp,
+        'yaw_lower_rad': r.lower, 'yaw_upper_rad': r.upper,
+        'beta_rad': r.xi.real, 'alpha_rad': r.xi.imag,
+        'wkb_delta': np.abs(r.delta), 'wkb_delta_max': r.delta_max,
+        'regime': r.regime_names, 'mach': c.mach, 'gamma_rad': c.gamma, 'k_1_m': c.k,
+        'critical_density_kg_m3': rho_cr,
+    }
+    return cols, r, c.P_gravity is not None
+
+
+def _compiled_columns(case, s):
+    """Return the same columns by the compiled engine (wkb_compiled)."""
+    st = case.path.state(s)
+    gravity = bool(case.gravity_damping and path_has_gravity(case.path))
+    out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
+                                           gravity, case.xi0, case.dxi0_ds)
+    speed = np.asarray(st.speed, float)
+    cols = {
+        's_m': s, 'time_s': st.time, 'altitude_m': st.altitude, 'density_kg_m3': out['density'],
+        'speed_m_s': speed, 'roll_rate_rad_s': st.roll_rate * np.ones_like(speed),
+        'nutation_rate_rad_s': out['nutation_rate'],
+        'precession_rate_rad_s': out['precession_rate'],
+        'nutation_amp_rad': out['nutation_amp'], 'precession_amp_rad': out['precession_amp'],
+        'yaw_lower_rad': out['lower'], 'yaw_upper_rad': out['upper'],
+        'beta_rad': out['beta'], 'alpha_rad': out['alpha'],
+        'wkb_delta': out['delta'], 'wkb_delta_max': out['delta_max'],
+        'regime': np.asarray(wkb.REGIME_NAMES)[out['regime'].astype(np.intp)],
+        'mach': out['mach'], 'gamma_rad': st.gamma, 'k_1_m': out['k'],
+        'critical_density_kg_m3': out['critical_density'],
+    }
+    return cols, gravity
+
+
+def predict(case, method='wkb', engine=None):
+    """
+    Predict the yaw motion along the case's path; returns (columns dict, summary dict).
+
+    method 'wkb': the closed-form theory. method 'exact': beta, alpha and the bounds from
+    the numerical solution of Eq. 3 (each WKB mode's start state integrated exactly,
+    so the bounds are |m0| +- |m1| of the exact modes); rates, delta and regime stay WKB.
+    engine: 'numba' (the compiled engine, the default where numba is installed) or
+    'numpy' (the reference); both evaluate the same kernels and agree to rounding.
+    """
+    if method not in ('wkb', 'exact'):
+        raise ValueError(f'unknown method {method!r}')
+    engine = engine or default_engine()
+    if engine not in ENGINES:
+        raise ValueError(f'unknown engine {engine!r} (expected one of {", ".join(ENGINES)})')
+    if engine == 'numba' and not wkb_compiled.AVAILABLE:
+        raise ValueError('engine numba: numba is not installed (use engine numpy)')
+    s = sample_distances(case)
+    if engine == 'numba' and method == 'wkb':
+        cols, gravity = _compiled_columns(case, s)
+    else:
+        cols, r, gravity = _numpy_columns(case, s)
+    if method == 'exact':
+        at = coefficient_function(case.path, case.vehicle, case.atmosphere,
+                                  with_gravity=case.gravity_damping)
+        # Start states of the two fitted WKB modes (they add up to xi0, dxi0_ds).
+        m = r.mode_start
+        xn, _ = solve_numerical(s, at, m[0][0], m[0][1])
+        xp, _ = solve_numerical(s, at, m[1][0], m[1][1])
+        amp_n, amp_p = np.abs(xn), np.abs(xp)
+        xi = xn + xp
+        cols.update({'nutation_amp_rad': amp_n, 'precession_amp_rad': amp_p,
+                     'yaw_upper_rad': amp_n + amp_p, 'yaw_lower_rad': np.abs(amp_n - amp_p),
+                     'beta_rad': xi.real, 'alpha_rad': xi.imag})
+    upper, alt = cols['yaw_upper_rad'], cols['altitude_m']
+    rho_cr = cols['critical_density_kg_m3']
+    cross = critical.first_crossing(s, cols['density_kg_m3'], rho_cr)
+    summary = {
+        'method': method,
+        'engine': 'numpy' if method == 'exact' else engine,
+        'gravity_damping': bool(gravity),
+        'end_reason': case.path.end_reason,
+        'peak_upper_rad': float(np.max(upper)),
+        'peak_upper_altitude_m': float(alt[np.argmax(upper)]),
+        'final_upper_rad': float(upper[-1]),
+        'wkb_delta_max': float(cols['wkb_delta_max'][-1]),
+        'critical_altitude_m': None,
+        'critical_density_kg_m3': None,
+        'non_oscillatory_rows': int(np.sum(cols['regime'] == wkb.REGIME_NAMES[2])),
+    }
+    if cross is not None:
+        s_cr, i = cross
+        f = (s_cr - s[i]) / (s[i + 1] - s[i])
+        lerp = (1.0 - f, f)
+        summary['critical_altitude_m'] = float(lerp @ alt[i:i + 2])
+        summary['critical_density_kg_m3'] = float(lerp @ rho_cr[i:i + 2])
+    return cols, summary
+
+
+class Prediction(dict):
+    """The columns of a prediction (name -> numpy array, batch.COLUMNS) and its `summary`."""
+
+    def __init__(self, cols, summary):
+        super().__init__(cols)
+        self.summary = summary
+
+
+def predict_columns(case, method='wkb', engine=None):
+    """
+    Predict the yaw motion of a case: the public `yaw_predictor.predict`.
+
+    case: a Case (load_case) or the path of a case YAML file. method: 'wkb' (the
+    closed form) or 'exact' (the numerical solution of Eq. 3 for the bounds and the
+    motion). Returns a Prediction: the CSV's columns as arrays, `.summary` beside them.
+    """
+    if not hasattr(case, 'path'):
+        from yaw_predictor.flight.case import load_case
+        case = load_case(case)
+    cols, summary = predict(case, method=method, engine=engine)
+    return Prediction(cols, summary)
+
+
+def write_csv(path, cols):
+    """Write the columns in COLUMNS order; floats with 10 significant digits."""
+    n = len(cols['s_m'])
+    with open(path, 'w', newline='', encoding='utf-8') as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        data = [cols[k] for k in COLUMNS]
+        for i in range(n):
+            w.writerow([d[i] if isinstance(d[i], str) else
+                        ('' if not np.isfinite(d[i]) else f'{d[i]:.10g}') for d in data])

@@ -1,0 +1,457 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Forecast of the rest of the coast from the current state, and the bounds along it.
+
+`propagate` flies the point-mass coast of `trajectory.BallisticCoast` (kernels.coast_rhs:
+drag with the vehicle's CD over Mach, inverse-square gravity over a spherical
+non-rotating earth, S as the independent variable) from a state, with a fixed-step
+classical RK4: BallisticCoast's solve_ivp is far too slow to refresh at 10 Hz. Steps
+are chosen so that the altitude changes by about `dh` per step (S-steps
+dh / |sin gamma|, capped at `ds_max`), ~100-300 points to apogee; the events (apogee,
+ceiling, ground, minimum speed) are located by secant iterations on a re-taken last
+step. test/test_streaming.py checks it against BallisticCoast.
+
+`forecast` evaluates the WKB bounds along the propagated path continuing the
+current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each
+unit mode along the path -- what wkb.evaluate from xi = m_n + m_p,
+dxi/dS = m_n r_n + m_p r_p gives, without re-fitting the arms (the test compares the
+result with predict()). It also finds the first crossing of the critical density
+ahead (in ln rho - ln rho_cr, which is nearly linear in S, so the crossing is located
+much better than by interpolating rho).
+
+Every formula is a call of theory/kernels.py. The propagation and the bounds are each
+one numba-compiled function (nogil: a worker thread leaves the interpreter to the
+node while they run); without numba the same source runs as Python.
+"""
+
+import bisect
+from dataclasses import dataclass
+import math
+from typing import Optional
+
+import numpy as np
+
+from yaw_predictor.flight.vehicle import AERO_KEYS
+from yaw_predictor.theory import critical
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.jit import njit, note_compile
+from yaw_predictor.theory.quadrature import cumulative_integral_1d, gradient_1d
+
+if K.HAVE_NUMBA:
+    from numba.extending import overload
+
+_compiled = njit(nogil=True)
+
+# Every model of the case schema; 'decaying' also needs roll_decay_time (s).
+ALL_SPIN_MODELS = K.SPIN_MODELS
+# The regime just past a critical crossing is decided by a growth rate that is zero
+# at the crossing itself: report the one a little further on.
+REGIME_BEYOND_M = 3000.0
+END_REASONS = ('apogee', 'until_altitude', 'ground', 'min_speed', 'max_points')
+_APOGEE, _UNTIL, _GROUND, _MIN_SPEED, _MAX_POINTS = range(len(END_REASONS))
+_CD = AERO_KEYS.index('CD')
+
+
+@dataclass
+class PropagatedPath:
+    """Arrays over the forecast points; s and time continue the caller's values."""
+
+    s: np.ndarray
+    time: np.ndarray
+    altitude: np.ndarray
+    speed: np.ndarray
+    gamma: np.ndarray
+    roll_rate: np.ndarray
+    end_reason: str
+
+
+# Helpers compiled as functions of their own, not inlined into their callers: the
+# inlined bodies (20 copies of the RK4 right-hand side) took far longer to compile.
+_stage = K.register_jitable
+
+
+@_stage
+def _rhs(h, v, gam, table, knots, values, counts, drag):
+    """kernels.coast_rhs with the density, sound speed and CD looked up at (h, v)."""
+    rho, _, _, a = K.atmosphere_at(h, table)
+    cd = K.mach_table(v / a, knots[_CD], values[_CD], counts[_CD])
+    return K.coast_rhs(h, v, gam, rho, cd, drag)
+
+
+@_stage
+def _rk4(t, h, v, gam, ds, table, knots, values, counts, drag):
+    """One classical RK4 step of length ds in S from (t, h, V, gamma)."""
+    a0, a1, a2, a3 = _rhs(h, v, gam, table, knots, values, counts, drag)
+    hs = 0.5 * ds
+    b0, b1, b2, b3 = _rhs(h + hs * a1, v + hs * a2, gam + hs * a3, table, knots, values,
+                          counts, drag)
+    c0, c1, c2, c3 = _rhs(h + hs * b1, v + hs * b2, gam + hs * b3, table, knots, values,
+                          counts, drag)
+    d0, d1, d2, d3 = _rhs(h + ds * c1, v + ds * c2, gam + ds * c3, table, knots, values,
+                          counts, drag)
+    c = ds / 6.0
+    return (t + c * (a0 + 2.0 * (b0 + c0) + d0), h + c * (a1 + 2.0 * (b1 + c1) + d1),
+            v + c * (a2 + 2.0 * (b2 + c2) + d2), gam + c * (a3 + 2.0 * (b3 + c3) + d3))
+
+
+@_stage
+def _event(code, h, v, gam, until):
+    """Return the event function of an end reason: the coast ends where it falls to 0."""
+    if code == _APOGEE:
+        return gam
+    if code == _UNTIL:
+        return until - h
+    if code == _GROUND:
+        return h
+    return v - K.MIN_SPEED
+
+
+@_compiled
+def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots, values,
+               counts, drag):
+    """Return (n, end reason code, s, rows of (t, h, V, gamma)); n entries are the path."""
+    s_out = np.empty(max_points + 2)
+    y_out = np.empty((max_points + 2, 4))
+    climbing = gam0 > 0.0
+    first, second = (_APOGEE, _UNTIL) if climbing else (_GROUND, _MIN_SPEED)
+    t, h, v, gam, s = t0, h0, v0, gam0, s0
+    s_out[0] = s
+    y_out[0, 0], y_out[0, 1], y_out[0, 2], y_out[0, 3] = t, h, v, gam
+    n = 1
+    if climbing and h0 >= until:
+        return n, _UNTIL, s_out, y_out
+    for _ in range(max_points):
+        ds = min(ds_max, dh / max(abs(np.sin(gam)), 0.05))
+        t1, h1, v1, g1 = _rk4(t, h, v, gam, ds, table, knots, values, counts, drag)
+        hit = -1
+        for code in (first, second, _MIN_SPEED):
+            if hit < 0 and _event(code, h1, v1, g1, until) <= 0.0:
+                hit = code
+        if hit >= 0:
+            # Secant on the event function over a re-taken step from (t, h, v, gam).
+            lo, f_lo = 0.0, _event(hit, h, v, gam, until)
+            hi, f_hi = ds, _event(hit, h1, v1, g1, until)
+            d = hi
+            for _ in range(4):
+                d = hi - (hi - lo) * f_hi / (f_hi - f_lo) if f_hi != f_lo else hi
+                d = min(max(d, lo + 1e-9 * ds), hi)
+                t1, h1, v1, g1 = _rk4(t, h, v, gam, d, table, knots, values, counts, drag)
+                f_d = _event(hit, h1, v1, g1, until)
+                if abs(f_d) < 1e-9 * max(1.0, abs(f_lo)):
+                    break
+                if f_d > 0.0:
+                    lo, f_lo = d, f_d
+                else:
+                    hi, f_hi = d, f_d
+            s_out[n] = s + d
+            y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t1, h1, v1, g1
+            return n + 1, hit, s_out, y_out
+        s += ds
+        t, h, v, gam = t1, h1, v1, g1
+        s_out[n] = s
+        y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t, h, v, gam
+        n += 1
+    return n, _MAX_POINTS, s_out, y_out
+
+
+def _spin_code(spin, roll_decay_time):
+    """Return (kernels spin code, decay time) or raise ValueError naming the model."""
+    if spin not in ALL_SPIN_MODELS:
+        raise ValueError(f'spin: {spin!r} is not one of {", ".join(ALL_SPIN_MODELS)}')
+    if spin != 'decaying':
+        return K.SPIN_MODELS.index(spin), 1.0
+    if roll_decay_time is None or not math.isfinite(roll_decay_time) \
+            or not roll_decay_time > 0:
+        raise ValueError("spin 'decaying': roll_decay_time must be a positive time in s, "
+                         f'got {roll_decay_time!r}')
+    return K.SPIN_DECAYING, float(roll_decay_time)
+
+
+def _tables(vehicle, atmosphere):
+    """Return (atmosphere table, mass_props, knots, values, counts, A / 2m) for kernels."""
+    table = getattr(atmosphere, 'table', None)
+    if table is None:
+        raise ValueError(f'atmosphere: {type(atmosphere).__name__} has no kernels table '
+                         '(an atmosphere of physics/atmosphere.py is needed)')
+    mass_props, (knots, values, counts) = vehicle.pack()
+    return (np.ascontiguousarray(table, dtype=float), mass_props, knots, values, counts,
+            float(vehicle.reference_area / (2.0 * vehicle.mass)))
+
+
+def propagate(vehicle, atmosphere, t0, s0, altitude0, speed0, gamma0, roll_rate0,
+              spin='constant_p_over_v', until_altitude=120000.0, dh=1000.0, ds_max=5000.0,
+              max_points=2000, pause=None, roll_decay_time=None):
+    """
+    Fly the coast from (t0, s0, altitude0, speed0, gamma0) to its end; PropagatedPath.
+
+    End: apogee (gamma = 0, when climbing), `until_altitude` (climbing), the ground
+    (h = 0, when descending), the speed MIN_SPEED, or `max_points` steps ('max_points').
+    The roll rate follows `spin` (kernels.roll_rate): p/V held ('constant_p_over_v'), p
+    held ('constant_p'), or p decaying as exp(-(t - t0) / roll_decay_time) ('decaying').
+    pause: accepted for compatibility; the compiled propagation does not hold the GIL.
+    """
+    code, decay = _spin_code(spin, roll_decay_time)
+    if not speed0 > 0:
+        raise ValueError('speed0 must be positive')
+    return _path(vehicle, atmosphere, _tables(vehicle, atmosphere), code, decay, t0, s0,
+                 altitude0, speed0, gamma0, roll_rate0, until_altitude, dh, ds_max,
+                 max_points)
+
+
+def _path(vehicle, atmosphere, tables, code, decay, t0, s0, altitude0, speed0, gamma0,
+          roll_rate0, until_altitude, dh, ds_max, max_points):
+    table, _, knots, values, counts, drag = tables
+    n, reason, s, y = _propagate(float(t0), float(s0), float(altitude0), float(speed0),
+                                 float(gamma0), float(until_altitude), float(dh),
+                                 float(ds_max), int(max_points), table, knots, values,
+                                 counts, drag)
+    y = y[:n]
+    t, v = y[:, 0].copy(), y[:, 2].copy()
+    p = K.roll_rate(code, float(roll_rate0), v, float(speed0), t - float(t0), decay)
+    return PropagatedPath(s=s[:n].copy(), time=t, altitude=y[:, 1].copy(), speed=v,
+                          gamma=y[:, 3].copy(), roll_rate=p * np.ones_like(v),
+                          end_reason=END_REASONS[reason])
+
+
+def _points(n):
+    """Return what the stages below index with: all n points at once (numpy)."""
+    return (slice(None),)
+
+
+if K.HAVE_NUMBA:
+    @overload(_points)
+    def _points_compiled(n):
+        def impl(n):
+            return range(n)   # compiled: one point at a time
+        return impl
+
+
+@_stage
+def _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg):
+    """Eq. 3's coefficients at point(s) j (an index, or a slice): fill rho ... pg."""
+    rho[j], slope, _, a = K.atmosphere_at(h[j], table)
+    sg = np.sin(gam[j])
+    k[j] = K.density_gradient(slope, sg)
+    cna, cd, cma, cmq, cmp = K.aero_at(v[j] / a, aero)
+    D[j], M[j], T[j] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+    G[j] = K.eq4_g(p[j], v[j], mass_props)
+    if gravity:
+        pg[j] = K.gravity_damping(h[j], v[j], sg)
+
+
+@_stage
+def _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr):
+    """Fill the physical critical density at point(s) j (kernels)."""
+    rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c, pg[j])
+
+
+@_stage
+def _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p):
+    """u^2 = F, |F|, w = Im u on the nutation branch and Re P at point(s) j."""
+    re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
+                              pg[j], dpg[j])
+    F[j] = re + 1j * im
+    mod_f[j] = np.sqrt(re * re + im * im)
+    w[j] = K.modal_root(re, im, sign)[1]
+    re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
+
+
+@_stage
+def _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
+                lower, upper, regime):
+    """Fill the bounds and the regime at point(s) j from the mode envelopes."""
+    ln_n, ln_p = K.mode_log_amplitudes(int_re_p[j], mod_f[j], int_w[j])
+    amp_n = K.scaled_amplitude(abs_n, ln_n - ln0)
+    amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
+    lower[j] = np.abs(amp_n - amp_p)
+    upper[j] = amp_n + amp_p
+    growth = K.growth_rate(amp_n, amp_p, re_p[j], K.log_rate(F[j], dF[j]), w[j])
+    regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
+
+
+@_compiled
+def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, c,
+            gravity, abs_n, abs_p, sign):
+    """
+    Continue the two mode arms along a path: (lower, upper, regime codes, rho, rho_cr).
+
+    |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring,
+    kernels.mode_log_amplitudes) relative to the first point; pg, gravity's share of
+    the damping, only if `gravity`; the regime from the growth of the upper bound
+    (kernels.growth_rate, kernels.regime). sign: that of Re u on the nutation branch,
+    0 for the sign of G at the first point. rho_cr: the physical critical density,
+    for air up to the densest of rho_max and the path's. Compiled, each stage runs
+    point by point; as Python, on whole arrays (`_points`).
+    """
+    n = s.shape[0]
+    aero = (knots, values, counts)
+    rho, k, D, M, T, G, pg = (np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                              np.empty(n), np.empty(n), np.zeros(n))
+    for j in _points(n):
+        _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg)
+    rho_top = max(rho_max, rho.max())
+    rho_cr = np.empty(n)
+    for j in _points(n):
+        _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr)
+    lower, upper = np.empty(n), np.empty(n)
+    regime = np.zeros(n, dtype=np.int64)
+    if n < 3:
+        lower[:] = abs(abs_n - abs_p)
+        upper[:] = abs_n + abs_p
+        return lower, upper, regime, rho, rho_cr
+    if sign == 0.0:
+        sign = K.branch_sign(G[0])
+    dD, dG, dpg = gradient_1d(D, s), gradient_1d(G, s), gradient_1d(pg, s)
+    F = np.empty(n, dtype=np.complex128)
+    re_p, w, mod_f = np.empty(n), np.empty(n), np.empty(n)
+    for j in _points(n):
+        _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p)
+    int_re_p, int_w = cumulative_integral_1d(re_p, s), cumulative_integral_1d(w, s)
+    dF = gradient_1d(F, s)
+    ln0 = K.mode_log_amplitudes(0.0, mod_f[0], 0.0)[0]
+    for j in _points(n):
+        _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
+                    lower, upper, regime)
+    return lower, upper, regime, rho, rho_cr
+
+
+@dataclass
+class Crossing:
+    """The first critical-density crossing ahead on the forecast."""
+
+    time: float            # s (absolute, the clock of the inputs)
+    time_to_go: float      # s from the forecast start
+    altitude: float        # m
+    density: float         # kg/m^3, the critical density there
+    regime_after: str      # regime just beyond it ('divergent', ...)
+    upward: bool           # crossed while climbing
+
+
+@dataclass
+class Forecast:
+    """The bounds over the rest of the coast (arrays over the forecast points)."""
+
+    t0: float
+    path: PropagatedPath
+    lower: np.ndarray
+    upper: np.ndarray
+    regime: np.ndarray          # names
+    critical_density: np.ndarray  # NaN: none
+    crossing: Optional[Crossing]
+    peak_upper: float
+    peak_time: float
+    peak_altitude: float
+
+    def __post_init__(self):
+        self._times = self.path.time.tolist()
+        self._suffix_max = np.maximum.accumulate(self.upper[::-1])[::-1].tolist()
+
+    @property
+    def time_to_go(self):
+        return self.path.time - self.t0
+
+    def peak_after(self, t):
+        """Return the largest forecast upper bound at times >= t (the last one beyond)."""
+        i = bisect.bisect_left(self._times, t)
+        return self._suffix_max[min(i, len(self._suffix_max) - 1)]
+
+    def rows(self):
+        """Return the 4 x n array: altitude (m), time to go (s), lower, upper (rad)."""
+        return np.vstack([self.path.altitude, self.time_to_go, self.lower, self.upper])
+
+    def warning(self, now=None):
+        """Return e.g. 'critical density in 12.3 s at 26.1 km: motion diverges above'."""
+        c = self.crossing
+        if c is None:
+            return None
+        ttg = c.time - (self.t0 if now is None else now)
+        verb = {'divergent': 'diverges', 'convergent': 'converges'}.get(
+            c.regime_after, 'is non-oscillatory')
+        return (f'critical density in {ttg:.1f} s at {c.altitude / 1e3:.1f} km: motion '
+                f'{verb} {"above" if c.upward else "below"}')
+
+
+def first_crossing_log(s, rho, rho_cr):
+    """Return (s_cross, i, f) of the first sign change of ln rho - ln rho_cr, or None."""
+    with np.errstate(invalid='ignore', divide='ignore'):
+        hit = critical.first_crossing(s, np.log(rho), np.log(rho_cr))
+    if hit is None:
+        return None
+    s_cr, i = hit
+    return float(s_cr), i, float((s_cr - s[i]) / (s[i + 1] - s[i]))
+
+
+def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
+    """Return the regime `distance` metres of path beyond a crossing (or at the end)."""
+    j = min(int(np.searchsorted(s, s_cross + distance)), len(s) - 1)
+    return str(regime[j])
+
+
+def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
+             until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
+             branch_sign=None, gravity_damping=False, roll_decay_time=None):
+    """
+    Forecast the rest of the coast from `state` continuing the mode `arms`.
+
+    state: (t, s, altitude, speed, gamma, roll_rate) (StreamingPredictor.state());
+    arms: ((m_n, dm_n/dS), (m_p, dm_p/dS)) (StreamingPredictor.arms()); rho_max: the
+    densest air met so far (kg/m^3), for the choice of the physical critical root;
+    branch_sign: the sign of Re u that labels the nutation arm (the predictor's,
+    StreamingPredictor.branch_sign; default that of G at the start).
+    spin, roll_decay_time: the roll rate ahead, as in `propagate`.
+    pause: called between the two compiled stages (both run without the GIL); kept
+    for the callers that pass it.
+    gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
+    """
+    pause = pause or _no_pause
+    code, decay = _spin_code(spin, roll_decay_time)
+    note_compile('the forecast', _propagate, _bounds)
+    t0, s0, h0, v0, g0, p0 = state
+    if not v0 > 0:
+        raise ValueError('speed0 must be positive')
+    tables = _tables(vehicle, atmosphere)
+    path = _path(vehicle, atmosphere, tables, code, decay, t0, s0, h0, v0, g0, p0,
+                 until_altitude, dh, 5000.0, 2000)
+    pause()
+    table, mass_props, knots, values, counts, _ = tables
+    (m_n, _), (m_p, _) = arms
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):   # numpy path
+        lower, upper, codes, rho, rho_cr = _bounds(
+            path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table,
+            mass_props, knots, values, counts, float(rho_max), K.kd_factor(printed),
+            bool(gravity_damping), float(abs(m_n)), float(abs(m_p)),
+            0.0 if branch_sign is None else float(branch_sign))
+    regime = np.asarray(K.REGIME_NAMES)[codes]
+    crossing = None
+    found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
+    if found is not None:
+        _, i, f = found
+        t_cr = float((1.0 - f) * path.time[i] + f * path.time[i + 1])
+        crossing = Crossing(
+            time=t_cr, time_to_go=t_cr - t0,
+            altitude=float((1.0 - f) * path.altitude[i] + f * path.altitude[i + 1]),
+            density=float(math.exp((1.0 - f) * math.log(rho_cr[i])
+                                   + f * math.log(rho_cr[i + 1]))),
+            regime_after=_regime_beyond(regime, path.s, found[0]),
+            upward=bool(path.altitude[i + 1] > path.altitude[i]))
+    j = int(np.argmax(upper))
+    return Forecast(t0=float(t0), path=path, lower=lower, upper=upper, regime=regime,
+                    critical_density=rho_cr,
+                    crossing=crossing, peak_upper=float(upper[j]),
+                    peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]))
+
+
+def warm_up(vehicle, atmosphere):
+    """
+    Compile (or load from the cache) the forecast's stages with one small forecast.
+
+    The node calls it before it starts: on a machine's first run the compile takes
+    seconds, which a flight in progress cannot wait for.
+    """
+    forecast(vehicle, atmosphere, (0.0, 0.0, 10000.0, 1000.0, 1.3, 10.0),
+             ((1e-3 + 0j, 0j), (1e-3 + 0j, 0j)), until_altitude=20000.0)
+
+
+def _no_pause():
+    pass

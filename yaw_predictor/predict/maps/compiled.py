@@ -1,0 +1,547 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The numba map engine (`maps.evaluate_grid(engine='numba')`): the kernels compiled.
+
+Every formula of the theory is a call of yaw_predictor/theory/kernels.py, compiled
+into these loops (the kernels are `register_jitable`); what is written here is the
+numerical machinery the numpy engine (maps.py) also has, once: the finite differences,
+the end-corrected quadrature, the cubic Hermite sampling of the coast nodes, the RK4
+steps and the bisection of the coast's end.
+
+Why compiled: the numpy engine makes some sixty passes over (cases, points)
+temporaries. Here each case is a few passes over its own points in a per-thread
+scratch block that stays in cache, with `numba.prange` over blocks of cases, and the
+coast RK4 is a scalar integrator per coast. The same kernels, differences and
+quadrature in the same order as maps.py, so the two engines agree to rounding (only
+exp, sin, cos, sqrt and complex division round differently here: the C library and
+numba's complex arithmetic rather than numpy's loops); test/test_maps_numba.py
+compares the engines, test/test_maps.py both with predict().
+
+Compiled code is cached next to this file (`cache=True`), so the compile happens once
+per installation; `needs_compile()` tells whether the next run will compile, for the
+progress message.
+"""
+
+import threading
+
+import numba
+from numba import njit, prange
+import numpy as np
+
+from yaw_predictor.flight.vehicle import AERO_KEYS
+from yaw_predictor.theory import jit, kernels as K
+
+_OPTS = dict(cache=True, error_model='numpy')
+# The per-case and per-coast code runs without numba's reference counting: it only
+# reads and writes arrays its caller owns, and with it every array argument passed in
+# the point loops cost an atomic increment and decrement (3/4 of the time, measured).
+_NO_RC = dict(_OPTS, _nrt=False)
+# Helpers called per point are inlined in numba's IR (as calls, LLVM did not inline
+# them and passed every array as seven scalars).
+_INLINE = dict(_NO_RC, inline='always')
+
+C_KD = K.kd_factor(False)
+# Path modes of the grid kernel.
+MODE_COAST, MODE_SHARED, MODE_STRAIGHT = 0, 1, 2
+# Float and integer outputs per case (rows of `fout`, `iout`).
+FLOAT_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
+              'non_oscillatory_fraction', 'non_oscillatory_altitude_m', 'wkb_delta_max',
+              'end_altitude_m')
+INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
+COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
+_ROWS = 23   # scratch rows of a case (one block of n points each; named views in _case)
+_LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice at once
+
+
+# --- numerical machinery (maps.py has the same, on arrays) ---------------------------
+
+@njit(**_INLINE)
+def _fd(y, i, n, inv):
+    """maps._uniform_derivative at sample i: central inside, second-order one-sided ends."""
+    if i == 0:
+        return (-3.0 * y[0] + 4.0 * y[1] - y[2]) * inv
+    if i == n - 1:
+        return (3.0 * y[n - 1] - 4.0 * y[n - 2] + y[n - 3]) * inv
+    return (y[i + 1] - y[i - 1]) * inv
+
+
+@njit(**_INLINE)
+def _hermite(y0, y1, d0, d1, t, dt):
+    """maps._hermite: the cubic Hermite interpolant at t in [0, 1] of a step dt."""
+    t2, t3 = t * t, t * t * t
+    return ((1 - 3 * t2 + 2 * t3) * y0 + (3 * t2 - 2 * t3) * y1
+            + (t3 - 2 * t2 + t) * dt * d0 + (t3 - t2) * dt * d1)
+
+
+@njit(**_INLINE)
+def _coef_setup(j, case, counts, values, aero_swept, aero_case):
+    """
+    Aero coefficient j of a case as (constant, table length): (value, 0) if constant.
+
+    Taken out of the point loop (a per-point dispatch cost 23 ns a point, measured).
+    """
+    if aero_swept[j]:
+        return aero_case[j, case], 0
+    if counts[j] == 1:
+        return values[j, 0], 0
+    return 0.0, counts[j]
+
+
+@njit(**_INLINE)
+def _coef(j, mach, const, nt, knots, values):
+    """Aero coefficient j at `mach`: its constant or kernels.mach_table."""
+    return const if nt == 0 else K.mach_table(mach, knots[j], values[j], nt)
+
+
+@njit(**_INLINE)
+def _lookup(h, tab, tabp):
+    """maps.AtmosphereTable.lookup at one altitude (kernels.uniform_cell, atmosphere_in_cell)."""
+    i, f = K.uniform_cell(h, tabp[0], tabp[1], int(tabp[2]))
+    return K.atmosphere_in_cell(tab, i, f)
+
+
+# --- the grid kernel ----------------------------------------------------------------
+
+@njit(**_NO_RC)
+def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dys, clen,
+          cend, spin, tau, gravity, tab, tabp, props, knots, values, counts, aero_swept,
+          aero_case, xi0, dxi0, sc, fout, iout):
+    """Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]; sc: scratch."""
+    n = lin.shape[0]
+    # Row views taken once per case: a view per access costs reference counting.
+    (a_h, a_t, a_v, a_sg, a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg, a_rp, a_dd, a_dg, a_dpg,
+     a_re, a_im, a_w, a_rcr, a_dre, a_dim, a_iw, a_irp) = (
+        sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10], sc[11],
+        sc[12], sc[13], sc[14], sc[15], sc[16], sc[17], sc[18], sc[19], sc[20], sc[21],
+        sc[22])
+    roll0, v0 = roll0s[c], v0s[c]
+    se = kl = invk = sl = sgs = h0 = 0.0
+    kk = 1
+    if mode == MODE_COAST:
+        se = cend[jc]
+        step = se * lin[1] - se * lin[0]
+        kk = ys.shape[1] - 1
+        kl = kk / clen[jc]
+        invk = 1.0 / kk
+    elif mode == MODE_SHARED:
+        step = sh_step
+    else:
+        sl, sgs, h0 = s_len[c], sin_g0[c], h0s[c]
+        step = sl * lin[1] - sl * lin[0]
+    inv = 0.5 / step
+    hh12 = step * step / 12.0
+
+    # Rows in AERO_KEYS order: CN_alpha, CD, CM_alpha, CMq + CMalphadot, CMp_alpha.
+    k_cna, n_cna = _coef_setup(0, c, counts, values, aero_swept, aero_case)
+    k_cd, n_cd = _coef_setup(1, c, counts, values, aero_swept, aero_case)
+    k_cma, n_cma = _coef_setup(2, c, counts, values, aero_swept, aero_case)
+    k_cmq, n_cmq = _coef_setup(3, c, counts, values, aero_swept, aero_case)
+    k_cmp, n_cmp = _coef_setup(4, c, counts, values, aero_swept, aero_case)
+
+    # Pass 0: the path (time, altitude, speed, sin(gamma)), the only part that depends
+    # on the kind of path.
+    for i in range(n):
+        if mode == MODE_COAST:
+            pos = (se * lin[i]) * kl
+            j = min(int(pos), kk - 1)
+            t = pos - j
+            a_t[i] = _hermite(ys[jc, j, 0], ys[jc, j + 1, 0], dys[jc, j, 0], dys[jc, j + 1, 0],
+                              t, invk)
+            a_h[i] = _hermite(ys[jc, j, 1], ys[jc, j + 1, 1], dys[jc, j, 1], dys[jc, j + 1, 1],
+                              t, invk)
+            a_v[i] = _hermite(ys[jc, j, 2], ys[jc, j + 1, 2], dys[jc, j, 2], dys[jc, j + 1, 2],
+                              t, invk)
+            a_sg[i] = np.sin(_hermite(ys[jc, j, 3], ys[jc, j + 1, 3], dys[jc, j, 3],
+                                      dys[jc, j + 1, 3], t, invk))
+        elif mode == MODE_SHARED:
+            a_h[i], a_v[i], a_sg[i], a_t[i] = sh[0, i], sh[1, i], sh[2, i], sh[3, i]
+        else:
+            s = sl * lin[i]
+            # StraightPath.state: constant speed, time s / V.
+            a_h[i], a_v[i], a_sg[i], a_t[i] = h0 + s * sgs, v0, sgs, s / v0
+
+    # Pass 1: the atmosphere, Eq. 4, the spin model and gravity's share at each point.
+    rho_max = -np.inf
+    for i in range(n):
+        h, v, sg = a_h[i], a_v[i], a_sg[i]
+        rho, slope, _, a = _lookup(h, tab, tabp)
+        mach = v / a
+        D, M, T = K.eq4_dmt(_coef(0, mach, k_cna, n_cna, knots, values),
+                            _coef(1, mach, k_cd, n_cd, knots, values),
+                            _coef(2, mach, k_cma, n_cma, knots, values),
+                            _coef(3, mach, k_cmq, n_cmq, knots, values),
+                            _coef(4, mach, k_cmp, n_cmp, knots, values), props)
+        G = K.eq4_g(K.roll_rate(spin, roll0, v, v0, a_t[i], tau), v, props)
+        pg = K.gravity_damping(h, v, sg) if gravity else 0.0
+        a_rho[i], a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i] = (
+            rho, K.density_gradient(slope, sg), D, M, T, G, pg)
+        a_rp[i] = K.damping_re_p(rho, D, pg)
+        if rho > rho_max or rho != rho:    # np.max: a NaN stays
+            rho_max = rho
+    for i in range(n):
+        a_dd[i] = _fd(a_d, i, n, inv)
+        a_dg[i] = _fd(a_g, i, n, inv)
+        a_dpg[i] = _fd(a_pg, i, n, inv) if gravity else 0.0
+
+    # Pass 2: normal form, modal root, critical density.
+    sign = K.branch_sign(a_g[0])   # the rule of every engine: G at the start
+    v00 = 0.0
+    for i in range(n):
+        k, D, M, T, G, pg = a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i]
+        re, im = K.normal_form_u2(a_rho[i], k, D, M, T, G, a_dd[i], a_dg[i], C_KD, pg,
+                                  a_dpg[i])
+        vv, ww = K.modal_root(re, im, sign)
+        if i == 0:
+            v00 = vv
+        a_re[i], a_im[i], a_w[i] = re, im, ww
+        a_rcr[i] = K.physical_critical_density(k, D, M, T, G, rho_max, C_KD, pg)
+
+    # Pass 3: F' and the end-corrected cumulative integrals of w and Re P
+    # (maps._uniform_cumulative: h (C_j - (f_0 + f_j)/2) - h^2 (f'_j - f'_0)/12).
+    cw = 0.0
+    crp = 0.0
+    w0, rp0 = a_w[0], a_rp[0]
+    dw0 = _fd(a_w, 0, n, inv)
+    drp0 = _fd(a_rp, 0, n, inv)
+    for i in range(n):
+        a_dre[i] = _fd(a_re, i, n, inv)
+        a_dim[i] = _fd(a_im, i, n, inv)
+        w, rp = a_w[i], a_rp[i]
+        cw += w
+        crp += rp
+        a_iw[i] = (cw - 0.5 * (w + w0)) * step - (_fd(a_w, i, n, inv) - dw0) * hh12
+        a_irp[i] = ((crp - 0.5 * (rp + rp0)) * step
+                    - (_fd(a_rp, i, n, inv) - drp0) * hh12)
+
+    # Fit K0, K1 at the first sample (as grid_metrics).
+    F0 = complex(a_re[0], a_im[0])
+    r_n, r_p = K.mode_log_derivatives(a_rp[0], a_g[0], F0, complex(a_dre[0], a_dim[0]),
+                                      complex(v00, a_w[0]))
+    ln0, _ = K.mode_log_amplitudes(a_irp[0], abs(F0), a_iw[0])
+    mode0 = np.exp(ln0)
+    k0, k1 = K.fit_two_modes(xi0, dxi0[c], mode0 + 0j, mode0 + 0j, r_n, r_p)
+    k0a, k1a = abs(k0), abs(k1)
+
+    # Pass 4: envelope, Eq. 28, growth rate and regime, crossings and reductions.
+    peak = -np.inf
+    dmax = -np.inf
+    start = 0.0
+    upper = 0.0
+    changes = 0
+    reg_prev = 0
+    reg0 = 0
+    non_count = 0
+    first_non = np.nan
+    crit = np.nan
+    crossed = False
+    for i in range(n):
+        re, im, w = a_re[i], a_im[i], a_w[i]
+        F = complex(re, im)
+        dF = complex(a_dre[i], a_dim[i])
+        ln, lp = K.mode_log_amplitudes(a_irp[i], abs(F), a_iw[i])
+        amp_n = K.scaled_amplitude(k0a, ln)
+        amp_p = K.scaled_amplitude(k1a, lp)
+        upper = amp_n + amp_p
+        if i == 0:
+            start = upper
+        if upper > peak or upper != upper:
+            peak = upper
+        d = abs(K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv))))
+        if d > dmax or d != d:
+            dmax = d
+        growth = K.growth_rate(amp_n, amp_p, a_rp[i], K.log_rate(F, dF), w)
+        reg = K.regime(K.oscillatory(re, a_g[i], a_m[i]), growth)
+        if reg == K.REGIME_NON_OSCILLATORY:
+            if non_count == 0:
+                first_non = a_h[i]
+            non_count += 1
+        if i == 0:
+            reg0 = reg
+        elif reg != reg_prev:
+            changes += 1
+        reg_prev = reg
+        # First sign change of rho - rho_cr (critical.first_crossing), interpolated.
+        if not crossed and i < n - 1:
+            d0 = a_rho[i] - a_rcr[i]
+            d1 = a_rho[i + 1] - a_rcr[i + 1]
+            if np.isfinite(d0) and np.isfinite(d1):
+                s0 = (d0 > 0) - (d0 < 0)
+                s1 = (d1 > 0) - (d1 < 0)
+                if s0 != s1 and s0 != 0:
+                    f = d0 / (d0 - d1)
+                    crit = a_h[i] + f * (a_h[i + 1] - a_h[i])
+                    crossed = True
+    fout[0, c] = crit
+    fout[1, c] = start
+    fout[2, c] = peak
+    fout[3, c] = upper
+    fout[4, c] = non_count / n
+    fout[5, c] = first_non
+    fout[6, c] = dmax
+    fout[7, c] = a_h[n - 1]
+    iout[0, c] = reg0
+    iout[1, c] = reg_prev
+    iout[2, c] = changes
+
+
+@njit(parallel=True, **_OPTS)
+def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
+                sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
+                values, counts, aero_swept, aero_case, xi0, dxi0, fout, iout):
+    """Evaluate cases `cases` (coast `coasts[i]` each in MODE_COAST), blocks in parallel."""
+    m = cases.shape[0]
+    n = lin.shape[0]
+    for b in prange(nblocks):
+        sc = np.empty((_ROWS, n))    # per block: reused by its cases, stays in cache
+        for i in range(b * m // nblocks, (b + 1) * m // nblocks):
+            _case(cases[i], coasts[i], mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
+                  sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
+                  values, counts, aero_swept, aero_case, xi0, dxi0, sc, fout, iout)
+
+
+# --- the coast kernel ---------------------------------------------------------------
+
+@njit(**_INLINE)
+def _coast_rhs(y, length, drag, cd_knots, cd_values, cd_n, tab, tabp):
+    """maps._coast_rhs for one coast: d(t, h, V, gamma)/dsigma (kernels.coast_rhs)."""
+    rho, _, _, a = _lookup(y[1], tab, tabp)
+    cd = K.mach_table(y[2] / a, cd_knots, cd_values, cd_n)
+    r = K.coast_rhs(y[1], y[2], y[3], rho, cd, drag)
+    return (length * r[0], length * r[1], length * r[2], length * r[3])
+
+
+@njit(**_INLINE)
+def _axpy(y, a, k):
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3])
+
+
+@njit(**_NO_RC)
+def _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
+               ys, dys, end_sigma, reason):
+    """Integrate coast c into ys[c], dys[c] (node, component), end_sigma[c], reason[c]."""
+    steps = ys.shape[1] - 1
+    dt = 1.0 / steps
+    L = length[c]
+    y = (0.0, h0[c], v0[c], g0[c])
+    dy = (0.0, 0.0, 0.0, 0.0)
+    k1 = k2 = k3 = dy
+    half, w = 0.5 * dt, dt / 6.0
+    # The stages in a loop, so that numba inlines the right-hand side once (each inlined
+    # copy cost seconds of compile): stages 0-2 give k2, k3, k4 (in dy), stage 3 is the
+    # new node, whose derivative is the next step's k1; step -1 is node 0 alone.
+    for i in range(-1, steps):
+        for stage in range(4) if i >= 0 else range(3, 4):
+            if stage == 0:
+                x = _axpy(y, half, k1)
+            elif stage == 1:
+                x = _axpy(y, half, k2)
+            elif stage == 2:
+                x = _axpy(y, dt, k3)
+            elif i >= 0:
+                y = (y[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + dy[0]),
+                     y[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + dy[1]),
+                     y[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + dy[2]),
+                     y[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + dy[3]))
+                x = y
+            else:
+                x = y
+            dy = _coast_rhs(x, L, drag, cd_knots, cd_values, cd_n, tab, tabp)
+            if stage == 0:
+                k2 = dy
+            elif stage == 1:
+                k3 = dy
+        if i < 0:
+            for p in range(4):
+                ys[c, 0, p] = y[p]
+                dys[c, 0, p] = dy[p]
+            end_sigma[c] = np.nan
+            reason[c] = 0
+            k1 = dy
+            continue
+        for p in range(4):
+            ys[c, i + 1, p] = y[p]
+            dys[c, i + 1, p] = dy[p]
+        k1 = dy
+        best = np.inf
+        why = 0
+        for ev in range(3):
+            # apogee (gamma <= 0), until_altitude (h >= until), min_speed.
+            if ev == 0:
+                comp, level, hit = 3, 0.0, y[3] <= 0.0
+            elif ev == 1:
+                comp, level, hit = 1, until, y[1] >= until
+            else:
+                comp, level, hit = 2, K.MIN_SPEED, y[2] <= K.MIN_SPEED
+            if not hit:
+                continue
+            # Bisection of the Hermite interpolant of the event's component.
+            ya, yb = ys[c, i, comp] - level, ys[c, i + 1, comp] - level
+            da, db = dys[c, i, comp], dys[c, i + 1, comp]
+            up = yb > ya
+            a, b = 0.0, 1.0
+            sig = 0.0
+            for _ in range(48):
+                mid = 0.5 * (a + b)
+                val = _hermite(ya, yb, da, db, mid, dt)
+                if (val < 0) == up:
+                    a = mid
+                else:
+                    b = mid
+                sig = (i + 0.5 * (a + b)) * dt
+            if sig < best:
+                best = sig
+                why = ev + 1
+        if why > 0:
+            end_sigma[c] = best
+            reason[c] = why
+            # Finished: later nodes are frozen copies (never sampled).
+            for r in range(i + 2, steps + 1):
+                for p in range(4):
+                    ys[c, r, p] = y[p]
+                    dys[c, r, p] = dy[p]
+            break
+
+
+@njit(parallel=True, **_OPTS)
+def coast_kernel(h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
+                 ys, dys, end_sigma, reason):
+    """maps._integrate_once, one scalar RK4 per coast (same steps and event location)."""
+    for c in prange(h0.shape[0]):
+        _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
+                   ys, dys, end_sigma, reason)
+
+
+@njit(**_OPTS)
+def lookup_kernel(h, tab, tabp, out):
+    """maps.AtmosphereTable.lookup compiled, into out (4, len(h)) (for the tests)."""
+    for i in range(h.shape[0]):
+        out[0, i], out[1, i], out[2, i], out[3, i] = _lookup(h[i], tab, tabp)
+
+
+# --- Python side --------------------------------------------------------------------
+
+_KERNELS = {'grid': grid_kernel, 'coast': coast_kernel}
+
+
+def needs_compile(names=('grid', 'coast')):
+    """Tell whether calling these kernels will compile them (no valid cache, not loaded)."""
+    return jit.needs_compile(*(_KERNELS[name] for name in names))
+
+
+def _threads(workers):
+    return max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
+
+
+def table_arrays(table):
+    """Return the table of a maps.AtmosphereTable and (h0, 1/step, last), for the kernels."""
+    return table.table, np.array([table.h0, table.inv_step, float(table.last)])
+
+
+def lookup(table, h):
+    """maps.AtmosphereTable.lookup by the compiled kernels: (rho, slope, curvature, a)."""
+    h = np.ascontiguousarray(h, dtype=float)
+    out = np.empty((4, len(h)))
+    lookup_kernel(h, *table_arrays(table), out)
+    return tuple(out)
+
+
+def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers):
+    """Drop-in for maps._integrate_once: (ys, dys, end_sigma, reason names)."""
+    from yaw_predictor.predict.maps.grid import coast_drag
+    drag, (cd_knots, cd_values, cd_n) = coast_drag(vehicle)
+    m = len(h0)
+    # One coast's nodes contiguous (coast, node, component); returned as the numpy
+    # engine's (node, component, coast) view. Strided by coast, every node read by the
+    # grid kernel was a cache and TLB miss (35 ns a point, measured).
+    ys = np.empty((m, steps + 1, 4))
+    dys = np.empty((m, steps + 1, 4))
+    end_sigma = np.empty(m)
+    reason = np.empty(m, dtype=np.int64)
+    tab, tabp = table_arrays(table)
+    f = np.ascontiguousarray
+    with _LAUNCH:
+        old = numba.get_num_threads()
+        numba.set_num_threads(_threads(workers))
+        try:
+            coast_kernel(f(h0, float), f(v0, float), f(g0, float), float(until),
+                         f(length, float), drag, cd_knots, cd_values, cd_n, tab, tabp, ys,
+                         dys, end_sigma, reason)
+        finally:
+            numba.set_num_threads(old)
+    names = np.asarray(COAST_REASONS, dtype=object)[reason]
+    return ys.transpose(1, 2, 0), dys.transpose(1, 2, 0), end_sigma, names
+
+
+class GridEvaluator:
+    """The grid kernel's fixed inputs for one evaluate_grid call; `run` fills columns."""
+
+    def __init__(self, case, arr, table, spin, n, dxi0, total, workers):
+        self.props, (self.knots, self.values, self.counts) = case.vehicle.pack()
+        self.aero_swept = np.zeros(len(AERO_KEYS), dtype=np.bool_)
+        self.aero_case = np.zeros((len(AERO_KEYS), total))
+        for j, key in enumerate(AERO_KEYS):
+            if key in arr.aero:
+                self.aero_swept[j] = True
+                self.aero_case[j] = arr.aero[key]
+        # Gravity's share of the damping: coasts only (as predict()).
+        self.gravity = bool(case.gravity_damping) and bool(getattr(case.path, 'has_gravity',
+                                                                   False))
+        self.spin, self.tau = int(spin.code), float(spin.decay_time)
+        self.tab, self.tabp = table_arrays(table)
+        self.lin = np.linspace(0.0, 1.0, n)
+        self.roll0 = np.ascontiguousarray(arr.roll_rate0, float)
+        self.v0 = np.ascontiguousarray(arr.speed0, float)
+        self.h0 = np.ascontiguousarray(arr.altitude0, float)
+        self.xi0 = complex(case.xi0)
+        self.dxi0 = np.ascontiguousarray(np.broadcast_to(np.asarray(dxi0, complex), (total,)))
+        self.fout = np.empty((len(FLOAT_KEYS), total))
+        self.iout = np.empty((len(INT_KEYS), total), dtype=np.int64)
+        self.threads = _threads(workers)
+        self.total = total
+        # Straight paths: the path length and sin(gamma) per case, as the numpy engine
+        # computes them (maps._straight_or_shared).
+        g0 = np.asarray(arr.gamma0, float)
+        self.s_len = np.ascontiguousarray((case.until_altitude - self.h0) / np.sin(g0))
+        self.sin_g0 = np.ascontiguousarray(np.sin(g0))
+        self._none2 = np.zeros((4, 1))
+        self._none3 = np.zeros((1, 2, 4))
+        self._none1 = np.zeros(1)
+
+    def run(self, mode, cases, coasts=None, nodes=None, shared=None):
+        """Evaluate flat case numbers `cases` on MODE_COAST (nodes, coasts), SHARED, STRAIGHT."""
+        cases = np.ascontiguousarray(cases, dtype=np.int64)
+        coasts = (np.zeros(len(cases), dtype=np.int64) if coasts is None
+                  else np.ascontiguousarray(coasts, dtype=np.int64))
+        ys = dys = self._none3
+        clen = cend = self._none1
+        sh, sh_step = self._none2, 1.0
+        if mode == MODE_COAST:
+            # (coast, node, component): no copy for nodes from integrate_once.
+            ys = np.ascontiguousarray(nodes.y.transpose(2, 0, 1))
+            dys = np.ascontiguousarray(nodes.dy.transpose(2, 0, 1))
+            clen, cend = nodes.length, nodes.s_end
+        elif mode == MODE_SHARED:
+            sh, sh_step = shared
+        nblocks = max(1, min(len(cases), 4 * self.threads))
+        with _LAUNCH:
+            old = numba.get_num_threads()
+            numba.set_num_threads(self.threads)
+            try:
+                grid_kernel(cases, coasts, nblocks, mode, self.lin, self.s_len, self.sin_g0,
+                            self.h0, self.v0, self.roll0, sh, float(sh_step), ys, dys,
+                            np.ascontiguousarray(clen, float), np.ascontiguousarray(cend, float),
+                            self.spin, self.tau, self.gravity, self.tab, self.tabp,
+                            self.props, self.knots, self.values, self.counts,
+                            self.aero_swept, self.aero_case, self.xi0, self.dxi0,
+                            self.fout, self.iout)
+            finally:
+                numba.set_num_threads(old)
+
+    def columns(self):
+        """Return the metric columns over the whole grid (dtypes as the numpy engine's)."""
+        cols = {k: self.fout[i].copy() for i, k in enumerate(FLOAT_KEYS)}
+        cols['regime_start'] = self.iout[0].astype(np.int8)
+        cols['regime_end'] = self.iout[1].astype(np.int8)
+        cols['regime_changes'] = self.iout[2].astype(np.int32)
+        return cols

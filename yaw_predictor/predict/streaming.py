@@ -1,0 +1,629 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The WKB prediction kept up to date sample by sample along the flown path.
+
+`StreamingPredictor.update(t, altitude, vx, vy, vz, roll_rate)` advances the path by
+one fused sample and returns an `Estimate` (bounds, modal rates, WKB error, regime,
+critical density, pitch frequency); it is the incremental form of `wkb.evaluate`
+and reproduces it on the same flight (test/test_streaming.py). No rclpy here: the
+node (yaw_predictor.node) and replay tools feed it.
+
+One step per sample (`_step`) calls the physics kernel (yaw_predictor.theory.kernels)
+on scalars and keeps its whole state in one float64 array; with numba it is compiled
+(`cache=True`, once per installation, said on stderr), without numba the same source
+runs as plain Python. Per sample, with V = |v| and gamma = asin(v_up / V):
+
+- S by the trapezoid rule on V over t; rho, d ln rho/dh, its curvature and the speed
+  of sound at the altitude (`atmosphere_at`); k (`density_gradient`); Mach = V / a;
+  D, M, T (Eq. 4, `aero_at`, `eq4_dmt`) at the Mach number, G (`eq4_g`); gravity's
+  share of Re P (`gravity_damping`) when asked.
+- u^2 = F (`normal_form_u2`, the corrected k D / 2), with dD/dS, dG/dS and dpg/dS
+  from the knots (below); u on the branch sign(Re u) = sign(G) of the first sample
+  (`branch_sign`, `modal_root`; fixed for the flight so that the nutation and
+  precession labels never swap).
+- The running integrals Int Re P dS, Int G dS, Int u dS by the trapezoid rule.
+- The two unit modes xi_n, xi_p from those integrals (`mode_log_amplitudes`); the
+  bounds | |K0 xi_n| -+ |K1 xi_p| | (`scaled_amplitude`).
+- dF/dS, for the regime and the mode log-derivatives, by the chain rule through
+  rho (rho' = -k rho) and the coefficients, their S-derivatives from the knots
+  (`normal_form_u2_rate`): no differencing of the newest, noisiest samples.
+
+Knots. Differences of raw samples at 1 kHz would be dominated by sensor noise, so
+dD/dS, dM/dS, dT/dS, dG/dS, dpg/dS are taken between block means of the samples over
+at least `derivative_spacing` metres of path: first order between two knots, then
+second order (uneven steps) over the last three. The WKB error of Eq. 28 is its local
+form (`local_f_terms`, `eq28_delta`, as the offline replay uses): rho' and rho'' from
+k and dk/dS of the atmosphere model and the coast's gravity turn, so no sample is
+differenced; its running maximum is reported (physics.md: the error is carried forward).
+
+Mode amplitudes. K0, K1 come from the configured initial disturbance at the first
+sample (as `wkb.evaluate` with fit_index 0), either as a yaw angle and yaw rate or
+as a yaw angle split into nutation and precession arms in phase; or they are fitted
+by least squares to measured yaw (`measure`) over a short window: with two samples
+that is the value-and-rate fit, with more it averages the sensor noise.
+
+Regimes and limits, all finite (nothing here returns NaN):
+- descent (gamma < 0): k < 0, the density grows along S; the formulas hold as they
+  are (the k D / 2 term changes sign), the damping grows and a critical density is
+  normally absent (its physical root is negative);
+- near-horizontal flight (k -> 0): the k D / 2 term vanishes, nothing is singular;
+- vacuum (rho -> 0): u^2 -> G^2/4 (+ i G'/2), the nutation rate tends to G and the
+  precession rate to 0 (Eq. 42), the amplitudes freeze;
+- non-oscillatory (`oscillatory`: Re u^2 <= 0, e.g. a statically unstable body, or a
+  non-spinning body without a restoring moment or in vacuum where u -> 0): flagged,
+  `oscillatory` False and regime 'non-oscillatory'; |F| is floored and amplitudes,
+  exponentials and |delta| are capped so that the numbers stay finite, but the bounds
+  then mean nothing and the node says so.
+"""
+
+import cmath
+from collections import Counter, deque
+import math
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from yaw_predictor.theory import jit, kernels as K
+from yaw_predictor.theory import wkb
+from yaw_predictor.theory.jit import njit
+
+REGIME_NAMES = K.REGIME_NAMES
+HISTORY_SPACING_M = 100.0     # path kept for re-building the state with a new vehicle
+MAX_MEASURE_OFFSET_S = 0.1    # a measured yaw this far from the newest sample is refused
+DELTA_CAP = 1e300             # |delta| reported at most this, and where u = 0
+F_CUBE_FLOOR = 1e-100         # |F| below this: F^3 underflows in Eq. 28, u = 0 there
+
+# Slots of the state array (complex values as two slots). Parameters first, then
+# the previous sample, the running integrals, the newest derived values, the knots.
+(_MIN_SPEED, _C, _GRAVITY, _SPACING, _N, _T, _V, _RP, _GP, _URE, _UIM, _S, _IRP, _IG,
+ _IURE, _IUIM, _RHO_MAX, _SIGN, _LOG_N, _LOG_P, _RN_RE, _RN_IM, _RP_RE, _RP_IM, _UP_RE,
+ _UP_IM, _DELTA, _DELTA_MAX, _AK0, _AK1, _DLNF, _W, _OSC, _BLK_N, _BLK_S0, _DD, _DM, _DT,
+ _DG, _DPG, _NKNOTS) = range(41)
+_KNOT_W = 6                   # a knot and a block sum: S, D, M, T, G, pg
+_BLK = 41                     # block sums
+_KNOTS = _BLK + _KNOT_W       # the last three knots, oldest first
+STATE_SIZE = _KNOTS + 3 * _KNOT_W
+# Slots of the output array of one step.
+(_O_S, _O_V, _O_GAMMA, _O_RHO, _O_K, _O_MACH, _O_LOWER, _O_UPPER, _O_AN, _O_AP, _O_NUT,
+ _O_PREC, _O_DELTA, _O_DMAX, _O_REGIME, _O_OSC, _O_GROWTH, _O_RHO_CR, _O_PITCH, _O_ZETA,
+ _O_MARGIN, _O_HAS_PITCH) = range(22)
+OUT_SIZE = 22
+# Return codes of a step.
+OK, NON_FINITE, TOO_SLOW, OUT_OF_ORDER = 0, 1, 2, 3
+
+
+@K.jitable
+def _bounds(st, out):
+    """Write the amplitudes, bounds, growth rate and regime from the state into out."""
+    amp_n = K.scaled_amplitude(st[_AK0], st[_LOG_N])
+    amp_p = K.scaled_amplitude(st[_AK1], st[_LOG_P])
+    upper = amp_n + amp_p
+    growth = K.growth_rate(amp_n, amp_p, st[_RP], st[_DLNF], st[_W])
+    out[_O_LOWER] = abs(amp_n - amp_p)
+    out[_O_UPPER] = upper
+    out[_O_AN] = amp_n
+    out[_O_AP] = amp_p
+    out[_O_GROWTH] = growth
+    out[_O_REGIME] = K.regime(st[_OSC] != 0.0, growth)
+
+
+@K.jitable
+def _add_to_knots(st, s, D, M, T, G, pg):
+    """Add a sample to the block; on closing a knot, the derivatives from the knots."""
+    if st[_BLK_N] == 0.0:
+        st[_BLK_S0] = s
+        for j in range(_KNOT_W):
+            st[_BLK + j] = 0.0
+    st[_BLK] += s
+    st[_BLK + 1] += D
+    st[_BLK + 2] += M
+    st[_BLK + 3] += T
+    st[_BLK + 4] += G
+    st[_BLK + 5] += pg
+    st[_BLK_N] += 1.0
+    if s - st[_BLK_S0] < st[_SPACING]:
+        return
+    n = st[_BLK_N]
+    st[_BLK_N] = 0.0
+    nk = st[_NKNOTS]
+    if nk < 3.0:
+        slot = _KNOTS + int(nk) * _KNOT_W
+        st[_NKNOTS] = nk + 1.0
+    else:   # drop the oldest
+        for j in range(2 * _KNOT_W):
+            st[_KNOTS + j] = st[_KNOTS + _KNOT_W + j]
+        slot = _KNOTS + 2 * _KNOT_W
+    for j in range(_KNOT_W):
+        st[slot + j] = st[_BLK + j] / n
+    nk = st[_NKNOTS]
+    a, b, c = _KNOTS, _KNOTS + _KNOT_W, _KNOTS + 2 * _KNOT_W
+    if nk == 2.0:
+        h = st[b] - st[a]
+        for j in range(5):
+            st[_DD + j] = (st[b + 1 + j] - st[a + 1 + j]) / h
+    elif nk == 3.0:
+        # Second-order backward difference at the newest knot, uneven steps.
+        h0, h1 = st[b] - st[a], st[c] - st[b]
+        w0 = h1 / (h0 * (h0 + h1))
+        w1 = -(h0 + h1) / (h0 * h1)
+        w2 = (h0 + 2.0 * h1) / (h1 * (h0 + h1))
+        for j in range(5):
+            st[_DD + j] = w0 * st[a + 1 + j] + w1 * st[b + 1 + j] + w2 * st[c + 1 + j]
+
+
+def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts):
+    """
+    Advance the state `st` by one sample and write its outputs into `out`.
+
+    Returns OK, or the reason the sample is refused (state unchanged): NON_FINITE,
+    TOO_SLOW (below the minimum speed), OUT_OF_ORDER (a stamp not after the previous).
+    Compiled by numba when present (`_step_c`), else run as it is.
+    """
+    if not (math.isfinite(t) and math.isfinite(h) and math.isfinite(vx)
+            and math.isfinite(vy) and math.isfinite(vz) and math.isfinite(p)):
+        return NON_FINITE
+    V = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if not V >= st[_MIN_SPEED]:
+        return TOO_SLOW
+    first = st[_N] == 0.0
+    if not first and not t > st[_T]:
+        return OUT_OF_ORDER
+    c = st[_C]
+    sg = min(max(vz / V, -1.0), 1.0)
+    cg = math.sqrt(max(0.0, 1.0 - sg * sg))
+    rho, slope, curv, a = K.atmosphere_at(h, table)
+    k = K.density_gradient(slope, sg)
+    mach = V / a
+    cna, cd, cma, cmq, cmp = K.aero_at(mach, (knots, values, counts))
+    D, M, T = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+    G = K.eq4_g(p, V, mass_props)
+    pg = K.gravity_damping(h, V, sg) if st[_GRAVITY] != 0.0 else 0.0
+    re, im = K.normal_form_u2(rho, k, D, M, T, G, st[_DD], st[_DG], c, pg, st[_DPG])
+    F = complex(re, im)
+    mod_f = max(math.sqrt(re * re + im * im), K.TINY)
+    if first:
+        st[_SIGN] = K.branch_sign(G)
+        st[_S] = st[_IRP] = st[_IG] = st[_IURE] = st[_IUIM] = 0.0
+        st[_RHO_MAX] = rho
+    sign = st[_SIGN]
+    v, w = K.modal_root(re, im, sign)
+    re_p = K.damping_re_p(rho, D, pg)
+    if not first:
+        ds = 0.5 * (st[_V] + V) * (t - st[_T])
+        st[_S] += ds
+        st[_IRP] += 0.5 * ds * (st[_RP] + re_p)
+        st[_IG] += 0.5 * ds * (st[_GP] + G)
+        st[_IURE] += 0.5 * ds * (st[_URE] + v)
+        st[_IUIM] += 0.5 * ds * (st[_UIM] + w)
+        if rho > st[_RHO_MAX]:
+            st[_RHO_MAX] = rho
+    s = st[_S]
+    st[_T], st[_V], st[_RP], st[_GP], st[_URE], st[_UIM] = t, V, re_p, G, v, w
+    st[_UP_RE], st[_UP_IM] = sign * v, sign * w   # the principal root
+
+    df_re, df_im = K.normal_form_u2_rate(rho, k, D, M, T, G, st[_DD], st[_DM], st[_DT],
+                                         st[_DG], c, pg, st[_DPG])
+    dF = complex(df_re, df_im)
+    st[_LOG_N], st[_LOG_P] = K.mode_log_amplitudes(st[_IRP], mod_f, st[_IUIM])
+    r_n, r_p = K.mode_log_derivatives(re_p, G, F, dF, complex(v, w))
+    st[_RN_RE], st[_RN_IM], st[_RP_RE], st[_RP_IM] = r_n.real, r_n.imag, r_p.real, r_p.imag
+    st[_DLNF] = K.log_rate(F, dF)
+    st[_W] = w
+    st[_OSC] = 1.0 if K.oscillatory(re, G, M) else 0.0
+    st[_N] += 1.0
+
+    _add_to_knots(st, s, D, M, T, G, pg)
+    # Eq. 28 in its local form: rho', rho'' from k and dk/dS of the atmosphere model and
+    # the coast's gravity turn, as the offline replay; differences of measured samples
+    # would turn their noise into delta spikes.
+    dk = K.density_gradient_rate(slope, curv, sg, cg, K.gravity_turn(h, V, cg))
+    f0, f1, f2 = K.local_f_terms(rho, k, dk, D, M, T, G, c)
+    if abs(f0) > F_CUBE_FLOOR:
+        d = abs(K.eq28_delta(f0, f1, f2))
+        d = d if d < DELTA_CAP else DELTA_CAP
+    else:   # u = 0 or nearly: no WKB (and F^3 would underflow to a division by zero)
+        d = DELTA_CAP
+    st[_DELTA] = d
+    if d > st[_DELTA_MAX]:
+        st[_DELTA_MAX] = d
+
+    _bounds(st, out)
+    out[_O_S], out[_O_V], out[_O_GAMMA], out[_O_RHO], out[_O_K] = s, V, math.asin(sg), rho, k
+    out[_O_MACH] = mach
+    nut, prec = K.modal_rates(G, v)
+    out[_O_NUT], out[_O_PREC] = nut * V, prec * V
+    out[_O_DELTA], out[_O_DMAX] = d, st[_DELTA_MAX]
+    out[_O_OSC] = st[_OSC]
+    out[_O_RHO_CR] = K.physical_critical_density(k, D, M, T, G, st[_RHO_MAX], c, pg)
+    pitch = K.pitch_frequency(rho, M, V)
+    out[_O_HAS_PITCH] = 1.0 if (M < 0.0 and rho > 0.0 and pitch > 0.0) else 0.0
+    out[_O_PITCH] = pitch
+    out[_O_ZETA] = K.damping_ratio(rho, D, M)
+    out[_O_MARGIN] = abs(p) / pitch if pitch > 0.0 else 0.0
+    return OK
+
+
+# Compiled without reference counting: the step only reads and writes its arguments.
+_step_c = njit(_step, _nrt=False)
+_COMPILED = [False]
+
+
+def compile_step():
+    """
+    Compile (or load from numba's cache) the streaming step; return the seconds taken.
+
+    Called by the first StreamingPredictor; says so once on stderr when it compiles.
+    """
+    if _COMPILED[0] or not jit.AVAILABLE:
+        return 0.0
+    import time
+    t0 = time.perf_counter()
+    jit.note_compile('the streaming kernels', _step_c)
+    veh = _packed_dummy()
+    st, out = np.zeros(STATE_SIZE), np.zeros(OUT_SIZE)
+    st[_MIN_SPEED], st[_C], st[_SPACING] = 10.0, K.KD_CORRECTED, 50.0
+    _step_c(0.0, 1000.0, 0.0, 0.0, 300.0, 1.0, st, out, *veh)
+    _COMPILED[0] = True
+    return time.perf_counter() - t0
+
+
+def _packed_dummy():
+    """Return tables of the step's argument types (for the compile)."""
+    h = np.array([-1e5, 5e6])
+    table = np.stack([h, -h / 7000.0, np.full(2, -1.0 / 7000.0), np.zeros(2),
+                      np.full(2, 300.0)])
+    return (table, np.ones(5), np.zeros((5, 1)), np.ones((5, 1)),
+            np.ones(5, dtype=np.int64))
+
+
+def _tables(vehicle, atmosphere):
+    """Return the step's table arguments: atmosphere table, mass_props, aero tables."""
+    mass_props, (knots, values, counts) = vehicle.pack()
+    c = np.ascontiguousarray
+    return (c(atmosphere.table, dtype=float), c(mass_props, dtype=float),
+            c(knots, dtype=float), c(values, dtype=float), c(counts, dtype=np.int64))
+
+
+def _capped_exp(z):
+    """cmath.exp(z) with Re z capped at K.LOG_CAP, 1 for a non-finite phase: no overflow."""
+    x = z.real if z.real < K.LOG_CAP else K.LOG_CAP
+    y = z.imag if math.isfinite(z.imag) else 0.0
+    return cmath.exp(complex(x, y)) if x == x else 0j
+
+
+def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False, pg=0.0):
+    """Return `kernels.physical_critical_density` for scalars (kg/m^3, NaN for none)."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return float(K.physical_critical_density(k, D, M, T, G, rho_max,
+                                                 K.kd_factor(printed), pg))
+
+
+class Estimate(NamedTuple):
+    """The prediction at one sample (SI units, rad, rad/s); None where undefined."""
+
+    t: float
+    s: float                  # distance flown since the first sample, m
+    altitude: float
+    speed: float
+    gamma: float              # flight-path angle, rad
+    roll_rate: float
+    density: float
+    k: float                  # -d ln rho / dS, 1/m
+    mach: float
+    lower: float              # | |K0 xi_n| - |K1 xi_p| |, rad
+    upper: float              # |K0 xi_n| + |K1 xi_p|, rad
+    nutation_amp: float
+    precession_amp: float
+    nutation_rate: float      # rad/s
+    precession_rate: float    # rad/s
+    delta: float              # |Eq. 28| at the newest knot
+    delta_max: float          # its running maximum
+    regime: str               # REGIME_NAMES
+    oscillatory: bool
+    growth: float             # d ln(upper) / dS, 1/m
+    critical_density: Optional[float]   # kg/m^3, None: none
+    pitch_frequency: Optional[float]    # sqrt(-rho M) V, rad/s; None if M >= 0
+    damping_ratio: Optional[float]      # rho D / (2 sqrt(-rho M))
+    resonance_margin: Optional[float]   # |p| / pitch_frequency
+    fit_source: str           # 'initial' or 'measured'
+
+    @property
+    def finite(self):
+        """Tell whether every number in it is finite; None counts as finite."""
+        for v in self:
+            if v.__class__ is float and not math.isfinite(v):
+                return False
+        return True
+
+
+class StreamingPredictor:
+    """
+    The WKB prediction along the flown path, one fused sample at a time.
+
+    vehicle, atmosphere: as for the batch library. The initial disturbance applies at
+    the first sample (see `set_initial_disturbance`). derivative_spacing (m): the knot
+    spacing (module docstring). min_speed (m/s): slower samples are refused (S is no
+    longer a useful variable there). printed: the paper's k D instead of k D / 2.
+    gravity_damping: add gravity's share of the damping, pg = -g sin(gamma)/V^2, to
+    rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS.
+    """
+
+    def __init__(self, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
+                 initial_yaw_rate=0j, nutation_fraction=None, derivative_spacing=50.0,
+                 min_speed=K.MIN_SPEED, printed=False, gravity_damping=False):
+        if not derivative_spacing > 0:
+            raise ValueError('derivative_spacing must be positive')
+        compile_step()
+        self.vehicle, self.atmosphere = vehicle, atmosphere
+        self._tables = _tables(vehicle, atmosphere)
+        self.derivative_spacing = float(derivative_spacing)
+        self.min_speed, self.printed = float(min_speed), bool(printed)
+        self.gravity_damping = bool(gravity_damping)
+        st = self._st = np.zeros(STATE_SIZE)
+        st[_MIN_SPEED], st[_C] = self.min_speed, K.kd_factor(self.printed)
+        st[_GRAVITY], st[_SPACING] = float(self.gravity_damping), self.derivative_spacing
+        self._out = np.zeros(OUT_SIZE)
+        self.samples = 0
+        self.rejected = Counter()
+        self.last_rejection = None
+        self.history = []          # raw accepted samples every HISTORY_SPACING_M of path
+        self._last_raw = None
+        self._measured = deque()
+        self.fit_source = 'initial'
+        self._k0 = self._k1 = 0j
+        self._mode0 = None
+        self.estimate = None
+        self.set_initial_disturbance(initial_yaw, initial_yaw_rate, nutation_fraction)
+
+    # -- configuration -------------------------------------------------------------
+
+    @property
+    def K0(self):
+        """Return the nutation mode's amplitude (complex, rad)."""
+        return self._k0
+
+    @K0.setter
+    def K0(self, value):
+        self._k0 = complex(value)
+        self._st[_AK0] = abs(self._k0)
+
+    @property
+    def K1(self):
+        """Return the precession mode's amplitude (complex, rad)."""
+        return self._k1
+
+    @K1.setter
+    def K1(self, value):
+        self._k1 = complex(value)
+        self._st[_AK1] = abs(self._k1)
+
+    def set_initial_disturbance(self, yaw, yaw_rate=0j, nutation_fraction=None):
+        """
+        Set the disturbance at the first sample: xi = yaw (rad, beta + i alpha).
+
+        nutation_fraction None: together with the yaw rate (rad/s, d xi/dt), as the
+        case file's initial_yaw. A number f in [0, 1]: the yaw rate is ignored and the
+        yaw is split into a nutation arm f * yaw and a precession arm (1 - f) * yaw, in
+        phase, so the total is |yaw| at the first sample. Re-fits K0, K1 at once when
+        the first sample has been seen (unless measured yaw has taken over).
+        """
+        if nutation_fraction is not None and not 0.0 <= nutation_fraction <= 1.0:
+            raise ValueError('nutation_fraction must be within [0, 1] or None')
+        self.initial_yaw = complex(yaw)
+        self.initial_yaw_rate = complex(yaw_rate)
+        self.nutation_fraction = nutation_fraction
+        if self._mode0 is not None and self.fit_source == 'initial':
+            self._fit_initial()
+
+    def _fit_initial(self):
+        mode_n, mode_p, r_n, r_p, speed = self._mode0
+        xi0 = self.initial_yaw
+        try:
+            if self.nutation_fraction is None:
+                self.K0, self.K1 = wkb.fit_amplitudes(xi0, self.initial_yaw_rate / speed,
+                                                      mode_n, mode_p, r_n, r_p)
+            else:
+                f = self.nutation_fraction
+                self.K0, self.K1 = f * xi0 / mode_n, (1.0 - f) * xi0 / mode_p
+        except (ZeroDivisionError, OverflowError):
+            self.K0 = self.K1 = 0j
+        if self.K0 == 0 and self.K1 == 0 and xi0 != 0:   # kernels.fit_two_modes: u = 0
+            self.fit_source = 'none (modes coincide at the first sample)'
+            return
+        if not (cmath.isfinite(self.K0) and cmath.isfinite(self.K1)):
+            self.K0 = self.K1 = 0j
+            self.fit_source = 'none (modes not finite at the first sample)'
+            return
+        self.fit_source = 'initial'
+
+    def rebuilt(self, vehicle=None, atmosphere=None, derivative_spacing=None,
+                gravity_damping=None):
+        """
+        Return a new predictor with another vehicle/atmosphere, replayed over the path.
+
+        The path so far (kept every HISTORY_SPACING_M metres, and the newest sample) is
+        fed again, so the integrals and the initial fit are those of the new vehicle.
+        Amplitudes fitted to measured yaw are dropped (they belong to the old modes):
+        the initial disturbance holds until new measurements arrive.
+        """
+        new = StreamingPredictor(
+            vehicle or self.vehicle, atmosphere or self.atmosphere, self.initial_yaw,
+            self.initial_yaw_rate, self.nutation_fraction,
+            derivative_spacing or self.derivative_spacing, self.min_speed, self.printed,
+            self.gravity_damping if gravity_damping is None else gravity_damping)
+        raws = list(self.history)
+        if self._last_raw is not None and (not raws or raws[-1] is not self._last_raw):
+            raws.append(self._last_raw)
+        for raw in raws:
+            new.update(*raw)
+        new.rejected = self.rejected.copy()
+        new.last_rejection = self.last_rejection
+        return new
+
+    # -- the hot path ----------------------------------------------------------------
+
+    def _reject(self, reason, key):
+        self.rejected[key] += 1
+        self.last_rejection = reason
+        return None
+
+    def update(self, t, altitude, vx, vy, vz, roll_rate):
+        """
+        Advance by one fused sample; return its Estimate, or None if it is refused.
+
+        t (s), altitude (m), vx, vy, vz the ENU velocity (m/s), roll_rate (rad/s).
+        Refused (counted in `rejected`, reason in `last_rejection`, state unchanged):
+        non-finite values, speed below min_speed, a stamp not after the previous one.
+        """
+        t, altitude, vx, vy, vz, roll_rate = (float(t), float(altitude), float(vx),
+                                              float(vy), float(vz), float(roll_rate))
+        st, out = self._st, self._out
+        code = _step_c(t, altitude, vx, vy, vz, roll_rate, st, out, *self._tables)
+        if code:
+            return self._refused(code, t, vx, vy, vz)
+        raw = (t, altitude, vx, vy, vz, roll_rate)
+        if self.samples == 0:
+            self._mode0 = (*self._modes(), *self._r, float(st[_V]))
+            self._fit_initial()
+            with np.errstate(all='ignore'):   # once a flight: the plain-Python kernels
+                _bounds(st, out)
+        self.samples += 1
+        (s, speed, gamma, rho, k, mach, lower, upper, amp_n, amp_p, nut, prec, delta,
+         delta_max, regime, osc, growth, rho_cr, pitch, zeta, margin,
+         has_pitch) = out.tolist()
+        self._last_raw = raw
+        if self.samples == 1 or s - self._hist_s >= HISTORY_SPACING_M:
+            self.history.append(raw)
+            self._hist_s = s
+        if not has_pitch:
+            pitch = zeta = margin = None
+        est = self.estimate = Estimate(
+            t, s, altitude, speed, gamma, roll_rate, rho, k, mach, lower, upper, amp_n,
+            amp_p, nut, prec, delta, delta_max, REGIME_NAMES[int(regime)], osc != 0.0,
+            growth, rho_cr if rho_cr == rho_cr else None, pitch, zeta, margin,
+            self.fit_source)
+        return est
+
+    def _refused(self, code, t, vx, vy, vz):
+        if code == NON_FINITE:
+            return self._reject('non-finite input', 'non-finite')
+        if code == TOO_SLOW:
+            V = math.sqrt(vx * vx + vy * vy + vz * vz)
+            return self._reject(f'speed {V:.3g} m/s below min_speed {self.min_speed:g} m/s',
+                                'speed')
+        return self._reject(f'out-of-order stamp {t:.9f} s (previous {self._t:.9f} s)',
+                            'out-of-order')
+
+    @property
+    def _t(self):
+        return float(self._st[_T])
+
+    @property
+    def _r(self):
+        """Return the log-derivatives (r_n, r_p) of the unit modes now (complex, 1/m)."""
+        st = self._st
+        return complex(st[_RN_RE], st[_RN_IM]), complex(st[_RP_RE], st[_RP_IM])
+
+    def _modes(self):
+        """Return the unit modes (xi_n, xi_p) at the newest sample (complex)."""
+        st = self._st
+        # The principal root's half phase (branch sign 1), as the batch engines.
+        pc, ps = K.half_phase(float(st[_UP_RE]), float(st[_UP_IM]), 1.0)
+        xn, xp = K.unit_modes(float(st[_LOG_N]), float(st[_LOG_P]), float(st[_IG]),
+                              float(st[_IURE]), float(pc), float(ps))
+        return complex(xn), complex(xp)
+
+    # -- the current modes, for forecasts and fits --------------------------------------
+
+    def arms(self):
+        """
+        Return ((m_n, dm_n/dS), (m_p, dm_p/dS)): the two mode arms now (rad, rad/m).
+
+        xi = m_n + m_p and dxi/dS = m_n r_n + m_p r_p continue the current motion;
+        `wkb.evaluate` from them on a forecast path recovers the same arms.
+        """
+        if self.samples == 0:
+            raise ValueError('no sample yet')
+        xn, xp = self._modes()
+        r_n, r_p = self._r
+        m_n, m_p = self.K0 * xn, self.K1 * xp
+        return (m_n, m_n * r_n), (m_p, m_p * r_p)
+
+    def state(self):
+        """Return (t, s, altitude, speed, gamma, roll_rate) of the newest sample."""
+        e = self.estimate
+        if e is None:
+            raise ValueError('no sample yet')
+        return e.t, e.s, e.altitude, e.speed, e.gamma, e.roll_rate
+
+    @property
+    def branch_sign(self):
+        """Return the sign of Re u labelling the nutation arm (that of the first G)."""
+        return float(self._st[_SIGN]) if self.samples else 1.0
+
+    @property
+    def rho_max(self):
+        """Return the densest air met so far (kg/m^3)."""
+        return float(self._st[_RHO_MAX]) if self.samples else 0.0
+
+    def measure(self, t, beta, alpha, window=0.5, refit=True):
+        """
+        Add a measured yaw (rad, non-rolling frame) at time t; re-fit K0, K1 over it.
+
+        The fit is the least-squares K0, K1 of K0 xi_n + K1 xi_p to the measurements
+        of the last `window` seconds (at least two, far enough apart for the modes
+        to be distinguishable). The unit modes at t come from the newest sample,
+        continued by their log-derivatives (|t - t_newest| <= MAX_MEASURE_OFFSET_S).
+        Returns None when the fit was made, else the reason why not.
+        """
+        if not (math.isfinite(t) and math.isfinite(beta) and math.isfinite(alpha)):
+            self._reject('non-finite yaw_measured', 'yaw_measured')
+            return 'non-finite yaw_measured'
+        if self.samples == 0:
+            return 'no path sample yet'
+        dt = t - self._t
+        if abs(dt) > MAX_MEASURE_OFFSET_S:
+            return (f'yaw_measured stamp {dt:+.3f} s from the newest path sample '
+                    f'(more than {MAX_MEASURE_OFFSET_S} s)')
+        m = self._measured
+        if m and t <= m[-1][0]:
+            self._reject('out-of-order yaw_measured stamp', 'yaw_measured')
+            return 'out-of-order yaw_measured stamp'
+        xn, xp = self._modes()
+        r_n, r_p = self._r
+        step = float(self._st[_V]) * dt
+        m.append((t, xn * _capped_exp(r_n * step), xp * _capped_exp(r_p * step),
+                  complex(beta, alpha)))
+        while m and m[0][0] < t - window:
+            m.popleft()
+        if not refit:
+            return 'refit disabled'
+        if len(m) < 2:
+            return 'waiting for a second yaw_measured sample'
+        aa = bb = 0.0
+        ab = ya = yb = 0j
+        for _, a, b, y in m:
+            ac, bc = a.conjugate(), b.conjugate()
+            aa += (a * ac).real
+            bb += (b * bc).real
+            ab += ac * b
+            ya += ac * y
+            yb += bc * y
+        det = aa * bb - (ab * ab.conjugate()).real
+        if not det > 1e-9 * aa * bb:
+            return 'yaw_measured window too short to separate the two modes'
+        k0 = (bb * ya - ab * yb) / det
+        k1 = (aa * yb - ab.conjugate() * ya) / det
+        if not (cmath.isfinite(k0) and cmath.isfinite(k1) and math.isfinite(aa * bb)):
+            return 'yaw_measured fit not finite (modes out of range)'
+        self.K0, self.K1 = k0, k1
+        self.fit_source = 'measured'
+        return None
+
+    def clear_measured(self):
+        """Forget the measurements and return to the initial disturbance."""
+        self._measured.clear()
+        self.fit_source = 'initial'
+        if self._mode0 is not None:
+            self._fit_initial()

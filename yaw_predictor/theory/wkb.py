@@ -1,0 +1,307 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The WKB solution of Eq. 3 along an arbitrary path (Eqs. 23-29, 42, 43, 66).
+
+Derivation (checked in test/test_wkb.py against the numerical solution of Eq. 3).
+Eq. 3 reads xi'' + P xi' + Q xi = 0 with P = rho D - i G, Q = -rho (M + i G T).
+Writing xi = U exp(-1/2 Int P dS) gives the normal form U'' + F U = 0 with
+
+    F = u^2 = Q - P^2/4 - P'/2
+      = G^2/4 + rho (k D/2 - M - i G T + i G D/2) - rho^2 D^2/4 - rho D'/2 + i G'/2,
+
+using rho' = -k rho. The paper prints k D instead of k D/2 (Eq. 24 and everything
+after it); `printed=True` reproduces the paper where a test needs it. The WKB
+solutions U = u^(-1/2) exp(+-i Int u dS) give the two modes
+
+    xi_n = exp(-1/2 Int rho D dS + i/2 Int G dS + i Int u dS) / u^(1/2)   (nutation)
+    xi_p = exp(-1/2 Int rho D dS + i/2 Int G dS - i Int u dS) / u^(1/2)   (precession)
+
+with the branch of u = v + i w chosen so that sign(v) = sign(G): the nutation rate
+G/2 + v tends to G in vacuum and the precession rate G/2 - v to 0 (Eq. 42). The
+Magnus part w damps one mode and drives the other (Eq. 66: K0 with -Int w, K1 with
++Int w in this sign convention). The WKB error (Eq. 28) in terms of F is
+delta = 5 F'^2 / (16 F^3) - F'' / (4 F^2).
+
+Gravity's share of the damping (an extension, off by default). Eq. 3's P = rho D is
+Murphy's with the speed changed by drag alone; on a coast V'/V also holds
+-g sin(gamma)/V^2, which adds pg = -g sin(gamma)/V^2 to P (coefficients.py). Then
+P = rho D + pg - i G, the normal form gains -(rho D + pg)^2/4 - pg'/2 + i pg G/2 (with
+-(rho D)^2/4 replaced), and the envelope exp(-1/2 Int (rho D + pg) dS). In vacuum this
+keeps the coning angle constant in time (angular momentum), where Eq. 3 as printed
+shrinks it in proportion to V (test_gravity_damping.py).
+
+Every formula (normal form, modal root, Eq. 28, mode log-derivatives and amplitudes,
+growth rate, regime rule) is the kernel's (theory/kernels.py); this module is the numpy
+engine that broadcasts them along a sampled path, with the path's finite differences
+and quadrature. Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
+took 0.32 ms here, a complex sqrt 0.24 ms), so the hot path works on real and
+imaginary parts with real sqrt/exp/cos/sin.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.quadrature import cumulative_integral
+
+REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = (
+    K.REGIME_CONVERGENT, K.REGIME_DIVERGENT, K.REGIME_NON_OSCILLATORY)
+REGIME_NAMES = K.REGIME_NAMES
+_TINY = K.TINY
+
+
+def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False, pg=0.0,
+                   dpg_ds=0.0):
+    """
+    u^2 of the normal form (corrected Eq. 24/26) as (real, imag) parts, 1/m^2.
+
+    kernels.normal_form_u2 with printed=True for the paper's k D; pg, dpg_ds: gravity's
+    share of the damping (1/m) and its S-derivative (0: the paper's Eq. 3).
+    """
+    return K.normal_form_u2(rho, k, D, M, T, G, dD_ds, dG_ds, K.kd_factor(printed), pg,
+                            dpg_ds)
+
+
+def complex_sqrt(re, im):
+    """Principal square root (v, w) of re + i im, with v >= 0 (kernels.complex_sqrt)."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        v, w = K.complex_sqrt(re, im)
+    return (v, w) if np.ndim(w) else (v, float(w))
+
+
+def modal_u(re, im, G):
+    """
+    Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
+
+    Returns (v, w, sign) where sign = +-1 multiplies the principal root; along a path
+    (the last axis) the sign is that of G at its first sample (kernels.branch_sign),
+    fixed for the path.
+    """
+    g = np.broadcast_to(G, np.shape(re))[..., :1] if np.ndim(re) else G
+    sign = K.branch_sign(g)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        v, w = K.modal_root(re, im, sign)
+    return v, w, (sign if np.ndim(sign) else float(sign))
+
+
+def inverse_sqrt_phase(v, w, sign):
+    """exp(-i arg(u)/2) as (cos, sin) parts (kernels.half_phase)."""
+    return K.half_phase(v, w, sign)
+
+
+def _derivative(y, s):
+    """
+    d/ds along the last axis: central differences inside, second-order one-sided ends.
+
+    s has shape (n,) or the shape of y.
+    """
+    y = np.asarray(y)
+    s = np.broadcast_to(np.asarray(s, dtype=float), y.shape)
+    n = y.shape[-1]
+    out = np.empty(y.shape, dtype=np.result_type(y, float))
+    if n < 3:
+        out[...] = 0.0 if n < 2 else ((y[..., 1] - y[..., 0])
+                                      / (s[..., 1] - s[..., 0]))[..., None]
+        return out
+    h0 = s[..., 1:-1] - s[..., :-2]
+    h1 = s[..., 2:] - s[..., 1:-1]
+    # Second-order central difference on uneven steps.
+    out[..., 1:-1] = (h0 * h0 * y[..., 2:] + (h1 * h1 - h0 * h0) * y[..., 1:-1]
+                      - h1 * h1 * y[..., :-2]) / (h0 * h1 * (h0 + h1))
+    a, b = s[..., 1] - s[..., 0], s[..., 2] - s[..., 1]
+    out[..., 0] = (-(2 * a + b) / (a * (a + b)) * y[..., 0] + (a + b) / (a * b) * y[..., 1]
+                   - a / (b * (a + b)) * y[..., 2])
+    a, b = s[..., -2] - s[..., -3], s[..., -1] - s[..., -2]
+    out[..., -1] = (b / (a * (a + b)) * y[..., -3] - (a + b) / (a * b) * y[..., -2]
+                    + (a + 2 * b) / (b * (a + b)) * y[..., -1])
+    return out
+
+
+def wkb_delta(F, s, F1=None, F_safe=None):
+    """
+    Eq. 28 (kernels.eq28_delta) from samples of F = u^2 (complex) over s.
+
+    F1 (= _derivative(F, s)) may be passed when the caller already has it; F_safe is
+    accepted for compatibility (the kernel floors |F| itself).
+    """
+    if F1 is None:
+        F1 = _derivative(F, s)
+    return K.eq28_delta(F, F1, _derivative(F1, s))
+
+
+def _complex(x, y):
+    """Return x + i y without the complex multiply and add of `x + 1j * y` (same values)."""
+    z = np.empty(np.broadcast_shapes(np.shape(x), np.shape(y)), dtype=complex)
+    z.real = x
+    z.imag = y
+    return z
+
+
+def local_delta_terms(rho, k, dk_ds, D, M, T, G, printed=False):
+    """Return F = u^2, F' and F'' from the local state (kernels.local_f_terms)."""
+    return K.local_f_terms(rho, k, dk_ds, D, M, T, G, K.kd_factor(printed))
+
+
+def local_delta(rho, k, dk_ds, D, M, T, G, printed=False):
+    """Eq. 28 from the local state alone, for measured (noisy) paths; complex delta."""
+    return K.eq28_delta(*local_delta_terms(rho, k, dk_ds, D, M, T, G, printed))
+
+
+@dataclass
+class WKBResult:
+    """The WKB motion along a path; arrays over s. Rates in rad/m, amplitudes in rad."""
+
+    s: np.ndarray
+    u: np.ndarray                 # complex, 1/m
+    nutation_rate: np.ndarray     # G/2 + Re u, rad/m (Eq. 42, + sign)
+    precession_rate: np.ndarray   # G/2 - Re u, rad/m (Eq. 42, - sign)
+    nutation_amp: np.ndarray      # |K0 xi_n|, rad
+    precession_amp: np.ndarray    # |K1 xi_p|, rad
+    lower: np.ndarray             # | |K0 xi_n| - |K1 xi_p| |, rad
+    upper: np.ndarray             # |K0 xi_n| + |K1 xi_p|, rad
+    xi: np.ndarray                # complex total motion beta + i alpha (None if not asked)
+    delta: np.ndarray             # complex Eq. 28
+    delta_max: np.ndarray         # running max of |delta|
+    oscillatory: np.ndarray       # bool: Re(u^2) > 0
+    regime: np.ndarray            # int codes into REGIME_NAMES
+    K0: complex
+    K1: complex
+    int_rho_D: np.ndarray         # Int Re P dS = Int (rho D + pg) dS (pg: gravity_terms)
+    int_G: np.ndarray             # Int G dS
+    int_u: np.ndarray             # Int u dS (complex)
+    mode_start: tuple = None      # ((xi, dxi/dS) of K0 xi_n, same of K1 xi_p) at fit_index
+
+    @property
+    def regime_names(self):
+        return np.asarray(REGIME_NAMES)[self.regime]
+
+
+def gravity_terms(c):
+    """
+    Gravity's share of Re P and its S-derivative (1/m, 1/m^2) carried by `c`, or zeros.
+
+    PathCoefficients made with gravity_damping=True carry them (coefficients.py);
+    otherwise P = rho D - i G as printed in Eq. 3.
+    """
+    pg = getattr(c, 'P_gravity', None)
+    if pg is None:
+        return 0.0, 0.0
+    dpg = getattr(c, 'dPg_ds', None)
+    return pg, (0.0 if dpg is None else dpg)
+
+
+def mode_log_derivatives(rho, D, G, F, dF_ds, u, pg=0.0):
+    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point (pg: normal_form_u2)."""
+    return K.mode_log_derivatives(rho * D + pg, G, F, dF_ds, u)
+
+
+def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
+    """
+    K0, K1 such that K0 xi_n + K1 xi_p matches xi and dxi/dS at one point.
+
+    mode_n, mode_p: the mode values there; r_n, r_p: their log-derivatives.
+    """
+    # Where the modes coincide (u = 0) K = 0 (kernels.fit_two_modes), in every engine;
+    # the regime there is non-oscillatory.
+    K0, K1 = K.fit_two_modes(xi, dxi_ds, mode_n, mode_p, r_n, r_p)
+    return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
+
+
+def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='numeric'):
+    """
+    WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
+
+    xi0 (rad) and dxi0_ds (rad/m) are complex: beta + i alpha and its S-derivative
+    (a time rate divided by the speed). The arrays of `c` may carry leading axes
+    (a grid of cases, shape (..., n)); xi0, dxi0_ds then broadcast to (...).
+    motion=False skips the phase of the total motion (xi), which is most of the cost,
+    when only bounds and rates are wanted. delta='numeric' differentiates the sampled
+    F twice (every variation along a smooth path included); delta='local' uses
+    local_delta (needs c.dk_ds), which stays meaningful on noisy measured paths.
+    """
+    s, rho = c.s, c.density
+    pg, dpg = gravity_terms(c)
+    re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed, pg, dpg)
+    v, w, sign = modal_u(re, im, c.G)
+    u = _complex(v, w)
+    F = _complex(re, im)
+    # Re P: rho D, plus gravity's share where the coefficients carry it.
+    rho_d = K.damping_re_p(rho, c.D, pg)
+    if np.shape(rho_d) == np.shape(c.G) == np.shape(v):
+        # One pass over the four integrands (the same arithmetic, row by row).
+        int_rho_D, int_G, int_v, int_w = cumulative_integral(np.stack((rho_d, c.G, v, w)), s)
+    else:
+        int_rho_D = cumulative_integral(rho_d, s)
+        int_G = cumulative_integral(c.G, s)
+        int_v = cumulative_integral(v, s)
+        int_w = cumulative_integral(w, s)
+    # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
+    log_amp_n, log_amp_p = K.mode_log_amplitudes(int_rho_D, np.sqrt(re * re + im * im), int_w)
+    dF = _derivative(F, s)
+    if delta == 'local':
+        delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
+    else:
+        delta = wkb_delta(F, s, F1=dF)
+
+    j = fit_index
+
+    def at(a):
+        return np.broadcast_to(a, re.shape)[..., j]
+
+    r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
+                                    u[..., j], at(pg))
+    pc, ps = K.half_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
+                          if np.ndim(sign) else sign)
+    mode_n, mode_p = K.unit_modes(log_amp_n[..., j], log_amp_p[..., j], int_G[..., j],
+                                  int_v[..., j], pc, ps)
+    K0, K1 = fit_amplitudes(np.asarray(xi0, complex), np.asarray(dxi0_ds, complex),
+                            mode_n, mode_p, r_n, r_p)
+    k0 = np.asarray(K0)[..., None] if np.ndim(K0) else K0
+    k1 = np.asarray(K1)[..., None] if np.ndim(K1) else K1
+
+    amp_n = K.scaled_amplitude(np.abs(k0), log_amp_n)
+    amp_p = K.scaled_amplitude(np.abs(k1), log_amp_p)
+    upper = amp_n + amp_p
+    lower = np.abs(amp_n - amp_p)
+    xi = None
+    if motion:
+        # Real cos/sin instead of complex exp (see the module docstring).
+        pc, ps = K.half_phase(v, w, sign)
+        e_n, e_p = K.scaled_amplitude(1.0, log_amp_n), K.scaled_amplitude(1.0, log_amp_p)
+        xi = _complex(*K.motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps))
+
+    oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
+    growth = K.growth_rate(amp_n, amp_p, rho_d, K.log_rate(F, dF), w)
+    regime = K.regime(oscillatory, growth).astype(np.int8)
+    dabs = np.abs(delta)
+    nutation_rate, precession_rate = K.modal_rates(c.G, v)
+    return WKBResult(
+        s=s, u=u, nutation_rate=nutation_rate, precession_rate=precession_rate,
+        nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
+        delta=delta, delta_max=np.maximum.accumulate(dabs, axis=-1), oscillatory=oscillatory,
+        regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
+        int_u=_complex(int_v, int_w),
+        mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)))
+
+
+def eq43_amplitude_ratio(rho, k, D, M, G, printed=False):
+    """Eq. 43, E / E_vacuum in the exponential atmosphere (kernels.eq43_amplitude_ratio)."""
+    return K.eq43_amplitude_ratio(rho, k, D, M, G, K.kd_factor(printed))
+
+
+def vacuum_amplitude_ratio(result, c):
+    """
+    E / E_vacuum of each mode along a general path (the generalisation of Eq. 43).
+
+    E(S) / E_vac = exp(+1/2 Int_S^inf rho D dS) |F(S)|^(-1/4) / |G_vac / 2|^(-1/2)
+    (Magnus growth excluded, as in Eq. 43); the tail beyond the end of the path is the
+    exponential one, rho_end D_end / k_end.
+    """
+    tail = c.density[-1] * c.D[-1] / max(c.k[-1], 1e-12)
+    rest = result.int_rho_D[-1] + tail - result.int_rho_D
+    re, im = normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds)
+    mod_f = np.sqrt(re * re + im * im)
+    g_vac = abs(c.G[-1])
+    return np.exp(0.5 * rest) * (0.25 * g_vac ** 2 / np.maximum(mod_f, _TINY)) ** 0.25

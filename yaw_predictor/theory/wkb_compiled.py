@@ -1,0 +1,200 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The compiled batch engine: `sample_path` + `wkb.evaluate` along one path, in one pass.
+
+The same solution as the numpy engine (coefficients.sample_path, wkb.evaluate with
+fit_index 0 and delta='numeric'), built from the same kernels (theory/kernels.py)
+compiled by numba, with the compiled forms of the numpy engine's finite differences
+and quadrature (quadrature.gradient_into, cumulative_integral_into): the two engines
+agree to rounding (test/test_kernel_agreement.py). Why: the
+numpy engine makes some forty passes over temporaries of the path and most of its time
+is the temporaries, not the arithmetic.
+
+Compiled once per machine (`cache=True`); the first run says so on stderr.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+import os
+import threading
+
+import numpy as np
+
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (for callers)
+from yaw_predictor.theory.quadrature import cumulative_integral_into, gradient_into
+# Rows of the float output block (`evaluate_path`), in this order.
+ROWS = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp',
+        'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta', 'delta_max',
+        'critical_density', 'regime')
+SCRATCH_ROWS, COMPLEX_ROWS = 21, 3
+
+
+def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, out,
+                  scratch):
+    """Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise)."""
+    rho, kk, mach = out[0], out[1], out[2]
+    sg, D, M, T, G, pg = (scratch[0], scratch[16], scratch[17], scratch[18], scratch[19],
+                          scratch[20])
+    for i in range(lo, hi):
+        r, slope, _, a = K.atmosphere_at(h[i], table)
+        sgi = np.sin(gamma[i])
+        sg[i] = sgi
+        rho[i] = r
+        kk[i] = K.density_gradient(slope, sgi)
+        mach[i] = speed[i] / a
+        cna, cd, cma, cmq, cmp = K.aero_at(mach[i], aero)
+        D[i], M[i], T[i] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+        G[i] = K.eq4_g(roll[i], speed[i], mass_props)
+        pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
+
+
+def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
+    """
+    Stage 2, the whole path: the normal form, the integrals, F', F'' and the fit.
+
+    Returns (K0, K1, branch sign, densest air of the path).
+    """
+    n = s.shape[0]
+    re, im, v, w, rd, ln_n, ln_p, dD, dG, dpg, int_rd, int_g, int_v, int_w = (
+        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
+        scratch[9], scratch[10], scratch[11], scratch[12], scratch[13], scratch[14],
+        scratch[15])
+    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
+    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
+    rho, kk = out[0], out[1]
+    rho_max = -np.inf
+    for i in range(n):
+        if rho[i] > rho_max or rho[i] != rho[i]:    # np.max: a NaN stays
+            rho_max = rho[i]
+    gradient_into(D, s, dD)
+    gradient_into(G, s, dG)
+    gradient_into(pg, s, dpg)
+    sign = K.branch_sign(G[0])   # the rule of every engine: G at the start
+    for i in range(n):
+        re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
+                                        c, pg[i], dpg[i])
+        v[i], w[i] = K.modal_root(re[i], im[i], sign)
+        rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
+        F[i] = complex(re[i], im[i])
+    cumulative_integral_into(rd, s, int_rd)
+    cumulative_integral_into(G, s, int_g)
+    cumulative_integral_into(v, s, int_v)
+    cumulative_integral_into(w, s, int_w)
+    gradient_into(F, s, dF)
+    gradient_into(dF, s, d2F)
+    for i in range(n):
+        ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
+                                                                    + im[i] * im[i]), int_w[i])
+    # The amplitudes K0, K1 from xi0, dxi0 at the first sample.
+    r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], complex(v[0], w[0]))
+    pc, ps = K.half_phase(v[0], w[0], sign)
+    mode_n, mode_p = K.unit_modes(ln_n[0], ln_p[0], int_g[0], int_v[0], pc, ps)
+    k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
+    return k0, k1, sign, rho_max
+
+
+def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
+    """Stage 3, points lo..hi-1: bounds, rates, motion, Eq. 28, regime, critical density."""
+    re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5],
+                                              scratch[6], scratch[7], scratch[8],
+                                              scratch[13], scratch[14])
+    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
+    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
+    kk = out[1]
+    ak0, ak1 = abs(k0), abs(k1)
+    for i in range(lo, hi):
+        e_n = K.scaled_amplitude(1.0, ln_n[i])
+        e_p = K.scaled_amplitude(1.0, ln_p[i])
+        amp_n = K.scaled_amplitude(ak0, ln_n[i])
+        amp_p = K.scaled_amplitude(ak1, ln_p[i])
+        out[5][i] = amp_n
+        out[6][i] = amp_p
+        out[7][i] = abs(amp_n - amp_p)
+        out[8][i] = amp_n + amp_p
+        nut, prec = K.modal_rates(G[i], v[i])
+        out[3][i], out[4][i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
+        if motion:
+            pc, ps = K.half_phase(v[i], w[i], sign)
+            out[9][i], out[10][i] = K.motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
+        else:
+            out[9][i] = np.nan
+            out[10][i] = np.nan
+        out[11][i] = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
+        osc = K.oscillatory(re[i], G[i], M[i])
+        growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
+        out[14][i] = K.regime(osc, growth)
+        out[13][i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
+                                                 pg[i])
+
+
+# Stages 1 and 3 release the GIL: a long path is split between two threads.
+_coefficients = njit(_coefficients, _nrt=False, nogil=True)
+_modes = njit(_modes, _nrt=False)
+_bounds = njit(_bounds, _nrt=False, nogil=True)
+
+
+PARALLEL_POINTS = 4096   # paths at least this long run stages 1 and 3 on two threads
+_LOCAL = threading.local()
+_POOL = []
+
+
+def _scratch(n):
+    """
+    Work rows for n points, kept per thread and reused.
+
+    Fresh multi-megabyte blocks come from mmap and page-fault on first touch: that
+    doubled the engine's time on 10,000 points (measured, default glibc malloc).
+    """
+    held = getattr(_LOCAL, 'blocks', None)
+    if held is None or held[0].size < SCRATCH_ROWS * n:
+        held = _LOCAL.blocks = (np.empty(SCRATCH_ROWS * n),
+                                np.empty(COMPLEX_ROWS * n, dtype=complex))
+    # Contiguous (rows, n) views of the front of the flat blocks: one compiled layout.
+    return (held[0][:SCRATCH_ROWS * n].reshape(SCRATCH_ROWS, n),
+            held[1][:COMPLEX_ROWS * n].reshape(COMPLEX_ROWS, n))
+
+
+def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True):
+    """
+    Return (columns dict of ROWS arrays, K0, K1) of the WKB motion along one path.
+
+    state: the path's PathState at the samples. The rates come in rad/s (times V).
+    """
+    note_compile('the batch engine', _coefficients, _modes, _bounds)
+    n = len(state.s)
+    if n < 3:
+        raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
+    # One array per column: blocks under glibc's mmap threshold come back from the
+    # heap without page faults, where one (rows, n) block is mapped afresh each call.
+    out = tuple(np.empty(n) for _ in ROWS)
+    scratch, cscratch = _scratch(n)
+    mass_props, aero = vehicle.pack()
+    f = np.ascontiguousarray
+    s = f(state.s, dtype=float)
+    h, speed, gamma = (f(state.altitude, dtype=float), f(state.speed, dtype=float),
+                       f(state.gamma, dtype=float))
+    roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
+    _split(_coefficients, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
+           bool(gravity), out, scratch)
+    k0, k1, sign, rho_max = _modes(s, float(c), complex(xi0), complex(dxi0), out, scratch,
+                                   cscratch)
+    _split(_bounds, n, speed, float(c), rho_max, sign, k0, k1, bool(motion), out, scratch,
+           cscratch)
+    cols = {name: out[i] for i, name in enumerate(ROWS)}
+    # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
+    np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
+    return cols, complex(k0), complex(k1)
+
+
+def _split(stage, n, *args):
+    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads for long paths."""
+    if n < PARALLEL_POINTS or not AVAILABLE or (os.cpu_count() or 1) < 2:
+        stage(0, n, *args)
+        return
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='wkb-batch'))
+    half = n // 2
+    other = _POOL[0].submit(stage, half, n, *args)
+    stage(0, half, *args)
+    other.result()
