@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # DDS stays on this machine in every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv run demo predict test lint bench clean validate-6dof
+.PHONY: venv run demo predict test test-fast lint bench clean validate-6dof
 
 $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -38,12 +38,17 @@ demo: run
 predict: venv
 	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png --force
 
-# Every test (unit, physics references, lint, ROS integration).
+# Every test: test/unit (no rclpy, no processes), test/integration (ROS over DDS,
+# processes), test/acceptance (slow references and the demo end to end).
 test: venv
 	$(BIN)/python -m pytest -q test
 
+# The fast tier alone (no rclpy, no processes).
+test-fast: venv
+	$(BIN)/python -m pytest -q test/unit
+
 lint: venv
-	$(BIN)/python -m pytest -q test/test_flake8.py test/test_pep257.py test/test_copyright.py
+	$(BIN)/python -m pytest -q test/unit/test_flake8.py test/unit/test_pep257.py test/unit/test_copyright.py
 
 bench: venv
 	$(BIN)/python benchmarks/bench_predict.py

@@ -26,7 +26,7 @@ from yaw_predictor.predict.maps import grid as maps
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.coefficients import PathCoefficients
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXE = ROOT / '.venv' / 'bin' / 'yaw-predictor'
 
 

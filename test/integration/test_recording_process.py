@@ -31,7 +31,7 @@ from yaw_predictor.io.mcap.reader import bag_info, FlightReader, read_messages
 from yaw_predictor.io.mcap.writer_process import ProcessRecorder
 from yaw_predictor.io.rosbag2 import schemas
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 F64 = 'std_msgs/msg/Float64'
 
 

@@ -28,7 +28,7 @@ from test_node import fly, NS, Rig
 from test_recording_process import _wait_dead
 from yaw_predictor.io.mcap.reader import MessageDecoder, read_messages
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 ERROR = DiagnosticStatus.ERROR[0]
 
 

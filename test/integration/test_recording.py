@@ -43,7 +43,7 @@ from yaw_predictor.io.mcap.writer import McapRecorder, record_message
 from yaw_predictor.io.rosbag2 import qos as qos_mod
 from yaw_predictor.io.rosbag2 import schemas
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
 SEP = '=' * 80
 

@@ -29,7 +29,7 @@ from yaw_predictor.flight.vehicle import load_yaml
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.coefficients import coefficients_from_state
 
-CASES = Path(__file__).resolve().parent.parent / 'validation' / 'cases'
+CASES = Path(__file__).resolve().parents[2] / 'validation' / 'cases'
 
 
 def rigid_body(t, q0, w0, inertia, torque=None):

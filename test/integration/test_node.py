@@ -35,7 +35,7 @@ from yaw_predictor.ros import params
 from yaw_predictor.ros.predictor_node import PredictorNode, STATUS_NAME
 
 NS = '/yaw_predictor_node/'
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 # The node's bounds against predict() of the same flight (inputs every 40 ms of sim
 # time): measured 9e-4 of the upper bound (1.8e-4 at 100 Hz in test_streaming); the
 # node integrates by the trapezoid rule over 60 m steps, the batch rows are 48 m

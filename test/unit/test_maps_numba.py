@@ -27,7 +27,7 @@ from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
 from yaw_predictor.predict.maps import grid as maps
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
           'final_upper_rad')
 EXACT = ('regime_start', 'regime_end', 'regime_changes', 'regime_overall', 'trusted',
