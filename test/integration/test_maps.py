@@ -21,6 +21,7 @@ from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.trajectory import BallisticCoast
 from yaw_predictor.flight.vehicle import default_vehicle_path
+from yaw_predictor.plotting import maps as map_plots
 from yaw_predictor.predict.batch import predict
 from yaw_predictor.predict.maps import grid as maps
 from yaw_predictor.theory import wkb
@@ -361,7 +362,7 @@ def test_cli_map_writes_csv_and_plots(tmp_path):
     for r in rows:
         assert r['trusted'] in ('0', '1')
         assert float(r['peak_amplification']) >= 1.0
-    for name in maps.PLOTS + ('overview',):
+    for name in map_plots.PLOTS + ('overview',):
         png = out / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
@@ -397,8 +398,8 @@ output: {{until_altitude: 60000.0, points: 300}}
 def test_one_d_plots(tmp_path):
     r = maps.evaluate_grid(_straight(), _sweeps('CM_alpha=-25:5:7'))
     assert r.columns['non_oscillatory'].any()
-    paths = maps.plot_maps(r, str(tmp_path))
-    assert len(paths) == len(maps.PLOTS) + 1
+    paths = map_plots.plot_maps(r, str(tmp_path))
+    assert len(paths) == len(map_plots.PLOTS) + 1
     for p in paths:
         assert Path(p).read_bytes()[:4] == b'\x89PNG'
 

@@ -15,12 +15,13 @@ import math
 import numpy as np
 import pytest
 
-from yaw_predictor.analysis.identify import identify, IdentifyError, plot
+from yaw_predictor.analysis.identify import identify, IdentifyError
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.simulation import (
     simulate, SimulatedFlight, simulation_config_from_mapping, TopicSeries)
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
+from yaw_predictor.plotting.identify import plot_identify
 
 NOISE = 5e-4   # rad, 1-sigma per axis (0.03 deg)
 
@@ -88,7 +89,7 @@ def test_recovers_d_m_t_within_the_stated_uncertainty(flight, tmp_path):
     got = _truth_values(veh, res.reference_mach)
     for name in ('D', 'M', 'T'):
         assert got[name] == pytest.approx(res.values[name], rel=1e-5)
-    assert plot(res, tmp_path / 'identify.png').stat().st_size > 10000
+    assert plot_identify(res, tmp_path / 'identify.png').stat().st_size > 10000
 
 
 def test_uncertainty_is_calibrated_over_noise_draws(flight):

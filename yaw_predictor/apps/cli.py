@@ -203,8 +203,9 @@ def cmd_predict(args):
 def cmd_map(args):
     import numpy as np
 
-    from yaw_predictor.predict.maps import grid as maps
     from yaw_predictor.flight.case import default_case_path, load_case
+    from yaw_predictor.plotting import maps as map_plots
+    from yaw_predictor.predict.maps import grid as maps
 
     sweeps = [maps.parse_sweep(s) for s in args.sweep]
     case = load_case(Path(args.case) if args.case else default_case_path())
@@ -218,7 +219,7 @@ def cmd_map(args):
         grid.flat(index)
     names = ['map.csv'] + (['exact.csv'] if spots else [])
     if not args.no_plots:
-        names += [f'{n}.png' for n in maps.PLOTS + ('overview',)]
+        names += [f'{n}.png' for n in map_plots.PLOTS + ('overview',)]
     outputs = Outputs(args.force)
     out = outputs.directory(args.output, '-o', names)
     outputs.clear()
@@ -232,7 +233,7 @@ def cmd_map(args):
         maps.write_rows_csv(out / 'exact.csv', rows)
         written.append(out / 'exact.csv')
     if not args.no_plots:
-        written += maps.plot_maps(result, str(out))
+        written += map_plots.plot_maps(result, str(out))
     if not args.quiet:
         c = result.columns
         print(f'yaw-predictor map: {case.name}, {result.grid.size} cases x {case.points} '
@@ -251,10 +252,10 @@ def cmd_map(args):
 
 
 def cmd_simulate(args):
-    from yaw_predictor.flight.case import default_case_path, load_case
-    from yaw_predictor.io.flight_io import write_flight
     from yaw_predictor.analysis.replay.pipeline import Progress
+    from yaw_predictor.flight.case import default_case_path, load_case
     from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
+    from yaw_predictor.io.flight_io import write_flight
 
     case = load_case(Path(args.case) if args.case else default_case_path())
     cfg = simulation_config_from_mapping(case.simulation)
@@ -386,10 +387,11 @@ def cmd_identify(args):
 
     import yaml
 
-    from yaw_predictor.analysis.identify import identify, PARAMETERS, plot
-    from yaw_predictor.io.mcap.reader import RecordingOpenError
-    from yaw_predictor.io.flight_io import read_flight
+    from yaw_predictor.analysis.identify import identify, PARAMETERS
     from yaw_predictor.flight.simulation import SimulatedFlight
+    from yaw_predictor.io.flight_io import read_flight
+    from yaw_predictor.io.mcap.reader import RecordingOpenError
+    from yaw_predictor.plotting.identify import plot_identify
 
     vehicle = _load_vehicle(args.vehicle)
     window = None
@@ -424,7 +426,7 @@ def cmd_identify(args):
     (out / 'identify.json').write_text(json.dumps(res.summary(), indent=2, default=float))
     (out / 'vehicle_identified.yaml').write_text(yaml.safe_dump(res.vehicle_mapping(),
                                                                 sort_keys=False))
-    plot(res, out / 'identify.png')
+    plot_identify(res, out / 'identify.png')
     if not args.quiet:
         print(f'identify: {res.samples} samples, {res.cycles:.1f} cycles, reference Mach '
               f'{res.reference_mach:.2f}; {report.message}')

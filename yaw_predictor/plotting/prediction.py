@@ -6,17 +6,12 @@ import math
 
 import numpy as np
 
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
+from yaw_predictor.plotting import pyplot
 
 
 def plot_prediction(cols, summary, path, title='yaw prediction'):
     """Write a three-panel PNG: yaw bounds, modal frequencies and WKB error vs altitude."""
-    plt = _pyplot()
+    plt = pyplot()
     h = np.asarray(cols['altitude_m']) / 1000.0
     fig, ax = plt.subplots(1, 3, figsize=(13, 5), sharey=True)
     deg = 180.0 / math.pi
