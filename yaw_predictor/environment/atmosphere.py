@@ -66,7 +66,31 @@ SMOOTHING_SIGMA_M = 200.0
 EXPONENTIAL_RANGE_M = (-1.0e5, 5.0e6)   # nodes of the exponential model's two-row table
 
 
-class ExponentialAtmosphere:
+class _TableLookups:
+    """Lookups of an atmosphere through its `table` (the rows of kernels.atmosphere_at)."""
+
+    def at(self, h):
+        """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
+        return atmosphere_lookup(h, self.table)
+
+    def density(self, h):
+        """Density (kg/m^3) at altitude h (m)."""
+        return self.at(h)[0]
+
+    def log_density_slope(self, h):
+        """d(ln rho)/dh (1/m); -1 / scale_height (the paper's -beta) when exponential."""
+        return self.at(h)[1]
+
+    def log_density_curvature(self, h):
+        """d^2(ln rho)/dh^2 (1/m^2): zero when exponential, else from the slope table."""
+        return self.at(h)[2]
+
+    def speed_of_sound(self, h):
+        """Speed of sound (m/s)."""
+        return self.at(h)[3]
+
+
+class ExponentialAtmosphere(_TableLookups):
     """
     The paper's Eq. 5: rho = rho0 exp(-h / scale_height); constant speed of sound.
 
@@ -89,26 +113,6 @@ class ExponentialAtmosphere:
                                np.full(2, -1.0 / self.scale_height), np.zeros(2),
                                np.full(2, self.sound_speed)])
 
-    def at(self, h):
-        """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
-        return atmosphere_lookup(h, self.table)
-
-    def density(self, h):
-        """Density (kg/m^3) at altitude h (m)."""
-        return self.at(h)[0]
-
-    def log_density_slope(self, h):
-        """d(ln rho)/dh (1/m): -1 / scale_height (the paper's -beta)."""
-        return self.at(h)[1]
-
-    def log_density_curvature(self, h):
-        """d^2(ln rho)/dh^2 (1/m^2): zero in this model."""
-        return self.at(h)[2]
-
-    def speed_of_sound(self, h):
-        """Speed of sound (m/s), constant in this model."""
-        return self.at(h)[3]
-
     def altitude_at_density(self, rho):
         """Altitude (m) where the density is `rho` (kg/m^3)."""
         return self.scale_height * np.log(self.rho0 / np.asarray(rho, dtype=float))
@@ -127,7 +131,7 @@ def smoothed_log_density(h, rho, sigma=SMOOTHING_SIGMA_M):
     return ln[0] + cumulative_trapezoid(slope, h, initial=0.0), slope
 
 
-class TabulatedAtmosphere:
+class TabulatedAtmosphere(_TableLookups):
     """
     An atmosphere given as tables over altitude, evaluated by linear interpolation.
 
@@ -152,26 +156,6 @@ class TabulatedAtmosphere:
         grid = self._h[0] + step * np.arange(count + 1)
         self.table = np.stack([grid] + [np.interp(grid, self._h, y) for y in
                                         (self._ln_rho, self._slope, self._curv, self._a)])
-
-    def at(self, h):
-        """Return (rho kg/m^3, d ln rho/dh 1/m, d^2 ln rho/dh^2 1/m^2, a m/s) at h (m)."""
-        return atmosphere_lookup(h, self.table)
-
-    def density(self, h):
-        """Density (kg/m^3) at altitude h (m)."""
-        return self.at(h)[0]
-
-    def log_density_slope(self, h):
-        """d(ln rho)/dh (1/m)."""
-        return self.at(h)[1]
-
-    def log_density_curvature(self, h):
-        """d^2(ln rho)/dh^2 (1/m^2), from the slope table."""
-        return self.at(h)[2]
-
-    def speed_of_sound(self, h):
-        """Speed of sound (m/s)."""
-        return self.at(h)[3]
 
     def altitude_at_density(self, rho):
         """Altitude (m) where the density is `rho`; NaN outside the table's range."""

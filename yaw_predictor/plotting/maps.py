@@ -92,17 +92,21 @@ class _Plotter:
         sx, sy = self.r.grid.sweeps
         return ax.pcolormesh(_edges(sx.values), _edges(sy.values), z.T, **kw)
 
-    def critical_altitude(self, ax):
+    def _grey(self, ax, mask, vmax, label, handles):
+        """Shade `mask` in one grey (1 on a Greys scale of 0..vmax) and add its legend."""
+        from matplotlib import colormaps
         from matplotlib.patches import Patch
+        if mask.any():
+            self._mesh(ax, np.ma.masked_where(~mask, np.ones(mask.shape)), cmap='Greys',
+                       vmin=0, vmax=vmax)
+            handles.append(Patch(facecolor=colormaps['Greys'](1.0 / vmax), label=label))
+
+    def critical_altitude(self, ax):
         z = self._field('critical_altitude_m') / 1000.0
         none = ~np.isfinite(z)
         handles = []
         if self.two_d:
-            if none.any():
-                self._mesh(ax, np.ma.masked_where(~none, np.ones(z.shape)), cmap='Greys',
-                           vmin=0, vmax=4)
-                handles.append(Patch(facecolor=(0.75, 0.75, 0.75), label='none: no '
-                                     'critical density on the path'))
+            self._grey(ax, none, 4.0, 'none: no critical density on the path', handles)
             if (~none).any():
                 m = self._mesh(ax, np.ma.masked_invalid(z), cmap='viridis')
                 ax.figure.colorbar(m, ax=ax, label='critical altitude, km')
@@ -120,7 +124,6 @@ class _Plotter:
         self._finish(ax, handles, 'Critical altitude (envelope stops converging)')
 
     def peak_amplification(self, ax):
-        from matplotlib.patches import Patch
         z = self._field('peak_amplification')
         # Where the motion is not oscillatory the "bounds" are exponential growth, not
         # an oscillation's envelope (kernels.oscillatory): shown apart, off the scale.
@@ -129,11 +132,8 @@ class _Plotter:
         norm = _amplification_norm(zo)
         handles = []
         if self.two_d:
-            if non.any():
-                self._mesh(ax, np.ma.masked_where(~non, np.ones(z.shape)), cmap='Greys',
-                           vmin=0, vmax=2.5)
-                handles.append(Patch(facecolor=(0.55, 0.55, 0.55), label='not oscillatory '
-                                     'somewhere on the path (no envelope)'))
+            self._grey(ax, non, 2.5, 'not oscillatory somewhere on the path (no envelope)',
+                       handles)
             m = self._mesh(ax, np.ma.masked_invalid(zo), cmap='RdBu_r', norm=norm)
             ax.figure.colorbar(m, ax=ax, label='peak upper bound / initial yaw')
             sx, sy = self.r.grid.sweeps

@@ -73,6 +73,14 @@ def plot_bounds(series, pred, path):
     plt.close(fig)
 
 
+def _altitude_figure(pred):
+    """Start a one-panel plot over altitude: (plt, fig, ax, coefficients, altitude km)."""
+    plt = pyplot()
+    c = pred.coefficients
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    return plt, fig, ax, c, c.altitude / 1000.0
+
+
 def _finish_altitude_plot(plt, fig, ax, ylabel, path):
     """Label a one-panel plot over altitude, write it to `path` and close it."""
     ax.set_xlabel('altitude (km)')
@@ -86,10 +94,7 @@ def _finish_altitude_plot(plt, fig, ax, ylabel, path):
 
 def plot_frequencies(pred, path):
     """Predicted nutation and precession frequencies (Hz) and roll rate over altitude."""
-    plt = pyplot()
-    c = pred.coefficients
-    h = c.altitude / 1000.0
-    fig, ax = plt.subplots(figsize=(6.5, 5))
+    plt, fig, ax, c, h = _altitude_figure(pred)
     ax.plot(h, pred.nutation_rate / (2 * math.pi), 'C2', label='nutation (Eq. 42, +)')
     ax.plot(h, pred.precession_rate / (2 * math.pi), 'C4', label='precession (Eq. 42, -)')
     ax.plot(h, c.roll_rate / (2 * math.pi), 'k:', label='roll rate')
@@ -98,10 +103,7 @@ def plot_frequencies(pred, path):
 
 def plot_density(pred, path):
     """Air density along the flight beside the critical density (Eq. 41)."""
-    plt = pyplot()
-    c = pred.coefficients
-    h = c.altitude / 1000.0
-    fig, ax = plt.subplots(figsize=(6.5, 5))
+    plt, fig, ax, c, h = _altitude_figure(pred)
     ax.semilogy(h, c.density, 'C0', label='density')
     ok = np.isfinite(pred.critical_density)
     if ok.any():
@@ -113,10 +115,7 @@ def plot_density(pred, path):
 
 def plot_delta(pred, path):
     """Plot the WKB error (Eq. 28) and its running maximum over altitude."""
-    plt = pyplot()
-    c = pred.coefficients
-    h = c.altitude / 1000.0
-    fig, ax = plt.subplots(figsize=(6.5, 5))
+    plt, fig, ax, c, h = _altitude_figure(pred)
     ax.semilogy(*_decimate(h, np.maximum(np.abs(pred.result.delta), 1e-12)), color='0.6',
                 lw=0.6, label='|delta|')
     ax.semilogy(h, np.maximum(pred.result.delta_max, 1e-12), 'C1', label='running max')
