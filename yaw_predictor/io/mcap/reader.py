@@ -3,16 +3,17 @@
 """
 Read rosbag2-style MCAP files, ours or foreign, in log-time order, and survive damage.
 
-:class:`FlightReader` walks the file's records itself (the MCAP framing: opcode,
-length, body) instead of trusting the footer and summary, so the same code reads an
-intact file, one cut short by a crash (no summary, no footer, half a chunk at the
-end) and one with garbage in the middle:
+The records are mcap's (``mcap.records``, read by ``mcap.stream_reader.StreamReader``);
+what is added here is what mcap's Go ``recover`` command does and mcap-python does
+not: read up to the damage, keep every complete message, say what was lost.
 
-- the scan stops at the first record that runs past the end of the file or makes no
-  sense (unknown opcode, impossible length); every complete chunk before it is read;
-- if the footer and summary are still there, chunks past a damaged stretch are
-  found through the summary's chunk indexes;
-- a chunk whose CRC, size or decompression fails is skipped and reported;
+- An intact file (footer, summary with chunk indexes, summary CRC right) is read
+  through its summary: the chunk indexes say where the chunks are, so damage in
+  the data section costs only the chunks it hits.
+- Otherwise the records are read in file order by mcap's StreamReader until the
+  first one that runs past the end of the file or makes no sense (impossible
+  length, unreadable body); every complete chunk and message before it is kept.
+- A chunk whose CRC, size or decompression fails is skipped and reported.
 - :attr:`FlightReader.report` says what happened, e.g. ``file truncated at byte
   180224: read 9000 messages in 9 complete chunks; summary missing``.
 
@@ -21,49 +22,38 @@ raises :class:`RecordingOpenError` (an :class:`~yaw_predictor.errors.InputError`
 
 Messages come out as :class:`RecordedMessage` (topic after remapping, type name
 ``pkg/msg/Type``, CDR bytes, log and publish time in ns, the :class:`ChannelInfo`)
-in log-time order (chunks whose time ranges overlap are merged). Decode them with
-:class:`MessageDecoder` (the installed rclpy types when their hash matches, else the
-definition embedded in the file via mcap_ros2). :func:`bag_info` and
-:func:`format_bag_info` give a ``ros2 bag info``-like summary.
+in log-time order (chunks whose time ranges overlap are merged). Inside a chunk the
+message records are split here, without one mcap ``Message`` object each: replay
+reads ~1 M messages a flight and groups their bytes for numpy (flight_io). Decode
+them with :class:`MessageDecoder` (the installed rclpy types when their hash
+matches, else the definition embedded in the file via mcap_ros2). :func:`bag_info`
+and :func:`format_bag_info` give a ``ros2 bag info``-like summary.
 """
 
 from dataclasses import dataclass, field
 import heapq
+from io import BytesIO
 import os
 from pathlib import Path
 import struct
 from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 import zlib
 
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, InvalidMagic
+from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, Footer, Header, Message, Metadata,
+                          Schema, Statistics)
+from mcap.stream_reader import StreamReader
+
 from yaw_predictor.errors import InputError
 from yaw_predictor.io.rosbag2 import qos as qos_mod
 from yaw_predictor.io.rosbag2 import schemas
 
 MAGIC = b'\x89MCAP0\r\n'
-
-OP_HEADER = 0x01
-OP_FOOTER = 0x02
-OP_SCHEMA = 0x03
-OP_CHANNEL = 0x04
-OP_MESSAGE = 0x05
-OP_CHUNK = 0x06
-OP_MESSAGE_INDEX = 0x07
-OP_CHUNK_INDEX = 0x08
-OP_ATTACHMENT = 0x09
-OP_ATTACHMENT_INDEX = 0x0A
-OP_STATISTICS = 0x0B
-OP_METADATA = 0x0C
-OP_METADATA_INDEX = 0x0D
-OP_SUMMARY_OFFSET = 0x0E
-OP_DATA_END = 0x0F
-FOOTER_RECORD_SIZE = 9 + 20
-
+_FOOTER_RECORD = 9 + 8 + 8 + 4
 _BQ = struct.Struct('<BQ')
 _MSG_HEAD = struct.Struct('<HIQQ')
-_CHUNK_HEAD = struct.Struct('<QQQII')  # start, end, uncompressed size, crc, len(compression)
-_U16 = struct.Struct('<H')
-_U32 = struct.Struct('<I')
-_U64 = struct.Struct('<Q')
 
 
 class RecordingOpenError(InputError):
@@ -181,24 +171,48 @@ class ReadReport:
 
 
 class _ChunkRef:
-    __slots__ = ('offset', 'data_offset', 'data_length', 'start', 'end', 'compression',
-                 'uncompressed_size', 'crc', 'inline')
+    """Where a chunk is; ``inline`` instead holds top-level messages (unchunked files)."""
 
-    def __init__(self, offset, data_offset, data_length, start, end, compression,
-                 uncompressed_size, crc, inline=None):
-        self.offset = offset
-        self.data_offset = data_offset
-        self.data_length = data_length
+    __slots__ = ('offset', 'length', 'start', 'end', 'inline')
+
+    def __init__(self, offset, length, start, end, inline=None):
+        self.offset = offset      # of the chunk record (its opcode byte)
+        self.length = length      # of the whole record, opcode and length included
         self.start = start
         self.end = end
-        self.compression = compression
-        self.uncompressed_size = uncompressed_size
-        self.crc = crc
-        self.inline = inline  # list of (channel_id, log, pub, data) for top-level messages
+        self.inline = inline      # [(channel_id, log, pub, data)] of top-level messages
 
 
 class _Damage(Exception):
     pass
+
+
+class _Cut(Exception):
+    """A read ran past the end of the file."""
+
+
+class _StrictFile:
+    """
+    A file for mcap's ReadDataStream whose reads are all or nothing.
+
+    mcap's stream returns what a short read gave, so a record cut by the end of the
+    file would be parsed from too few bytes; here it raises _Cut. ``pos`` is the file
+    offset of the next byte.
+    """
+
+    def __init__(self, f, size, pos=0):
+        self._read = f.read
+        self._size = size
+        self.pos = pos
+
+    def read(self, n):
+        if self.pos + n > self._size:   # a length past the end: never read (or allocated)
+            raise _Cut()
+        data = self._read(n)
+        if len(data) < n:
+            raise _Cut()
+        self.pos += n
+        return data
 
 
 def parse_remap(rules) -> Dict[str, str]:
@@ -217,62 +231,6 @@ def parse_remap(rules) -> Dict[str, str]:
             raise InputError('remap rule %r has an empty side' % (rule,))
         out[src] = dst
     return out
-
-
-def _read_string(buf, pos: int, end: int) -> Tuple[str, int]:
-    if pos + 4 > end:
-        raise _Damage('string length past record end')
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    if pos + n > end:
-        raise _Damage('string past record end')
-    return bytes(buf[pos:pos + n]).decode('utf-8', errors='replace'), pos + n
-
-
-def _read_bytes(buf, pos: int, end: int, size_struct=_U32) -> Tuple[bytes, int]:
-    if pos + size_struct.size > end:
-        raise _Damage('bytes length past record end')
-    (n,) = size_struct.unpack_from(buf, pos)
-    pos += size_struct.size
-    if pos + n > end:
-        raise _Damage('bytes past record end')
-    return bytes(buf[pos:pos + n]), pos + n
-
-
-def _read_string_map(buf, pos: int, end: int) -> Tuple[Dict[str, str], int]:
-    if pos + 4 > end:
-        raise _Damage('map length past record end')
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    stop = pos + n
-    if stop > end:
-        raise _Damage('map past record end')
-    out = {}
-    while pos < stop:
-        key, pos = _read_string(buf, pos, stop)
-        value, pos = _read_string(buf, pos, stop)
-        out[key] = value
-    return out, stop
-
-
-def _parse_schema(buf, pos, end):
-    if pos + 2 > end:
-        raise _Damage('short schema record')
-    (schema_id,) = _U16.unpack_from(buf, pos)
-    name, pos = _read_string(buf, pos + 2, end)
-    encoding, pos = _read_string(buf, pos, end)
-    data, pos = _read_bytes(buf, pos, end)
-    return schema_id, name, encoding, data
-
-
-def _parse_channel(buf, pos, end):
-    if pos + 4 > end:
-        raise _Damage('short channel record')
-    channel_id, schema_id = struct.unpack_from('<HH', buf, pos)
-    topic, pos = _read_string(buf, pos + 4, end)
-    encoding, pos = _read_string(buf, pos, end)
-    metadata, pos = _read_string_map(buf, pos, end)
-    return channel_id, schema_id, topic, encoding, metadata
 
 
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
@@ -314,19 +272,18 @@ class FlightReader:
         self._size = os.fstat(self._f.fileno()).st_size
         self.report = ReadReport(path=str(self.path), size_bytes=self._size,
                                  filtered=self._topics is not None)
-        self._schemas: Dict[int, Tuple[str, str, bytes]] = {}
+        self._schemas: Dict[int, Schema] = {}
+        self._raw_channels: Dict[int, Channel] = {}
         self._channels: Dict[int, ChannelInfo] = {}
-        self._raw_channels: Dict[int, Tuple[int, str, str, Dict[str, str]]] = {}
         self._chunks: List[_ChunkRef] = []
-        self._statistics = None
-        self._summary_chunks = None
-        self.metadata: Dict[str, Dict[str, str]] = {}
+        self._meta_scan_done = False
         try:
-            self._scan()
+            if not self._read_summary():
+                self._scan()
         except Exception as err:  # noqa: B902 - never let a bad file escape as a crash
             self._mark_damage(self.report.damage_offset or 0, 'scan failed: %s' % err)
-
-    # ------------------------------------------------------------------ scanning
+        r = self.report
+        r.chunks_found = sum(c.inline is None for c in self._chunks)
 
     def close(self) -> None:
         """Close the file."""
@@ -355,17 +312,22 @@ class FlightReader:
                 r.truncated = True
             else:
                 r.damaged = True
-        r.problems.append('byte %d: %s' % (offset, why))
+        self._add_problem('byte %d: %s' % (offset, why))
 
-    def _add_schema(self, schema_id, name, encoding, data):
-        if schema_id != 0:
-            self._schemas.setdefault(schema_id, (name, encoding, data))
+    def _add_problem(self, text: str) -> None:
+        if len(self.report.problems) < 50:
+            self.report.problems.append(text)
 
-    def _add_channel(self, channel_id, schema_id, topic, encoding, metadata):
-        if channel_id in self._raw_channels:
-            return
-        self._raw_channels[channel_id] = (schema_id, topic, encoding, metadata)
-        self._resolve_channel(channel_id)
+    # ------------------------------------------------------------------ channels
+
+    def _add_schema(self, schema: Schema) -> None:
+        if schema.id != 0:
+            self._schemas.setdefault(schema.id, schema)
+
+    def _add_channel(self, channel: Channel) -> None:
+        if channel.id not in self._raw_channels:
+            self._raw_channels[channel.id] = channel
+            self._resolve_channel(channel.id)
 
     def _resolve_channel(self, channel_id) -> Optional[ChannelInfo]:
         info = self._channels.get(channel_id)
@@ -374,209 +336,192 @@ class FlightReader:
         raw = self._raw_channels.get(channel_id)
         if raw is None:
             return None
-        schema_id, topic, encoding, metadata = raw
-        schema = self._schemas.get(schema_id)
-        if schema_id != 0 and schema is None:
-            return None  # the schema may come later (a summary)
+        schema = self._schemas.get(raw.schema_id)
+        if raw.schema_id != 0 and schema is None:
+            return None  # the schema may come later (another chunk)
         if schema is None:
             type_name, schema_encoding, text = '', '', ''
         else:
-            type_name = schema[0]
-            schema_encoding = schema[1]
-            text = schema[2].decode('utf-8', errors='replace')
+            type_name, schema_encoding = schema.name, schema.encoding
+            text = bytes(schema.data).decode('utf-8', errors='replace')
         try:
             type_name = schemas.full_type_name(type_name)
         except ValueError:
             pass
-        info = ChannelInfo(channel_id, self._remap.get(topic, topic), topic, type_name,
-                           encoding, schema_encoding, text, metadata, schema_id)
+        info = ChannelInfo(raw.id, self._remap.get(raw.topic, raw.topic), raw.topic,
+                           type_name, raw.message_encoding, schema_encoding, text,
+                           dict(raw.metadata), raw.schema_id)
         self._channels[channel_id] = info
         return info
-
-    def _scan(self) -> None:
-        r = self.report
-        size = self._size
-        head = self._pread(0, 8)
-        if len(head) < 8:
-            if head == MAGIC[:len(head)]:
-                self._mark_damage(0, 'file shorter than the MCAP magic', truncated=True)
-            else:
-                self._mark_damage(0, 'not an MCAP file (bad magic)')
-            return
-        if head != MAGIC:
-            self._mark_damage(0, 'not an MCAP file (bad magic)')
-            return
-        pos = 8
-        seen_header = False
-        while True:
-            if pos + 9 > size:
-                if pos == size:
-                    self._mark_damage(pos, 'file ends without a footer', truncated=True)
-                else:
-                    self._mark_damage(pos, 'record header cut', truncated=True)
-                break
-            op, length = _BQ.unpack(self._pread(pos, 9))
-            end = pos + 9 + length
-            if op == 0 or (OP_DATA_END < op < 0x80):
-                self._mark_damage(pos, 'unknown record opcode 0x%02x' % op)
-                break
-            if not seen_header and op != OP_HEADER:
-                self._mark_damage(pos, 'first record is not a header')
-                break
-            if end > size:
-                self._mark_damage(pos, 'record (opcode 0x%02x, %d bytes) cut' % (op, length),
-                                  truncated=True)
-                break
-            try:
-                if op == OP_CHUNK:
-                    self._scan_chunk(pos, length)
-                elif op == OP_MESSAGE:
-                    self._scan_inline_message(pos, length)
-                elif op in (OP_HEADER, OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_STATISTICS,
-                            OP_CHUNK_INDEX, OP_FOOTER):
-                    body = self._pread(pos + 9, length)
-                    self._scan_small(op, body, pos)
-                    if op == OP_HEADER:
-                        seen_header = True
-                    elif op == OP_FOOTER:
-                        r.footer_present = True
-                        tail = self._pread(end, 8)
-                        if tail != MAGIC:
-                            r.footer_present = False
-                            self._mark_damage(end, 'footer not followed by the magic',
-                                              truncated=len(tail) < 8)
-                        break
-                elif op == OP_DATA_END:
-                    pass
-                # message indexes, attachments and their indexes, summary offsets: skip
-            except _Damage as err:
-                self._mark_damage(pos, str(err))
-                break
-            pos = end
-        if not r.footer_present:
-            self._salvage_from_summary()
-        if not r.footer_present:
-            r.summary_present = False
-        r.chunks_found = len(self._chunks)
-        if self._summary_chunks is not None:
-            r.chunks_in_summary = self._summary_chunks
-        if self._statistics is not None:
-            r.messages_in_summary = self._statistics
-
-    def _scan_small(self, op, body, pos) -> None:
-        n = len(body)
-        r = self.report
-        if op == OP_HEADER:
-            profile, p = _read_string(body, 0, n)
-            library, p = _read_string(body, p, n)
-            r.profile, r.library = profile, library
-            if profile != 'ros2':
-                r.problems.append('profile is %r, not ros2' % profile)
-        elif op == OP_SCHEMA:
-            self._add_schema(*_parse_schema(body, 0, n))
-        elif op == OP_CHANNEL:
-            self._add_channel(*_parse_channel(body, 0, n))
-        elif op == OP_METADATA:
-            name, p = _read_string(body, 0, n)
-            values, p = _read_string_map(body, p, n)
-            self.metadata[name] = values
-        elif op == OP_STATISTICS:
-            if n < 8:
-                raise _Damage('short statistics record')
-            (self._statistics,) = _U64.unpack_from(body, 0)
-            r.summary_partial = True
-        elif op == OP_CHUNK_INDEX:
-            self._summary_chunks = (self._summary_chunks or 0) + 1
-            r.summary_partial = True
-        elif op == OP_FOOTER:
-            if n >= 8:
-                (summary_start,) = _U64.unpack_from(body, 0)
-                if summary_start:
-                    r.summary_present = True
-
-    def _scan_chunk(self, pos: int, length: int) -> None:
-        end = pos + 9 + length
-        head = self._pread(pos + 9, _CHUNK_HEAD.size)
-        if len(head) < _CHUNK_HEAD.size:
-            raise _Damage('short chunk record')
-        start, stop, usize, crc, clen = _CHUNK_HEAD.unpack(head)
-        p = pos + 9 + _CHUNK_HEAD.size
-        if p + clen + 8 > end:
-            raise _Damage('chunk header past record end')
-        compression = self._pread(p, clen).decode('utf-8', errors='replace')
-        (records_length,) = _U64.unpack(self._pread(p + clen, 8))
-        data_offset = p + clen + 8
-        if data_offset + records_length > end:
-            raise _Damage('chunk records past record end')
-        self._chunks.append(_ChunkRef(pos, data_offset, records_length, start, stop,
-                                      compression, usize, crc))
-
-    def _scan_inline_message(self, pos: int, length: int) -> None:
-        if length < _MSG_HEAD.size:
-            raise _Damage('short message record')
-        body = self._pread(pos + 9, length)
-        channel_id, _seq, log_ns, pub_ns = _MSG_HEAD.unpack_from(body, 0)
-        item = (channel_id, log_ns, pub_ns, body[_MSG_HEAD.size:])
-        last = self._chunks[-1] if self._chunks else None
-        if last is not None and last.inline is not None:
-            last.inline.append(item)
-            last.start = min(last.start, log_ns)
-            last.end = max(last.end, log_ns)
-        else:
-            self._chunks.append(_ChunkRef(pos, 0, 0, log_ns, log_ns, '', 0, 0, [item]))
-
-    def _salvage_from_summary(self) -> None:
-        """Use an intact footer + summary to find chunks past a damaged stretch."""
-        size = self._size
-        if size < 8 + FOOTER_RECORD_SIZE + 8:
-            return
-        tail = self._pread(size - FOOTER_RECORD_SIZE - 8, FOOTER_RECORD_SIZE + 8)
-        if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
-            return
-        (summary_start,) = _U64.unpack_from(tail, 9)
-        footer_pos = size - FOOTER_RECORD_SIZE - 8
-        if not 8 < summary_start < footer_pos:
-            return
-        known = {c.offset for c in self._chunks}
-        pos = summary_start
-        try:
-            while pos + 9 <= footer_pos:
-                op, length = _BQ.unpack(self._pread(pos, 9))
-                end = pos + 9 + length
-                if end > footer_pos or op == 0 or (OP_DATA_END < op < 0x80):
-                    return
-                if op in (OP_SCHEMA, OP_CHANNEL):
-                    self._scan_small(op, self._pread(pos + 9, length), pos)
-                elif op == OP_STATISTICS:
-                    self._scan_small(op, self._pread(pos + 9, length), pos)
-                elif op == OP_CHUNK_INDEX:
-                    self._summary_chunks = (self._summary_chunks or 0) + 1
-                    body = self._pread(pos + 9, 32)
-                    if len(body) == 32:
-                        _s, _e, offset, chunk_length = struct.unpack('<QQQQ', body)
-                        if offset not in known and offset + chunk_length <= footer_pos:
-                            head = self._pread(offset, 9)
-                            if len(head) == 9:
-                                cop, clen = _BQ.unpack(head)
-                                if cop == OP_CHUNK and 9 + clen == chunk_length:
-                                    try:
-                                        self._scan_chunk(offset, clen)
-                                        known.add(offset)
-                                    except _Damage:
-                                        pass
-                pos = end
-        except (_Damage, struct.error):
-            return
-        self.report.footer_present = True
-        self.report.summary_present = True
-        self._chunks.sort(key=lambda c: c.offset)
-
-    # ------------------------------------------------------------------ reading
 
     @property
     def channels(self) -> Dict[int, ChannelInfo]:
         """Return the channels known so far (all of them once iteration finished)."""
         return dict(self._channels)
+
+    # ------------------------------------------------------------------ finding chunks
+
+    def _header(self, record) -> None:
+        r = self.report
+        r.profile, r.library = record.profile, record.library
+        if record.profile != 'ros2':
+            self._add_problem('profile is %r, not ros2' % record.profile)
+
+    def _read_summary(self) -> bool:
+        """
+        Find the chunks through an intact footer and summary; False: scan instead.
+
+        Used when the summary's CRC (if the writer stored one) matches and it indexes
+        chunks; a file of top-level messages is scanned, as is one whose end is gone.
+        """
+        size = self._size
+        if size < 2 * len(MAGIC) + _FOOTER_RECORD:
+            return False
+        footer_at = size - len(MAGIC) - _FOOTER_RECORD
+        tail = self._pread(footer_at, _FOOTER_RECORD + len(MAGIC))
+        if tail[-len(MAGIC):] != MAGIC or _BQ.unpack_from(tail) != (Opcode.FOOTER, 20):
+            return False
+        footer = Footer.read(ReadDataStream(BytesIO(tail[9:_FOOTER_RECORD])))
+        if not len(MAGIC) < footer.summary_start < footer_at:
+            return False
+        blob = self._pread(footer.summary_start, footer_at - footer.summary_start)
+        if footer.summary_crc and footer.summary_crc != zlib.crc32(tail[:9 + 16], zlib.crc32(
+                blob)):
+            self._add_problem('summary CRC mismatch: the file is read record by record')
+            return False
+        stats, chunk_indexes = None, []
+        try:
+            for record in StreamReader(BytesIO(blob), skip_magic=True,
+                                       record_size_limit=len(blob)).records:
+                if isinstance(record, Schema):
+                    self._add_schema(record)
+                elif isinstance(record, Channel):
+                    self._raw_channels.setdefault(record.id, record)
+                elif isinstance(record, Statistics):
+                    stats = record
+                elif isinstance(record, ChunkIndex):
+                    chunk_indexes.append(record)
+        except EndOfFile:
+            pass   # the summary's end: the footer follows it
+        except Exception as err:  # noqa: B902 - whatever mcap raises for a bad record
+            self._add_problem('summary unreadable (%s): the file is read record by record'
+                              % err)
+            return False
+        if not chunk_indexes:
+            return False
+        for index in chunk_indexes:
+            self._chunks.append(_ChunkRef(index.chunk_start_offset, index.chunk_length,
+                                          index.message_start_time, index.message_end_time))
+        for channel_id in self._raw_channels:
+            self._resolve_channel(channel_id)
+        try:
+            self._f.seek(0)
+            header = next(StreamReader(_StrictFile(self._f, size)).records)
+            if isinstance(header, Header):
+                self._header(header)
+        except Exception:  # noqa: B902 - a damaged start: the chunks are known anyway
+            self._f.seek(0)
+            self._add_problem('no readable header record')
+        r = self.report
+        r.footer_present = r.summary_present = True
+        r.chunks_in_summary = len(chunk_indexes)
+        r.messages_in_summary = None if stats is None else stats.message_count
+        return True
+
+    def _scan(self) -> None:
+        """Read the records in file order with mcap's StreamReader, up to the damage."""
+        r = self.report
+        f = _StrictFile(self._f, self._size)
+        self._f.seek(0)
+        records = StreamReader(f, emit_chunks=True, record_size_limit=None).records
+        first = True
+        while True:
+            at = f.pos if f.pos else len(MAGIC)
+            try:
+                record = next(records)
+            except StopIteration:
+                break
+            except _Cut:
+                if f.pos == 0 and MAGIC.startswith(self._pread(0, len(MAGIC))):
+                    self._mark_damage(0, 'file shorter than the MCAP magic', truncated=True)
+                elif f.pos == 0:
+                    self._mark_damage(0, 'not an MCAP file (bad magic)')
+                elif f.pos == at and not r.footer_present:
+                    self._mark_damage(at, 'file ends without a footer', truncated=True)
+                elif r.footer_present:
+                    r.footer_present = False
+                    self._mark_damage(f.pos, 'footer not followed by the magic',
+                                      truncated=True)
+                else:
+                    self._mark_damage(at, 'record cut by the end of the file',
+                                      truncated=True)
+                break
+            except InvalidMagic:
+                self._mark_damage(0, 'not an MCAP file (bad magic)')
+                break
+            except Exception as err:  # noqa: B902 - a record mcap cannot parse
+                self._mark_damage(at, 'unreadable record: %s: %s' % (type(err).__name__, err))
+                break
+            if first and not isinstance(record, Header):
+                self._mark_damage(at, 'first record is not a header')
+                break
+            first = False
+            if isinstance(record, Chunk):
+                self._chunks.append(_ChunkRef(at, f.pos - at, record.message_start_time,
+                                              record.message_end_time))
+            elif isinstance(record, Message):
+                self._inline(record)
+            elif isinstance(record, Schema):
+                self._add_schema(record)
+            elif isinstance(record, Channel):
+                self._add_channel(record)
+            elif isinstance(record, Header):
+                self._header(record)
+            elif isinstance(record, Statistics):
+                r.messages_in_summary = record.message_count
+                r.summary_partial = True
+            elif isinstance(record, ChunkIndex):
+                r.chunks_in_summary = (r.chunks_in_summary or 0) + 1
+                r.summary_partial = True
+            elif isinstance(record, Footer):
+                r.footer_present = True
+                r.summary_present = record.summary_start != 0
+        if not r.footer_present:
+            r.summary_present = False
+
+    def _inline(self, m: Message) -> None:
+        item = (m.channel_id, m.log_time, m.publish_time, m.data)
+        last = self._chunks[-1] if self._chunks else None
+        if last is not None and last.inline is not None:
+            last.inline.append(item)
+            last.start = min(last.start, m.log_time)
+            last.end = max(last.end, m.log_time)
+        else:
+            self._chunks.append(_ChunkRef(0, 0, m.log_time, m.log_time, [item]))
+
+    # ------------------------------------------------------------------ reading
+
+    def _chunk_records(self, ref: _ChunkRef) -> bytes:
+        """Return the chunk's records, decompressed and checked; _Damage if they are not."""
+        raw = self._pread(ref.offset, ref.length)
+        if len(raw) != ref.length:
+            raise _Damage('chunk cut by the end of the file')
+        op, length = _BQ.unpack_from(raw)
+        if op != Opcode.CHUNK or 9 + length != ref.length:
+            raise _Damage('no chunk record where the index says (opcode 0x%02x)' % op)
+        chunk = Chunk.read(ReadDataStream(BytesIO(raw[9:])))
+        try:
+            buf = _decompress(chunk.data, chunk.compression, chunk.uncompressed_size)
+        except _Damage:
+            raise
+        except Exception as err:  # noqa: B902 - any codec error
+            raise _Damage('chunk does not decompress: %s' % err) from None
+        if len(buf) != chunk.uncompressed_size:
+            raise _Damage('chunk size %d, header says %d' % (len(buf), chunk.uncompressed_size))
+        if self._validate and chunk.uncompressed_crc and zlib.crc32(buf) != \
+                chunk.uncompressed_crc:
+            raise _Damage('chunk CRC mismatch')
+        return buf
 
     def _load(self, ref: _ChunkRef):
         """Return the chunk's messages as RecordedMessage tuples sorted by log time."""
@@ -591,25 +536,11 @@ class FlightReader:
                 ch = channels.get(channel_id) or self._resolve_channel(channel_id)
                 if ch is None:
                     unresolved.append((channel_id, log_ns, pub_ns, data))
-                    continue
-                if wanted is None or ch.topic in wanted:
+                elif wanted is None or ch.topic in wanted:
                     out.append(RecordedMessage(ch.topic, ch.type_name, data, log_ns, pub_ns,
                                                ch))
         else:
-            raw = self._pread(ref.data_offset, ref.data_length)
-            if len(raw) != ref.data_length:
-                raise _Damage('chunk data cut')
-            try:
-                buf = _decompress(raw, ref.compression, ref.uncompressed_size)
-            except _Damage:
-                raise
-            except Exception as err:  # noqa: B902 - any codec error
-                raise _Damage('chunk does not decompress: %s' % err) from None
-            if len(buf) != ref.uncompressed_size:
-                raise _Damage('chunk size %d, header says %d'
-                              % (len(buf), ref.uncompressed_size))
-            if self._validate and ref.crc and zlib.crc32(buf) != ref.crc:
-                raise _Damage('chunk CRC mismatch')
+            buf = self._chunk_records(ref)
             n = len(buf)
             p = 0
             unpack_head = _BQ.unpack_from
@@ -618,6 +549,8 @@ class FlightReader:
             new = tuple.__new__  # a NamedTuple without the Python-level __new__ frame
             cls = RecordedMessage
             last = -1
+            # The records of a chunk, split here (a message is most of them); schemas
+            # and channels are read by mcap's record classes.
             while p < n:
                 if p + 9 > n:
                     raise _Damage('record header cut inside chunk')
@@ -643,10 +576,8 @@ class FlightReader:
                         if log_ns < last:
                             disorder = True
                         last = log_ns
-                elif op == OP_SCHEMA:
-                    self._add_schema(*_parse_schema(buf, q, e))
-                elif op == OP_CHANNEL:
-                    self._add_channel(*_parse_channel(buf, q, e))
+                elif op == Opcode.SCHEMA or op == Opcode.CHANNEL:
+                    self._chunk_meta(op, buf[q:e])
                 p = e
         if unresolved:
             out.extend(self._late_channels(unresolved))
@@ -655,26 +586,34 @@ class FlightReader:
             out.sort(key=_log_time)  # stable: file order among equal times
         return out
 
+    def _chunk_meta(self, op, body) -> None:
+        stream = ReadDataStream(BytesIO(body))
+        try:
+            if op == Opcode.SCHEMA:
+                self._add_schema(Schema.read(stream))
+            else:
+                self._add_channel(Channel.read(stream))
+        except (EndOfFile, struct.error, UnicodeDecodeError) as err:
+            raise _Damage('unreadable %s record inside chunk: %s'
+                          % ('schema' if op == Opcode.SCHEMA else 'channel', err)) from None
+
     def _late_channels(self, unresolved):
         """Resolve messages whose channel was not seen yet (look through all chunks)."""
-        if not getattr(self, '_full_meta_scan_done', False):
-            self._full_meta_scan_done = True
+        if not self._meta_scan_done:
+            self._meta_scan_done = True
             for ref in self._chunks:
                 if ref.inline is not None:
                     continue
                 try:
-                    raw = self._pread(ref.data_offset, ref.data_length)
-                    buf = _decompress(raw, ref.compression, ref.uncompressed_size)
+                    buf = self._chunk_records(ref)
                     n, p = len(buf), 0
                     while p + 9 <= n:
                         op, length = _BQ.unpack_from(buf, p)
                         e = p + 9 + length
                         if e > n:
                             break
-                        if op == OP_SCHEMA:
-                            self._add_schema(*_parse_schema(buf, p + 9, e))
-                        elif op == OP_CHANNEL:
-                            self._add_channel(*_parse_channel(buf, p + 9, e))
+                        if op == Opcode.SCHEMA or op == Opcode.CHANNEL:
+                            self._chunk_meta(op, buf[p + 9:e])
                         p = e
                 except Exception:  # noqa: B902 - damaged chunks are reported when read
                     continue
@@ -686,8 +625,7 @@ class FlightReader:
             ch = self._channels.get(channel_id)
             if ch is None:
                 missing += 1
-                continue
-            if self._topics is None or ch.topic in self._topics:
+            elif self._topics is None or ch.topic in self._topics:
                 out.append(RecordedMessage(ch.topic, ch.type_name, data, log_ns, pub_ns, ch))
         if missing:
             self.report.messages_skipped += missing
@@ -695,16 +633,12 @@ class FlightReader:
                               % missing)
         return out
 
-    def _add_problem(self, text: str) -> None:
-        if len(self.report.problems) < 50:
-            self.report.problems.append(text)
-
     def _load_safe(self, ref: _ChunkRef):
         try:
             out = self._load(ref)
             self.report.chunks_read += ref.inline is None
             return out
-        except (_Damage, struct.error, ValueError, MemoryError, OSError) as err:
+        except (_Damage, EndOfFile, struct.error, ValueError, MemoryError, OSError) as err:
             self.report.chunks_skipped += 1
             self.report.damaged = True
             if self.report.damage_offset is None:
