@@ -112,6 +112,11 @@ def test_unsupported_type_is_refused(tmp_path):
         flight_io.read_flight(tmp_path / 'x.mcap')
 
 
+def _rows(blobs):
+    """Return same-size messages as the (n, size) uint8 rows read_flight decodes."""
+    return np.frombuffer(b''.join(blobs), np.uint8).reshape(len(blobs), -1)
+
+
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.tuples(finite, finite, finite), min_size=1, max_size=20), frame)
 def test_bulk_decode_equals_scalar_decode(rows, frame_id):
@@ -135,15 +140,15 @@ def test_bulk_decode_equals_scalar_decode(rows, frame_id):
                 m.point.z = x
             blobs.append(serialize_message(m))
         width = 3 if cls is TwistStamped else 1
-        t, vals = flight_io._bulk_decode(type_name, blobs, np.zeros(len(blobs), np.int64),
-                                         width)
+        t, vals = flight_io._bulk_decode(type_name, _rows(blobs),
+                                         np.zeros(len(blobs), np.int64), width)
         for i, b in enumerate(blobs):
             ts, v = flight_io.decode(type_name, b)
             assert t[i] == ts and tuple(vals[i]) == v[:width]
     # Float64 has no header: its 12 bytes are decoded in bulk too, timed by log time.
     blobs = [serialize_message(Float64(data=x)) for x, _y, _z in rows]
     log_ns = np.arange(len(blobs), dtype=np.int64) * 999_999_937 + 10**12
-    t, vals = flight_io._bulk_decode('std_msgs/msg/Float64', blobs, log_ns, 1)
+    t, vals = flight_io._bulk_decode('std_msgs/msg/Float64', _rows(blobs), log_ns, 1)
     assert list(vals[:, 0]) == [x for x, _y, _z in rows]
     assert list(t) == [ln // 10**9 + ln % 10**9 * 1e-9 for ln in log_ns.tolist()]
 

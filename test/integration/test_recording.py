@@ -881,3 +881,34 @@ def test_topic_filter_remap_and_info(sample_file):
     assert 'Topic: /imu | Type: sensor_msgs/msg/Imu | Count: 20 | Serialization Format: cdr' \
         in text
     assert 'Messages:          180' in text and 'file complete' in text
+
+
+def _block_messages(path, **kwargs):
+    """Return (sorted [(channel, log ns, bytes)] from message_blocks, report)."""
+    out = []
+    with FlightReader(path, **kwargs) as reader:
+        for b in reader.message_blocks():
+            out += [(int(c), int(t), b.records[s:s + n].tobytes())
+                    for c, t, s, n in zip(b.channel, b.log_time, b.start, b.length)]
+        return sorted(out), reader.report
+
+
+def test_message_blocks_hold_what_messages_yields(chunked_file, sample_file, tmp_path):
+    # The bulk path (replay's) reads the chunks through their message indexes; on an
+    # intact, a cut and a damaged file it gives the messages and the report of messages().
+    blob, chunks, _summary = chunked_file
+    flipped = bytearray(blob)
+    flipped[chunks[3][1] - 35] ^= 0xFF
+    cases = {'intact': blob, 'cut': blob[:chunks[9][1] + 100], 'flipped': bytes(flipped)}
+    for name, data in cases.items():
+        path = tmp_path / (name + '.mcap')
+        path.write_bytes(data)
+        ours, report = _block_messages(path)
+        messages, expected = read_messages(path)
+        assert ours == sorted((m.channel.id, m.log_time_ns, m.data) for m in messages), name
+        assert len(ours) > 0 and report.message == expected.message, name
+    assert 'truncated' in read_messages(tmp_path / 'cut.mcap')[1].message
+    assert read_messages(tmp_path / 'flipped.mcap')[1].chunks_skipped == 1
+    # a topic filter applies to the blocks too
+    ours, report = _block_messages(sample_file[0], topics=['/imu'])
+    assert len(ours) == 20 and report.messages_read == 20

@@ -49,15 +49,15 @@ def _ns_to_s(ns):
     return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
 
 
-def _bulk_decode(type_name, blobs, log_ns, width):
+def _bulk_decode(type_name, raw, log_ns, width):
     """
-    Decode many same-size messages of one type at once with numpy, or return None.
+    Decode same-size messages of one type at once with numpy, or return None.
 
-    Where their frame_id lengths agree too (the usual case), every field sits at the same
-    offset in all of them and is read as one strided float64 column.
+    raw: (n, size) uint8, one message a row. Where their frame_id lengths agree too
+    (the usual case), every field sits at the same offset in all of them and is read
+    as one strided float64 column.
     """
-    n, size = len(blobs), len(blobs[0])
-    raw = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(n, size)
+    size = raw.shape[1]
     fields = LAYOUTS[type_name]
     if fields is None:
         return _ns_to_s(log_ns), raw[:, 4:12].copy().view('<f8')
@@ -73,13 +73,35 @@ def _bulk_decode(type_name, blobs, log_ns, width):
     return sec + nsec * 1e-9, np.stack(cols, axis=1)
 
 
+def _decode_group(key, type_name, raw, log_ns):
+    """Return (times s, values) of one group of same-size messages (rows of raw)."""
+    # The shortest message the bulk decoder can read: a Float64 (no header), or
+    # a header's stamp and frame_id length; shorter ones go one by one (refused).
+    shortest = 12 if LAYOUTS[type_name] is None else 16
+    out = _bulk_decode(type_name, raw, log_ns, WIDTH[key]) \
+        if raw.shape[1] >= shortest else None
+    if out is not None:
+        return out
+    t_list, v_list = [], []
+    for row in raw:
+        try:
+            t, v = decode(type_name, row.tobytes())
+        except struct.error:
+            continue   # a short message: skipped, as the node would
+        # A stamped type: a Float64 group of readable size was decoded in bulk.
+        t_list.append(t)
+        v_list.append(v[:WIDTH[key]])
+    return np.asarray(t_list, float), np.asarray(v_list, float).reshape(-1, WIDTH[key])
+
+
 def read_flight(path, remap=None, progress=None):
     """
     Read a flight MCAP into {topic key: TopicSeries}; returns (series, read report).
 
     Topics are matched by name after `remap` ({from: to} or ['from:=to']): '/altitude'
     (or 'altitude') etc. A truncated or damaged file is read up to the damage; the
-    report says what happened. Messages are grouped by type and size and decoded in
+    report says what happened. The reader hands over each chunk's messages as arrays
+    (FlightReader.message_blocks); they are grouped by topic and size and decoded in
     bulk (numpy); a group that does not share one layout is decoded message by message.
     """
     from yaw_predictor.io.mcap.reader import FlightReader
@@ -88,47 +110,43 @@ def read_flight(path, remap=None, progress=None):
     for key, name in TOPIC_NAMES.items():
         by_name[name] = key
         by_name[name.lstrip('/')] = key
-    groups = {}
+    groups = {}   # (key, type name, size) -> [(rows, log ns)]
     with FlightReader(path, remap=remap) as reader:
         total = reader.report.messages_in_summary or 0
-        for i, m in enumerate(reader.messages()):
-            key = by_name.get(m.topic)
-            if key is None:
+        keys = {}   # channel id -> (key, type name), or None: not an input topic
+        for block in reader.message_blocks():
+            if progress is not None:
+                progress(reader.report.messages_read, total)
+            if not len(block.channel):
                 continue
-            g = groups.get((key, m.type_name, len(m.data)))
-            if g is None:
-                if m.type_name not in DECODERS[key]:
-                    raise InputError(f'{m.topic}: message type {m.type_name} is not supported '
-                                     f'for {key} (supported: '
-                                     f'{", ".join(DECODERS[key])})')
-                g = groups[(key, m.type_name, len(m.data))] = ([], [])
-            g[0].append(m.data)
-            g[1].append(m.log_time_ns)
-            if progress is not None and i % 100000 == 0:
-                progress(i, total)
+            for channel_id in np.unique(block.channel).tolist():
+                kt = keys.get(channel_id, 0)
+                if kt == 0:
+                    ch = reader.channels[channel_id]
+                    key = by_name.get(ch.topic)
+                    if key is not None and ch.type_name not in DECODERS[key]:
+                        raise InputError(f'{ch.topic}: message type {ch.type_name} is not '
+                                         f'supported for {key} (supported: '
+                                         f'{", ".join(DECODERS[key])})')
+                    kt = keys[channel_id] = None if key is None else (key, ch.type_name)
+                if kt is None:
+                    continue
+                on = block.channel == channel_id
+                start, length = block.start[on], block.length[on]
+                log_ns = block.log_time[on]
+                for size in np.unique(length).tolist():
+                    same = length == size
+                    rows = block.records[start[same, None] + np.arange(size)]
+                    groups.setdefault(kt + (size,), []).append((rows, log_ns[same]))
         report = reader.report
     times = {k: [] for k in TOPIC_NAMES}
     values = {k: [] for k in TOPIC_NAMES}
-    for (key, type_name, _), (blobs, log_ns) in groups.items():
-        # The shortest message the bulk decoder can read: a Float64 (no header), or
-        # a header's stamp and frame_id length; shorter ones go one by one (refused).
-        shortest = 12 if LAYOUTS[type_name] is None else 16
-        out = _bulk_decode(type_name, blobs, np.asarray(log_ns, dtype=np.int64),
-                           WIDTH[key]) if len(blobs[0]) >= shortest else None
-        if out is None:
-            t_list, v_list = [], []
-            for data in blobs:
-                try:
-                    t, v = decode(type_name, data)
-                except struct.error:
-                    continue   # a short message: skipped, as the node would
-                # A stamped type: a Float64 group of readable size was decoded in bulk.
-                t_list.append(t)
-                v_list.append(v[:WIDTH[key]])
-            out = (np.asarray(t_list, float),
-                   np.asarray(v_list, float).reshape(-1, WIDTH[key]))
-        times[key].append(out[0])
-        values[key].append(out[1])
+    for (key, type_name, _), parts in groups.items():
+        raw = np.concatenate([p[0] for p in parts])
+        log_ns = np.concatenate([p[1] for p in parts])
+        t, v = _decode_group(key, type_name, raw, log_ns)
+        times[key].append(t)
+        values[key].append(v)
     series = {}
     for k in TOPIC_NAMES:
         if not times[k]:

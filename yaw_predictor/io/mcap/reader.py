@@ -42,9 +42,10 @@ import zlib
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, Footer, Header, Message, Metadata,
+from mcap.records import (Channel, Chunk, ChunkIndex, Footer, Header, Message, MessageIndex,
                           Schema, Statistics)
 from mcap.stream_reader import StreamReader
+import numpy as np
 
 from yaw_predictor.errors import InputError
 from yaw_predictor.io.rosbag2 import qos as qos_mod
@@ -54,6 +55,7 @@ MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_RECORD = 9 + 8 + 8 + 4
 _BQ = struct.Struct('<BQ')
 _MSG_HEAD = struct.Struct('<HIQQ')
+_INDEX_HEAD = struct.Struct('<HI')   # MessageIndex: channel id, byte length of the pairs
 
 
 class RecordingOpenError(InputError):
@@ -173,14 +175,32 @@ class ReadReport:
 class _ChunkRef:
     """Where a chunk is; ``inline`` instead holds top-level messages (unchunked files)."""
 
-    __slots__ = ('offset', 'length', 'start', 'end', 'inline')
+    __slots__ = ('offset', 'length', 'start', 'end', 'inline', 'index')
 
-    def __init__(self, offset, length, start, end, inline=None):
+    def __init__(self, offset, length, start, end, inline=None, index=None):
         self.offset = offset      # of the chunk record (its opcode byte)
         self.length = length      # of the whole record, opcode and length included
         self.start = start
         self.end = end
         self.inline = inline      # [(channel_id, log, pub, data)] of top-level messages
+        # The message index: (file offset, byte length) of its records (a summary's
+        # chunk index says), or the MessageIndex records read after the chunk.
+        self.index = index
+
+
+class MessageBlock(NamedTuple):
+    """
+    The messages of one chunk as arrays over its records (FlightReader.message_blocks).
+
+    Message k is ``records[start[k]:start[k] + length[k]]`` on channel ``channel[k]``,
+    logged at ``log_time[k]`` ns; ``records`` is a uint8 array. In file order.
+    """
+
+    records: np.ndarray
+    channel: np.ndarray
+    log_time: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
 
 
 class _Damage(Exception):
@@ -410,8 +430,12 @@ class FlightReader:
         if not chunk_indexes:
             return False
         for index in chunk_indexes:
-            self._chunks.append(_ChunkRef(index.chunk_start_offset, index.chunk_length,
-                                          index.message_start_time, index.message_end_time))
+            at = index.chunk_start_offset + index.chunk_length
+            self._chunks.append(_ChunkRef(
+                index.chunk_start_offset, index.chunk_length, index.message_start_time,
+                index.message_end_time,
+                index=(at, index.message_index_length) if index.message_index_offsets
+                and min(index.message_index_offsets.values()) == at else None))
         for channel_id in self._raw_channels:
             self._resolve_channel(channel_id)
         try:
@@ -469,6 +493,11 @@ class FlightReader:
             if isinstance(record, Chunk):
                 self._chunks.append(_ChunkRef(at, f.pos - at, record.message_start_time,
                                               record.message_end_time))
+            elif isinstance(record, MessageIndex):
+                last = self._chunks[-1] if self._chunks else None
+                if last is not None and last.inline is None and last.offset + last.length \
+                        + self._index_bytes(last) == at:
+                    last.index = (last.index or []) + [record]
             elif isinstance(record, Message):
                 self._inline(record)
             elif isinstance(record, Schema):
@@ -488,6 +517,11 @@ class FlightReader:
                 r.summary_present = record.summary_start != 0
         if not r.footer_present:
             r.summary_present = False
+
+    @staticmethod
+    def _index_bytes(ref) -> int:
+        """Return the bytes of the MessageIndex records kept for a chunk so far."""
+        return sum(9 + 2 + 4 + 16 * len(m.records) for m in ref.index or ())
 
     def _inline(self, m: Message) -> None:
         item = (m.channel_id, m.log_time, m.publish_time, m.data)
@@ -683,9 +717,125 @@ class FlightReader:
     def __iter__(self):
         return self.messages()
 
+    def _index_arrays(self, ref):
+        """Return (channel, log_time, offset) arrays from a chunk's message index, or None."""
+        if isinstance(ref.index, tuple):
+            at, length = ref.index
+            raw = self._pread(at, length)
+            if len(raw) != length:
+                return None
+            parts, p = [], 0
+            try:
+                while p < length:   # one MessageIndex record per channel of the chunk
+                    op, n = _BQ.unpack_from(raw, p)
+                    channel_id, pairs = _INDEX_HEAD.unpack_from(raw, p + 9)
+                    if op != Opcode.MESSAGE_INDEX or pairs != n - 6 or pairs % 16:
+                        return None
+                    entries = np.frombuffer(raw, '<u8', pairs // 8, p + 15).reshape(-1, 2)
+                    parts.append((channel_id, entries))
+                    p += 9 + n
+            except (struct.error, ValueError):
+                return None
+        else:
+            parts = [(m.channel_id, np.array(m.records, dtype=np.uint64).reshape(-1, 2))
+                     for m in ref.index]
+        if not parts:
+            return None
+        channel = np.concatenate([np.full(len(e), c, np.uint16) for c, e in parts])
+        pairs = np.concatenate([e for _c, e in parts])
+        order = np.argsort(pairs[:, 1], kind='stable')   # file order in the chunk
+        return channel[order], pairs[order, 0].astype(np.int64), pairs[order, 1].astype(
+            np.int64)
+
+    def _block(self, ref) -> Optional[MessageBlock]:
+        """Return a chunk's messages as a MessageBlock through its index; None: no index."""
+        if ref.inline is not None or not ref.index:
+            return None
+        arrays = self._index_arrays(ref)
+        if arrays is None:
+            return None
+        channel, log_time, offset = arrays
+        buf = self._chunk_records(ref)
+        raw = np.frombuffer(buf, np.uint8)
+        n = len(raw)
+        if len(offset) and (offset[-1] + 9 + 22 > n or offset[0] < 0):
+            return None
+        # Every indexed offset must hold a message record of that channel and time,
+        # inside the chunk: else the index is not trusted.
+        op = raw[offset]
+        head = raw[offset[:, None] + np.arange(1, 9 + 2 + 4 + 8)]
+        length = head[:, :8].copy().view('<u8')[:, 0].astype(np.int64)
+        if not (np.all(op == Opcode.MESSAGE) and np.all(length >= 22)
+                and np.all(offset + 9 + length <= n)
+                and np.array_equal(head[:, 8:10].copy().view('<u2')[:, 0], channel)
+                and np.array_equal(head[:, 14:22].copy().view('<i8')[:, 0], log_time)):
+            return None
+        if channel.size and not self._meta_done_for(ref, buf, channel):
+            return None
+        return MessageBlock(raw, channel, log_time, offset + 9 + 22, length - 22)
+
+    def _meta_done_for(self, ref, buf, channel) -> bool:
+        """Make sure the channels of ``channel`` are known (their records may be here)."""
+        missing = [c for c in np.unique(channel).tolist() if self._resolve_channel(c) is None]
+        if missing:
+            n, p = len(buf), 0
+            while p + 9 <= n:
+                op, length = _BQ.unpack_from(buf, p)
+                e = p + 9 + length
+                if e > n:
+                    break
+                if op == Opcode.SCHEMA or op == Opcode.CHANNEL:
+                    self._chunk_meta(op, buf[p + 9:e])
+                p = e
+            for c in missing:
+                if self._resolve_channel(c) is None:
+                    self._late_channels([])
+                    break
+        return all(self._resolve_channel(c) is not None for c in missing)
+
+    def message_blocks(self) -> Iterator[MessageBlock]:
+        """
+        Yield every readable message as MessageBlocks, a chunk at a time; fills report.
+
+        Through the chunks' message indexes, without an object per message (replay's
+        bulk decoding); a chunk without a usable index, and top-level messages, are
+        split as :meth:`messages` does. Not in log-time order across chunks.
+        """
+        r = self.report
+        r.messages_read = r.chunks_read = r.chunks_skipped = 0
+        r.finished = False
+        wanted = self._topics
+        for ref in sorted(self._chunks, key=lambda c: (c.start, c.offset)):
+            try:
+                block = self._block(ref)
+            except (_Damage, EndOfFile, struct.error, ValueError, MemoryError, OSError):
+                block = None   # _load_safe reports it
+            if block is None:
+                block = _as_block(self._load_safe(ref))
+            else:
+                r.chunks_read += 1
+            if wanted is not None and len(block.channel):
+                keep = np.isin(block.channel, [c for c, ch in self._channels.items()
+                                               if ch.topic in wanted])
+                block = MessageBlock(block.records, block.channel[keep], block.log_time[keep],
+                                     block.start[keep], block.length[keep])
+            r.messages_read += len(block.channel)
+            yield block
+        r.finished = True
+
     def read_all(self) -> List[RecordedMessage]:
         """Return every readable message (log-time order) as a list."""
         return list(self.messages())
+
+
+def _as_block(messages) -> MessageBlock:
+    """Return RecordedMessages as a MessageBlock over their joined bytes."""
+    length = np.array([len(m.data) for m in messages], dtype=np.int64)
+    start = np.cumsum(length) - length
+    return MessageBlock(np.frombuffer(b''.join(m.data for m in messages), np.uint8),
+                        np.array([m.channel.id for m in messages], dtype=np.uint16),
+                        np.array([m.log_time_ns for m in messages], dtype=np.int64),
+                        start, length)
 
 
 def _log_time(msg) -> int:
@@ -854,6 +1004,7 @@ def _human_size(n: int) -> str:
     return '%d B' % n  # pragma: no cover
 
 
-__all__ = ['BagInfo', 'ChannelInfo', 'FlightReader', 'MessageDecoder', 'ReadReport',
+__all__ = ['BagInfo', 'ChannelInfo', 'FlightReader', 'MessageBlock', 'MessageDecoder',
+           'ReadReport',
            'RecordedMessage', 'RecordingOpenError', 'TopicInfo', 'bag_info',
            'format_bag_info', 'parse_remap', 'read_messages']
