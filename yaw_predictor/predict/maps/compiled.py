@@ -48,6 +48,10 @@ MODE_COAST, MODE_SHARED, MODE_STRAIGHT = 0, 1, 2
 FLOAT_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
               'non_oscillatory_fraction', 'non_oscillatory_altitude_m', 'wkb_delta_max',
               'end_altitude_m')
+# Rows after FLOAT_KEYS (dispersions): time of the critical crossing from the start of
+# the path and the altitude of the peak bound.
+EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m')
+_ALTS = len(FLOAT_KEYS) + len(EXTRA_KEYS)   # first fout row of the altitudes
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
 COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
 _ROWS = 23   # scratch rows of a case (one block of n points each; named views in _case)
@@ -75,23 +79,26 @@ def _hermite(y0, y1, d0, d1, t, dt):
 
 
 @njit(**_INLINE)
-def _coef_setup(j, case, counts, values, aero_swept, aero_case):
+def _coef_setup(j, pa, counts, values, aero_scale, aero_offset):
     """
-    Aero coefficient j of a case as (constant, table length): (value, 0) if constant.
+    Aero coefficient j of a case as (constant, table length, scale, offset).
 
-    Taken out of the point loop (a per-point dispatch cost 23 ns a point, measured).
+    The case's coefficient is scale * (the vehicle's constant or Mach table) + offset,
+    from column pa of aero_scale, aero_offset (5, P); (value, 0, ...) if constant. A
+    swept constant is scale 0, offset the value; the vehicle's own is scale 1, offset 0
+    (both exact in floating point). Taken out of the point loop (a per-point dispatch
+    cost 23 ns a point, measured).
     """
-    if aero_swept[j]:
-        return aero_case[j, case], 0
-    if counts[j] == 1:
-        return values[j, 0], 0
-    return 0.0, counts[j]
+    sc, off = aero_scale[j, pa], aero_offset[j, pa]
+    if counts[j] == 1 or sc == 0.0:
+        return sc * values[j, 0] + off, 0, sc, off
+    return 0.0, counts[j], sc, off
 
 
 @njit(**_INLINE)
-def _coef(j, mach, const, nt, knots, values):
-    """Aero coefficient j at `mach`: its constant or kernels.mach_table."""
-    return const if nt == 0 else K.mach_table(mach, knots[j], values[j], nt)
+def _coef(j, mach, const, nt, sc, off, knots, values):
+    """Aero coefficient j at `mach`: its constant or the scaled kernels.mach_table."""
+    return const if nt == 0 else sc * K.mach_table(mach, knots[j], values[j], nt) + off
 
 
 @njit(**_INLINE)
@@ -105,10 +112,20 @@ def _lookup(h, tab, tabp):
 
 @njit(**_NO_RC)
 def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dys, clen,
-          cend, spin, tau, gravity, tab, tabp, props, knots, values, counts, aero_swept,
-          aero_case, xi0, dxi0, sc, fout, iout):
-    """Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]; sc: scratch."""
+          cend, spin, tau, gravity, tab, tabp, props_all, knots, values, counts, aero_scale,
+          aero_offset, xi0s, dxi0, alts, sc, fout, iout):
+    """
+    Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]; sc: scratch.
+
+    Per-case inputs with a leading (or, for aero_scale/aero_offset, trailing) length of
+    1 are shared by every case: props_all (P, 5), aero_scale (5, P), xi0s (P,). fout
+    rows: FLOAT_KEYS, EXTRA_KEYS, then the upper bound at each of `alts` (ascending, m;
+    NaN where the path does not reach it).
+    """
     n = lin.shape[0]
+    props = props_all[c if props_all.shape[0] > 1 else 0]
+    pa = c if aero_scale.shape[1] > 1 else 0
+    xi0 = xi0s[c if xi0s.shape[0] > 1 else 0]
     # Row views taken once per case: a view per access costs reference counting.
     (a_h, a_t, a_v, a_sg, a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg, a_rp, a_dd, a_dg, a_dpg,
      a_re, a_im, a_w, a_rcr, a_dre, a_dim, a_iw, a_irp) = (
@@ -133,11 +150,11 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     hh12 = step * step / 12.0
 
     # Rows in AERO_KEYS order: CN_alpha, CD, CM_alpha, CMq + CMalphadot, CMp_alpha.
-    k_cna, n_cna = _coef_setup(0, c, counts, values, aero_swept, aero_case)
-    k_cd, n_cd = _coef_setup(1, c, counts, values, aero_swept, aero_case)
-    k_cma, n_cma = _coef_setup(2, c, counts, values, aero_swept, aero_case)
-    k_cmq, n_cmq = _coef_setup(3, c, counts, values, aero_swept, aero_case)
-    k_cmp, n_cmp = _coef_setup(4, c, counts, values, aero_swept, aero_case)
+    k_cna, n_cna, s_cna, o_cna = _coef_setup(0, pa, counts, values, aero_scale, aero_offset)
+    k_cd, n_cd, s_cd, o_cd = _coef_setup(1, pa, counts, values, aero_scale, aero_offset)
+    k_cma, n_cma, s_cma, o_cma = _coef_setup(2, pa, counts, values, aero_scale, aero_offset)
+    k_cmq, n_cmq, s_cmq, o_cmq = _coef_setup(3, pa, counts, values, aero_scale, aero_offset)
+    k_cmp, n_cmp, s_cmp, o_cmp = _coef_setup(4, pa, counts, values, aero_scale, aero_offset)
 
     # Pass 0: the path (time, altitude, speed, sin(gamma)), the only part that depends
     # on the kind of path.
@@ -167,11 +184,11 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         h, v, sg = a_h[i], a_v[i], a_sg[i]
         rho, slope, _, a = _lookup(h, tab, tabp)
         mach = v / a
-        D, M, T = K.eq4_dmt(_coef(0, mach, k_cna, n_cna, knots, values),
-                            _coef(1, mach, k_cd, n_cd, knots, values),
-                            _coef(2, mach, k_cma, n_cma, knots, values),
-                            _coef(3, mach, k_cmq, n_cmq, knots, values),
-                            _coef(4, mach, k_cmp, n_cmp, knots, values), props)
+        D, M, T = K.eq4_dmt(_coef(0, mach, k_cna, n_cna, s_cna, o_cna, knots, values),
+                            _coef(1, mach, k_cd, n_cd, s_cd, o_cd, knots, values),
+                            _coef(2, mach, k_cma, n_cma, s_cma, o_cma, knots, values),
+                            _coef(3, mach, k_cmq, n_cmq, s_cmq, o_cmq, knots, values),
+                            _coef(4, mach, k_cmp, n_cmp, s_cmp, o_cmp, knots, values), props)
         G = K.eq4_g(K.roll_rate(spin, roll0, v, v0, a_t[i], tau), v, props)
         pg = K.gravity_damping(h, v, sg) if gravity else 0.0
         a_rho[i], a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i] = (
@@ -233,8 +250,12 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     reg0 = 0
     non_count = 0
     first_non = np.nan
-    crit = np.nan
+    crit = crit_t = np.nan
     crossed = False
+    peak_h = np.nan
+    na = alts.shape[0]
+    ka = 0
+    u_prev = 0.0
     for i in range(n):
         re, im, w = a_re[i], a_im[i], a_w[i]
         F = complex(re, im)
@@ -247,6 +268,17 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
             start = upper
         if upper > peak or upper != upper:
             peak = upper
+            peak_h = a_h[i]
+        # The bound where the path first reaches each altitude of alts (ascending).
+        while ka < na and i > 0 and a_h[i - 1] <= alts[ka] <= a_h[i]:
+            dh = a_h[i] - a_h[i - 1]
+            fa = (alts[ka] - a_h[i - 1]) / dh if dh > 0 else 1.0
+            fout[_ALTS + ka, c] = u_prev + fa * (upper - u_prev)
+            ka += 1
+        while ka < na and i == 0 and alts[ka] < a_h[0]:
+            fout[_ALTS + ka, c] = np.nan
+            ka += 1
+        u_prev = upper
         d = abs(K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv))))
         if d > dmax or d != d:
             dmax = d
@@ -271,6 +303,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
                 if s0 != s1 and s0 != 0:
                     f = d0 / (d0 - d1)
                     crit = a_h[i] + f * (a_h[i + 1] - a_h[i])
+                    crit_t = a_t[i] + f * (a_t[i + 1] - a_t[i])
                     crossed = True
     fout[0, c] = crit
     fout[1, c] = start
@@ -280,6 +313,10 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     fout[5, c] = first_non
     fout[6, c] = dmax
     fout[7, c] = a_h[n - 1]
+    fout[_ALTS - 2, c] = crit_t
+    fout[_ALTS - 1, c] = peak_h
+    for r in range(ka, na):
+        fout[_ALTS + r, c] = np.nan
     iout[0, c] = reg0
     iout[1, c] = reg_prev
     iout[2, c] = changes
@@ -288,7 +325,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
 @njit(parallel=True, **_OPTS)
 def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
                 sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
-                values, counts, aero_swept, aero_case, xi0, dxi0, fout, iout):
+                values, counts, aero_scale, aero_offset, xi0s, dxi0, alts, fout, iout):
     """Evaluate cases `cases` (coast `coasts[i]` each in MODE_COAST), blocks in parallel."""
     m = cases.shape[0]
     n = lin.shape[0]
@@ -297,16 +334,16 @@ def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll
         for i in range(b * m // nblocks, (b + 1) * m // nblocks):
             _case(cases[i], coasts[i], mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
                   sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
-                  values, counts, aero_swept, aero_case, xi0, dxi0, sc, fout, iout)
+                  values, counts, aero_scale, aero_offset, xi0s, dxi0, alts, sc, fout, iout)
 
 
 # --- the coast kernel ---------------------------------------------------------------
 
 @njit(**_INLINE)
-def _coast_rhs(y, length, drag, cd_knots, cd_values, cd_n, tab, tabp):
+def _coast_rhs(y, length, drag, cd_scale, cd_offset, cd_knots, cd_values, cd_n, tab, tabp):
     """maps._coast_rhs for one coast: d(t, h, V, gamma)/dsigma (kernels.coast_rhs)."""
     rho, _, _, a = _lookup(y[1], tab, tabp)
-    cd = K.mach_table(y[2] / a, cd_knots, cd_values, cd_n)
+    cd = cd_scale * K.mach_table(y[2] / a, cd_knots, cd_values, cd_n) + cd_offset
     r = K.coast_rhs(y[1], y[2], y[3], rho, cd, drag)
     return (length * r[0], length * r[1], length * r[2], length * r[3])
 
@@ -317,10 +354,17 @@ def _axpy(y, a, k):
 
 
 @njit(**_NO_RC)
-def _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
+def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab, tabp,
                ys, dys, end_sigma, reason):
-    """Integrate coast c into ys[c], dys[c] (node, component), end_sigma[c], reason[c]."""
+    """
+    Integrate coast c into ys[c], dys[c] (node, component), end_sigma[c], reason[c].
+
+    drags (3, P): A / 2m, the scale and the offset of CD per coast (P = 1: shared).
+    """
     steps = ys.shape[1] - 1
+    # np.int64: prange's index is unsigned, and unsigned with 0 unifies to a float.
+    q = np.int64(c) if drags.shape[1] > 1 else np.int64(0)
+    drag, cd_scale, cd_offset = drags[0, q], drags[1, q], drags[2, q]
     dt = 1.0 / steps
     L = length[c]
     y = (0.0, h0[c], v0[c], g0[c])
@@ -346,7 +390,8 @@ def _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, ta
                 x = y
             else:
                 x = y
-            dy = _coast_rhs(x, L, drag, cd_knots, cd_values, cd_n, tab, tabp)
+            dy = _coast_rhs(x, L, drag, cd_scale, cd_offset, cd_knots, cd_values, cd_n, tab,
+                            tabp)
             if stage == 0:
                 k2 = dy
             elif stage == 1:
@@ -404,12 +449,12 @@ def _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, ta
 
 
 @njit(parallel=True, **_OPTS)
-def coast_kernel(h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
+def coast_kernel(h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab, tabp,
                  ys, dys, end_sigma, reason):
     """maps._integrate_once, one scalar RK4 per coast (same steps and event location)."""
     for c in prange(h0.shape[0]):
-        _coast_one(c, h0, v0, g0, until, length, drag, cd_knots, cd_values, cd_n, tab, tabp,
-                   ys, dys, end_sigma, reason)
+        _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab,
+                   tabp, ys, dys, end_sigma, reason)
 
 
 @njit(**_OPTS)
@@ -446,10 +491,17 @@ def lookup(table, h):
     return tuple(out)
 
 
-def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers):
-    """Drop-in for maps._integrate_once: (ys, dys, end_sigma, reason names)."""
+def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers, drags=None):
+    """
+    Drop-in for maps._integrate_once: (ys, dys, end_sigma, reason names).
+
+    drags: None (the vehicle's A / 2m and CD) or (3, m) per coast: A / 2m, a scale and an
+    offset of the vehicle's CD (dispersions).
+    """
     from yaw_predictor.predict.maps.grid import coast_drag
     drag, (cd_knots, cd_values, cd_n) = coast_drag(vehicle)
+    drags = (np.array([[drag], [1.0], [0.0]]) if drags is None
+             else np.ascontiguousarray(drags, dtype=float))
     m = len(h0)
     # One coast's nodes contiguous (coast, node, component); returned as the numpy
     # engine's (node, component, coast) view. Strided by coast, every node read by the
@@ -465,7 +517,7 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers):
         numba.set_num_threads(_threads(workers))
         try:
             coast_kernel(f(h0, float), f(v0, float), f(g0, float), float(until),
-                         f(length, float), drag, cd_knots, cd_values, cd_n, tab, tabp, ys,
+                         f(length, float), drags, cd_knots, cd_values, cd_n, tab, tabp, ys,
                          dys, end_sigma, reason)
         finally:
             numba.set_num_threads(old)
@@ -474,36 +526,78 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers):
 
 
 class GridEvaluator:
-    """The grid kernel's fixed inputs for one evaluate_grid call; `run` fills columns."""
+    """
+    The grid kernel's fixed inputs for one evaluate_grid call; `run` fills columns.
+
+    `GridEvaluator.for_cases` builds one over arbitrary per-case values (dispersions).
+    """
 
     def __init__(self, case, arr, table, spin, n, dxi0, total, workers):
-        self.props, (self.knots, self.values, self.counts) = case.vehicle.pack()
-        self.aero_swept = np.zeros(len(AERO_KEYS), dtype=np.bool_)
-        self.aero_case = np.zeros((len(AERO_KEYS), total))
-        for j, key in enumerate(AERO_KEYS):
-            if key in arr.aero:
-                self.aero_swept[j] = True
-                self.aero_case[j] = arr.aero[key]
+        props, packed = case.vehicle.pack()
+        scale = np.ones((len(AERO_KEYS), 1))
+        offset = np.zeros((len(AERO_KEYS), 1))
+        if arr.aero:
+            # A swept coefficient is a constant per case: scale 0, offset the value.
+            scale = np.repeat(scale, total, axis=1)
+            offset = np.repeat(offset, total, axis=1)
+            for j, key in enumerate(AERO_KEYS):
+                if key in arr.aero:
+                    scale[j] = 0.0
+                    offset[j] = arr.aero[key]
+        g0 = np.asarray(arr.gamma0, float)
         # Gravity's share of the damping: coasts only (as predict()).
-        self.gravity = bool(case.gravity_damping) and bool(getattr(case.path, 'has_gravity',
-                                                                   False))
+        gravity = bool(case.gravity_damping) and bool(getattr(case.path, 'has_gravity', False))
+        self._setup(packed, gravity, case.until_altitude, table, spin, n, workers, total,
+                    props[None], scale, offset, case.xi0, dxi0, arr.altitude0, arr.speed0, g0,
+                    arr.roll_rate0, ())
+
+    @classmethod
+    def for_cases(cls, vehicle, gravity, until_altitude, table, spin, n, workers, props,
+                  aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0, roll_rate0,
+                  altitudes=()):
+        """
+        An evaluator of len(altitude0) cases of `vehicle` with per-case values.
+
+        gravity: gravity's share in the damping (the case's theory.gravity_damping, on a
+        coast); props (m, 5) or (1, 5): mass properties (Vehicle.mass_props order);
+        aero_scale, aero_offset (5, m) or (5, 1): each case's coefficient is scale times
+        the vehicle's (constant or Mach table) plus offset; xi0, dxi0 (rad, rad/m) per
+        case or scalars; start states per case; altitudes (m, ascending): the upper
+        bound there goes to `outputs()`'s 'upper_at_altitude_rad' (cases, altitudes).
+        """
+        self = cls.__new__(cls)
+        total = len(altitude0)
+        _, packed = vehicle.pack()
+        self._setup(packed, gravity, until_altitude, table, spin, n, workers, total, props,
+                    aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0, roll_rate0,
+                    altitudes)
+        return self
+
+    def _setup(self, packed, gravity, until, table, spin, n, workers, total, props, scale,
+               offset, xi0, dxi0, h0, v0, g0, roll0, altitudes):
+        f = np.ascontiguousarray
+        self.props = f(np.atleast_2d(props), dtype=float)
+        self.knots, self.values, self.counts = packed
+        self.aero_scale, self.aero_offset = f(scale, dtype=float), f(offset, dtype=float)
+        self.gravity = bool(gravity)
         self.spin, self.tau = int(spin.code), float(spin.decay_time)
         self.tab, self.tabp = table_arrays(table)
         self.lin = np.linspace(0.0, 1.0, n)
-        self.roll0 = np.ascontiguousarray(arr.roll_rate0, float)
-        self.v0 = np.ascontiguousarray(arr.speed0, float)
-        self.h0 = np.ascontiguousarray(arr.altitude0, float)
-        self.xi0 = complex(case.xi0)
-        self.dxi0 = np.ascontiguousarray(np.broadcast_to(np.asarray(dxi0, complex), (total,)))
-        self.fout = np.empty((len(FLOAT_KEYS), total))
+        self.roll0 = f(np.broadcast_to(np.asarray(roll0, float), (total,)))
+        self.v0 = f(np.broadcast_to(np.asarray(v0, float), (total,)))
+        self.h0 = f(np.broadcast_to(np.asarray(h0, float), (total,)))
+        self.xi0 = f(np.atleast_1d(np.asarray(xi0, complex)))
+        self.dxi0 = f(np.broadcast_to(np.asarray(dxi0, complex), (total,)))
+        self.alts = f(np.asarray(altitudes, dtype=float).reshape(-1))
+        self.fout = np.empty((_ALTS + len(self.alts), total))
         self.iout = np.empty((len(INT_KEYS), total), dtype=np.int64)
         self.threads = _threads(workers)
         self.total = total
         # Straight paths: the path length and sin(gamma) per case, as the numpy engine
         # computes them (maps._straight_or_shared).
-        g0 = np.asarray(arr.gamma0, float)
-        self.s_len = np.ascontiguousarray((case.until_altitude - self.h0) / np.sin(g0))
-        self.sin_g0 = np.ascontiguousarray(np.sin(g0))
+        g0 = np.broadcast_to(np.asarray(g0, float), (total,))
+        self.s_len = f((until - self.h0) / np.sin(g0))
+        self.sin_g0 = f(np.sin(g0))
         self._none2 = np.zeros((4, 1))
         self._none3 = np.zeros((1, 2, 4))
         self._none1 = np.zeros(1)
@@ -533,8 +627,8 @@ class GridEvaluator:
                             np.ascontiguousarray(clen, float), np.ascontiguousarray(cend, float),
                             self.spin, self.tau, self.gravity, self.tab, self.tabp,
                             self.props, self.knots, self.values, self.counts,
-                            self.aero_swept, self.aero_case, self.xi0, self.dxi0,
-                            self.fout, self.iout)
+                            self.aero_scale, self.aero_offset, self.xi0, self.dxi0,
+                            self.alts, self.fout, self.iout)
             finally:
                 numba.set_num_threads(old)
 
@@ -545,3 +639,10 @@ class GridEvaluator:
         cols['regime_end'] = self.iout[1].astype(np.int8)
         cols['regime_changes'] = self.iout[2].astype(np.int32)
         return cols
+
+    def outputs(self):
+        """Return every output row by name (views): FLOAT_KEYS, EXTRA_KEYS, INT_KEYS, alts."""
+        out = {k: self.fout[i] for i, k in enumerate(FLOAT_KEYS + EXTRA_KEYS)}
+        out.update({k: self.iout[i] for i, k in enumerate(INT_KEYS)})
+        out['upper_at_altitude_rad'] = self.fout[_ALTS:].T
+        return out

@@ -410,20 +410,27 @@ def _integrate_once(vehicle, table, h0, v0, g0, until, length, steps):
 
 
 def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
-                     steps=COAST_STEPS, engine=None, workers=None):
+                     steps=COAST_STEPS, engine=None, workers=None, drags=None):
     """
     Ballistic coasts of BallisticCoast's equations for arrays of start states, at once.
 
     Returns CoastNodes; see the module docstring for the method. engine: as
-    evaluate_grid's (numba: one scalar RK4 per coast on `workers` threads).
+    evaluate_grid's (numba: one scalar RK4 per coast on `workers` threads). drags
+    (numba only): None, or (3, coasts) per coast: A / 2m, a scale and an offset of the
+    vehicle's CD (maps_numba.integrate_once).
     """
     if _resolve_engine(engine) == 'numba':
         from yaw_predictor.predict.maps import compiled as maps_numba
 
-        def once(*a):
-            return maps_numba.integrate_once(*a, workers=_default_workers(workers))
+        def once(*a, todo=None):
+            return maps_numba.integrate_once(
+                *a, workers=_default_workers(workers),
+                drags=None if drags is None else np.asarray(drags)[:, todo])
+    elif drags is not None:
+        raise InputError('map: per-coast drag needs the numba engine')
     else:
-        once = _integrate_once
+        def once(*a, todo=None):
+            return _integrate_once(*a)
     h0, v0, g0 = (np.asarray(x, dtype=float) for x in (altitude0, speed0, gamma0))
     # First guess of the path length: the straight climb to until_altitude or the arc
     # of the vacuum flat-earth parabola to its apogee, whichever is shorter, plus 10 %.
@@ -439,7 +446,7 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     reason = np.full(m, '', dtype=object)
     for _ in range(8):
         y, dy, sig, why = once(vehicle, table, h0[todo], v0[todo], g0[todo],
-                               until_altitude, length[todo], steps)
+                               until_altitude, length[todo], steps, todo=todo)
         if ys is None:
             ys, dys = y, dy     # the first round is every coast: no copy (~120 MB)
         else:
