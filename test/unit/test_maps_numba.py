@@ -4,7 +4,8 @@
 The numba map engine against the numpy engine (the reference).
 
 (test_maps.py checks both engines against predict() case by case, and the default
-engine, numba, against the numerical solution in its spot checks.)
+engine, numba, against the numerical solution in its spot checks; the engines in
+processes of their own, without numba and through the CLI: test_maps_engines_process.py.)
 
 Both engines call the same kernels (theory/kernels.py) in the same order; only exp,
 sin, cos, sqrt and complex division may round differently (the C library and numba's
@@ -14,9 +15,6 @@ complex arithmetic here, numpy's loops there). Measured on the 100 x 100 benchma
 leave room for another C library, and are far inside the 1e-9 the engines must meet.
 """
 
-import os
-from pathlib import Path
-import subprocess
 import sys
 
 import numpy as np
@@ -27,7 +25,6 @@ from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
 from yaw_predictor.predict.maps import grid as maps
 
-ROOT = Path(__file__).resolve().parents[2]
 FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
           'final_upper_rad')
 EXACT = ('regime_start', 'regime_end', 'regime_changes', 'regime_overall', 'trusted',
@@ -143,50 +140,6 @@ def test_engine_selection():
     assert maps.default_engine() == 'numba'
     with pytest.raises(maps.InputError, match='unknown engine'):
         maps.evaluate_grid(_case(STRAIGHT), _sweeps('roll_rate=5:40:2'), engine='fortran')
-
-
-def test_numpy_fallback_without_numba(tmp_path):
-    # A process where numba cannot be imported: the default engine is numpy, asking for
-    # numba is an input error, and the map is still made.
-    code = """
-import sys
-sys.modules['numba'] = None   # import numba raises ImportError
-from yaw_predictor.predict.maps import grid as maps
-from yaw_predictor.flight.case import default_case_path, load_case
-assert maps.default_engine() == 'numpy'
-case = load_case(default_case_path())
-case.points = 200
-r = maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')])
-assert r.columns['peak_amplification'].shape == (3,)
-try:
-    maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')], engine='numba')
-except maps.InputError as e:
-    assert 'numba' in str(e)
-else:
-    raise SystemExit('no error')
-print('ok')
-"""
-    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                       timeout=120, cwd=tmp_path)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == 'ok'
-
-
-def test_cli_engines_write_the_same_csv(tmp_path):
-    exe = ROOT / '.venv' / 'bin' / 'yaw-predictor'
-    env = dict(os.environ, MPLBACKEND='Agg')
-    out = {}
-    for eng in ('numba', 'numpy'):
-        d = tmp_path / eng
-        p = subprocess.run([str(exe), 'map', '--sweep', 'gamma_deg=70:85:3', '--sweep',
-                            'speed0=1200:1500:2', '--points', '300', '--no-plots',
-                            '--engine', eng, '-o', str(d)], capture_output=True, text=True,
-                           env=env, timeout=300)
-        assert p.returncode == 0, p.stderr
-        assert '6/6 cases (100 %)' in p.stderr
-        out[eng] = (d / 'map.csv').read_text()
-    # 10 significant digits in the CSV: the engines write the same file.
-    assert out['numba'] == out['numpy']
 
 
 def test_progress_note_is_one_prefixed_line(capsys):
