@@ -38,8 +38,9 @@ demo: run
 predict: venv
 	$(BIN)/yaw-predictor predict -o out/prediction.csv --plot out/prediction.png --force
 
-# Every test: test/unit (no rclpy, no processes), test/integration (ROS over DDS,
-# processes), test/acceptance (slow references and the demo end to end).
+# Every test (CI's command): test/unit (no rclpy, no processes), test/integration
+# (ROS over DDS, processes), test/acceptance (slow references, the demo end to end),
+# test/lint. Tiers and how to run them: test/README.md.
 test: venv
 	$(BIN)/python -m pytest -q test
 
@@ -48,7 +49,7 @@ test-fast: venv
 	$(BIN)/python -m pytest -q test/unit
 
 lint: venv
-	$(BIN)/python -m pytest -q test/unit/test_flake8.py test/unit/test_pep257.py test/unit/test_copyright.py
+	$(BIN)/python -m pytest -q test/lint
 
 bench: venv
 	$(BIN)/python benchmarks/bench_predict.py
