@@ -374,6 +374,7 @@ def build_parser():
     _add_force(mp)
     mp.set_defaults(func=cmd_map)
     _add_simulate_replay(sub)
+    _add_dispersion(sub)
     return p
 
 
@@ -515,6 +516,64 @@ def _add_simulate_replay(sub):
     dm.add_argument('-q', '--quiet', action='store_true')
     _add_force(dm)
     dm.set_defaults(func=cmd_demo)
+
+
+# --- dispersion (issue 17) ---------------------------------------------------------
+
+DISPERSION_FILES = ('summary.json', 'samples.csv', 'peak_yaw.png', 'tornado.png')
+
+
+def _samples(text):
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f'expected a positive integer, got {text!r}')
+    return v
+
+
+def _add_dispersion(sub):
+    dp = sub.add_parser('dispersion', help="Monte Carlo over the case's dispersion: section "
+                        '(quantiles, P(peak > limit), sensitivity; summary.json, CSV, PNG)')
+    dp.add_argument('case', nargs='?', help='case YAML with a dispersion: section (default: '
+                    'the embedded case, which has one)')
+    dp.add_argument('--samples', type=_samples, required=True, metavar='N')
+    dp.add_argument('--seed', type=_seed, default=0, help='random seed (default: 0); the '
+                    'same seed gives the same summary.json with or without --scheduler')
+    dp.add_argument('-o', '--output', required=True, metavar='DIR')
+    dp.add_argument('--scheduler', metavar='ADDRESS', help='Dask scheduler, e.g. '
+                    'tcp://HOST:8786: the chunks run on its workers (default: here)')
+    dp.add_argument('--limit-deg', type=_positive, metavar='X', help='yaw limit: '
+                    'P(peak > X deg) with its 95 %% interval')
+    dp.add_argument('--no-plots', action='store_true', help='no PNGs')
+    dp.add_argument('-q', '--quiet', action='store_true', help='no progress or summary')
+    _add_force(dp)
+    dp.set_defaults(func=cmd_dispersion)
+
+
+def cmd_dispersion(args):
+    from yaw_predictor.analysis import dispersion as disp
+    from yaw_predictor.flight.case import default_case_path, load_case
+    from yaw_predictor.predict.maps.grid import stderr_progress
+
+    case = load_case(Path(args.case) if args.case else default_case_path())
+    disp.parse_spec(case)
+    names = DISPERSION_FILES if not args.no_plots else DISPERSION_FILES[:2]
+    outputs = Outputs(args.force)
+    out = outputs.directory(args.output, '-o', names)
+    job, draws = disp.make_job(case, args.samples, args.seed)
+    outputs.clear()
+    progress = None if args.quiet else stderr_progress('yaw-predictor dispersion')
+    res = disp.run_job(job, draws, scheduler=args.scheduler, limit_deg=args.limit_deg,
+                       progress=progress)
+    out.mkdir(parents=True, exist_ok=True)
+    written = disp.write_outputs(res, out, plots=not args.no_plots)
+    if not args.quiet:
+        for line in disp.report_lines(res):
+            print(line)
+        print('wrote ' + ', '.join(str(p) for p in written))
+    return 0
 
 
 def _one_line(text):

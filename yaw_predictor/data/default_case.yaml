@@ -18,3 +18,20 @@ initial_yaw:                 # tip-off / burnout disturbance
 output:
   until_altitude: 120000.0   # m, or apogee if that comes first
   points: 2000
+# `yaw-predictor dispersion`: representative 1-sigma uncertainties (docs/dispersion.md),
+# keyed by the dotted path of the value each one perturbs.
+dispersion:
+  vehicle.aero.CN_alpha: {normal: {rel: 0.10}}        # a Mach table: scaled as a whole
+  vehicle.aero.CM_alpha: {normal: {rel: 0.10}}
+  vehicle.aero.CMq_plus_CMalphadot: {normal: {rel: 0.20}}
+  vehicle.aero.CD: {normal: {rel: 0.10}}
+  vehicle.mass: {normal: 2.0}                         # kg
+  vehicle.axial_inertia: {normal: {rel: 0.05}}
+  vehicle.transverse_inertia: {normal: {rel: 0.05}}
+  trajectory.altitude0: {normal: 200.0}               # m, burnout
+  trajectory.speed0: {normal: 15.0}                   # m/s
+  trajectory.gamma0_deg: {normal: 0.5}
+  trajectory.roll_rate0: {uniform: [15.0, 22.0]}      # rad/s
+  initial_yaw.alpha_deg: {normal: 0.5}
+  initial_yaw.beta_deg: {normal: 0.5}
+  altitudes_m: [20000.0, 40000.0, 60000.0]            # where the yaw is reported

@@ -14,7 +14,7 @@ from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
-             'simulation', 'theory')
+             'simulation', 'theory', 'dispersion')
 THEORY_KEYS = ('gravity_damping',)
 STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
 BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin',
@@ -39,6 +39,7 @@ class Case:
     points: int
     simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
     gravity_damping: bool = False   # theory.gravity_damping: P = rho D + pg (wkb.py)
+    dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion.py)
 
     @property
     def dxi0_ds(self):
@@ -177,7 +178,16 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError('initial_yaw: all zero, so the predicted motion is identically zero')
     return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
                 path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points,
-                simulation=data.get('simulation'), gravity_damping=gravity)
+                simulation=data.get('simulation'), gravity_damping=gravity,
+                dispersion=_dispersion_section(data.get('dispersion')))
+
+
+def _dispersion_section(section):
+    """The `dispersion:` section as written (its keys: analysis/dispersion.parse_spec)."""
+    if section is not None and not isinstance(section, dict):
+        raise InputError('dispersion: expected a mapping of dotted keys (see '
+                         'docs/dispersion.md)')
+    return section
 
 
 def read_yaml(path):
