@@ -50,8 +50,11 @@ class Flight:
 
 @pytest.fixture(scope='session')
 def default_case():
+    """Return the embedded default case with the paper's Eq. 3 (gravity_damping false)."""
     from yaw_predictor.flight.case import default_case_path, load_case
-    return load_case(default_case_path())
+    case = load_case(default_case_path())
+    case.gravity_damping = False   # the engines' reference tests are of the paper's Eq. 3
+    return case
 
 
 @pytest.fixture(scope='session')

@@ -140,6 +140,7 @@ def reference_flight():
     data = load_yaml(default_case_path())
     data['output'] = {'until_altitude': 25000.0, 'points': 2000}
     data['simulation'] = {'rates_hz': {'yaw_measured': 200.0, 'altitude': 20.0}}
+    data['theory'] = {'gravity_damping': False}   # Eq. 3 as compare.path_coefficients has it
     case = case_from_mapping(data, default_case_path().parent)
     from yaw_predictor.flight.simulation import simulation_config_from_mapping
     return case, simulate(case, simulation_config_from_mapping(data['simulation']))

@@ -30,6 +30,7 @@ DECAY_S = 20.0
 def decaying_case():
     data = yaml.safe_load(default_case_path().read_text())
     data['trajectory'].update(spin='decaying', roll_decay_time_s=DECAY_S)
+    data['theory'] = {'gravity_damping': False}   # the paper's Eq. 3, as the forecast's default
     return case_from_mapping(data, default_case_path().parent)
 
 

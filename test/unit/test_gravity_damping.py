@@ -116,8 +116,10 @@ def load_case_mapping():
 def test_case_theory_section_switches_the_term():
     base = default_case_path().parent
     on = case_from_mapping(_case_mapping(gravity_damping=True), base)
-    off = case_from_mapping(_case_mapping(), base)
+    off = case_from_mapping(_case_mapping(gravity_damping=False), base)
     assert on.gravity_damping and not off.gravity_damping
+    # On by default (issue 15): the theory that predicts real coasts best.
+    assert case_from_mapping(_case_mapping(), base).gravity_damping
     on.points = off.points = 300
     cols_on, sum_on = predict(on)
     cols_off, sum_off = predict(off)
@@ -189,7 +191,8 @@ def test_offline_replay_with_gravity_covers_a_gravity_truth(gravity_case):
     flight = simulate(gravity_case)
     on = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere,
                         gravity_damping=True)
-    off = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere)
+    off = predict_flight(flight.series, gravity_case.vehicle, gravity_case.atmosphere,
+                         gravity_damping=False)
     m_on = flight_metrics(flight.series, on)
     m_off = flight_metrics(flight.series, off)
     assert m_on['coverage_trusted'] >= 0.99

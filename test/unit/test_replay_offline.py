@@ -151,6 +151,9 @@ def test_lost_samples_do_not_bias_the_fit(case, clean_flight):
         a, b = complex(*full.fit[name]), complex(*pred.fit[name])
         assert abs(abs(b) / abs(a) - 1.0) < 5e-3, (name, a, b)
     ratio = np.interp(pred.time, full.time, full.upper) / pred.upper
+    # Where the WKB is trusted: beyond (delta_max > 0.17 above 83 km), gravity's term
+    # makes the bound there depend on how the thinned velocity is differenced.
+    ratio = ratio[pred.result.delta_max <= offline.TRUSTED_DELTA]
     assert np.all(np.abs(ratio - 1.0) < 5e-3), (ratio.min(), ratio.max())
     # The gaps are found and named.
     gaps = pred.fit['gaps']

@@ -104,6 +104,7 @@ def test_streaming_against_the_numerical_solution(make_flight):
     """Where max |delta| stays small (to 40 km), the bounds are those of the exact modes."""
     data = load_yaml(default_case_path())
     data['output'] = {'until_altitude': 40000.0, 'points': 600}
+    data['theory'] = {'gravity_damping': False}   # the paper's Eq. 3, the streaming default
     case = case_from_mapping(data, default_case_path().parent)
     exact, _ = predict(case, 'exact')
     assert exact['wkb_delta_max'][-1] < 2e-3

@@ -479,9 +479,10 @@ def _add_simulate_replay(sub):
                     'after it appears, then predict (default: %(default)s)')
     rp.add_argument('--initial-yaw-deg', type=_finite, default=2.0,
                     help='initial disturbance when the flight has no yaw_measured')
-    rp.add_argument('--gravity-damping', action='store_true',
-                    help="add gravity's share of V'/V to Eq. 3's damping (the "
-                    'theory.gravity_damping option; closer to real coasts above ~30 km)')
+    rp.add_argument('--gravity-damping', action=argparse.BooleanOptionalAction,
+                    default=True,
+                    help="gravity's share of V'/V in Eq. 3's damping (default on, as "
+                    "theory.gravity_damping; --no-gravity-damping: the paper's Eq. 3)")
     rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
                     '/clock for a running node (use_sim_time:=true)')
     rp.add_argument('--rate', type=_positive, default=1.0, help='live playback rate factor')

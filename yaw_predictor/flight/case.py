@@ -38,7 +38,8 @@ class Case:
     until_altitude: float
     points: int
     simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
-    gravity_damping: bool = False   # theory.gravity_damping: P = rho D + pg (wkb.py)
+    # theory.gravity_damping: P = rho D + pg (wkb.py); false is the paper's Eq. 3.
+    gravity_damping: bool = True
     dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion.py)
 
     @property
@@ -165,7 +166,7 @@ def case_from_mapping(data, base_dir, name='case'):
 
     theory = data.get('theory', {}) or {}
     _check_keys('theory', theory, THEORY_KEYS)
-    gravity = theory.get('gravity_damping', False)
+    gravity = theory.get('gravity_damping', True)
     if not isinstance(gravity, bool):
         raise InputError(f'theory.gravity_damping: expected true or false, got {gravity!r}')
 

@@ -346,7 +346,8 @@ class StreamingPredictor:
     spacing (module docstring). min_speed (m/s): slower samples are refused (S is no
     longer a useful variable there). printed: the paper's k D instead of k D / 2.
     gravity_damping: add gravity's share of the damping, pg = -g sin(gamma)/V^2, to
-    rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS.
+    rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS;
+    False is the paper's Eq. 3.
     """
 
     def __init__(self, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),

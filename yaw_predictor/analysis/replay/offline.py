@@ -193,11 +193,12 @@ def unit_modes(c, r):
 
 
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
-                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=False):
+                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True):
     """
     Re-predict a flight from its sample series (see the module docstring).
 
-    gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping).
+    gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping);
+    False is the paper's Eq. 3.
     """
     missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
     if missing:
