@@ -1,10 +1,10 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Shared test set-up: DDS kept on this machine, one ROS domain per test process.
+Shared test set-up: DDS kept on this machine, one ROS domain per test session.
 
-ROS_DOMAIN_ID is derived from the pid (1..100, inside the range that is safe on
-Linux), so that test runs in parallel (CI jobs, several developers on one machine)
+ROS_DOMAIN_ID comes from ros_domain.allocate(): an id (1..101) locked for the whole
+session, so that test runs in parallel (CI jobs, several developers on one machine)
 never see each other's topics; subprocesses started by tests inherit it.
 Also fixtures for flights sampled in time, as a sensor would deliver them.
 """
@@ -14,9 +14,12 @@ import os
 
 import numpy as np
 import pytest
+from ros_domain import allocate
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+# Held until this process exits: no other session on the machine takes the same id.
+ROS_DOMAIN = allocate()
+os.environ['ROS_DOMAIN_ID'] = str(ROS_DOMAIN.id)
 
 HEADING_DEG = 30.0   # direction of the horizontal velocity (from east towards north)
 
