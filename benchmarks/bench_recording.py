@@ -4,26 +4,24 @@
 Benchmark the MCAP recorder and reader against plain mcap in the same run.
 
 1. Write rate of small 1 kHz-style messages (std_msgs/Float64, 16 bytes of CDR):
-   McapRecorder (queue + background thread + rosbag2 metadata, until close() has
-   finalised the file) beside a bare ``mcap.writer.Writer`` loop and a bare loop of
-   the recorder's own ChunkedWriter, same chunk size and no compression. Also the
-   caller's cost per ``write()`` call, and the CPU time the caller's process spent
-   per message (all its threads, to close()): for
-   McapRecorder that includes its writer thread, for ProcessRecorder (the node's
-   recorder) only the framing and the pipe, the MCAP writing being in its child;
-   and that child's own CPU a message, at the node's mix of messages.
+   McapRecorder (mcap's Writer + rosbag2 metadata, until close() has finalised the
+   file) beside a bare ``mcap.writer.Writer`` loop, same chunk size and no
+   compression. Also the caller's cost per ``write()`` call, and the CPU time the
+   caller's process spent per message (all its threads, to close()): for
+   ProcessRecorder (the node's recorder) only the framing and the pipe, the MCAP
+   writing being in its child; and that child's own CPU a message, at the node's mix
+   of messages.
 2. Read rate of a 600 s flight-sized file (roll rate 1 kHz as Float64, velocity
    100 Hz as TwistStamped, altitude 20 Hz as NavSatFix: 672,000 messages):
-   FlightReader.messages() beside ``mcap.reader.make_reader(f).iter_messages()``
-   (log-time order, the I/O floor for replay) and rosbags' reader.
-
+   FlightReader.messages() (a RecordedMessage each) and FlightReader.message_blocks()
+   (replay's arrays a chunk) beside ``mcap.reader.make_reader(f).iter_messages()``
+   (mcap's own read, log-time order) and rosbags' reader.
 3. The node's recording per 1 kHz input tick (an Imu in, stamped with the node
    clock, then the two Vector3Stamped outputs), paced at 1 kHz for ``--tick-seconds``:
    the CPU of this process (all threads) above the same loop without recording, for
-   the node's tap (node_tap: the CDR bytes the node took and published, into a
-   ProcessRecorder) and for what the tap was
-   before (rclpy's serialize_message into a McapRecorder, Clock.now()). That CPU is
-   what competes with the node's callbacks for its interpreter.
+   the node's tap (the CDR bytes the node took and published, into a
+   ProcessRecorder). That CPU is what competes with the node's callbacks for its
+   interpreter.
 
 Usage: .venv/bin/python benchmarks/bench_recording.py [--repeat 5] [--seconds 600]
 Prints medians over the repeats and the ratios.
@@ -46,7 +44,6 @@ from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Float64
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from yaw_predictor.io.mcap.chunked_writer import ChunkedWriter  # noqa: E402
 from yaw_predictor.io.mcap.reader import FlightReader  # noqa: E402
 from yaw_predictor.io.mcap.writer import McapRecorder  # noqa: E402
 from yaw_predictor.io.mcap.writer_process import ProcessRecorder  # noqa: E402
@@ -60,7 +57,7 @@ def bench_write(n, tmp):
     name = 'std_msgs/msg/Float64'
     path = tmp / 'w.mcap'
     out = {}
-    for cls, options in ((McapRecorder, {'queue_size': n + 10}),
+    for cls, options in ((McapRecorder, {}),
                          (ProcessRecorder, {'buffer_bytes': 64 * n + (1 << 20)})):
         if path.exists():
             path.unlink()
@@ -79,8 +76,7 @@ def bench_write(n, tmp):
 
     bare = {}
     for label, make in (('mcap', lambda f: Writer(f, chunk_size=1 << 20,
-                                                  compression=CompressionType.NONE)),
-                        ('ChunkedWriter', lambda f: ChunkedWriter(f, chunk_size=1 << 20))):
+                                                  compression=CompressionType.NONE)),):
         raw_path = tmp / 'raw.mcap'
         t0 = time.perf_counter()
         with open(raw_path, 'wb') as f:
@@ -109,10 +105,8 @@ def bench_writer_process(ticks, tmp):
     import resource
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
-    from yaw_predictor.io.mcap import cdr
 
-    imu, vec = Imu(), Vector3Stamped()
-    pack_imu, pack_vec = cdr.serializer(Imu), cdr.serializer(Vector3Stamped)
+    imu, vec = serialize_message(Imu()), serialize_message(Vector3Stamped())
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     rec = ProcessRecorder(tmp / 'child.mcap')
     put = rec.put
@@ -122,9 +116,9 @@ def bench_writer_process(ticks, tmp):
     t = T0
     for k in range(ticks):
         t += 1000000
-        put(c_in, pack_imu(imu), t, t)
-        put(c_a, pack_vec(vec), t, t)
-        put(c_b, pack_vec(vec), t, t)
+        put(c_in, imu, t, t)
+        put(c_a, vec, t, t)
+        put(c_b, vec, t, t)
         if k % 50 == 49:
             time.sleep(0.002)
     status = rec.close()
@@ -138,15 +132,13 @@ def bench_writer_process(ticks, tmp):
 def bench_ticks(seconds, tmp):
     """Return {variant: (extra core fraction, us of caller time a tick)} at 1 kHz."""
     import rclpy
-    from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
     from yaw_predictor.io.mcap import cdr
     from yaw_predictor.ros.recording_tap import make_tap
 
     rclpy.init()
     node = rclpy.create_node('bench_recording_ticks')
-    clock = node.get_clock()
-    imu, bounds, modal = Imu(), Vector3Stamped(), Vector3Stamped()
+    imu = Imu()
     topics = ('/roll_rate', '/yaw_predictor_node/yaw_bounds',
               '/yaw_predictor_node/modal_frequencies')
     types = ('sensor_msgs/msg/Imu', 'geometry_msgs/msg/Vector3Stamped')
@@ -180,24 +172,12 @@ def bench_ticks(seconds, tmp):
         tap.on_message('out', topics[1], types[1], pack_vector3(sec, nanosec, 0., k, 0.), ns)
         tap.on_message('out', topics[2], types[1], pack_vector3(sec, nanosec, 1., k, 0.), ns)
 
-    old_rec = McapRecorder(tmp / 'ticks_old.mcap')
-
-    def old(k):   # the tap before the writer process
-        imu.angular_velocity.x = k * 1e-3
-        t = clock.now().nanoseconds
-        old_rec.write(topics[0], types[0], serialize_message(imu), t, t)
-        ns = time.time_ns()
-        bounds.header.stamp.sec, bounds.header.stamp.nanosec = divmod(ns, 10**9)
-        old_rec.write(topics[1], types[1], serialize_message(bounds), ns, ns)
-        old_rec.write(topics[2], types[1], serialize_message(modal), ns, ns)
-
     base = paced(none)
     out = {}
-    for name, fn in (('node tap (writer process)', new), ('before (thread)', old)):
+    for name, fn in (('node tap (writer process)', new),):
         cpu, caller = paced(fn)
         out[name] = (cpu - base[0], caller)
     tap.close()
-    old_rec.close()
     node.destroy_node()
     rclpy.try_shutdown()
     return out
@@ -214,7 +194,7 @@ def make_flight(path, seconds):
     fix.header.frame_id = 'gps'
     fix.altitude = 1200.0
     fix = serialize_message(fix)
-    rec = McapRecorder(path, queue_size=1 << 21)
+    rec = McapRecorder(path)
     n = 0
     for ms in range(seconds * 1000):
         t = T0 + ms * 1000000
@@ -238,6 +218,15 @@ def read_ours(path):
         for m in reader.messages():
             count += 1
             nbytes += len(m.data)
+        assert reader.report.complete, reader.report.message
+    return count
+
+
+def read_blocks(path):
+    count = 0
+    with FlightReader(path) as reader:
+        for block in reader.message_blocks():
+            count += len(block.channel)
         assert reader.report.complete, reader.report.message
     return count
 
@@ -283,12 +272,9 @@ def main(argv=None):
             runs.append(a)
             raw.append(b)
         mr = statistics.median(r['mcap'] for r in raw)
-        mc = statistics.median(r['ChunkedWriter'] for r in raw)
         print('write %d Float64 messages (median of %d):' % (args.write_messages, args.repeat))
         print('  raw mcap.writer.Writer loop:             %10.0f msg/s' % mr)
-        print("  raw ChunkedWriter loop (the recorder's): %10.0f msg/s (%.2fx mcap)"
-              % (mc, mc / mr))
-        for name, what in (('McapRecorder', 'queue + thread'),
+        for name, what in (('McapRecorder', "mcap's Writer, rosbag2 metadata"),
                            ('ProcessRecorder', 'batch + pipe + writer process')):
             rate, caller, cpu = (statistics.median(r[name][k] for r in runs) for k in range(3))
             print('  %s (%s, to close):' % (name, what))
@@ -312,16 +298,14 @@ def main(argv=None):
             caller = statistics.median(t[name][1] for t in ticks)
             print('  %-26s %6.3f core = %5.0f us of interpreter time a tick, %5.1f us '
                   'in the caller' % (name, cpu, cpu * 1e3, caller))
-        new, old = ('node tap (writer process)', 'before (thread)')
-        print('  ratio now / before: %.2f' % statistics.median(
-            t[new][0] / t[old][0] for t in ticks))
 
         t_make, (path, n) = timed(make_flight, tmp / 'flight.mcap', args.seconds)
         size = os.path.getsize(path)
         print('flight file: %d s, %d messages, %.1f MiB, recorded in %.2f s'
               % (args.seconds, n, size / 2**20, t_make))
         results = {}
-        for name, fn in (('FlightReader', read_ours), ('mcap iter_messages', read_mcap),
+        for name, fn in (('FlightReader.messages', read_ours),
+                         ('FlightReader blocks', read_blocks), ('mcap iter_messages', read_mcap),
                          ('rosbags Reader', read_rosbags)):
             times = []
             for _ in range(args.repeat):
@@ -331,7 +315,7 @@ def main(argv=None):
             results[name] = statistics.median(times)
         floor = results['mcap iter_messages']
         for name, dt in results.items():
-            print('  %-20s %7.3f s  %10.0f msg/s  %7.0fx real time  %5.2fx the mcap time'
+            print('  %-22s %7.3f s  %10.0f msg/s  %7.0fx real time  %5.2fx the mcap time'
                   % (name, dt, n / dt, args.seconds / dt, dt / floor))
 
 

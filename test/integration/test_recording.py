@@ -452,8 +452,7 @@ def test_unwritable_path_is_an_error_state_not_an_exception(tmp_path):
     assert not (blocker / 'flight.mcap').exists()
 
 
-@pytest.mark.parametrize('threaded', [True, False])
-def test_disk_full_is_an_error_state(tmp_path, threaded):
+def test_disk_full_is_an_error_state(tmp_path):
     # A file size limit makes writes fail like a full disk (EFBIG instead of ENOSPC),
     # in a child process so the limit stays there.
     script = textwrap.dedent("""
@@ -462,8 +461,7 @@ def test_disk_full_is_an_error_state(tmp_path, threaded):
         resource.setrlimit(resource.RLIMIT_FSIZE, (150000, resource.RLIM_INFINITY))
         from std_msgs.msg import Float64
         from yaw_predictor.io.mcap.writer import McapRecorder, record_message
-        rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05,
-                           threaded=sys.argv[2] == 'True')
+        rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05)
         raised = None
         try:
             for i in range(20000):
@@ -476,8 +474,7 @@ def test_disk_full_is_an_error_state(tmp_path, threaded):
         print(json.dumps({'raised': raised, 'state': s.state, 'error': s.error,
                           'written': s.written, 'dropped': s.dropped, 'path': s.path}))
     """)
-    out = subprocess.run([sys.executable, '-c', script, str(tmp_path / 'full.mcap'),
-                          str(threaded)],
+    out = subprocess.run([sys.executable, '-c', script, str(tmp_path / 'full.mcap')],
                          capture_output=True, text=True, timeout=60, cwd=REPO)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
@@ -506,54 +503,7 @@ def test_bad_messages_are_rejected_and_recording_goes_on(tmp_path):
         assert reader.message_count == 1
 
 
-# ------------------------------------------------------------------ threading
-
-
-def test_background_writer_takes_100k_messages_without_drops(tmp_path):
-    rec = McapRecorder(tmp_path / 'fast.mcap', queue_size=200000)
-    data = serialize_message(Float64(data=1.0))
-    n = 100000
-    accepted = sum(rec.write('/roll_rate', 'std_msgs/msg/Float64', data, T0 + i * 10**6)
-                   for i in range(n))
-    status = rec.close()
-    assert accepted == n and status.dropped == 0 and status.written == n
-    with open(rec.path, 'rb') as f:
-        assert make_reader(f).get_summary().statistics.message_count == n
-
-
-def test_tiny_queue_drops_and_counts(tmp_path):
-    rec = McapRecorder(tmp_path / 'tiny.mcap', queue_size=10)
-    data = serialize_message(Float64(data=1.0))
-    n = 100000
-    accepted = sum(rec.write('/roll_rate', 'std_msgs/msg/Float64', data, T0 + i * 10**6)
-                   for i in range(n))
-    status = rec.close()
-    assert status.dropped > 0 and status.dropped == n - accepted
-    assert status.written == accepted
-    assert read_messages(rec.path)[1].messages_read == accepted
-
-
-def test_writes_from_many_threads(tmp_path):
-    rec = McapRecorder(tmp_path / 'threads.mcap', flush_period=0.05)
-    per_thread = 5000
-
-    def producer(k):
-        for i in range(per_thread):
-            rec.write('/t%d' % k, 'std_msgs/msg/Float64',
-                      serialize_message(Float64(data=float(i))), T0 + i * 10**6 + k)
-
-    threads = [threading.Thread(target=producer, args=(k,)) for k in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    status = rec.close()
-    assert status.written == 4 * per_thread and status.dropped == 0
-    messages, report = read_messages(rec.path)
-    assert report.complete
-    for k in range(4):
-        values = [struct.unpack('<d', m.data[4:])[0] for m in messages if m.topic == '/t%d' % k]
-        assert values == [float(i) for i in range(per_thread)]
+# ------------------------------------------------------------------ flushing
 
 
 def test_flush_makes_an_open_file_readable(tmp_path):
@@ -569,43 +519,11 @@ def test_flush_makes_an_open_file_readable(tmp_path):
     assert read_messages(rec.path)[1].messages_read == 101
 
 
-# ------------------------------------------------------------------ unthreaded mode
+# ------------------------------------------------------------------ timed syncs
 
 
-def test_unthreaded_recorder_writes_the_same_file_content(sample_file, tmp_path):
-    # threaded=False is what the writer process runs: the same messages, channels,
-    # bag metadata and statistics as the queue-and-thread recorder of sample_file.
-    rec, sent = record_samples(tmp_path / 'direct.mcap', rounds=20, threaded=False)
-    got = {}
-    with RosbagsReader(rec.path) as reader:
-        for conn, t, raw in reader.messages():
-            got.setdefault(conn.topic, []).append((t, bytes(raw)))
-    assert got == {topic: [(log, cdr) for log, _pub, cdr in v] for topic, v in sent.items()}
-    ours, theirs = bag_info(rec.path), bag_info(sample_file[0])
-    assert ours.message_count == theirs.message_count == 20 * len(EXPECTED_TYPES)
-    assert ours.duration_s == theirs.duration_s and ours.topics == theirs.topics
-    finals = []
-    for path in (rec.path, sample_file[0]):
-        with open(path, 'rb') as f:
-            reader = make_reader(f, validate_crcs=True)
-            stats = reader.get_summary().statistics
-            final = [m for m in reader.iter_metadata() if m.name == 'rosbag2'][-1]
-        assert stats.message_count == 20 * len(EXPECTED_TYPES)
-        assert sorted(stats.channel_message_counts.values()) == [20] * len(EXPECTED_TYPES)
-        final = yaml.safe_load(final.metadata['serialized_metadata'])
-        del final['relative_file_paths']
-        for f in final['files']:
-            del f['path']
-        finals.append(final)
-    assert finals[0] == finals[1]
-
-
-def test_unthreaded_poll_syncs_when_the_flush_period_is_up(tmp_path):
-    threaded = McapRecorder(tmp_path / 'threaded.mcap', flush_period=0.05)
-    record_message(threaded, '/roll_rate', Float64(data=1.0), T0)
-    assert threaded.poll() is None   # its own thread syncs: poll leaves it alone
-    threaded.close()
-    rec = McapRecorder(tmp_path / 'poll.mcap', flush_period=0.05, threaded=False)
+def test_poll_syncs_when_the_flush_period_is_up(tmp_path):
+    rec = McapRecorder(tmp_path / 'poll.mcap', flush_period=0.05)
     assert rec.poll() is None   # nothing written: nothing due
     for i in range(50):
         record_message(rec, '/roll_rate', Float64(data=float(i)), T0 + i)
@@ -623,8 +541,8 @@ def test_unthreaded_poll_syncs_when_the_flush_period_is_up(tmp_path):
     assert read_messages(rec.path)[1].messages_read == 50
 
 
-def test_unthreaded_split_and_bad_messages(tmp_path):
-    rec = McapRecorder(tmp_path / 'span.mcap', split_duration_s=1.0, threaded=False)
+def test_split_and_bad_messages(tmp_path):
+    rec = McapRecorder(tmp_path / 'span.mcap', split_duration_s=1.0)
     for i in range(35):
         record_message(rec, '/roll_rate', Float64(data=float(i)), T0 + i * 10**8)
     assert rec.write('/a', 'std_msgs/msg/Float64', 'not bytes', T0)
@@ -635,8 +553,8 @@ def test_unthreaded_split_and_bad_messages(tmp_path):
 def test_write_trusted_writes_what_write_writes(tmp_path):
     # The writer process's path: no argument checks, the same file content; it still
     # splits, refuses a malformed type name, and drops once closed.
-    a = McapRecorder(tmp_path / 'checked.mcap', split_duration_s=1.0, threaded=False)
-    b = McapRecorder(tmp_path / 'trusted.mcap', split_duration_s=1.0, threaded=False)
+    a = McapRecorder(tmp_path / 'checked.mcap', split_duration_s=1.0)
+    b = McapRecorder(tmp_path / 'trusted.mcap', split_duration_s=1.0)
     key = ('/roll_rate', 'std_msgs/msg/Float64')
     for i in range(25):
         data = serialize_message(Float64(data=float(i)))

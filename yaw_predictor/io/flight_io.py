@@ -262,9 +262,8 @@ def write_flight(flight, path, progress=None, types=None):
     from yaw_predictor.io.mcap.writer import McapRecorder
 
     total = sum(len(st.time) for st in flight.series.values())
-    # A large queue: this producer is far faster than any sensor, and must lose nothing.
     # Chunks of 128 KiB: a damaged file loses little more than the chunk it was cut in.
-    rec = McapRecorder(path, queue_size=max(total + 16, 1024), chunk_size=128 << 10)
+    rec = McapRecorder(path, chunk_size=128 << 10)
     types = dict(TYPE_OF, **(types or {}))
     for key in flight.series:
         rec.register_topic(TOPIC_NAMES[key], types[key], qos=qos_profile_sensor_data)

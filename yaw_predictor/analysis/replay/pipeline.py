@@ -96,7 +96,7 @@ def write_predictions(pred, path):
     from yaw_predictor.io.mcap.writer import McapRecorder
 
     n = len(pred.time)
-    rec = McapRecorder(path, queue_size=3 * n + 1024)
+    rec = McapRecorder(path)
     vt = 'geometry_msgs/msg/Vector3Stamped'
     bounds_t, freq_t = f'{NODE_NS}/yaw_bounds', f'{NODE_NS}/modal_frequencies'
     rec.register_topic(bounds_t, vt)

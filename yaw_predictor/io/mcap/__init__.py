@@ -3,8 +3,8 @@
 """
 Record to and read from rosbag2-style MCAP files (no rclpy node needed).
 
-- :class:`McapRecorder` / :func:`record_message` (``writer``): off-thread recording
-  with a bounded crash loss, never overwriting a file.
+- :class:`McapRecorder` / :func:`record_message` (``writer``): recording with mcap's
+  Writer, a bounded crash loss, never overwriting a file.
 - :class:`ProcessRecorder` (``writer_process``): the same files written by a child
   process (the node's recorder: no file writing in the node's interpreter).
 - :class:`FlightReader` / :func:`read_messages` / :func:`bag_info` (``reader``):

@@ -1,37 +1,34 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Record serialized ROS 2 messages to a rosbag2-style MCAP file, off the caller's thread.
+Record serialized ROS 2 messages to a rosbag2-style MCAP file with mcap's Writer.
 
 :class:`McapRecorder` takes ``write(topic, type_name, cdr_bytes, log_time_ns,
-publish_time_ns)`` from any thread (a subscription callback, a timer): the call puts
-the message on a bounded in-memory queue and returns at once; one background thread
-owns the file and does all the I/O. What it writes is what ``ros2 bag record``
-(Jazzy, MCAP storage) writes: profile ``ros2``, schemas ``pkg/msg/Type`` with the
-full ``ros2msg`` text (:mod:`.schemas`), channels ``cdr`` with the
-``offered_qos_profiles`` YAML and ``topic_type_hash`` metadata (:mod:`.qos`), a
-``rosbag2`` metadata record (``serialized_metadata``, version 9), uncompressed
-chunks of ``chunk_size`` (1 MiB, far above any message here) with message indexes,
-and on close the summary: statistics, schemas, channels, chunk and metadata indexes.
+publish_time_ns)`` and writes at once, in the caller's thread: it serves the writer
+process (``writer_process``, the node's recorder, which keeps the file writing out of
+the node's interpreter) and the offline tools, which do nothing but write. What it
+writes is what ``ros2 bag record`` (Jazzy, MCAP storage) writes: profile ``ros2``,
+schemas ``pkg/msg/Type`` with the full ``ros2msg`` text (:mod:`..rosbag2.schemas`),
+channels ``cdr`` with the ``offered_qos_profiles`` YAML and ``topic_type_hash``
+metadata (:mod:`..rosbag2.qos`), a ``rosbag2`` metadata record
+(``serialized_metadata``, version 9), chunks of ``chunk_size`` (1 MiB, far above any
+message here) with message indexes, and on close the summary: statistics, schemas,
+channels, chunk and metadata indexes (``mcap.writer.Writer`` with every index).
 
 Loss bound. Every message is in a chunk written to the file and ``fsync``-ed at most
-``flush_period`` seconds (default 0.5 s) after the writer thread took it from the
-queue: the first message of a chunk arms a deadline, at which the chunk is closed
-(``ChunkedWriter.flush``), the stream flushed and the file synced. A SIGKILL
-or a power cut therefore loses at most the messages of the last ``flush_period``
-plus what was still queued, which is nothing while the thread keeps up (at 1 kHz
-it does so with a large margin): the loss is bounded by about ``flush_period +
-0.5 s`` (<= 1 s of data with the defaults). Everything before that stays readable:
-a file without its summary is read up to the last complete chunk by
-:mod:`.reader`. Measured (test/test_recording.py and 12 SIGKILLs of a 1 kHz
-recording at random times): the newest recovered message was at most 0.50 s
-older than the kill, median 0.32 s, and the recovered messages were always a
-gap-free prefix.
+``flush_period`` seconds (default 0.5 s) after it was written: the first message of
+a chunk arms a deadline, at which the chunk is closed (the Writer's ``flush``) and
+the file synced, by the next :meth:`McapRecorder.write` or :meth:`McapRecorder.poll`
+(a caller that may go quiet calls poll, as the writer process does). A SIGKILL or a
+power cut therefore loses at most the messages of the last ``flush_period`` plus
+0.5 s: everything before that stays readable, a file without its summary is read up
+to the last complete chunk by :mod:`.reader`. test/integration/test_recording.py
+checks it with a SIGKILL of a 1 kHz recording.
 
 Failures never reach the caller: a path that cannot be created, a full disk or any
 other I/O error puts the recorder in the ``error`` state (:attr:`McapRecorder.error`
 holds the message; :meth:`McapRecorder.status` the counters); later messages are
-counted as dropped. A full queue drops the new message and counts it.
+counted as dropped.
 
 An existing file is never overwritten: ``flight.mcap`` taken gives ``flight_1.mcap``
 (then ``_2`` ...), created with ``O_EXCL``; :attr:`McapRecorder.path` says which.
@@ -43,15 +40,13 @@ import atexit
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
-import queue
-import threading
 import time
 from typing import Dict, List, Optional, Tuple
 import weakref
 
+from mcap.writer import CompressionType, IndexType, Writer
 import yaml
 
-from yaw_predictor.io.mcap.chunked_writer import ChunkedWriter
 from yaw_predictor.io.rosbag2 import qos as qos_mod
 from yaw_predictor.io.rosbag2 import schemas
 
@@ -68,7 +63,7 @@ def _library_string() -> str:
         from mcap.writer import __version__ as version
     except ImportError:  # pragma: no cover - older mcap
         version = '?'
-    return 'yaw_predictor recorder (mcap_writer); mcap-python/%s records' % version
+    return 'yaw_predictor recorder; mcap-python/%s' % version
 
 
 def unique_path(path, suffix_format: str = '{stem}_{n}{suffix}') -> Path:
@@ -102,8 +97,9 @@ class RecorderStatus:
     A snapshot of a recorder's state and counters (all counts are messages).
 
     ``written``: handed to the MCAP writer (after an I/O error, the ones of the
-    chunk being written may be lost too); ``dropped``: refused (queue full, closed,
-    error); ``rejected``: malformed (not bytes, bad time, bad type name).
+    chunk being written may be lost too); ``dropped``: refused (buffer full, closed,
+    error); ``rejected``: malformed (not bytes, bad time, bad type name); ``queued``:
+    on their way to the writer (ProcessRecorder).
     """
 
     path: Optional[str]
@@ -125,15 +121,6 @@ class RecorderStatus:
         return self.error is None
 
 
-class _Control:
-    __slots__ = ('kind', 'args', 'done')
-
-    def __init__(self, kind: str, args=(), wait: bool = False):
-        self.kind = kind
-        self.args = args
-        self.done = threading.Event() if wait else None
-
-
 @dataclass
 class _Topic:
     type_name: str
@@ -147,14 +134,17 @@ def _close_at_exit(ref):
         recorder.close()
 
 
+_COMPRESSIONS = {'none': CompressionType.NONE, '': CompressionType.NONE,
+                 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
+
+
 class McapRecorder:
     """
-    Write messages to a rosbag2-style MCAP file from a background thread.
+    Write messages to a rosbag2-style MCAP file, at once, in the caller's thread.
 
     ``path``: the wanted file (never overwritten; see :attr:`path` for the one used).
     ``flush_period``: seconds between forced chunk boundaries + fsync (the loss bound).
     ``chunk_size``: bytes of a chunk before it is closed by size.
-    ``queue_size``: messages waiting for the writer thread before new ones are dropped.
     ``compression``: 'none' (rosbag2's default), 'zstd' or 'lz4'.
     ``split_bytes`` / ``split_duration_s``: start a new file past this size / span of
     log time (None: never).
@@ -163,26 +153,20 @@ class McapRecorder:
     :meth:`register_topic` (an :class:`~.qos.OfferedQos` or an rclpy QoSProfile).
     ``file``: ``(path, binary file)`` already created for the first file, instead of
     creating one next to ``path`` (the writer process gets the one its parent made).
-    ``threaded``: False writes in the caller's thread, at once (no queue, no thread
-    handing each message over): for a caller that does nothing but write, as the
-    writer process and the offline tools; it must call :meth:`poll` for the timed
-    syncs.
+
+    Not thread-safe: one thread writes (the node records through ProcessRecorder).
     """
 
     def __init__(self, path, *, flush_period: float = 0.5, chunk_size: int = 1 << 20,
-                 queue_size: int = 100000, compression: str = 'none',
-                 split_bytes: Optional[int] = None,
+                 compression: str = 'none', split_bytes: Optional[int] = None,
                  split_duration_s: Optional[float] = None, fsync: bool = True,
                  default_qos=qos_mod.DEFAULT_QOS, ros_distro: str = ROS_DISTRO,
-                 file: Optional[Tuple[Path, object]] = None, threaded: bool = True):
+                 file: Optional[Tuple[Path, object]] = None):
         if not flush_period > 0:
             raise ValueError('flush_period must be > 0 s, got %r' % (flush_period,))
         if int(chunk_size) < 1024:
             raise ValueError('chunk_size must be >= 1024 bytes, got %r' % (chunk_size,))
-        if int(queue_size) < 1:
-            raise ValueError('queue_size must be >= 1, got %r' % (queue_size,))
-        compressions = {'none': '', '': '', 'zstd': 'zstd', 'lz4': 'lz4'}
-        if compression not in compressions:
+        if compression not in _COMPRESSIONS:
             raise ValueError('compression must be none, zstd or lz4, got %r' % (compression,))
         if split_bytes is not None and int(split_bytes) < 4096:
             raise ValueError('split_bytes must be >= 4096, got %r' % (split_bytes,))
@@ -191,20 +175,14 @@ class McapRecorder:
         self._requested = Path(path)
         self.flush_period = float(flush_period)
         self._chunk_size = int(chunk_size)
-        self._queue_size = int(queue_size)
-        self._compression = compressions[compression]
+        self._compression = _COMPRESSIONS[compression]
         self._split_bytes = None if split_bytes is None else int(split_bytes)
         self._split_ns = None if split_duration_s is None else int(split_duration_s * 1e9)
         self._fsync = bool(fsync)
         self._default_qos = default_qos
         self._ros_distro = ros_distro
 
-        self._threaded = bool(threaded)
         self._deadline: Optional[float] = None   # when the oldest unsynced message is due
-        self._queue: 'queue.SimpleQueue' = queue.SimpleQueue()
-        self._qsize = self._queue.qsize  # bound once: write() is on the callback path
-        self._put = self._queue.put
-        self._drop_lock = threading.Lock()
         self._dropped = 0
         self._rejected = 0
         self._written = 0
@@ -213,16 +191,17 @@ class McapRecorder:
         self._last_flush: Optional[float] = None
         self._warnings: List[str] = []
         self._error: Optional[str] = None
-        self._refuse = False  # set on error or close: write() drops at once
         self._closed = False
-        self._close_lock = threading.Lock()
 
         self._topics: Dict[str, _Topic] = {}
         self._paths: List[Path] = []
         self._file = None
-        self._writer: Optional[ChunkedWriter] = None
+        self._writer: Optional[Writer] = None
         self._schema_ids: Dict[str, int] = {}
         self._channel_ids: Dict[Tuple[str, str], int] = {}
+        # Per file, for rosbag2's metadata record: messages per channel, log time span.
+        self._counts: Dict[int, int] = {}
+        self._span: Optional[List[int]] = None
         self._file_start_ns: Optional[int] = None   # tracked only to split by duration
         self._part = 1
 
@@ -230,13 +209,6 @@ class McapRecorder:
             self._open_file(self._requested, '{stem}_{n}{suffix}', file)
         except Exception as err:  # noqa: B902 - any failure becomes the error state
             self._fail('cannot create recording %s: %s' % (self._requested, err))
-
-        self._submit = self._queue.put if self._threaded else self._handle
-        self._thread = None
-        if self._threaded:
-            self._thread = threading.Thread(
-                target=self._run, name='mcap-recorder', daemon=True)
-            self._thread.start()
         atexit.register(_close_at_exit, weakref.ref(self))
 
     # ---------------------------------------------------------------- caller side
@@ -275,57 +247,88 @@ class McapRecorder:
         and the installed definition. Call this before the first write to set them.
         """
         schemas.split_type_name(type_name)  # a bad name is the caller's bug: raise
-        self._submit(_Control('topic', (topic, schemas.full_type_name(type_name),
-                                        qos, definition)))
+        self._topics[topic] = _Topic(schemas.full_type_name(type_name), qos, definition)
 
     def write(self, topic: str, type_name: str, data, log_time_ns: int,
               publish_time_ns: Optional[int] = None) -> bool:
         """
-        Queue one serialized message; return False if it was dropped.
+        Write one serialized message; return False if it was dropped.
 
-        Never blocks on I/O and never raises for I/O or queue problems: a full queue,
-        a closed recorder or an earlier error count the message as dropped. (With
-        ``threaded=False`` the message is written here, at once.)
+        Never raises for I/O problems: a closed recorder or an earlier error count the
+        message as dropped; a malformed one (not bytes, a time not an integer in
+        [0, 2**64), a bad type name) is taken and counted as rejected.
         """
-        if self._refuse or (self._threaded and self._qsize() >= self._queue_size):
-            with self._drop_lock:
-                self._dropped += 1
+        if publish_time_ns is None:
+            publish_time_ns = log_time_ns
+        if self._writer is not None and not self._valid(topic, data, log_time_ns,
+                                                        publish_time_ns):
+            return True
+        return self.write_trusted((topic, type_name), data, log_time_ns, publish_time_ns)
+
+    def write_trusted(self, key: Tuple[str, str], data, log_time_ns: int,
+                      publish_time_ns: int) -> bool:
+        """
+        Write one message without write()'s checks; False if it was dropped.
+
+        For a caller that guarantees them: ``key`` is (topic, type_name), ``data``
+        bytes-like, both times integers in [0, 2**64) -- the writer process, whose
+        parent packed the times as u64.
+        """
+        if self._writer is None:
+            self._dropped += 1
             return False
-        if not self._threaded:
-            return self._write_now(topic, type_name, data, log_time_ns,
-                                   log_time_ns if publish_time_ns is None else publish_time_ns)
-        self._put((topic, type_name, data, log_time_ns,
-                   log_time_ns if publish_time_ns is None else publish_time_ns))
+        try:
+            self._append(key, data, log_time_ns, publish_time_ns)
+            if self._deadline is None:
+                self._deadline = time.monotonic() + self.flush_period
+            elif self._written & 63 == 0 and time.monotonic() >= self._deadline:
+                self._sync_due()
+        except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
+            self._dropped += 1
+            self._io_failed(err)
+            return False
         return True
 
-    def flush(self, timeout: Optional[float] = 10.0) -> bool:
-        """Write everything queued so far to disk (chunk closed, fsync); wait for it."""
-        if not self._threaded:
-            if self._closed or self._refuse:
-                return False
-            self._handle(_Control('flush'))
-            return self.ok
-        if self._closed or not self._thread.is_alive():
+    def flush(self, timeout: Optional[float] = None) -> bool:
+        """Write everything so far to disk (chunk closed, fsync); False if not recording."""
+        if self._writer is None:
             return False
-        request = _Control('flush', wait=True)
-        self._queue.put(request)
-        return request.done.wait(timeout)
+        try:
+            self._deadline = None
+            self._sync()
+            self._maybe_split_by_size()
+        except Exception as err:  # noqa: B902 - as in write_trusted
+            self._io_failed(err)
+        return self.ok
 
-    def close(self, timeout: Optional[float] = 30.0) -> RecorderStatus:
-        """Finish the file (summary, indexes) after the queued messages; safe to repeat."""
-        with self._close_lock:
-            if not self._closed and not self._threaded:
-                self._refuse = True
-                self._handle(_Control('close'))
-                self._closed = True
-            if not self._closed:
-                self._refuse = True
-                request = _Control('close', wait=True)
-                self._queue.put(request)
-                if self._thread.is_alive():
-                    request.done.wait(timeout)
-                    self._thread.join(timeout)
-                self._closed = True
+    def poll(self) -> Optional[float]:
+        """
+        Sync the chunk in progress if its flush_period is up.
+
+        Return the seconds until the next sync is due, or None if nothing waits. A
+        caller that may stop writing for a while calls this at least that often: the
+        loss bound holds only then.
+        """
+        if self._deadline is None:
+            return None
+        left = self._deadline - time.monotonic()
+        if left > 0:
+            return left
+        try:
+            self._sync_due()
+        except Exception as err:  # noqa: B902 - as in write_trusted
+            self._io_failed(err)
+        return None
+
+    def close(self, timeout: Optional[float] = None) -> RecorderStatus:
+        """Finish the file (summary, indexes); safe to repeat."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._finish_file()
+            except Exception as err:  # noqa: B902 - as in write_trusted
+                self._io_failed(err)
+            self._deadline = None
         return self.status()
 
     def __enter__(self):
@@ -351,23 +354,20 @@ class McapRecorder:
             except (OSError, ValueError):
                 current = 0
         last = self._last_flush
-        with self._drop_lock:
-            dropped = self._dropped
         return RecorderStatus(
             path=str(self.path) if self.path else None,
             paths=[str(p) for p in self._paths],
-            state=state, error=self._error, written=self._written, dropped=dropped,
-            rejected=self._rejected, queued=self._queue.qsize(), flushes=self._flushes,
+            state=state, error=self._error, written=self._written, dropped=self._dropped,
+            rejected=self._rejected, queued=0, flushes=self._flushes,
             bytes_written=self._bytes_done + current,
             last_flush_age_s=None if last is None else time.monotonic() - last,
             warnings=list(self._warnings))
 
-    # ---------------------------------------------------------------- writer thread
+    # ---------------------------------------------------------------- the file
 
     def _fail(self, message: str) -> None:
         if self._error is None:
             self._error = message
-        self._refuse = True
         writer, f = self._writer, self._file
         self._writer = None
         self._file = None
@@ -382,6 +382,11 @@ class McapRecorder:
             except Exception:  # noqa: B902
                 pass
 
+    def _io_failed(self, err) -> None:
+        self._fail('recording to %s failed: %s: %s' % (
+            self._paths[-1] if self._paths else self._requested, type(err).__name__, err))
+        self._deadline = None
+
     def _warn(self, message: str) -> None:
         if len(self._warnings) < 20 and message not in self._warnings:
             self._warnings.append(message)
@@ -391,34 +396,28 @@ class McapRecorder:
         path = Path(path)
         self._paths.append(path)
         self._file = f
-        writer = ChunkedWriter(f, chunk_size=self._chunk_size, compression=self._compression)
+        writer = Writer(f, chunk_size=self._chunk_size, compression=self._compression,
+                        index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
+                        use_chunking=True, use_statistics=True, use_summary_offsets=True,
+                        enable_crcs=True, enable_data_crcs=False)
         writer.start(profile=PROFILE, library=_library_string())
         self._writer = writer
         self._schema_ids = {}
         self._channel_ids = {}
+        self._counts = {}
+        self._span = None
         self._file_start_ns = None
         # rosbag2 writes this record when it opens a file (and again on close).
         writer.add_metadata('rosbag2', {'serialized_metadata': self._bag_metadata(path)})
         f.flush()
 
-    def _topic(self, topic: str, type_name: str) -> _Topic:
-        info = self._topics.get(topic)
-        if info is None or info.type_name != type_name:
-            info = _Topic(type_name, None, None)
-            self._topics.setdefault(topic, info)
-        return info
-
-    def _channel(self, topic: str, type_name: str) -> int:
-        key = (topic, type_name)
-        channel_id = self._channel_ids.get(key)
-        if channel_id is not None:
-            return channel_id
-        return self._new_channel(key)
-
     def _new_channel(self, key) -> int:
         topic, type_name = key
         full = schemas.full_type_name(type_name)
-        info = self._topic(topic, full)
+        info = self._topics.get(topic)
+        if info is None or info.type_name != full:
+            info = _Topic(full, None, None)
+            self._topics.setdefault(topic, info)
         schema_id = self._schema_ids.get(full)
         if schema_id is None:
             definition = info.definition
@@ -445,16 +444,13 @@ class McapRecorder:
 
     def _bag_metadata(self, path: Path, final: bool = False) -> str:
         """Return rosbag2's ``serialized_metadata`` YAML (BagMetadata, version 9)."""
-        # The counts and times are the writer's own (kept per chunk, not per message).
-        span = self._writer.time_range() if final else None
-        count = self._writer.message_count if final else 0
+        span = self._span if final else None
+        count = sum(self._counts.values()) if final else 0
         start = _MAX_I64 if span is None else span[0]
         duration = 0 if span is None else span[1] - span[0]
         topics = []
         if final:
-            per_channel = self._writer.channel_message_counts()
             for (topic, type_name), channel_id in self._channel_ids.items():
-                channel_count = per_channel.get(channel_id, 0)
                 info = self._topics.get(topic)
                 offered = info.qos if (info is not None and info.qos is not None) \
                     else self._default_qos
@@ -467,7 +463,7 @@ class McapRecorder:
                             qos_mod.offered_qos_yaml(offered)),
                         'type_description_hash': schemas.type_hash(type_name) or '',
                     },
-                    'message_count': channel_count,
+                    'message_count': self._counts.get(channel_id, 0),
                 })
         meta = {
             'version': 9,
@@ -494,6 +490,12 @@ class McapRecorder:
             os.fsync(self._file.fileno())
         self._flushes += 1
         self._last_flush = time.monotonic()
+
+    def _sync_due(self) -> None:
+        self._deadline = None
+        if self._writer is not None:
+            self._sync()
+            self._maybe_split_by_size()
 
     def _finish_file(self) -> None:
         writer, f = self._writer, self._file
@@ -523,42 +525,6 @@ class McapRecorder:
         wanted = first.with_name('%s_part%d%s' % (first.stem, self._part, first.suffix))
         self._open_file(wanted, '{stem}_{n}{suffix}')
 
-    def write_trusted(self, key: Tuple[str, str], data, log_time_ns: int,
-                      publish_time_ns: int) -> bool:
-        """
-        Write one message at once (``threaded=False``) without write()'s checks.
-
-        For a caller that guarantees them: ``key`` is (topic, type_name), ``data``
-        bytes-like, both times integers in [0, 2**64) -- the writer process, whose
-        parent packed the times as u64. A quarter of that process's CPU a message
-        (see writer_process.py).
-        Return False if the message was dropped (an error state, a closed recorder).
-        """
-        if self._refuse or self._writer is None:
-            with self._drop_lock:
-                self._dropped += 1
-            return False
-        try:
-            self._append(key, data, log_time_ns, publish_time_ns)
-        except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
-            with self._drop_lock:
-                self._dropped += 1
-            self._io_failed(err)
-            return False
-        if self._deadline is None:   # poll() syncs it when due
-            self._deadline = time.monotonic() + self.flush_period
-        return True
-
-    def _write_now(self, topic, type_name, data, log_ns, pub_ns) -> bool:
-        """Write one message in the caller's thread (threaded=False); False: dropped."""
-        if self._writer is not None and not self._valid(topic, data, log_ns, pub_ns):
-            return True   # accepted, and counted as rejected
-        return self.write_trusted((topic, type_name), data, log_ns, pub_ns)
-
-    def _add(self, topic, type_name, data, log_ns, pub_ns) -> None:
-        if self._valid(topic, data, log_ns, pub_ns):
-            self._append((topic, type_name), data, log_ns, pub_ns)
-
     def _valid(self, topic, data, log_ns, pub_ns) -> bool:
         """Return True for a writable message; else count it as rejected and warn."""
         if (type(log_ns) is int and type(pub_ns) is int
@@ -584,108 +550,27 @@ class McapRecorder:
             if self._file_start_ns is not None \
                     and log_ns - self._file_start_ns >= self._split_ns:
                 self._split()
-                channel_id = self._channel(*key)
+                channel_id = self._channel_ids.get(key) or self._new_channel(key)
             if self._file_start_ns is None or log_ns < self._file_start_ns:
                 self._file_start_ns = log_ns
         self._writer.add_message(channel_id, log_ns, data, pub_ns)
+        counts = self._counts
+        counts[channel_id] = counts.get(channel_id, 0) + 1
+        span = self._span
+        if span is None:
+            self._span = [log_ns, log_ns]
+        elif log_ns < span[0]:
+            span[0] = log_ns
+        elif log_ns > span[1]:
+            span[1] = log_ns
         self._written += 1
         if self._written & 1023 == 0 and self._split_bytes is not None:
             self._maybe_split_by_size()
 
-    def _control(self, item: _Control) -> bool:
-        """Handle a control item; return True when the thread must stop."""
-        if item.kind == 'topic':
-            topic, type_name, offered, definition = item.args
-            self._topics[topic] = _Topic(type_name, offered, definition)
-            return False
-        if item.kind == 'flush':
-            if self._writer is not None:
-                self._sync()
-                self._maybe_split_by_size()
-            return False
-        if item.kind == 'close':
-            if self._writer is not None:
-                self._finish_file()
-            return True
-        return False
-
-    def _handle(self, item) -> bool:
-        """Take one queued item (a message tuple or a _Control); True: stop the writer."""
-        stop = False
-        try:
-            if type(item) is tuple:
-                if self._writer is None:
-                    with self._drop_lock:
-                        self._dropped += 1
-                else:
-                    self._add(*item)
-                    if self._deadline is None:
-                        self._deadline = time.monotonic() + self.flush_period
-            elif item is not None:
-                stop = self._control(item)
-                if item.kind in ('flush', 'close'):
-                    self._deadline = None
-            if self._deadline is not None and time.monotonic() >= self._deadline:
-                self._sync_due()
-        except Exception as err:  # noqa: B902 - any I/O failure: error state, not a crash
-            if type(item) is tuple:
-                with self._drop_lock:
-                    self._dropped += 1  # the message in hand did not make it
-            self._io_failed(err)
-        finally:
-            if isinstance(item, _Control) and item.done is not None:
-                item.done.set()
-        return stop
-
-    def _sync_due(self) -> None:
-        self._deadline = None
-        if self._writer is not None:
-            self._sync()
-            self._maybe_split_by_size()
-
-    def _io_failed(self, err) -> None:
-        self._fail('recording to %s failed: %s: %s' % (
-            self._paths[-1] if self._paths else self._requested, type(err).__name__, err))
-        self._deadline = None
-
-    def poll(self) -> Optional[float]:
-        """
-        Sync the chunk in progress if its flush_period is up (``threaded=False``).
-
-        Return the seconds until the next sync is due, or None if nothing waits. The
-        caller of an unthreaded recorder calls this at least that often: the loss
-        bound holds only then. A threaded recorder's thread does this itself: there
-        poll() does nothing and returns None (syncing from here would race it).
-        """
-        if self._threaded or self._deadline is None:
-            return None
-        left = self._deadline - time.monotonic()
-        if left > 0:
-            return left
-        try:
-            self._sync_due()
-        except Exception as err:  # noqa: B902 - as in _handle
-            self._io_failed(err)
-        return None
-
-    def _run(self) -> None:
-        q = self._queue
-        while True:
-            # Wait for an item, or until the oldest unsynced message must be on disk.
-            timeout = None if self._deadline is None else self._deadline - time.monotonic()
-            item = None
-            try:
-                item = q.get(timeout=timeout) if timeout is None or timeout > 0 \
-                    else q.get_nowait()
-            except queue.Empty:
-                item = None
-            if self._handle(item):
-                return
-
 
 def record_message(recorder: McapRecorder, topic: str, msg, log_time_ns: int,
                    publish_time_ns: Optional[int] = None) -> bool:
-    """Serialize a ROS 2 message (rclpy) and queue it under its own type name."""
+    """Serialize a ROS 2 message (rclpy) and write it under its own type name."""
     from rclpy.serialization import serialize_message
     return recorder.write(topic, schemas.type_name_of(msg), serialize_message(msg),
                           log_time_ns, publish_time_ns)

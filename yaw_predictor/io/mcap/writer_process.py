@@ -6,10 +6,8 @@ Record to MCAP from a writer process, so that the file writing never holds the c
 :class:`ProcessRecorder` has the interface of :class:`.writer.McapRecorder`
 (``register_topic``, ``write``, ``flush``, ``close``, ``status``, ``path``...) and
 writes the same files, but the MCAP writer runs in a child process (``python -c``
-calling :func:`main` here, no rclpy) that holds a McapRecorder. In a
-node the pure-Python writer at ~3k messages/s competed with the callbacks for the
-interpreter (the node benchmark's p99 with recording rose 1.9x); here the caller
-only frames the bytes it already has.
+calling :func:`main` here, no rclpy) that holds a McapRecorder (mcap's Writer). The
+caller only frames the bytes it already has: this is the node's recorder.
 
 Caller side. ``write`` appends a 25-byte header (kind, length, channel id, log and
 publish time in ns) and the CDR bytes to an in-memory batch under a lock and returns;
@@ -17,28 +15,17 @@ a flusher thread writes the batch to the child's stdin pipe every ``batch_period
 (20 ms) in one non-blocking ``os.write``. A full pipe never blocks anyone: the bytes
 wait in the batch, bounded by ``buffer_bytes``; past that, new messages are dropped
 and counted. Topic registrations and flush/close requests travel in the same stream
-(pickled), so they stay in order with the messages. Why 20 ms: each batch wakes the
-flusher here and the child there; 5 ms batches cost 200 wake-ups a second of each,
-and the child's CPU (0.032 core against 0.022 at 20 ms, same run) falls on the two
-cores the node shares with its publishers. The child runs under SCHED_IDLE: in the
-node benchmark's p99 per round, 1.73-1.96 ms against 1.81-2.41 at nice +10 (same
-run, plain node 1.56-1.71); the pipe is written by the flusher thread, never by a
-caller, so a starved child holding the pipe's lock can only delay that thread.
+(pickled), so they stay in order with the messages. The batch period trades the
+wake-ups of both processes (each batch wakes the flusher here and the child there)
+against the loss bound. The child runs under SCHED_IDLE, i.e. only on CPU time the
+node and its publishers leave; the pipe is written by the flusher thread, never by
+a caller, so a starved child can only delay that thread.
 
 Child side. One thread reads the pipe and hands each message, as a view of what it
-read, straight to a ``McapRecorder(threaded=False)`` (no queue, no writer thread)
-through ``write_trusted`` (the parent's u64 header already checked the times), whose
-:class:`.mcap_writer.ChunkedWriter` packs it into the open chunk: 4.0 us of the
-child's CPU a message over 300k messages (0.19 s of start-up included; 5.3 us over
-bench_recording.py's default 100k), against 5.4 us through ``write`` and 17.3 us with
-the queue, the thread and mcap-python's writer (bench_recording.py's
-bench_writer_process).
-That CPU is what mattered (the node runs at ~0.7 core, so its queue grows with any
-load beside it): in the node benchmark, p99 over the plain node's was 1.5-1.6 with
-mcap-python's writer, 1.1-1.2 with a child that only parsed the records, and ~1.0
-with the recorder in place but no traffic to the child; later, with the 5.4 us
-child, 1.11 recording and 1.03 with a child that read the pipe and wrote nothing
-(8 rounds, same run).
+read, straight to the McapRecorder through ``write_trusted`` (the parent's u64 header
+already checked the times): no queue and no second thread, whose hand-over would
+cost a thread switch a message on the node's cores. benchmarks/bench_recording.py
+measures the child's CPU a message (benchmarks/RESULTS.md).
 
 The parent creates the file (``O_EXCL``, never overwriting, as McapRecorder does) and
 hands the open descriptor to the child: a bad path is known at once, without the
@@ -104,14 +91,14 @@ class ProcessRecorder:
     Record messages to a rosbag2-style MCAP file written by a child process.
 
     ``path`` and the McapRecorder options (``flush_period``, ``chunk_size``,
-    ``queue_size``, ``compression``, ``split_bytes``, ``split_duration_s``, ``fsync``,
-    ``default_qos``) as for :class:`.writer.McapRecorder`; they apply in the child.
+    ``compression``, ``split_bytes``, ``split_duration_s``, ``fsync``, ``default_qos``)
+    as for :class:`.writer.McapRecorder`; they apply in the child.
     ``batch_period``: seconds between writes of the batch to the pipe.
     ``buffer_bytes``: bytes waiting in this process (batch + what the pipe did not
     take) before new messages are dropped.
     ``idle``: run the writer under SCHED_IDLE (Linux), i.e. on CPU time nobody else
-    wants; it needs ~0.02 core at the node's rates (~3.4k messages/s), and while
-    starved, the pipe and ``buffer_bytes`` hold ~50 s of them. ``nice``: added to the
+    wants; while it is starved, the pipe and ``buffer_bytes`` hold the messages (tens
+    of seconds of them at the node's ~3.4k messages/s). ``nice``: added to the
     writer's nice value where SCHED_IDLE is not available (or ``idle`` is False).
     """
 
@@ -554,10 +541,7 @@ def serve(config: Dict) -> int:
     out_fd = os.dup(1)
     os.dup2(2, 1)
     path = Path(config['path'])
-    # One thread here: the messages go straight into the MCAP writer (a queue and a
-    # writer thread cost a thread switch per message, which the node's cores pay).
-    rec = McapRecorder(path, file=(path, os.fdopen(config['fd'], 'wb')), threaded=False,
-                       **config['options'])
+    rec = McapRecorder(path, file=(path, os.fdopen(config['fd'], 'wb')), **config['options'])
     channels = {}
     received = ack = 0
     rest = b''   # the start of a record cut by the end of the last read
