@@ -1,12 +1,14 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The node's raw input decoding against rclpy's own deserialization.
+The one message-type table (io/messages.py) against rclpy, and live against replay.
 
-Every adapter reads its value and stamp from CDR bytes (adapters.decode); rclpy
-serializes random messages with frame ids of every length mod 8 (the field offsets
-move with it), and the adapter's value from the bytes must equal its value from the
-message object rclpy deserializes from the same bytes.
+Every adapter reads its value and stamp from CDR bytes (the node's raw
+subscriptions); rclpy serializes random messages with frame ids of every length mod 8
+(the field offsets move with it), and the adapter's value from the bytes must equal
+its value from the message object rclpy deserializes from the same bytes. Then the
+same samples go through the node's decoding and through replay's (an MCAP file read
+by read_flight): both refuse and accept the same ones.
 """
 
 import math
@@ -14,13 +16,15 @@ import random
 import struct
 
 from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_msgs.msg import Float64
 
-from yaw_predictor.io.mcap.cdr import LAYOUTS
-from yaw_predictor.io.messages import ADAPTERS, stamp_ns
+from yaw_predictor.io.flight_io import read_flight
+from yaw_predictor.io.mcap.writer import McapRecorder
+from yaw_predictor.io.messages import ADAPTERS, stamp_ns, TOPICS, TYPES
 
 CASES = [(topic, type_name) for topic, table in ADAPTERS.items() for type_name in table]
 
@@ -89,8 +93,8 @@ def test_short_bytes_are_a_clear_error(topic, type_name):
     # of them are refused (DDS delivers whole samples; this is a raw publisher's bug).
     ad = ADAPTERS[topic][type_name]
     data = serialize_message(_random_message(ad.msg_class, random.Random(1), 'base_link'))
-    fields = LAYOUTS[type_name]
-    end = 12 if fields is None else max(fields(len('base_link') + 1)) + 8
+    fields = TYPES[type_name].offsets
+    end = 12 if fields is None else max(fields(len('base_link') + 1)[:TOPICS[topic].width]) + 8
     for cut in (0, 3, 4, 11, end // 2, end - 1):
         with pytest.raises(ValueError, match='bytes are not a'):
             ad.decode(data[:cut])
@@ -102,3 +106,59 @@ def test_big_endian_cdr_goes_to_rclpy():
     ad = ADAPTERS['roll_rate']['std_msgs/msg/Float64']
     ns, value = ad.decode(b'\x00\x00\x00\x00' + struct.pack('>d', 61.5))
     assert (ns, value) == (0, 61.5)
+
+
+def _node_accepts(ad, data):
+    """Return the value the node takes from these bytes, or None where it refuses them."""
+    try:
+        _ns, value = ad.decode(data)
+    except ValueError:
+        return None   # a malformed input
+    values = value if isinstance(value, tuple) else (value,)
+    return values if all(math.isfinite(v) for v in values) else None   # fusion's rule
+
+
+@pytest.mark.parametrize('topic,type_name', CASES)
+def test_live_and_replay_refuse_and_accept_the_same_samples(topic, type_name, tmp_path):
+    ad = ADAPTERS[topic][type_name]
+    rnd = random.Random(7)
+    samples = []
+    for k in range(60):
+        msg = _random_message(ad.msg_class, rnd, 'f' * (k % 5))
+        if ad.has_header:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 1000 + k, 0
+        if k % 7 == 3:   # a non-finite value where the topic's value is read
+            if type_name == 'std_msgs/msg/Float64':
+                msg.data = math.nan
+            elif type_name == 'sensor_msgs/msg/NavSatFix':
+                msg.altitude = math.inf
+            elif type_name == 'sensor_msgs/msg/Imu':
+                msg.angular_velocity.x = math.nan
+            elif type_name == 'geometry_msgs/msg/PointStamped':
+                msg.point.z = -math.inf
+            elif type_name == 'geometry_msgs/msg/TwistStamped':
+                msg.twist.linear.y = math.nan
+            else:
+                msg.vector.y = math.nan
+        data = serialize_message(msg)
+        if k % 11 == 5:
+            data = data[:9]   # malformed: too short for any input type
+        samples.append((1000 + k, data))
+    live = [(t, v) for t, data in samples
+            for v in [_node_accepts(ad, data)] if v is not None]
+    path = tmp_path / 'samples.mcap'
+    rec = McapRecorder(path)
+    for t, data in samples:
+        rec.write('/' + topic, type_name, data, t * 10**9)
+    assert rec.close().ok
+    series, report = read_flight(path)
+    assert report.complete
+    got = series[topic] if topic in series else None
+    replay = [] if got is None else [
+        (round(t), tuple(v)) for t, v in zip(got.time, got.values.tolist())]
+    assert replay == [(t, tuple(v)) for t, v in live]
+    refused = len(samples) - len(live)
+    assert 0 < refused < len(samples)
+    if type_name == 'sensor_msgs/msg/NavSatFix':   # the validity rule took part
+        assert any(_node_accepts(ad, d) is None and len(d) > 9 and np.isfinite(
+            deserialize_message(d, NavSatFix).altitude) for _t, d in samples)

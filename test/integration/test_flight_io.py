@@ -1,6 +1,6 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
-"""The fast CDR codecs of replay.flight_io against rclpy's own (de)serializer."""
+"""Replay's CDR codecs (flight_io, io/messages.py's table) against rclpy's (de)serializer."""
 
 from geometry_msgs.msg import PointStamped, TwistStamped, Vector3Stamped
 from hypothesis import given, settings, strategies as st
@@ -12,22 +12,27 @@ from std_msgs.msg import Float64
 
 from yaw_predictor.flight.simulation import SimulatedFlight, SimulationConfig, TopicSeries
 from yaw_predictor.io import flight_io
+from yaw_predictor.io.messages import TYPES
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 frame = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/', max_size=13)
 stamp = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
 
 
-def _dec(name, msg):
+def _type_name(name):
     pkg = {'Float64': 'std_msgs', 'NavSatFix': 'sensor_msgs', 'Imu': 'sensor_msgs'}.get(
         name, 'geometry_msgs')
-    return flight_io.decode(f'{pkg}/msg/{name}', serialize_message(msg))
+    return f'{pkg}/msg/{name}'
+
+
+def _dec(name, msg, width=3):
+    return TYPES[_type_name(name)].decode(serialize_message(msg), width)
 
 
 def _header(msg, t, frame_id):
     msg.header.stamp.sec, msg.header.stamp.nanosec = t
     msg.header.frame_id = frame_id
-    return t[0] + t[1] * 1e-9
+    return t[0] * 1_000_000_000 + t[1]
 
 
 @settings(max_examples=60, deadline=None)
@@ -45,7 +50,7 @@ def test_decoders_match_rclpy_layouts(x, y, z, t, frame_id):
     assert _dec('TwistStamped', tw) == (ts, (x, y, z))
     nav = NavSatFix()
     _header(nav, t, frame_id)
-    nav.status.status, nav.status.service = -1, 3
+    nav.status.status, nav.status.service = 0, 3
     nav.latitude, nav.longitude, nav.altitude = y, z, x
     assert _dec('NavSatFix', nav) == (ts, (x,))
     pt = PointStamped()
@@ -58,7 +63,7 @@ def test_decoders_match_rclpy_layouts(x, y, z, t, frame_id):
     imu.orientation_covariance[8] = 7.0
     imu.angular_velocity.x, imu.angular_velocity.y = x, y
     assert _dec('Imu', imu) == (ts, (x,))
-    assert _dec('Float64', Float64(data=x)) == (None, (x,))
+    assert _dec('Float64', Float64(data=x)) == (0, (x,))
 
 
 @settings(max_examples=60, deadline=None)
@@ -136,19 +141,20 @@ def test_bulk_decode_equals_scalar_decode(rows, frame_id):
                 m.angular_velocity.x = x
             elif cls is NavSatFix:
                 m.altitude = x
+                m.status.status = -1 if i % 3 == 0 else 0   # no fix: refused (NaN)
             else:
                 m.point.z = x
             blobs.append(serialize_message(m))
         width = 3 if cls is TwistStamped else 1
-        t, vals = flight_io._bulk_decode(type_name, _rows(blobs),
-                                         np.zeros(len(blobs), np.int64), width)
+        t, vals = TYPES[type_name].decode_rows(_rows(blobs), width)
         for i, b in enumerate(blobs):
-            ts, v = flight_io.decode(type_name, b)
-            assert t[i] == ts and tuple(vals[i]) == v[:width]
+            ns, v = TYPES[type_name].decode(b, width)
+            assert t[i] == ns // 10**9 + ns % 10**9 * 1e-9
+            assert np.array_equal(vals[i], v, equal_nan=True)
     # Float64 has no header: its 12 bytes are decoded in bulk too, timed by log time.
     blobs = [serialize_message(Float64(data=x)) for x, _y, _z in rows]
     log_ns = np.arange(len(blobs), dtype=np.int64) * 999_999_937 + 10**12
-    t, vals = flight_io._bulk_decode('std_msgs/msg/Float64', _rows(blobs), log_ns, 1)
+    t, vals = flight_io._decode_group('std_msgs/msg/Float64', _rows(blobs), log_ns, 1)
     assert list(vals[:, 0]) == [x for x, _y, _z in rows]
     assert list(t) == [ln // 10**9 + ln % 10**9 * 1e-9 for ln in log_ns.tolist()]
 

@@ -3,14 +3,17 @@
 """
 Flights as MCAP files: write a sample series as the node's input topics, read one back.
 
-Reading decodes the few input message types by their CDR field offsets (LAYOUTS),
-in bulk with numpy for each group of same-size messages, since replay must run
-hundreds of times faster than real time; any other type is refused with a message
-naming it. The offsets are checked against rclpy's serializer in test/test_flight_io.py.
+Reading decodes the input message types of io/messages.py's table (TOPICS, TYPES):
+the same fields and validity rule as the node's subscriptions, in bulk with numpy
+for each group of same-size messages, since replay must run hundreds of times faster
+than real time; any other type is refused with a message naming it. Samples the node
+would refuse (a NavSatFix without a fix, non-finite values, malformed bytes) are
+dropped. The offsets are checked against rclpy's serializer in test_flight_io.py and
+test_adapters.py.
 
-Times: a sample's time is its header stamp where the type has one, else the
-message's log time (std_msgs/Float64 carries no stamp). Series times are in seconds
-of the recording's clock (sim time for simulated flights).
+Times: a sample's time is its header stamp where the type has one (and it is not
+all zero), else the message's log time (std_msgs/Float64 carries no stamp). Series
+times are in seconds of the recording's clock (sim time for simulated flights).
 """
 
 from functools import lru_cache
@@ -20,22 +23,12 @@ import numpy as np
 
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.simulation import TopicSeries
-from yaw_predictor.io.mcap.cdr import decode, ENCAPSULATION, LAYOUTS, vector3_stamped_packer
+from yaw_predictor.io.mcap.cdr import ENCAPSULATION, vector3_stamped_packer
+from yaw_predictor.io.messages import TOPICS, TYPES
 
 TOPIC_NAMES = {'altitude': '/altitude', 'velocity': '/velocity', 'roll_rate': '/roll_rate',
                'yaw_measured': '/yaw_measured'}
 _D = struct.Struct('<d')
-
-
-# topic key -> the ROS types accepted for it
-DECODERS = {
-    'altitude': ('std_msgs/msg/Float64', 'sensor_msgs/msg/NavSatFix',
-                 'geometry_msgs/msg/PointStamped'),
-    'velocity': ('geometry_msgs/msg/Vector3Stamped', 'geometry_msgs/msg/TwistStamped'),
-    'roll_rate': ('std_msgs/msg/Float64', 'sensor_msgs/msg/Imu'),
-    'yaw_measured': ('geometry_msgs/msg/Vector3Stamped',),
-}
-WIDTH = {'altitude': 1, 'velocity': 3, 'roll_rate': 1, 'yaw_measured': 2}
 
 
 def _ns_to_s(ns):
@@ -49,49 +42,34 @@ def _ns_to_s(ns):
     return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
 
 
-def _bulk_decode(type_name, raw, log_ns, width):
+def _decode_group(type_name, raw, log_ns, width):
     """
-    Decode same-size messages of one type at once with numpy, or return None.
+    Return (times s, values) of one group of same-size messages (rows of raw).
 
-    raw: (n, size) uint8, one message a row. Where their frame_id lengths agree too
-    (the usual case), every field sits at the same offset in all of them and is read
-    as one strided float64 column.
+    The samples the node would refuse are left out: the validity rule's (NaN), other
+    non-finite values, bytes too short for the type.
     """
-    size = raw.shape[1]
-    fields = LAYOUTS[type_name]
-    if fields is None:
-        return _ns_to_s(log_ns), raw[:, 4:12].copy().view('<f8')
-    flen = raw[:, 12:16].copy().view('<u4')[:, 0]
-    if not np.all(flen == flen[0]):
-        return None
-    offs = fields(int(flen[0]))[:width]
-    if offs[-1] + 8 > size:
-        return None
-    cols = [raw[:, o:o + 8].copy().view('<f8')[:, 0] for o in offs]
-    sec = raw[:, 4:8].copy().view('<i4')[:, 0]
-    nsec = raw[:, 8:12].copy().view('<u4')[:, 0]
-    return sec + nsec * 1e-9, np.stack(cols, axis=1)
-
-
-def _decode_group(key, type_name, raw, log_ns):
-    """Return (times s, values) of one group of same-size messages (rows of raw)."""
-    # The shortest message the bulk decoder can read: a Float64 (no header), or
-    # a header's stamp and frame_id length; shorter ones go one by one (refused).
-    shortest = 12 if LAYOUTS[type_name] is None else 16
-    out = _bulk_decode(type_name, raw, log_ns, WIDTH[key]) \
-        if raw.shape[1] >= shortest else None
+    kind = TYPES[type_name]
+    little = (raw[:, 0] == ENCAPSULATION[0]) & (raw[:, 1] == ENCAPSULATION[1]) \
+        if raw.shape[1] >= 2 else np.zeros(len(raw), bool)
+    out = kind.decode_rows(raw, width) if little.all() else None
     if out is not None:
-        return out
-    t_list, v_list = [], []
-    for row in raw:
-        try:
-            t, v = decode(type_name, row.tobytes())
-        except struct.error:
-            continue   # a short message: skipped, as the node would
-        # A stamped type: a Float64 group of readable size was decoded in bulk.
-        t_list.append(t)
-        v_list.append(v[:WIDTH[key]])
-    return np.asarray(t_list, float), np.asarray(v_list, float).reshape(-1, WIDTH[key])
+        stamps, values = out
+        times = _ns_to_s(log_ns) if stamps is None else stamps
+        if stamps is not None:
+            zero = stamps == 0
+            times[zero] = _ns_to_s(log_ns[zero])
+    else:   # one by one: mixed layouts, big-endian CDR (rclpy), short messages
+        times, values = np.empty(len(raw)), np.full((len(raw), width), np.nan)
+        for i, row in enumerate(raw):
+            try:
+                ns, v = kind.decode(row.tobytes(), width)
+            except ValueError:
+                continue   # malformed: refused, as the node does
+            times[i] = _ns_to_s(ns if ns else log_ns[i])
+            values[i] = v
+    keep = np.isfinite(values).all(axis=1)
+    return times[keep], values[keep]
 
 
 def read_flight(path, remap=None, progress=None):
@@ -124,10 +102,10 @@ def read_flight(path, remap=None, progress=None):
                 if kt == 0:
                     ch = reader.channels[channel_id]
                     key = by_name.get(ch.topic)
-                    if key is not None and ch.type_name not in DECODERS[key]:
+                    if key is not None and ch.type_name not in TOPICS[key].types:
                         raise InputError(f'{ch.topic}: message type {ch.type_name} is not '
                                          f'supported for {key} (supported: '
-                                         f'{", ".join(DECODERS[key])})')
+                                         f'{", ".join(TOPICS[key].types)})')
                     kt = keys[channel_id] = None if key is None else (key, ch.type_name)
                 if kt is None:
                     continue
@@ -144,7 +122,7 @@ def read_flight(path, remap=None, progress=None):
     for (key, type_name, _), parts in groups.items():
         raw = np.concatenate([p[0] for p in parts])
         log_ns = np.concatenate([p[1] for p in parts])
-        t, v = _decode_group(key, type_name, raw, log_ns)
+        t, v = _decode_group(type_name, raw, log_ns, TOPICS[key].width)
         times[key].append(t)
         values[key].append(v)
     series = {}
@@ -214,7 +192,7 @@ FRAME_OF = {'altitude': 'enu', 'velocity': 'enu', 'roll_rate': 'base_link',
 def _encoder(key, type_name):
     """Return enc(stamp_ns, values) -> CDR bytes of one sample of `key` as type_name."""
     frame = FRAME_OF[key]
-    if type_name not in DECODERS[key] or type_name == 'sensor_msgs/msg/NavSatFix' \
+    if type_name not in TOPICS[key].types or type_name == 'sensor_msgs/msg/NavSatFix' \
             or type_name == 'geometry_msgs/msg/TwistStamped':
         raise InputError(f'{key}: cannot write {type_name} (writes '
                          f'{", ".join(sorted({TYPE_OF[key], STAMPED_TYPE_OF[key]}))})')

@@ -6,8 +6,8 @@ The node's recorder: a tap that hands every input and output to the MCAP writer 
 The node calls on_message(direction, topic, type_name, msg, time_ns) for each received
 input (msg: its CDR bytes, as the node's raw subscription took them, recorded as they
 are) and each published output (the CDR bytes it published for the two per-update
-outputs, recorded as they are; a message object for the 10 Hz forecast, serialized
-here at once, by cdr.py's packer where the type has one, else rclpy's). Every message
+outputs, recorded as they are; a message object for the 10 Hz forecast and the 1 Hz
+/diagnostics, serialized here at once by rclpy). Every message
 is handed to a ProcessRecorder: a child process (writer_process.py) writes the MCAP
 file, so neither the disk nor the pure-Python MCAP writer ever holds the node's
 interpreter; the callback only appends the bytes to a batch. log_time is the
@@ -17,12 +17,9 @@ Inputs are recorded with the QoS the node subscribes with (sensor data), outputs
 the node's reliable default, so `ros2 bag play` offers them the same way.
 """
 
-import struct
-
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from rclpy.serialization import serialize_message
 
-from yaw_predictor.io.mcap import cdr
 from yaw_predictor.io.mcap.writer_process import ProcessRecorder
 
 
@@ -76,14 +73,9 @@ class RecorderTap:
             def send(msg, time_ns):
                 put(channel, msg, time_ns, time_ns)
             return send
-        pack = cdr.serializer(cls) or serialize_message
 
         def send(msg, time_ns):
-            try:
-                data = pack(msg)
-            except (struct.error, ValueError, TypeError, OverflowError):
-                data = serialize_message(msg)   # e.g. a float32 out of range: rclpy's rules
-            put(channel, data, time_ns, time_ns)
+            put(channel, serialize_message(msg), time_ns, time_ns)
 
         self._senders[(topic, type_name)] = send
         return send
