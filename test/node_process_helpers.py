@@ -2,19 +2,28 @@
 # SPDX-License-Identifier: Apache-2.0
 """Helpers for tests that drive yaw_predictor_node as a separate process."""
 
-import time
+from ros_wait import subscription_on, wait_for_matched
 
 
 def wait_for_node_process(ex, driver, proc, publishers, output_topic, ready=None,
-                          timeout=30.0):
+                          timeout=120.0):
     """
     Spin `ex` until a node process has matched `publishers` and publishes output_topic.
 
-    ready(): an extra condition (default none); fails at once if `proc` has exited.
+    `driver` must subscribe to output_topic: that subscription's matched publisher is
+    the node's. ready(): an extra condition (default none); fails at once if `proc` has
+    exited; the node's output is in the failure. The timeout leaves room for a first
+    start from a new install, which compiles the node's kernels before it subscribes.
     """
-    end = time.monotonic() + timeout
-    while (min(p.get_subscription_count() for p in publishers) < 1
-           or driver.count_publishers(output_topic) < 1 or (ready and not ready())):
-        assert proc.poll() is None, proc.communicate()[0]
-        assert time.monotonic() < end, 'the node did not come up'
-        ex.spin_once(timeout_sec=0.05)
+    def alive():
+        if proc.poll() is None:
+            return True
+        raise AssertionError(f'the node exited ({proc.returncode}):\n{proc.communicate()[0]}')
+
+    try:
+        wait_for_matched(list(publishers) + [subscription_on(driver, output_topic)],
+                         timeout=timeout, spin=ex.spin_once, ready=ready, alive=alive)
+    except AssertionError as e:
+        if proc.poll() is None:   # still up but unmatched: stop it to show its output
+            proc.kill()
+        raise AssertionError(f'{e}\nthe node said:\n{proc.communicate()[0]}') from None
