@@ -17,7 +17,6 @@ import struct
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -344,9 +343,16 @@ def test_definitions_have_every_dependency_once(type_name, deps):
             assert lines[i - 1] == SEP and lines[i - 2] == ''  # '\n' + sep + '\nMSG: '
         if set(line) == {'='}:
             assert len(line) == 80
-    blocks = schemas.definition_blocks(text)
-    assert blocks[0][0] is None and [b[0] for b in blocks[1:]] == deps
-    assert blocks[0][1].startswith(schemas.msg_file_text(type_name).rstrip('\n'))
+    assert text.startswith(schemas.msg_file_text(type_name).rstrip('\n'))
+    # rosbags hashes the text as rosidl did when it installed the type (its .json)
+    package, name = type_name.split('/msg/')
+    rosidl = json.loads((schemas.share_directory(package) / 'msg' / (name + '.json'))
+                        .read_text())
+    assert schemas.type_hash(type_name) == next(
+        e['hash_string'] for e in rosidl['type_hashes'] if e['type_name'] == type_name)
+    assert schemas.definition_hash(type_name, text) == schemas.type_hash(type_name)
+    assert schemas.definition_hash(type_name, text + '\nfloat64 extra') != \
+        schemas.type_hash(type_name)
 
 
 def test_definition_layout_matches_a_real_rosbag2_recording():

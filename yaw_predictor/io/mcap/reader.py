@@ -854,7 +854,8 @@ class MessageDecoder:
     Turn :class:`RecordedMessage` CDR bytes into message objects.
 
     Uses the installed rclpy class when the type is installed and its RIHS01 hash
-    matches the recorded one (or none was recorded); otherwise decodes with the
+    matches the recorded one (the channel's ``topic_type_hash``, else the hash of the
+    recorded definition, else none); otherwise decodes with the
     definition embedded in the file (mcap_ros2's dynamic decoder, attribute access
     like the real message). Raises ValueError for a message it cannot decode.
     """
@@ -872,6 +873,9 @@ class MessageDecoder:
                 cls = schemas.message_class(channel.type_name)
                 installed = schemas.type_hash(channel.type_name)
                 recorded = channel.type_hash
+                if recorded is None and channel.schema_encoding == 'ros2msg' \
+                        and channel.schema_text:
+                    recorded = schemas.definition_hash(channel.type_name, channel.schema_text)
                 if recorded is None or installed is None or recorded == installed:
                     from rclpy.serialization import deserialize_message
                     return lambda data: deserialize_message(data, cls)

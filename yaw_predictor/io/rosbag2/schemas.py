@@ -1,9 +1,17 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Build full ``ros2msg`` schema texts and type hashes from the installed messages.
+Full ``ros2msg`` schema texts and RIHS01 type hashes of the installed messages.
 
-The text is laid out byte for byte as rosbag2 (Jazzy) does it in
+Type hashes are rosbags' (``Typestore.hash_rihs01``, the REP-2011 hash rosidl writes
+beside each ``.msg`` and rosbag2 stores as ``topic_type_hash``), computed from the
+installed definition, so that a definition recorded in a file can be hashed the same
+way (:func:`definition_hash`) and compared.
+
+The definition text is built here, not by rosbags: rosbags' ``generate_msgdef``
+writes its own normalised form (comments dropped, dependencies in another order),
+while a recording should hold what ``ros2 bag record`` writes. That is laid out byte
+for byte as rosbag2 (Jazzy) does it in
 ``rosbag2_cpp/message_definitions/local_message_definition_source.cpp``:
 the top-level ``.msg`` file as installed, then for every dependency, found
 recursively, de-duplicated and visited in sorted order, a newline, a line of 80
@@ -20,7 +28,6 @@ ROS wheels install ``<prefix>/lib/pythonX.Y/site-packages/<pkg>`` beside
 import functools
 import importlib
 import importlib.util
-import json
 import os
 from pathlib import Path
 import re
@@ -180,45 +187,29 @@ def message_definition(type_name: str) -> str:
     return append(type_name, 50)
 
 
-def definition_blocks(text: str) -> List[Tuple[Optional[str], str]]:
-    """Split a ``ros2msg`` text into (name or None for the top level, body) blocks."""
-    blocks: List[Tuple[Optional[str], str]] = []
-    name: Optional[str] = None
-    body: List[str] = []
-    lines = text.split('\n')
-    i = 0
-    while i < len(lines):
-        line = lines[i]
-        if line == SEPARATOR and i + 1 < len(lines) and lines[i + 1].startswith('MSG: '):
-            blocks.append((name, '\n'.join(body)))
-            name = lines[i + 1][len('MSG: '):].strip()
-            body = []
-            i += 2
-            continue
-        body.append(line)
-        i += 1
-    blocks.append((name, '\n'.join(body)))
-    return blocks
+@functools.lru_cache(maxsize=None)
+def definition_hash(type_name: str, text: str) -> Optional[str]:
+    """
+    Return the RIHS01 hash of a type from a full ``ros2msg`` definition text, or None.
+
+    rosbags parses the text (the top-level type and its ``MSG:`` blocks) and hashes
+    it; None when the text does not parse or lacks a dependency.
+    """
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    name = full_type_name(type_name)
+    try:
+        store = get_typestore(Stores.EMPTY)
+        store.register(get_types_from_msg(text, name))
+        return store.hash_rihs01(name)
+    except Exception:  # noqa: B902 - whatever rosbags raises for a text it cannot use
+        return None
 
 
 @functools.lru_cache(maxsize=None)
 def type_hash(type_name: str) -> Optional[str]:
-    """
-    Return the RIHS01 type hash of a type, or None when it is not installed.
-
-    rosidl writes it next to the ``.msg`` file in ``<Type>.json`` (``type_hashes``);
-    it is the hash rosbag2 stores as the channel's ``topic_type_hash``.
-    """
-    package, name = split_type_name(type_name)
+    """Return the RIHS01 type hash of an installed type, or None when it is not installed."""
     try:
-        path = share_directory(package) / 'msg' / (name + '.json')
-        data = json.loads(path.read_text(encoding='utf-8'))
-    except (DefinitionNotFoundError, OSError, ValueError):
+        text = message_definition(type_name)
+    except (DefinitionNotFoundError, ValueError):
         return None
-    wanted = full_type_name(type_name)
-    for entry in data.get('type_hashes', ()):
-        if entry.get('type_name') == wanted:
-            value = entry.get('hash_string')
-            if isinstance(value, str) and value.startswith('RIHS01_'):
-                return value
-    return None
+    return definition_hash(type_name, text)
