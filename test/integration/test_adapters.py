@@ -73,8 +73,11 @@ def test_decode_matches_rclpy(topic, type_name):
         data = serialize_message(_random_message(ad.msg_class, rnd, frame))
         ns, value = ad.decode(data)
         msg = deserialize_message(data, ad.msg_class)
-        assert ns == (stamp_ns(msg) if ad.has_header else 0)
-        assert _same(value, ad.extract(msg)), (value, ad.extract(msg))
+        width = TOPICS[topic].width
+        ns_msg, fields = TYPES[type_name].decode_message(msg, width)
+        assert ns == ns_msg == (stamp_ns(msg) if ad.has_header else 0)
+        expected = fields[0] if width == 1 else fields
+        assert _same(value, expected), (value, expected)
 
 
 def test_navsatfix_without_a_fix_is_nan():

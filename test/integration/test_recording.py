@@ -38,13 +38,19 @@ import yaml
 from yaw_predictor.io.mcap.reader import (
     bag_info, FlightReader, format_bag_info, MessageDecoder, parse_remap, read_messages,
     RecordingOpenError)
-from yaw_predictor.io.mcap.writer import McapRecorder, record_message
+from yaw_predictor.io.mcap.writer import McapRecorder
 from yaw_predictor.io.rosbag2 import qos as qos_mod
 from yaw_predictor.io.rosbag2 import schemas
 
 REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
 SEP = '=' * 80
+
+
+def record_message(recorder, topic, msg, log_time_ns):
+    """Serialize a ROS 2 message (rclpy) and write it under its own type name."""
+    return recorder.write(topic, schemas.type_name_of(msg), serialize_message(msg),
+                          log_time_ns)
 
 
 def _stamp(ns):
@@ -465,13 +471,15 @@ def test_disk_full_is_an_error_state(tmp_path):
         import json, resource, signal, sys
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (150000, resource.RLIM_INFINITY))
+        from rclpy.serialization import serialize_message
         from std_msgs.msg import Float64
-        from yaw_predictor.io.mcap.writer import McapRecorder, record_message
+        from yaw_predictor.io.mcap.writer import McapRecorder
         rec = McapRecorder(sys.argv[1], chunk_size=16384, flush_period=0.05)
         raised = None
         try:
             for i in range(20000):
-                record_message(rec, '/roll_rate', Float64(data=float(i)), 10**18 + i * 10**6)
+                rec.write('/roll_rate', 'std_msgs/msg/Float64',
+                          serialize_message(Float64(data=float(i))), 10**18 + i * 10**6)
                 if i % 500 == 0:
                     rec.flush()
         except Exception as err:
@@ -584,15 +592,17 @@ def test_write_trusted_writes_what_write_writes(tmp_path):
 
 CRASH_CHILD = textwrap.dedent("""
     import sys, time
+    from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
-    from yaw_predictor.io.mcap.writer import McapRecorder, record_message
+    from yaw_predictor.io.mcap.writer import McapRecorder
     rec = McapRecorder(sys.argv[1])
     print(rec.path, flush=True)
     i = 0
     next_t = time.monotonic()
     while True:
         # 1 kHz roll rate, sequence number in the payload, wall-clock log time
-        record_message(rec, '/roll_rate', Float64(data=float(i)), time.time_ns())
+        rec.write('/roll_rate', 'std_msgs/msg/Float64',
+                  serialize_message(Float64(data=float(i))), time.time_ns())
         i += 1
         next_t += 0.001
         delay = next_t - time.monotonic()

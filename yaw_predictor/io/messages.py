@@ -207,26 +207,20 @@ class Adapter(NamedTuple):
     """One (topic, type) as the node uses it: a value of the topic's width."""
 
     msg_class: type
-    extract: Callable     # message object -> value (float, or a tuple for vectors)
     has_header: bool
     decode: Callable      # CDR bytes -> (header stamp ns or 0, value); ValueError
+    # value: a float for a width of 1, else a tuple (velocity x, y, z; beta, alpha)
 
 
 def _adapter(topic, type_name):
     kind, width = TYPES[type_name], TOPICS[topic].width
 
-    def value(values):
-        return values[0] if width == 1 else values
-
-    def extract(msg):
-        return value(kind.decode_message(msg, width)[1])
-
     def decode(data):
         """Return (header stamp ns or 0, value); ValueError if the bytes are too short."""
         ns, values = kind.decode(data, width)
-        return ns, value(values)
+        return ns, (values[0] if width == 1 else values)
 
-    return Adapter(kind.msg_class, extract, kind.has_header, decode)
+    return Adapter(kind.msg_class, kind.has_header, decode)
 
 
 ADAPTERS = {topic: {name: _adapter(topic, name) for name in t.types}

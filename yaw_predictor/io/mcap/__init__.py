@@ -3,7 +3,7 @@
 """
 Record to and read from rosbag2-style MCAP files (no rclpy node needed).
 
-- :class:`McapRecorder` / :func:`record_message` (``writer``): recording with mcap's
+- :class:`McapRecorder` (``writer``): recording with mcap's
   Writer, a bounded crash loss, never overwriting a file.
 - :class:`ProcessRecorder` (``writer_process``): the same files written by a child
   process (the node's recorder: no file writing in the node's interpreter).
@@ -16,7 +16,7 @@ Record to and read from rosbag2-style MCAP files (no rclpy node needed).
 from yaw_predictor.io.mcap.reader import (
     bag_info, BagInfo, ChannelInfo, FlightReader, format_bag_info, MessageDecoder, parse_remap,
     read_messages, ReadReport, RecordedMessage, RecordingOpenError, TopicInfo)
-from yaw_predictor.io.mcap.writer import McapRecorder, record_message, RecorderStatus
+from yaw_predictor.io.mcap.writer import McapRecorder, RecorderStatus
 from yaw_predictor.io.mcap.writer_process import ProcessRecorder
 from yaw_predictor.io.rosbag2.qos import DEFAULT_QOS, offered_qos_yaml, OfferedQos, SENSOR_DATA_QOS
 from yaw_predictor.io.rosbag2.schemas import (
@@ -28,5 +28,5 @@ __all__ = [
     'RecordedMessage', 'RecorderStatus', 'RecordingOpenError', 'SENSOR_DATA_QOS',
     'TopicInfo', 'bag_info',
     'format_bag_info', 'message_definition', 'offered_qos_yaml', 'parse_remap',
-    'read_messages', 'record_message', 'type_hash', 'type_name_of',
+    'read_messages', 'type_hash', 'type_name_of',
 ]

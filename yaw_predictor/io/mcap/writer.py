@@ -233,11 +233,6 @@ class McapRecorder:
         """Return True while no error has happened."""
         return self._error is None
 
-    @property
-    def loss_bound_s(self) -> float:
-        """Return the documented bound on data lost by a crash (s)."""
-        return self.flush_period + 0.5
-
     def register_topic(self, topic: str, type_name: str, qos=None,
                        definition: Optional[str] = None) -> None:
         """
@@ -566,11 +561,3 @@ class McapRecorder:
         self._written += 1
         if self._written & 1023 == 0 and self._split_bytes is not None:
             self._maybe_split_by_size()
-
-
-def record_message(recorder: McapRecorder, topic: str, msg, log_time_ns: int,
-                   publish_time_ns: Optional[int] = None) -> bool:
-    """Serialize a ROS 2 message (rclpy) and write it under its own type name."""
-    from rclpy.serialization import serialize_message
-    return recorder.write(topic, schemas.type_name_of(msg), serialize_message(msg),
-                          log_time_ns, publish_time_ns)

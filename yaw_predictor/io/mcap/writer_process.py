@@ -208,11 +208,6 @@ class ProcessRecorder:
         """Return the process id of the writer (None if it was never started)."""
         return None if self._proc is None else self._proc.pid
 
-    @property
-    def loss_bound_s(self) -> float:
-        """Return the documented bound on data lost by a crash of both processes (s)."""
-        return self._flush_period + 0.5 + self.batch_period
-
     @staticmethod
     def _offered(qos):
         """Return ``qos`` in a picklable form (rclpy profiles become OfferedQos)."""
