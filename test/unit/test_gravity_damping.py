@@ -154,7 +154,8 @@ def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravi
     est = [sp.update(*default_flight.sample(i)) for i in range(len(default_flight))]
     t = np.array([e.t for e in est])
     up = np.array([e.upper for e in est])
-    ref = np.interp(t, cols['time_s'], cols['yaw_upper_rad'])
+    # The streaming node's free motion (no path-curvature forcing, docs/curvature.md).
+    ref = np.interp(t, cols['time_s'], cols['yaw_upper_free_rad'])
     # Where the theory is trusted, as test_streaming's 1e-3 for the printed equation
     # (1.8e-4 measured). Near apogee |pg| outgrows G (the slow coning of a slow spin
     # over a slowing coast), u^2 turns negative and delta reaches 1e2: there the two
@@ -177,8 +178,8 @@ def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravi
     for i in range(500):
         sp2.update(*default_flight.sample(i))
     fc = forecast(case.vehicle, case.atmosphere, sp2.state(), sp2.arms(), sp2.rho_max,
-                  gravity_damping=True)
-    ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_rad'])
+                  gravity_damping=True, path_curvature=False)
+    ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_free_rad'])
     ok = np.interp(fc.path.time, cols['time_s'], cols['wkb_delta_max']) < 0.1
     assert ok.sum() > 40
     assert np.max(np.abs(fc.upper - ref)[ok] / ref[ok]) < 2e-3
@@ -214,8 +215,9 @@ def test_critical_density_with_gravity_moves_with_the_envelope_minimum():
     for gravity in (False, True):
         case.gravity_damping = gravity
         cols, summary = predict(case)
+        # The free motion's envelope (the forcing is a response of its own).
         found[gravity] = (summary['critical_altitude_m'],
-                          cols['altitude_m'][np.argmin(cols['yaw_upper_rad'])])
+                          cols['altitude_m'][np.argmin(cols['yaw_upper_free_rad'])])
     (crit0, min0), (crit1, min1) = found[False], found[True]
     assert crit1 < crit0 - 300.0 and min1 < min0 - 300.0
     assert (crit1 - crit0) == pytest.approx(min1 - min0, rel=0.1)

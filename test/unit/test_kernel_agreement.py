@@ -117,8 +117,9 @@ def test_engines_agree_on_the_same_case(data):
     amp = abs(case.xi0)
     for engine in maps.ENGINES:
         c = maps.evaluate_grid(case, sweep, engine=engine).columns
-        _relative(c['peak_amplification'][0] * amp, s_ref['peak_upper_rad'], 'peak')
-        _relative(c['final_amplification'][0] * amp, s_ref['final_upper_rad'], 'final')
+        # Amplifications of the initial yaw: the free motion (no path-curvature forcing).
+        _relative(c['peak_amplification'][0] * amp, s_ref['peak_upper_free_rad'], 'peak')
+        _relative(c['final_amplification'][0] * amp, s_ref['final_upper_free_rad'], 'final')
         _relative(c['wkb_delta_max'][0], s_ref['wkb_delta_max'], 'delta_max')
         _relative(c['critical_altitude_m'][0], s_ref['critical_altitude_m'], 'critical')
         assert maps.REGIMES[c['regime_start'][0]] == ref['regime'][0]

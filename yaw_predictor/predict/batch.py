@@ -7,6 +7,7 @@ import csv
 import numpy as np
 
 from yaw_predictor.flight.case import sample_distances
+from yaw_predictor.predict import forced
 from yaw_predictor.theory import critical, wkb, wkb_compiled
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity, sample_path
@@ -17,7 +18,7 @@ COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s', 'roll_ra
            'precession_amp_rad', 'yaw_lower_rad', 'yaw_upper_rad', 'beta_rad', 'alpha_rad',
            'wkb_delta', 'wkb_delta_max', 'regime',
            # Extensions beyond the spec's minimum:
-           'mach', 'gamma_rad', 'k_1_m', 'critical_density_kg_m3')
+           'mach', 'gamma_rad', 'k_1_m', 'critical_density_kg_m3') + forced.COLUMNS
 
 
 ENGINES = ('numba', 'numpy')
@@ -93,6 +94,7 @@ def predict(case, method='wkb', engine=None):
     if engine == 'numba' and not wkb_compiled.AVAILABLE:
         raise ValueError('engine numba: numba is not installed (use engine numpy)')
     s = sample_distances(case)
+    r = None
     if engine == 'numba' and method == 'wkb':
         cols, gravity = _compiled_columns(case, s)
     else:
@@ -109,6 +111,8 @@ def predict(case, method='wkb', engine=None):
         cols.update({'nutation_amp_rad': amp_n, 'precession_amp_rad': amp_p,
                      'yaw_upper_rad': amp_n + amp_p, 'yaw_lower_rad': np.abs(amp_n - amp_p),
                      'beta_rad': xi.real, 'alpha_rad': xi.imag})
+    # The path's curvature as a forcing of Eq. 3 (docs/curvature.md).
+    forcing = forced.add_forced(case, s, cols, method, engine, r)
     upper, alt = cols['yaw_upper_rad'], cols['altitude_m']
     rho_cr = cols['critical_density_kg_m3']
     cross = critical.first_crossing(s, cols['density_kg_m3'], rho_cr)
@@ -124,6 +128,7 @@ def predict(case, method='wkb', engine=None):
         'critical_altitude_m': None,
         'critical_density_kg_m3': None,
         'non_oscillatory_rows': int(np.sum(cols['regime'] == wkb.REGIME_NAMES[2])),
+        **forcing,
     }
     if cross is not None:
         s_cr, i = cross

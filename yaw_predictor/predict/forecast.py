@@ -33,7 +33,7 @@ from typing import Optional
 import numpy as np
 
 from yaw_predictor.flight.vehicle import AERO_KEYS
-from yaw_predictor.theory import critical
+from yaw_predictor.theory import critical, curvature
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit, note_compile
 from yaw_predictor.theory.quadrature import cumulative_integral_1d, gradient_1d
@@ -342,6 +342,7 @@ class Forecast:
     peak_upper: float
     peak_time: float
     peak_altitude: float
+    forced: Optional[np.ndarray] = None   # rad, the path-curvature share of upper (or None)
 
     def __post_init__(self):
         self._times = self.path.time.tolist()
@@ -390,7 +391,8 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
 
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
              until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
-             branch_sign=None, gravity_damping=False, roll_decay_time=None):
+             branch_sign=None, gravity_damping=False, roll_decay_time=None,
+             path_curvature=True):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
@@ -403,6 +405,8 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     pause: called between the two compiled stages (both run without the GIL); kept
     for the callers that pass it.
     gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
+    path_curvature: with gravity_damping, the path's curvature as a forcing
+    (docs/curvature.md; Forecast.forced); False: the free motion alone.
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)
@@ -423,6 +427,16 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
             bool(gravity_damping), float(abs(m_n)), float(abs(m_p)),
             0.0 if branch_sign is None else float(branch_sign))
     regime = np.asarray(K.REGIME_NAMES)[codes]
+    forced = None
+    if gravity_damping and path_curvature and len(path.s) >= 3:
+        # The path's curvature forces the yaw (docs/curvature.md): the arms continued as
+        # complex modes plus the forced response from now, bounded as predict() does.
+        (m_n, dm_n), (m_p, dm_p) = arms
+        fr, y_n, y_p = curvature.forced_path(
+            path, atmosphere, vehicle, True, complex(m_n + m_p), complex(dm_n + dm_p),
+            c=K.kd_factor(printed), sign=0.0 if branch_sign is None else float(branch_sign))
+        _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
+        forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
     crossing = None
     found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
     if found is not None:
@@ -439,7 +453,8 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     return Forecast(t0=float(t0), path=path, lower=lower, upper=upper, regime=regime,
                     critical_density=rho_cr,
                     crossing=crossing, peak_upper=float(upper[j]),
-                    peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]))
+                    peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]),
+                    forced=forced)
 
 
 def warm_up(vehicle, atmosphere):

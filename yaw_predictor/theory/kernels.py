@@ -669,3 +669,106 @@ def eq4_cmp(T, cna, cd, mass_props):
     """Eq. 4 solved for CMp_alpha: ka^2 (2 m T / A - CN_alpha + CD)."""
     ka2 = mass_props[3] / (mass_props[2] * mass_props[1] * mass_props[1])
     return ka2 * (2.0 * mass_props[2] * T / mass_props[0] - cna + cd)
+
+
+# --- the path's curvature as a forcing of Eq. 3 (docs/curvature.md) -------------------
+
+@jitable
+def path_turn_rate(dgamma_ds, h, cos_gamma):
+    """
+    Omega (1/m): the rate in S at which the velocity turns down in inertial space.
+
+    gamma is measured from the local horizontal, which itself turns by cos(gamma)/(R + h)
+    per metre over a spherical earth: Omega = -(dgamma/dS - cos(gamma) / (R + h)). On the
+    point-mass coast (`gravity_turn`) Omega = g cos(gamma) / V^2.
+    """
+    return -(dgamma_ds - cos_gamma / (EARTH_RADIUS + h))
+
+
+@jitable
+def eq4_lift(cna, cd, mass_props):
+    """Lift slope per density, (A/2m)(CN_alpha - CD) (m^2/kg): the velocity's turn by the yaw."""
+    return mass_props[0] / (2.0 * mass_props[2]) * (cna - cd)
+
+
+@jitable
+def curvature_forcing(omega, domega_ds, re_p, rho, lift, G):
+    """
+    Right-hand side f (complex, 1/m) of Eq. 3 forced by the turning path.
+
+    xi'' + P xi' + Q xi = f. The velocity turns by Gamma = i Omega (per metre; i: the
+    direction of gravity across the path, alpha > 0 nose up) besides the lift's turn;
+    the body, held by the moments, follows through mu = xi' + rho lift xi - Gamma, so
+        f = Gamma' + (V'/V + rho h_q - i G) Gamma,  V'/V + rho h_q = Re P - rho lift,
+          = i Omega' + i (Re P - rho lift) Omega + G Omega,
+    with h_q = -(A/2m) kt^-2 CMq (all of CMq + CMalphadot taken as CMq) and Re P =
+    rho D + pg (`damping_re_p`, gravity's share included: V'/V holds it).
+    """
+    return G * omega + 1j * (domega_ds + (re_p - rho * lift) * omega)
+
+
+@jitable
+def repose_yaw(f, rho, M, T, G):
+    """
+    Return the quasi-steady (repose) yaw f / Q, Q = -rho (M + i G T) (complex, rad).
+
+    Eq. 3's particular solution where f changes slowly against the modal rates; for a
+    spinning body f ~ G Omega gives the classical yaw of repose, -G Omega / (rho M).
+    """
+    return f / (-rho * (M + 1j * G * T))
+
+
+@jitable
+def eq3_acceleration(xi, dxi, P, Q, f):
+    """Return xi'' of the forced Eq. 3, f - P xi' - Q xi (complex, rad/m^2); f = 0 unforced."""
+    return f - P * dxi - Q * xi
+
+
+@jitable
+def forced_source(f, u):
+    """
+    Variation of parameters on the WKB modes: the sources f / (2 i u) of a_n, -a_p.
+
+    xi_f = a_n + a_p, a_(n,p)(S) = +-Int y_(n,p)(S) / y_(n,p)(s) f(s) / (2 i u(s)) ds
+    (the Wronskian of the unit modes is -2 i u y_n y_p); u on the nutation branch.
+    """
+    return f / (2j * select(np.abs(u) > TINY, u, TINY + 0j))
+
+
+@jitable
+def phi_functions(z):
+    """
+    phi1 = (e^z - 1) / z and phi2 = (e^z (z - 1) + 1) / z^2 (complex z), for `forced_step`.
+
+    Taylor series phi1 = sum z^k / (k+1)!, phi2 = sum (k+1) z^k / (k+2)! (ten terms)
+    where |z| < 0.2, whose closed forms cancel there.
+    """
+    small = np.abs(z) < 0.2
+    zs = select(small, 1.0 + 0j, z)
+    ez = np.exp(select(small, 0j, z))
+    p1 = (ez - 1.0) / zs
+    p2 = (ez * (zs - 1.0) + 1.0) / (zs * zs)
+    s1 = 0j
+    s2 = 0j
+    c1 = 1.0 / 3628800.0   # 1/10!, then 1/(k+1)! down to 1
+    c2 = 1.0 / 39916800.0  # 1/11!, then 1/(k+2)! down to 1/2
+    for k in range(9, -1, -1):
+        s1 = s1 * z + c1
+        s2 = s2 * z + (k + 1.0) * c2
+        c1 *= k + 1.0
+        c2 *= k + 2.0
+    return select(small, s1, p1), select(small, s2, p2)
+
+
+@jitable
+def forced_step(a, dlog, g0, g1, h):
+    """
+    One step of a(S) = Int_S0^S exp(L(S) - L(s)) g(s) ds over [S_j, S_j + h] (complex).
+
+    L: the complex log of a unit mode, dlog = L(S_j + h) - L(S_j); g: its source
+    (`forced_source`) at both ends. With L and g linear over the step the integral is
+    exact: a <- e^z a + h (g1 phi1(z) - (g1 - g0) phi2(z)), z = dlog (`phi_functions`),
+    so the step may span many oscillation cycles.
+    """
+    p1, p2 = phi_functions(dlog)
+    return np.exp(dlog) * a + h * (g1 * p1 - (g1 - g0) * p2)

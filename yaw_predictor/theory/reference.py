@@ -22,15 +22,19 @@ from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.quadrature import cumulative_integral
 
 
-def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None):
+def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None,
+                    forcing_at=None, scale=None):
     """
     Eq. 3 from s_eval[0] with xi = xi0, dxi/dS = dxi0_ds; returns (xi, dxi/dS) at s_eval.
 
     coefficients_at(s) -> (rho, D, M, T, G) or (rho, D, M, T, G, pg), scalars; pg is
     gravity's share of the damping (coefficients.gravity_damping), P = rho D + pg - i G.
+    forcing_at(s) -> f (complex, 1/m): the forced Eq. 3, xi'' + P xi' + Q xi = f
+    (curvature.forcing_function); scale: the yaw (rad) the default atol is relative to.
     """
     s_eval = np.asarray(s_eval, dtype=float)
-    scale = max(abs(xi0), abs(dxi0_ds) * 100.0, 1e-30)
+    if scale is None:
+        scale = max(abs(xi0), abs(dxi0_ds) * 100.0, 1e-30)
     if atol is None:
         atol = 1e-13 * scale
 
@@ -38,7 +42,8 @@ def solve_numerical(s_eval, coefficients_at, xi0, dxi0_ds, rtol=1e-10, atol=None
         rho, D, M, T, G, *pg = coefficients_at(s)
         xi, dxi = y
         p, q = K.eq3_pq(rho, D, M, T, G, pg[0] if pg else 0.0)
-        return [dxi, -p * dxi - q * xi]
+        f = 0.0 if forcing_at is None else forcing_at(s)
+        return [dxi, K.eq3_acceleration(xi, dxi, p, q, f)]
 
     sol = solve_ivp(rhs, (s_eval[0], s_eval[-1]), [complex(xi0), complex(dxi0_ds)],
                     method='DOP853', t_eval=s_eval, rtol=rtol, atol=atol)

@@ -1,0 +1,148 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The path's curvature as a forcing of Eq. 3 (theory/curvature.py, docs/curvature.md).
+
+The forced response by variation of parameters on the WKB modes against the numerical
+solution of the forced Eq. 3 (reference.solve_numerical with forcing_at), its
+quasi-steady limit (the yaw of repose), the exact step of the recursion, and the
+engines that carry it (batch numpy and compiled, the forecast). The full coast to
+apogee, through the non-oscillatory end, is in test/acceptance/test_curvature_reference.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from yaw_predictor.flight.case import case_from_mapping, default_case_path, sample_distances
+from yaw_predictor.predict import forecast as F
+from yaw_predictor.predict.batch import predict
+from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.theory import curvature, wkb
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.coefficients import coefficient_function, sample_path
+from yaw_predictor.theory.reference import solve_numerical
+
+
+def _case(gravity=True, **trajectory):
+    data = yaml.safe_load(default_case_path().read_text())
+    data['trajectory'].update(trajectory)
+    data['output'].update(points=300, until_altitude=40000.0)
+    data['theory'] = {'gravity_damping': gravity}
+    return case_from_mapping(data, default_case_path().parent)
+
+
+@pytest.fixture(scope='module')
+def forced_case():
+    case = _case()
+    s = sample_distances(case)
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
+    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
+    return case, s, c, r, curvature.forced_numpy(c, r, case.vehicle)
+
+
+def test_phi_functions_series_and_closed_form_agree():
+    """The Taylor branch (|z| < 0.2) meets the closed forms, and both are right."""
+    mp = pytest.importorskip('mpmath')
+    z = np.array([1e-7 + 0j, 0.1j, -0.15 + 0.1j, 0.199, 0.201j, 3 + 40j, -5j])
+    p1, p2 = K.phi_functions(z)
+    with mp.workdps(40):
+        for zi, a, b in zip(z, p1, p2):
+            w = mp.mpc(zi.real, zi.imag)
+            e1 = complex((mp.exp(w) - 1) / w)
+            e2 = complex((mp.exp(w) * (w - 1) + 1) / w ** 2)
+            assert abs(a - e1) <= 1e-14 * abs(e1)
+            assert abs(b - e2) <= 1e-14 * abs(e2)
+
+
+def test_forced_step_is_exact_over_many_cycles():
+    """One step spanning ~6 cycles equals the integral of exp(L(S) - L(s)) g(s)."""
+    h, z, g0, g1, a0 = 500.0, -0.3 + 40.0j, 1.0 + 2.0j, -0.5 + 1.0j, 0.2 - 0.1j
+    t = np.linspace(0.0, h, 400001)
+    integrand = np.exp(z * (1.0 - t / h)) * (g0 + (g1 - g0) * t / h)
+    ref = np.exp(z) * a0 + np.sum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(t))
+    assert abs(K.forced_step(a0, z, g0, g1, h) - ref) < 1e-8 * abs(ref)
+
+
+def test_forced_response_matches_the_forced_equation(forced_case):
+    """Variation of parameters on the WKB modes = solve_ivp of the forced Eq. 3."""
+    case, s, c, r, fr = forced_case
+    at = coefficient_function(case.path, case.vehicle, case.atmosphere, with_gravity=True)
+    fa = curvature.forcing_function(case.path, case.vehicle, case.atmosphere)
+    xf, _ = solve_numerical(s, at, 0j, 0j, forcing_at=fa, scale=1e-5, rtol=1e-8)
+    assert not fr.flag.any()
+    beyond = s > 1000.0
+    err = np.abs(fr.xi - xf)[beyond] / np.abs(xf)[beyond]
+    # The WKB modes' own accuracy (|delta| stays near 1e-3 to 40 km).
+    assert np.max(err) < 1e-3
+    assert np.max(np.abs(xf)) > 1e-5   # a response worth comparing
+
+
+def test_quasi_steady_limit_is_the_yaw_of_repose(forced_case):
+    """Where the forcing is slow against the modal rates xi_f -> f / Q."""
+    _, _, c, _, fr = forced_case
+    sel = (c.altitude > 25e3) & (c.altitude < 40e3)
+    rel = np.abs(fr.xi[sel] - fr.repose[sel]) / np.abs(fr.repose[sel])
+    assert np.max(rel) < 0.05
+
+
+@pytest.mark.parametrize('roll_rate0', [0.0, 300.0])
+def test_repose_direction(roll_rate0):
+    """
+    No spin: the body lags the downward turn in the trajectory plane (alpha > 0, nose up).
+
+    Fast spin (48 Hz): the classical yaw of repose, across the plane (f ~ G Omega real,
+    Q ~ -rho M > 0, so beta > 0) where G Omega / (rho M) has outgrown the in-plane lag
+    h_q Omega / M, which does not change with the density (above about 20 km here).
+    """
+    case = _case(roll_rate0=roll_rate0)
+    s = sample_distances(case)
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
+    rep = K.repose_yaw(curvature.forcing_numpy(c, case.vehicle), c.density, c.M, c.T, c.G)
+    sel = (c.altitude > 20e3) & (c.altitude < 40e3)
+    if roll_rate0 == 0.0:
+        assert np.all(rep[sel].imag > 0) and np.all(rep[sel].real == 0)
+    else:
+        assert np.all(rep[sel].real > 3 * np.abs(rep[sel].imag))
+
+
+def test_curvature_forcing_on_the_coast_is_g_cos_gamma_over_v2():
+    """Omega = g cos(gamma) / V^2 from the coast's gravity turn (inertial rate)."""
+    h, v, gam = 30000.0, 900.0, math.radians(70.0)
+    cg = math.cos(gam)
+    omega = K.path_turn_rate(K.gravity_turn(h, v, cg), h, cg)
+    assert omega == pytest.approx(K.gravity(h) * cg / v ** 2, rel=1e-12)
+
+
+def test_batch_engines_agree_and_no_forcing_without_gravity():
+    case = _case()
+    a, sa = predict(case, engine='numba')
+    b, sb = predict(case, engine='numpy')
+    assert sa['path_curvature_forcing'] and sb['path_curvature_forcing']
+    for key in ('yaw_forced_rad', 'yaw_upper_rad', 'yaw_lower_rad', 'beta_rad', 'alpha_rad',
+                'nutation_amp_rad'):
+        assert np.allclose(a[key], b[key], rtol=1e-9, atol=1e-15), key
+    assert np.max(a['yaw_forced_rad']) > 0
+    assert np.all(a['yaw_upper_rad'] >= a['yaw_lower_rad'])
+    off, so = predict(_case(gravity=False))
+    assert not so['path_curvature_forcing']
+    assert np.all(off['yaw_forced_rad'] == 0.0) and np.all(off['forced_flag'] == 0)
+
+
+def test_forecast_carries_the_forced_bounds_as_the_batch(make_flight):
+    """The forecast from 5 s continues arms + forced response like predict()."""
+    case = _case()
+    flight = make_flight(case.path, 100.0, 5.0)
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0, gravity_damping=True)
+    for i in range(len(flight)):
+        sp.update(*flight.sample(i))
+    cols, _ = predict(case)
+    fc = F.forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max,
+                    gravity_damping=True, until_altitude=40000.0)
+    assert fc.forced is not None and np.max(fc.forced) > 0
+    ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_rad'])
+    inside = fc.path.altitude < 39000.0
+    assert np.max(np.abs(fc.upper - ref)[inside] / ref[inside]) < 1e-2

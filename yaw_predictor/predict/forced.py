@@ -1,0 +1,89 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The path-curvature forcing in the batch prediction (theory/curvature.py, docs/curvature.md).
+
+`add_forced` updates predict()'s columns in place: the forced response is added to the
+motion (beta, alpha), the mode amplitudes and bounds become those of the forced motion
+(m_n + a_n) + (m_p + a_p), and two columns say how much of the bound the forcing is
+(`yaw_forced_rad`, |a_n| + |a_p|, or |xi_f| where flagged) and where the WKB modes fail
+so that the forced response is the numerical one (`forced_flag`, 1 there); the free
+motion's bounds stay beside them (`yaw_lower_free_rad`, `yaw_upper_free_rad`: linear in
+the initial yaw, what the maps' amplifications and the streaming node give). It applies
+with gravity's share of the damping on a path with gravity (the coast), else the
+columns are 0.
+"""
+
+import numpy as np
+
+from yaw_predictor.theory import curvature
+from yaw_predictor.theory.coefficients import (coefficient_function, path_has_gravity,
+                                               sample_path)
+from yaw_predictor.theory.reference import solve_numerical
+
+COLUMNS = ('yaw_forced_rad', 'forced_flag', 'yaw_lower_free_rad', 'yaw_upper_free_rad')
+
+
+def applies(case):
+    """Tell whether the case's prediction carries the path-curvature forcing."""
+    return bool(case.gravity_damping and path_has_gravity(case.path))
+
+
+def _numerical(case, s, scale):
+    """Return the forced response of Eq. 3 integrated numerically (zero start state)."""
+    at = coefficient_function(case.path, case.vehicle, case.atmosphere, with_gravity=True)
+    fa = curvature.forcing_function(case.path, case.vehicle, case.atmosphere)
+    xf, _ = solve_numerical(s, at, 0j, 0j, forcing_at=fa, scale=scale, rtol=1e-9)
+    return xf
+
+
+def add_forced(case, s, cols, method='wkb', engine='numba', r=None):
+    """
+    Add the forced response to predict()'s columns (module docstring); return a summary.
+
+    r: the numpy engine's WKBResult (engine 'numpy'; its coefficients are sampled
+    again); the compiled engine computes the path's terms in one compiled pass of its
+    own (curvature.forced_path). method 'exact':
+    the forced response from the numerical solution, added to the exact modes' bounds.
+    """
+    n = len(s)
+    # The free motion's bounds, linear in the initial yaw (the maps' amplifications).
+    free = {'peak_upper_free_rad': float(np.max(cols['yaw_upper_rad'])),
+            'final_upper_free_rad': float(cols['yaw_upper_rad'][-1])}
+    cols['yaw_lower_free_rad'] = cols['yaw_lower_rad']
+    cols['yaw_upper_free_rad'] = cols['yaw_upper_rad']
+    if not applies(case):
+        cols['yaw_forced_rad'] = np.zeros(n)
+        cols['forced_flag'] = np.zeros(n, dtype=np.int8)
+        return {'path_curvature_forcing': False, **free}
+    if engine == 'numpy' and r is not None:
+        c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
+        fr = curvature.forced_numpy(c, r, case.vehicle)
+        m_n, m_p = curvature.free_modes_numpy(c, r)
+    else:
+        fr, m_n, m_p = curvature.forced_path(case.path.state(s), case.atmosphere,
+                                             case.vehicle, True, case.xi0, case.dxi0_ds)
+    if method == 'exact':
+        scale = max(float(np.max(np.abs(fr.xi))), abs(case.xi0), 1e-12)
+        xf = _numerical(case, s, scale)
+        amp_n, amp_p = cols['nutation_amp_rad'], cols['precession_amp_rad']
+        forced = np.abs(xf)
+        upper = amp_n + amp_p + forced
+        lower = np.maximum(np.abs(amp_n - amp_p) - forced, 0.0)
+        flag = fr.flag
+    else:
+        xf = fr.xi
+        amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
+        forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
+        flag = fr.flag
+        cols.update({'nutation_amp_rad': amp_n, 'precession_amp_rad': amp_p})
+    cols.update({'yaw_upper_rad': upper, 'yaw_lower_rad': lower,
+                 'beta_rad': cols['beta_rad'] + xf.real,
+                 'alpha_rad': cols['alpha_rad'] + xf.imag,
+                 'yaw_forced_rad': forced, 'forced_flag': flag.astype(np.int8)})
+    first = np.flatnonzero(flag)
+    return {'path_curvature_forcing': True, **free,
+            'peak_forced_rad': float(np.max(forced)),
+            'forced_flagged_rows': int(flag.sum()),
+            'forced_flag_from_altitude_m': (float(cols['altitude_m'][first[0]])
+                                            if len(first) else None)}

@@ -1,0 +1,392 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The path's curvature as a forcing of Eq. 3, and the forced (particular) response.
+
+Derivation and validity: docs/curvature.md. Eq. 3 is written about the velocity; on a
+coast the velocity turns down at Omega = g cos(gamma) / V^2 per metre
+(kernels.path_turn_rate), which forces the yaw:
+
+    xi'' + P xi' + Q xi = f,   f = i Omega' + i (Re P - rho lift) Omega + G Omega
+
+(kernels.curvature_forcing). The forced response with zero yaw and yaw rate at the
+first sample is, by variation of parameters on the two WKB modes,
+
+    xi_f = a_n + a_p,   a_(n,p)(S) = +-Int_S0^S y(S) / y(s) f(s) / (2 i u(s)) ds,
+
+stepped exactly for piecewise-linear mode logs and sources (kernels.forced_step), so
+the sampling need not resolve the oscillation. Where the motion is not oscillatory
+(kernels.oscillatory false) or the WKB error is large (|delta| > TRUST_LIMIT) the
+modes fail, and there xi_f is the numerical solution of the forced Eq. 3 (classical
+RK4 with substeps, P, Q and f linear between samples), split into a_n, a_p again
+where the modes hold; those samples are flagged.
+
+The total motion is (m_n + a_n) + (m_p + a_p), m = K y the free modes, so the bounds
+are |m_n + a_n| + |m_p + a_p| and their difference (flagged samples: the free bounds
+widened by |xi_f|). Engines: `forced_numpy` (PathCoefficients and a WKBResult of the
+numpy engine), `forced_path` (compiled, from the path states, for the compiled batch
+engine and the forecast). The forcing is applied with gravity's share of the damping
+(theory.gravity_damping), whose V'/V it needs, and only on paths with gravity.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.jit import njit
+from yaw_predictor.theory.quadrature import cumulative_integral_into, gradient_into
+
+RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
+RK4_MAX_SUBSTEPS = 20000
+
+
+@dataclass
+class ForcedResponse:
+    """The forced response along a path (arrays over s): rad, complex where marked."""
+
+    a_n: np.ndarray        # complex: the forced share carried by the nutation mode
+    a_p: np.ndarray        # complex: ... by the precession mode
+    xi: np.ndarray         # complex: a_n + a_p, the forced response itself
+    flag: np.ndarray       # bool: modes invalid here, xi_f numerical (a_p = 0, a_n = xi)
+    forcing: np.ndarray    # complex f (1/m)
+    repose: np.ndarray     # complex f / Q, the quasi-steady yaw of repose
+
+    @property
+    def envelope(self):
+        """Return |a_n| + |a_p| (rad): a bound on |xi_f| (`yaw_forced_rad`)."""
+        return np.abs(self.a_n) + np.abs(self.a_p)
+
+
+# --- the recursion, shared by every engine --------------------------------------------
+
+def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
+    """
+    Step a_n, a_p (zero at s[0]) along the path; fill a_n, a_p, xf = a_n + a_p.
+
+    dln, dlp: the steps of the modes' complex logs (n - 1 of them); g: the source
+    f / (2 i u); r_n, r_p: the modes' log-derivatives; P, Q, f: the forced Eq. 3;
+    flag: samples where the modes fail (numerical solution across their steps).
+    """
+    n = s.shape[0]
+    an = 0j
+    ap = 0j
+    x = 0j
+    dx = 0j
+    a_n[0] = an
+    a_p[0] = ap
+    xf[0] = x
+    for j in range(n - 1):
+        h = s[j + 1] - s[j]
+        if not flag[j] and not flag[j + 1]:
+            an = K.forced_step(an, dln[j], g[j], g[j + 1], h)
+            ap = K.forced_step(ap, dlp[j], -g[j], -g[j + 1], h)
+            x = an + ap
+            dx = an * r_n[j + 1] + ap * r_p[j + 1]
+        else:
+            if not flag[j]:
+                x = an + ap
+                dx = an * r_n[j] + ap * r_p[j]
+            rate = max(abs(P[j]), abs(P[j + 1]), np.sqrt(abs(Q[j])), np.sqrt(abs(Q[j + 1])))
+            m = int(min(max(np.ceil(abs(h) * rate / RK4_STEP), 1.0), RK4_MAX_SUBSTEPS))
+            d = h / m
+            for i in range(m):
+                t0 = i / m
+                th = (i + 0.5) / m
+                t1 = (i + 1.0) / m
+                p0, q0, f0 = (P[j] + t0 * (P[j + 1] - P[j]), Q[j] + t0 * (Q[j + 1] - Q[j]),
+                              f[j] + t0 * (f[j + 1] - f[j]))
+                ph, qh, fh = (P[j] + th * (P[j + 1] - P[j]), Q[j] + th * (Q[j + 1] - Q[j]),
+                              f[j] + th * (f[j + 1] - f[j]))
+                p1, q1, f1 = (P[j] + t1 * (P[j + 1] - P[j]), Q[j] + t1 * (Q[j + 1] - Q[j]),
+                              f[j] + t1 * (f[j + 1] - f[j]))
+                k1x, k1v = dx, K.eq3_acceleration(x, dx, p0, q0, f0)
+                k2x = dx + 0.5 * d * k1v
+                k2v = K.eq3_acceleration(x + 0.5 * d * k1x, k2x, ph, qh, fh)
+                k3x = dx + 0.5 * d * k2v
+                k3v = K.eq3_acceleration(x + 0.5 * d * k2x, k3x, ph, qh, fh)
+                k4x = dx + d * k3v
+                k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, f1)
+                x = x + d / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
+                dx = dx + d / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
+            if flag[j + 1]:
+                an, ap = x, 0j
+            else:
+                # Back onto the modes: a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f'.
+                an = (dx - r_p[j + 1] * x) / (r_n[j + 1] - r_p[j + 1])
+                ap = x - an
+        a_n[j + 1] = an
+        a_p[j + 1] = ap
+        xf[j + 1] = x if flag[j + 1] else an + ap
+
+
+_recurse = njit(_recurse, _nrt=False, nogil=True)
+
+
+def _mode_log_steps(ln_n, ln_p, int_g, int_v, pc, ps):
+    """Return the steps of the unit modes' complex logs (kernels.unit_modes), unwrapped."""
+    half = pc + 1j * ps
+    turn = np.angle(half[1:] * np.conj(half[:-1]))
+    common = 0.5 * np.diff(int_g) + turn
+    dv = np.diff(int_v)
+    return (np.diff(ln_n) + 1j * (common + dv), np.diff(ln_p) + 1j * (common - dv))
+
+
+# --- the numpy engine ---------------------------------------------------------------
+
+def forcing_numpy(c, vehicle, dgamma_ds=None):
+    """
+    Return the forcing f (complex, 1/m) along PathCoefficients c (kernels).
+
+    dgamma_ds: the path's dgamma/dS (1/m); default the point-mass coast's gravity turn.
+    """
+    cg = np.cos(c.gamma)
+    if dgamma_ds is None:
+        dgamma_ds = K.gravity_turn(c.altitude, c.speed, cg)
+    omega = K.path_turn_rate(dgamma_ds, c.altitude, cg)
+    domega = np.gradient(omega, c.s, edge_order=2) if len(c.s) > 2 else 0.0 * omega
+    mass_props, aero = vehicle.pack()
+    cna, cd, _, _, _ = K.aero_at(c.mach, aero)
+    lift = K.eq4_lift(cna, cd, mass_props)
+    pg = 0.0 if c.P_gravity is None else c.P_gravity
+    return K.curvature_forcing(omega, domega, K.damping_re_p(c.density, c.D, pg), c.density,
+                               lift, c.G)
+
+
+def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None):
+    """
+    Return the forced response along PathCoefficients c, WKBResult r (numpy engine).
+
+    r: wkb.evaluate(c, ...) (its integrals and u); f: the forcing (default
+    `forcing_numpy`). Returns a ForcedResponse, zero at the first sample.
+    """
+    s = np.asarray(c.s, float)
+    if f is None:
+        f = forcing_numpy(c, vehicle, dgamma_ds)
+    pg = 0.0 if c.P_gravity is None else c.P_gravity
+    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
+    u = np.asarray(r.u)
+    v, w = u.real, u.imag
+    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
+                              K.KD_CORRECTED, pg, dpg)
+    F = re + 1j * im
+    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
+    pc, ps = K.half_phase(v, w, sign)
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.abs(F), r.int_u.imag)
+    dln, dlp = _mode_log_steps(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
+    re_p = K.damping_re_p(c.density, c.D, pg)
+    dF = np.gradient(F, s, edge_order=2)
+    r_n, r_p = K.mode_log_derivatives(re_p, c.G, F, dF, u)
+    P, Q = K.eq3_pq(c.density, c.D, c.M, c.T, c.G, pg)
+    flag = ~np.asarray(K.oscillatory(re, c.G, c.M)) | (np.abs(r.delta) > K.TRUST_LIMIT)
+    g = K.forced_source(f, u)
+    n = len(s)
+    out = [np.empty(n, complex) for _ in range(3)]
+    b = np.broadcast_to
+    with np.errstate(all='ignore'):
+        _recurse(s, dln.astype(complex), dlp.astype(complex), b(g, (n,)).astype(complex),
+                 b(r_n, (n,)).astype(complex), b(r_p, (n,)).astype(complex),
+                 b(P, (n,)).astype(complex), b(Q, (n,)).astype(complex),
+                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out)
+        repose = K.repose_yaw(f, c.density, c.M, c.T, c.G)
+    return ForcedResponse(a_n=out[0], a_p=out[1], xi=out[2], flag=flag, forcing=f,
+                          repose=repose)
+
+
+def free_modes_numpy(c, r):
+    """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
+    pg = 0.0 if c.P_gravity is None else c.P_gravity
+    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
+    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
+                              K.KD_CORRECTED, pg, dpg)
+    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
+    pc, ps = K.half_phase(r.u.real, r.u.imag, sign)
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
+    y_n, y_p = K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
+    return r.K0 * y_n, r.K1 * y_p
+
+
+# --- the compiled engine (batch and forecast) -----------------------------------------
+
+def _path_inputs(s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, sign, work,
+                 cwork):
+    """
+    Eq. 3's terms, the forcing and the WKB integrals along a path, point by point.
+
+    work (14, n) and cwork (first 7 of 12 rows, n) receive the rows named below; returns
+    the branch sign used with the rows the caller needs (Re u, Im u, Re P, integrals).
+    """
+    n = s.shape[0]
+    rho, D, M, T, G, pg, lift, omega, dD, dG, dpg, domega, re, im = (
+        work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8],
+        work[9], work[10], work[11], work[12], work[13])
+    F, dF, d2F, P, Q, f, g = (cwork[0], cwork[1], cwork[2], cwork[3], cwork[4], cwork[5],
+                              cwork[6])
+    kk = np.empty(n)
+    for i in range(n):
+        r, slope, _, a = K.atmosphere_at(h[i], table)
+        sgi, cgi = np.sin(gamma[i]), np.cos(gamma[i])
+        rho[i] = r
+        kk[i] = K.density_gradient(slope, sgi)
+        cna, cd, cma, cmq, cmp = K.aero_at(speed[i] / a, aero)
+        D[i], M[i], T[i] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
+        G[i] = K.eq4_g(roll[i], speed[i], mass_props)
+        pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
+        lift[i] = K.eq4_lift(cna, cd, mass_props)
+        omega[i] = K.path_turn_rate(K.gravity_turn(h[i], speed[i], cgi), h[i], cgi)
+    gradient_into(D, s, dD)
+    gradient_into(G, s, dG)
+    gradient_into(pg, s, dpg)
+    gradient_into(omega, s, domega)
+    if sign == 0.0:
+        sign = K.branch_sign(G[0])
+    v, w, rd = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
+                                        c, pg[i], dpg[i])
+        v[i], w[i] = K.modal_root(re[i], im[i], sign)
+        rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
+        F[i] = complex(re[i], im[i])
+        P[i], Q[i] = K.eq3_pq(rho[i], D[i], M[i], T[i], G[i], pg[i])
+        f[i] = K.curvature_forcing(omega[i], domega[i], rd[i], rho[i], lift[i], G[i])
+        g[i] = K.forced_source(f[i], complex(v[i], w[i]))
+    gradient_into(F, s, dF)
+    gradient_into(dF, s, d2F)
+    int_rd, int_g, int_v, int_w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    cumulative_integral_into(rd, s, int_rd)
+    cumulative_integral_into(G, s, int_g)
+    cumulative_integral_into(v, s, int_v)
+    cumulative_integral_into(w, s, int_w)
+    return sign, kk, v, w, rd, int_rd, int_g, int_v, int_w
+
+
+def _forced_path(s, h, speed, gamma, roll, table, mass_props, knots, values, counts, c,
+                 gravity, xi0, dxi0, sign, work, cwork, dln, dlp, flag, a_n, a_p):
+    """
+    Run the compiled engine: `_path_inputs`, the free modes, the flags and `_recurse`.
+
+    The free modes m_n, m_p (cwork rows 10, 11) are fitted to xi0, dxi0 at the first
+    sample, as the compiled batch engine fits them; xi_f goes to cwork row 9.
+    """
+    n = s.shape[0]
+    aero = (knots, values, counts)
+    sign, kk, v, w, rd, int_rd, int_g, int_v, int_w = _path_inputs(
+        s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, sign, work, cwork)
+    M, G, re = work[2], work[4], work[12]
+    F, dF, d2F, P, Q, f, g, r_n, r_p, xf, m_n, m_p = (
+        cwork[0], cwork[1], cwork[2], cwork[3], cwork[4], cwork[5], cwork[6], cwork[7],
+        cwork[8], cwork[9], cwork[10], cwork[11])
+    prev_n = prev_p = prev_h = 0j
+    k0 = k1 = 0j
+    for i in range(n):
+        u = complex(v[i], w[i])
+        r_n[i], r_p[i] = K.mode_log_derivatives(rd[i], G[i], F[i], dF[i], u)
+        ln_n, ln_p = K.mode_log_amplitudes(int_rd[i], abs(F[i]), int_w[i])
+        pc, ps = K.half_phase(v[i], w[i], sign)
+        y_n, y_p = K.unit_modes(ln_n, ln_p, int_g[i], int_v[i], pc, ps)
+        if i == 0:
+            k0, k1 = K.fit_two_modes(xi0, dxi0, y_n, y_p, r_n[0], r_p[0])
+        m_n[i], m_p[i] = k0 * y_n, k1 * y_p
+        half = complex(pc, ps)
+        ln_nc = ln_n + 1j * (0.5 * int_g[i] + int_v[i])
+        ln_pc = ln_p + 1j * (0.5 * int_g[i] - int_v[i])
+        if i > 0:
+            z = half * np.conj(prev_h)
+            turn = np.arctan2(z.imag, z.real)
+            dln[i - 1] = ln_nc - prev_n + 1j * turn
+            dlp[i - 1] = ln_pc - prev_p + 1j * turn
+        prev_n, prev_p, prev_h = ln_nc, ln_pc, half
+        delta = K.eq28_delta(F[i], dF[i], d2F[i])
+        flag[i] = (not K.oscillatory(re[i], G[i], M[i])) or abs(delta) > K.TRUST_LIMIT
+    _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf)
+    return sign
+
+
+_path_inputs = njit(_path_inputs, _nrt=True)
+_forced_path = njit(_forced_path, nogil=True)
+
+
+def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j,
+                c=K.KD_CORRECTED, sign=0.0):
+    """
+    Return the forced response along a path of states (compiled; PathState-like).
+
+    Returns (ForcedResponse, m_n, m_p): m_n, m_p the free WKB modes fitted to xi0,
+    dxi0 (rad, rad/m) at the first sample. sign: the nutation branch's sign of Re u
+    (0: that of G at the first sample).
+    """
+    n = len(state.s)
+    if n < 3:
+        raise ValueError(f'the forced response needs at least 3 points, got {n}')
+    mass_props, (knots, values, counts) = vehicle.pack()
+    a = np.ascontiguousarray
+    s = a(state.s, dtype=float)
+    h, speed, gamma = (a(state.altitude, dtype=float), a(state.speed, dtype=float),
+                       a(state.gamma, dtype=float))
+    roll = a(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
+    work = np.empty((14, n))
+    cwork = np.empty((12, n), dtype=complex)
+    dln, dlp = np.empty(n - 1, complex), np.empty(n - 1, complex)
+    flag = np.zeros(n, dtype=np.bool_)
+    a_n, a_p = np.empty(n, complex), np.empty(n, complex)
+    with np.errstate(all='ignore'):
+        _forced_path(s, h, speed, gamma, roll, atmosphere.table, mass_props, knots, values,
+                     counts, float(c), bool(gravity), complex(xi0), complex(dxi0),
+                     float(sign), work, cwork, dln, dlp, flag, a_n, a_p)
+        repose = K.repose_yaw(cwork[5], work[0], work[2], work[3], work[4])
+    fr = ForcedResponse(a_n=a_n, a_p=a_p, xi=cwork[9].copy(), flag=flag,
+                        forcing=cwork[5].copy(), repose=repose)
+    return fr, cwork[10].copy(), cwork[11].copy()
+
+
+# --- bounds --------------------------------------------------------------------------
+
+def forced_bounds(m_n, m_p, fr):
+    """
+    (amp_n, amp_p, lower, upper) of the forced motion (m_n + a_n) + (m_p + a_p) (rad).
+
+    Flagged samples (the modes fail): the free bounds widened by |xi_f|.
+    """
+    amp_n = np.abs(m_n + fr.a_n)
+    amp_p = np.abs(m_p + fr.a_p)
+    free_n, free_p = np.abs(m_n), np.abs(m_p)
+    xf = np.abs(fr.xi)
+    amp_n = np.where(fr.flag, free_n + xf, amp_n)
+    amp_p = np.where(fr.flag, free_p, amp_p)
+    upper = amp_n + amp_p
+    lower = np.where(fr.flag, np.maximum(np.abs(free_n - free_p) - xf, 0.0),
+                     np.abs(amp_n - amp_p))
+    return amp_n, amp_p, lower, upper
+
+
+# --- the reference -------------------------------------------------------------------
+
+def forcing_function(path, vehicle, atmosphere, step=1.0):
+    """
+    Return s -> f (complex, 1/m), the forcing evaluated directly from the path (for ODEs).
+
+    For reference.solve_numerical(..., forcing_at=...): the coefficients at s from the
+    path, atmosphere and vehicle (gravity's share of the damping included), Omega' by a
+    central difference of `step` metres of the path's own Omega.
+    """
+    mass_props, aero = vehicle.pack()
+
+    def omega_at(s):
+        st = path.state(s)
+        cg = np.cos(st.gamma)
+        return float(K.path_turn_rate(K.gravity_turn(st.altitude, st.speed, cg),
+                                      st.altitude, cg))
+
+    def at(s):
+        st = path.state(s)
+        rho, _, _, sound = atmosphere.at(st.altitude)
+        mach = st.speed / sound
+        par = vehicle.parameters(mach, st.roll_rate, st.speed)
+        cna, cd, _, _, _ = K.aero_at(mach, aero)
+        lift = K.eq4_lift(cna, cd, mass_props)
+        pg = K.gravity_damping(st.altitude, st.speed, np.sin(st.gamma))
+        lo, hi = max(s - step, 0.0), min(s + step, path.s_end)
+        domega = (omega_at(hi) - omega_at(lo)) / (hi - lo)
+        return complex(K.curvature_forcing(omega_at(s), domega,
+                                           K.damping_re_p(rho, par.D, pg), rho, lift, par.G))
+    return at
