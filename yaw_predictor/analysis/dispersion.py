@@ -89,7 +89,7 @@ class Parameter:
 
     @property
     def column(self):
-        """The table's column name of the draws (a Mach table's factor or offset)."""
+        """Return the column name of the draws in samples.csv (a table's factor, offset)."""
         if not self.table:
             return self.key
         return self.key + ('.scale' if self.rel else '.offset')
@@ -426,7 +426,7 @@ def make_job(case, samples, seed, workers=None):
               xi0=complex(case.xi0), xi_rate0=complex(case.xi_rate0), coasts=coasts,
               workers=workers)
     for a in spec.altitudes:
-        if not 0 <= a < case.until_altitude:
+        if not 0 <= a <= case.until_altitude:
             raise _err('altitudes_m', f'{a:g} m is outside 0 to output.until_altitude '
                                       f'({case.until_altitude:g} m)')
     d = draws(spec, job.seed, 0, job.samples)
@@ -471,7 +471,7 @@ def run_local(job, progress=None):
     return _collect(job, (run_chunk(job, k) for k in range(job.chunks)), progress)
 
 
-def connect(address, timeout=20.0):
+def connect(address, timeout=10.0):
     """Return a distributed.Client of the scheduler at `address`; InputError if none."""
     try:
         from distributed import Client
@@ -497,7 +497,9 @@ def run_dask(job, client, progress=None):
             yield fut.result()
             fut.release()
     try:
-        return _collect(job, results(), progress)
+        # as_completed and release look the client up as the current one.
+        with client.as_current():
+            return _collect(job, results(), progress)
     finally:
         client.cancel(futures)
 
@@ -533,7 +535,8 @@ def wilson_interval(k, n, confidence=CONFIDENCE):
     den = 1.0 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+    # At k = 0 (k = n) the bound is 0 (1) exactly; rounding would leave ~1e-18.
+    return (0.0 if k == 0 else max(0.0, mid - half)), (1.0 if k == n else min(1.0, mid + half))
 
 
 def _ranks(x):
@@ -687,7 +690,8 @@ def sample_case(case, job, d, i):
                               until_altitude=case.until_altitude,
                               roll_decay_time=case.path.roll_decay_time)
     return replace(case, name=f'{case.name} [sample {i}]', vehicle=veh, path=path,
-                   xi0=complex(v['xi0'][0]), xi_rate0=complex(v['xi_rate0'][0]))
+                   xi0=complex(np.ravel(v['xi0'])[0]),
+                   xi_rate0=complex(np.ravel(v['xi_rate0'])[0]))
 
 
 @dataclass
@@ -743,7 +747,7 @@ def write_outputs(res, out_dir, plots=True):
 
 
 def report_lines(res):
-    """A few lines for people: the peak quantiles, P(exceed), trust, what drives it."""
+    """Return a few lines for people: the peak quantiles, P(exceed), trust, what drives it."""
     s = res.summary
     n = res.job.samples
     pts = n * res.job.points

@@ -556,7 +556,7 @@ class GridEvaluator:
                   aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0, roll_rate0,
                   altitudes=()):
         """
-        An evaluator of len(altitude0) cases of `vehicle` with per-case values.
+        Build an evaluator of len(altitude0) cases of `vehicle` with per-case values.
 
         gravity: gravity's share in the damping (the case's theory.gravity_damping, on a
         coast); props (m, 5) or (1, 5): mass properties (Vehicle.mass_props order);
