@@ -184,7 +184,7 @@ def case_from_mapping(data, base_dir, name='case'):
 
 
 def _dispersion_section(section):
-    """The `dispersion:` section as written (its keys: analysis/dispersion.parse_spec)."""
+    """Return the `dispersion:` section as written (analysis/dispersion.parse_spec checks it)."""
     if section is not None and not isinstance(section, dict):
         raise InputError('dispersion: expected a mapping of dotted keys (see '
                          'docs/dispersion.md)')
