@@ -95,7 +95,7 @@ class DenseSolution:
     def __init__(self, solution):
         self._scipy = solution   # single points: its own scalar path is the cheaper one
         steps = solution.interpolants
-        self.ts = np.asarray(solution.ts, dtype=float)
+        self.ts = np.ascontiguousarray(solution.ts, dtype=float)
         self.t_old = np.array([d.t_old for d in steps])
         self.h = np.array([d.h for d in steps])
         self.y_old = np.array([d.y_old for d in steps])          # (steps, states)
@@ -106,37 +106,93 @@ class DenseSolution:
         if s.ndim == 0:
             return self._scipy(s)
         flat = np.ascontiguousarray(s.ravel())
-        seg = np.clip(np.searchsorted(self.ts, flat, side='left') - 1, 0, len(self.h) - 1)
         if AVAILABLE:
             # One array per state (not one block): under glibc's mmap threshold for
             # ordinary sizes, so no fresh pages to fault in on each call.
             out = tuple(np.empty(len(flat)) for _ in range(self.y_old.shape[1]))
-            _dense_eval(flat, seg, self.t_old, self.h, self.y_old, self.F, out)
+            _dense_eval(flat, self.ts, self.t_old, self.h, self.y_old, self.F, out)
             return tuple(y.reshape(s.shape) for y in out)
-        else:   # the same Horner scheme over arrays
-            x = ((flat - self.t_old[seg]) / self.h[seg])[:, None]
-            F = self.F[seg]
-            y = np.zeros(self.y_old[seg].shape)
-            for k in range(F.shape[1]):
-                y += F[:, F.shape[1] - 1 - k]
-                y *= x if k % 2 == 0 else 1.0 - x
-            out = (y + self.y_old[seg]).T
+        seg = np.clip(np.searchsorted(self.ts, flat, side='left') - 1, 0, len(self.h) - 1)
+        # The same Horner scheme over arrays.
+        x = ((flat - self.t_old[seg]) / self.h[seg])[:, None]
+        F = self.F[seg]
+        y = np.zeros(self.y_old[seg].shape)
+        for k in range(F.shape[1]):
+            y += F[:, F.shape[1] - 1 - k]
+            y *= x if k % 2 == 0 else 1.0 - x
+        out = (y + self.y_old[seg]).T
         return out.reshape((out.shape[0],) + s.shape)
 
 
-@njit(_nrt=False)
-def _dense_eval(s, seg, t_old, h, y_old, F, out):
-    """Horner evaluation of Dop853DenseOutput at s[i] in step seg[i] (into out[state])."""
+@K.jitable
+def _step_of(v, ts, j):
+    """
+    Return OdeSolution's step for v: searchsorted(ts, v, 'left') - 1, clipped.
+
+    Tried first in step j (the previous point's: samples along a path are mostly in
+    order), else by np.searchsorted; the same step either way.
+    """
+    last = ts.shape[0] - 2
+    if 0 <= j <= last and ts[j] < v and not ts[j + 1] < v:
+        return j
+    return min(max(np.searchsorted(ts, v) - 1, 0), last)
+
+
+@K.jitable
+def _dense_into(s, ts, t_old, h, y_old, F, out):
+    """
+    Dop853DenseOutput at every s[i] into out[state][i], in OdeSolution's step.
+
+    Horner in the order of scipy's (y += F[k]; y *= x or 1 - x, last term first); with
+    four states (the coast's) the four chains run side by side, the same operations.
+    """
     order, states = F.shape[1], F.shape[2]
+    j = 0
     for i in range(s.shape[0]):
-        j = seg[i]
+        j = _step_of(s[i], ts, j)
         x = (s[i] - t_old[j]) / h[j]
+        if states == 4:
+            y0 = y1 = y2 = y3 = 0.0
+            for k in range(order):
+                r = order - 1 - k
+                m = x if k % 2 == 0 else 1.0 - x
+                y0 = (y0 + F[j, r, 0]) * m
+                y1 = (y1 + F[j, r, 1]) * m
+                y2 = (y2 + F[j, r, 2]) * m
+                y3 = (y3 + F[j, r, 3]) * m
+            out[0][i] = y0 + y_old[j, 0]
+            out[1][i] = y1 + y_old[j, 1]
+            out[2][i] = y2 + y_old[j, 2]
+            out[3][i] = y3 + y_old[j, 3]
+            continue
         for c in range(states):
             y = 0.0
             for k in range(order):
                 y += F[j, order - 1 - k, c]
                 y *= x if k % 2 == 0 else 1.0 - x
             out[c][i] = y + y_old[j, c]
+
+
+@njit(_nrt=False)
+def _dense_eval(s, ts, t_old, h, y_old, F, out):
+    """Dop853DenseOutput at every s[i] (into out[state]): `_dense_into`."""
+    _dense_into(s, ts, t_old, h, y_old, F, out)
+
+
+@njit(_nrt=False)
+def _coast_states(s, s_end, ts, t_old, h, y_old, F, spin, p0, speed0, decay_time, out):
+    """
+    BallisticCoast.state at every s[i], clipped to [0, s_end]: out (t, h, V, gamma, p).
+
+    One compiled call instead of numpy's clip, searchsorted, the dense output and the
+    spin model's array expression (kernels.roll_rate), with the same values.
+    """
+    clipped = out[4]   # the roll rate's row holds the clipped distances until then
+    for i in range(s.shape[0]):
+        clipped[i] = np.minimum(np.maximum(s[i], 0.0), s_end)
+    _dense_into(clipped, ts, t_old, h, y_old, F, out)
+    for i in range(s.shape[0]):
+        out[4][i] = K.roll_rate(spin, p0, out[2][i], speed0, out[0][i], decay_time)
 
 
 class BallisticCoast:
@@ -200,6 +256,15 @@ class BallisticCoast:
 
     def state(self, s):
         s = np.asarray(s, dtype=float)
+        if AVAILABLE and s.ndim:
+            sol = self._sol
+            flat = np.ascontiguousarray(s.ravel())
+            out = tuple(np.empty(len(flat)) for _ in range(5))
+            _coast_states(flat, float(self.s_end), sol.ts, sol.t_old, sol.h, sol.y_old, sol.F,
+                          SPIN_MODELS.index(self.spin), float(self.roll_rate0),
+                          float(self.speed0), self.roll_decay_time, out)
+            t, h, v, gam, p = (y.reshape(s.shape) for y in out)
+            return PathState(s=s, time=t, altitude=h, speed=v, gamma=gam, roll_rate=p)
         t, h, v, gam = self._sol(np.clip(s, 0.0, self.s_end))
         p = K.roll_rate(SPIN_MODELS.index(self.spin), self.roll_rate0, v, self.speed0, t,
                         self.roll_decay_time)

@@ -116,13 +116,24 @@ def gradient_1d(f, s):
 @register_jitable
 def gradient_into(f, s, out):
     """`gradient_1d` written into `out` (allocates nothing); zeros for n < 3."""
+    gradient_part_into(f, s, out, 0, f.shape[0])
+
+
+@register_jitable
+def gradient_part_into(f, s, out, lo, hi):
+    """`gradient_into` at the points lo..hi-1 only (a share of the path for one thread)."""
     n = f.shape[0]
     if n < 3:
-        for i in range(n):
+        for i in range(lo, hi):
             out[i] = 0.0 * f[i]
         return
-    for i in range(1, n - 1):
+    for i in range(max(lo, 1), min(hi, n - 1)):
         a, b = s[i] - s[i - 1], s[i + 1] - s[i]
         out[i] = (-(b / (a * (a + b))) * f[i - 1] + ((b - a) / (a * b)) * f[i]
                   + (a / (b * (a + b))) * f[i + 1])
-    out[0], out[n - 1] = end_derivatives(f, s)
+    if lo <= 0 or hi >= n:
+        d0, d1 = end_derivatives(f, s)
+        if lo <= 0:
+            out[0] = d0
+        if hi >= n:
+            out[n - 1] = d1

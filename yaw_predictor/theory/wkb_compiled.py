@@ -1,15 +1,19 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The compiled batch engine: `sample_path` + `wkb.evaluate` along one path, in one pass.
+The compiled batch engine: `sample_path` + `wkb.evaluate` along one path.
 
 The same solution as the numpy engine (coefficients.sample_path, wkb.evaluate with
 fit_index 0 and delta='numeric'), built from the same kernels (theory/kernels.py)
 compiled by numba, with the compiled forms of the numpy engine's finite differences
 and quadrature (quadrature.gradient_into, cumulative_integral_into): the two engines
-agree to rounding (test/test_kernel_agreement.py). Why: the
+agree to rounding (test/unit/test_kernel_agreement.py). Why: the
 numpy engine makes some forty passes over temporaries of the path and most of its time
 is the temporaries, not the arithmetic.
+
+Four stages: the coefficients, the normal form, the integrals (sequential), then the
+bounds; on paths of PARALLEL_POINTS or more each runs on two threads (by points, the
+integrals by integrand), with the same arithmetic as on one.
 
 Compiled once per machine (`cache=True`); the first run says so on stderr.
 """
@@ -22,7 +26,8 @@ import numpy as np
 
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (for callers)
-from yaw_predictor.theory.quadrature import cumulative_integral_into, gradient_into
+from yaw_predictor.theory.quadrature import (cumulative_integral_into, gradient_into,
+                                             gradient_part_into)
 # Rows of the float output block (`evaluate_path`), in this order.
 ROWS = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp',
         'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta', 'delta_max',
@@ -49,65 +54,82 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
         pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
 
 
-def _modes(s, c, xi0, dxi0, out, scratch, cscratch):
-    """
-    Stage 2, the whole path: the normal form, the integrals, F', F'' and the fit.
-
-    Returns (K0, K1, branch sign, densest air of the path).
-    """
-    n = s.shape[0]
-    re, im, v, w, rd, ln_n, ln_p, dD, dG, dpg, int_rd, int_g, int_v, int_w = (
-        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
-        scratch[9], scratch[10], scratch[11], scratch[12], scratch[13], scratch[14],
-        scratch[15])
+def _normal_form(lo, hi, s, c, out, scratch, cscratch):
+    """Stage 2, points lo..hi-1: D', G', pg', the normal form, its root, Re P (pointwise)."""
+    re, im, v, w, rd, dD, dG, dpg = (scratch[2], scratch[3], scratch[4], scratch[5],
+                                     scratch[6], scratch[9], scratch[10], scratch[11])
     D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
-    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
+    F = cscratch[0]
     rho, kk = out[0], out[1]
-    rho_max = -np.inf
-    for i in range(n):
-        if rho[i] > rho_max or rho[i] != rho[i]:    # np.max: a NaN stays
-            rho_max = rho[i]
-    gradient_into(D, s, dD)
-    gradient_into(G, s, dG)
-    gradient_into(pg, s, dpg)
+    gradient_part_into(D, s, dD, lo, hi)
+    gradient_part_into(G, s, dG, lo, hi)
+    gradient_part_into(pg, s, dpg, lo, hi)
     sign = K.branch_sign(G[0])   # the rule of every engine: G at the start
-    for i in range(n):
+    for i in range(lo, hi):
         re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
                                         c, pg[i], dpg[i])
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
         rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
         F[i] = complex(re[i], im[i])
-    cumulative_integral_into(rd, s, int_rd)
-    cumulative_integral_into(G, s, int_g)
+
+
+def _integrals(part, s, out, scratch, cscratch):
+    """
+    Stage 3, the whole path: part 0 Int Re P and Int G; part 1 Int v, Int w and F'.
+
+    Returns the densest air of the path from part 1 (-inf from part 0).
+    """
+    v, w, rd, int_rd, int_g, int_v, int_w, G = (scratch[4], scratch[5], scratch[6],
+                                                scratch[12], scratch[13], scratch[14],
+                                                scratch[15], scratch[19])
+    if part == 0:
+        cumulative_integral_into(rd, s, int_rd)
+        cumulative_integral_into(G, s, int_g)
+        return -np.inf
     cumulative_integral_into(v, s, int_v)
     cumulative_integral_into(w, s, int_w)
-    gradient_into(F, s, dF)
-    gradient_into(dF, s, d2F)
-    for i in range(n):
-        ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
-                                                                    + im[i] * im[i]), int_w[i])
-    # The amplitudes K0, K1 from xi0, dxi0 at the first sample.
+    gradient_into(cscratch[0], s, cscratch[1])
+    rho = out[0]
+    rho_max = -np.inf
+    for i in range(s.shape[0]):
+        if rho[i] > rho_max or rho[i] != rho[i]:    # np.max: a NaN stays
+            rho_max = rho[i]
+    return rho_max
+
+
+def _fit(xi0, dxi0, scratch, cscratch):
+    """Fit the amplitudes K0, K1 to xi0, dxi0 at the first sample; return (K0, K1, sign)."""
+    re, im, v, w, rd, int_rd, int_g, int_v, int_w, G = (
+        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[12], scratch[13],
+        scratch[14], scratch[15], scratch[19])
+    F, dF = cscratch[0], cscratch[1]
+    sign = K.branch_sign(G[0])
+    ln_n, ln_p = K.mode_log_amplitudes(int_rd[0], np.sqrt(re[0] * re[0] + im[0] * im[0]),
+                                       int_w[0])
     r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], complex(v[0], w[0]))
     pc, ps = K.half_phase(v[0], w[0], sign)
-    mode_n, mode_p = K.unit_modes(ln_n[0], ln_p[0], int_g[0], int_v[0], pc, ps)
+    mode_n, mode_p = K.unit_modes(ln_n, ln_p, int_g[0], int_v[0], pc, ps)
     k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
-    return k0, k1, sign, rho_max
+    return k0, k1, sign
 
 
-def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
-    """Stage 3, points lo..hi-1: bounds, rates, motion, Eq. 28, regime, critical density."""
-    re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5],
-                                              scratch[6], scratch[7], scratch[8],
-                                              scratch[13], scratch[14])
+def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
+    """Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density."""
+    re, im, v, w, rd, int_rd, int_g, int_v, int_w = (
+        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[12],
+        scratch[13], scratch[14], scratch[15])
     D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
     F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
     kk = out[1]
+    gradient_part_into(dF, s, d2F, lo, hi)
     ak0, ak1 = abs(k0), abs(k1)
     for i in range(lo, hi):
-        e_n = K.scaled_amplitude(1.0, ln_n[i])
-        e_p = K.scaled_amplitude(1.0, ln_p[i])
-        amp_n = K.scaled_amplitude(ak0, ln_n[i])
-        amp_p = K.scaled_amplitude(ak1, ln_p[i])
+        ln_n, ln_p = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i] + im[i] * im[i]),
+                                           int_w[i])
+        e_n = K.scaled_amplitude(1.0, ln_n)
+        e_p = K.scaled_amplitude(1.0, ln_p)
+        amp_n = K.scaled_amplitude(ak0, ln_n)
+        amp_p = K.scaled_amplitude(ak1, ln_p)
         out[5][i] = amp_n
         out[6][i] = amp_p
         out[7][i] = abs(amp_n - amp_p)
@@ -128,15 +150,21 @@ def _bounds(lo, hi, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscra
                                                  pg[i])
 
 
-# Stages 1 and 3 release the GIL: a long path is split between two threads.
+# Every stage but the fit releases the GIL: a long path is split between two threads
+# (stages 1, 2 and 4 by points, stage 3 by integrand).
 _coefficients = njit(_coefficients, _nrt=False, nogil=True)
-_modes = njit(_modes, _nrt=False)
+_normal_form = njit(_normal_form, _nrt=False, nogil=True)
+_integrals = njit(_integrals, _nrt=False, nogil=True)
+_fit = njit(_fit, _nrt=False)
 _bounds = njit(_bounds, _nrt=False, nogil=True)
+_STAGES = (_coefficients, _normal_form, _integrals, _fit, _bounds)
 
 
-PARALLEL_POINTS = 4096   # paths at least this long run stages 1 and 3 on two threads
+PARALLEL_POINTS = 4096   # paths at least this long run on two threads
+_CPUS = os.cpu_count() or 1
 _LOCAL = threading.local()
 _POOL = []
+_WARM = [False]   # every stage compiled or loaded in this process
 
 
 def _scratch(n):
@@ -161,7 +189,8 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
 
     state: the path's PathState at the samples. The rates come in rad/s (times V).
     """
-    note_compile('the batch engine', _coefficients, _modes, _bounds)
+    if not _WARM[0]:
+        note_compile('the batch engine', *_STAGES)
     n = len(state.s)
     if n < 3:
         raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
@@ -175,26 +204,46 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     h, speed, gamma = (f(state.altitude, dtype=float), f(state.speed, dtype=float),
                        f(state.gamma, dtype=float))
     roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
+    c = float(c)
     _split(_coefficients, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
            bool(gravity), out, scratch)
-    k0, k1, sign, rho_max = _modes(s, float(c), complex(xi0), complex(dxi0), out, scratch,
-                                   cscratch)
-    _split(_bounds, n, speed, float(c), rho_max, sign, k0, k1, bool(motion), out, scratch,
+    _split(_normal_form, n, s, c, out, scratch, cscratch)
+    rho_max = max(_pair(_integrals, n, s, out, scratch, cscratch))
+    k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
+    _split(_bounds, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), out, scratch,
            cscratch)
+    _WARM[0] = True
     cols = {name: out[i] for i, name in enumerate(ROWS)}
     # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
     np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
     return cols, complex(k0), complex(k1)
 
 
-def _split(stage, n, *args):
-    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads for long paths."""
-    if n < PARALLEL_POINTS or not AVAILABLE or (os.cpu_count() or 1) < 2:
-        stage(0, n, *args)
-        return
+def _parallel(n):
+    """Tell whether a path of n points is split between two threads."""
+    return n >= PARALLEL_POINTS and AVAILABLE and _CPUS >= 2
+
+
+def _worker():
     if not _POOL:
         _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='wkb-batch'))
+    return _POOL[0]
+
+
+def _pair(stage, n, *args):
+    """Return (stage(0, *args), stage(1, *args)), the two parts on two threads if long."""
+    if not _parallel(n):
+        return stage(0, *args), stage(1, *args)
+    other = _worker().submit(stage, 1, *args)
+    return stage(0, *args), other.result()
+
+
+def _split(stage, n, *args):
+    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads for long paths."""
+    if not _parallel(n):
+        stage(0, n, *args)
+        return
     half = n // 2
-    other = _POOL[0].submit(stage, half, n, *args)
+    other = _worker().submit(stage, half, n, *args)
     stage(0, half, *args)
     other.result()
