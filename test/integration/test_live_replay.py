@@ -27,6 +27,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_wait import wait_for_matched
 
 from yaw_predictor.analysis.replay.offline import predict_flight
 from yaw_predictor.environment.atmosphere import us76
@@ -39,13 +40,14 @@ from yaw_predictor.io.mcap.reader import FlightReader
 from yaw_predictor.ros.live_replay import CLOCK_PERIOD_S, Player, recorded_types
 from yaw_predictor.ros.predictor_node import PredictorNode
 
-# Measured (two runs): median 0.12-0.21 %, 99th percentile 0.19-0.30 % of the upper
-# bound. The node fuses the latest altitude and roll rate, the offline replay
-# interpolates them at the velocity stamps; the node integrates by the trapezoid rule
-# sample by sample.
+# Measured (six runs, gravity's damping on both sides): median 0.067-0.068 %, 99th
+# percentile 0.070 % of the upper bound. The node fuses the latest altitude and roll
+# rate, the offline replay interpolates them at the velocity stamps; the node
+# integrates by the trapezoid rule sample by sample.
 MEDIAN_RTOL = 5e-3
 P99_RTOL = 1e-2
 RATE = 4.0
+GRAVITY_DAMPING = True   # the same theory on both sides (the node's default differs)
 
 
 def stamp(msg):
@@ -74,7 +76,8 @@ def _play_into_node(path, types, record_path):
         overrides = [Parameter('use_sim_time', value=True),
                      Parameter('forecast_rate', value=0.0),
                      Parameter('stale_timeout', value=5.0),
-                     Parameter('record_path', value=str(record_path))]
+                     Parameter('record_path', value=str(record_path)),
+                     Parameter('gravity_damping', value=GRAVITY_DAMPING)]
         overrides += [Parameter(f'{k}_msg_type', value=v) for k, v in types.items()
                       if k in ('altitude', 'roll_rate')]
         node = PredictorNode(context=ctx, parameter_overrides=overrides)
@@ -91,15 +94,21 @@ def _play_into_node(path, types, record_path):
         with FlightReader(path) as reader:
             msgs = [(m.topic, m.data, m.log_time_ns) for m in reader.messages()]
             player = Player(player_node, recorded_types(reader))
-        # Matched both ways: the player's publishers and the node's subscriptions.
+        # Matched both ways before the first message: the player's publishers and the
+        # node's subscriptions, and the node's ~/yaw_bounds and the sink (a first output
+        # lost to discovery would move the start the offline replay is aligned to).
         played = [node._subs[t.lstrip('/')] for t in player.pubs]
         player.wait_for_subscribers(timeout=30.0, ready=lambda: all(
             s.get_publisher_count() > 0 for s in played))
+        wait_for_matched(sink.subscriptions, timeout=30.0)
         assert player.play(msgs, rate=RATE) == len(msgs)
-        # Until the node has answered the last velocity sample (or 10 s).
+        # Until the node has answered the last velocity sample.
         last = max(t for topic, _, t in msgs if topic == '/velocity') * 1e-9
-        end = time.monotonic() + 10.0
-        while time.monotonic() < end and not (got and stamp(got[-1]) >= last - 1e-6):
+        end = time.monotonic() + 60.0
+        while not (got and stamp(got[-1]) >= last - 1e-6):
+            assert time.monotonic() < end, (
+                f'no answer to the last velocity sample within 60 s: {len(got)} outputs, '
+                f'last stamped {stamp(got[-1]) if got else None}, last input {last}')
             time.sleep(0.05)
         ex.shutdown()
         node.close()
@@ -117,8 +126,24 @@ def test_live_replay_matches_offline(tmp_path):
     path = _fly(tmp_path, types)
     got = _play_into_node(path, types, tmp_path / 'node.mcap')
     series, _ = read_flight(path)
-    assert len(got) > 0.8 * len(series['velocity'].time), len(got)
+    # The node took every input up to the last velocity sample (its own recording of
+    # what it received: later ones may still be queued when it stops), and the sink
+    # every output. It answers once per batch of inputs (input_period of wall time), so
+    # how many outputs there are depends on the machine's pace; each is stamped with
+    # the newest input it used, in order.
+    taken, _ = read_flight(tmp_path / 'node.mcap')
+    for key in ('altitude', 'velocity', 'roll_rate'):
+        want = series[key].time[series[key].time <= series['velocity'].time[-1]]
+        np.testing.assert_array_equal(taken[key].time[:len(want)], want, err_msg=key)
+    with FlightReader(tmp_path / 'node.mcap') as reader:
+        outputs = sum(m.topic == '/yaw_predictor_node/yaw_bounds' for m in reader.messages())
+    assert outputs == len(got) >= 100, (outputs, len(got))
     t = np.array([stamp(m) for m in got])
+    assert np.all(np.diff(t) > 0)
+    stamps = np.sort(np.concatenate([ser.time for ser in series.values()]))
+    i = np.clip(np.searchsorted(stamps, t), 1, len(stamps) - 1)
+    off = np.minimum(np.abs(stamps[i] - t), np.abs(stamps[i - 1] - t))
+    assert np.max(off) < 1e-6, 'an output stamped with no input stamp'
     # The disturbance is applied at the first fused sample, which the node reaches a
     # little later than the recording starts (its first /clock): start the offline
     # replay at the node's first update, with the samples the node had then.
@@ -128,7 +153,8 @@ def test_live_replay_matches_offline(tmp_path):
         i = i if key == 'velocity' else max(i - 1, 0)
         start[key] = TopicSeries(ser.time[i:], ser.values[i:])
     offline = predict_flight(start, load_vehicle(default_vehicle_path()), us76(),
-                             initial_yaw=complex(0.0, math.radians(2.0)))
+                             initial_yaw=complex(0.0, math.radians(2.0)),
+                             gravity_damping=GRAVITY_DAMPING)
     assert abs(offline.time[0] - t[0]) < 1e-6
     upper = np.array([m.vector.y for m in got])
     lower = np.array([m.vector.x for m in got])
@@ -163,12 +189,17 @@ def test_clock_is_throttled_and_follows_the_pace():
         ex.add_node(sink)
         spinner = threading.Thread(target=ex.spin, daemon=True)
         spinner.start()
+        # Matched both ways: the first /clock and message are not lost to discovery.
         player.wait_for_subscribers(timeout=30.0)
+        wait_for_matched(sink.subscriptions, timeout=30.0)
         wall0 = time.monotonic()
         assert player.play(msgs, rate=2.0) == len(msgs)
         wall = time.monotonic() - wall0
-        end = time.monotonic() + 10.0
-        while time.monotonic() < end and (len(data) < len(msgs) or clocks[-1] < t_ns[-1]):
+        end = time.monotonic() + 60.0
+        while len(data) < len(msgs) or not clocks or clocks[-1] < t_ns[-1]:
+            assert time.monotonic() < end, (
+                f'{len(data)} of {len(msgs)} messages, last /clock '
+                f'{clocks[-1] if clocks else None} (want {t_ns[-1]}) within 60 s')
             time.sleep(0.01)
         ex.shutdown()
         for n in (sink, player_node):
