@@ -3,14 +3,18 @@
 """
 Benchmark: `predict` (the closed form) against `predict(method='exact')`, same process.
 
-Run:  .venv/bin/python benchmarks/bench_predict.py [--points 10000] [--repeat 50]
+Run:  .venv/bin/python benchmarks/bench_predict.py [--points 10000] [--rounds 5]
 
-The embedded default case (ballistic coast, US76, Mach tables) at `--points` points.
-Timed: predict(case) with each engine (numba, numpy), path sampling included (the
-coast's states at the points, the atmosphere, Eq. 4, the WKB solution, the critical
-density); load_case (which integrates the coast) on its own; and
-predict(case, method='exact') (the numerical solution of Eq. 3 for both modes).
-Medians of repeated timings; the exact method is timed `--exact-repeat` times.
+The embedded default case at `--points` points. Timed: predict(case) with each engine
+(numba, numpy), path sampling included (the coast's states at the points, the
+atmosphere, Eq. 4, the WKB solution, the critical density and whatever else predict
+adds); load_case (which integrates the coast) on its own; predict(case,
+method='exact') (the numerical solution of Eq. 3). The machine is shared, so the
+methods are interleaved: each round times the exact method once and the closed form
+`--repeat` times around it, and prints the load beside its figures. The summary takes
+medians over the rounds. Then the compiled predict's parts: the path's states, the
+batch engine (wkb_compiled.evaluate_path) on one and on two threads, and the rest of
+predict, as wall and CPU (thread) time medians.
 Goal (issue 13): the closed form at least 1000x faster than the exact solution.
 """
 
@@ -18,40 +22,123 @@ import argparse
 from dataclasses import replace
 import datetime
 import os
+import statistics
 import sys
 import time
 
 from timing import median_time
-from yaw_predictor.flight.case import default_case_path, load_case
+from yaw_predictor.flight.case import default_case_path, load_case, sample_distances
 from yaw_predictor.predict.batch import predict
+from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory import wkb_compiled
+from yaw_predictor.theory.coefficients import path_has_gravity
+
+
+def load():
+    """Return 'load average L1 L5, R running' (R: runnable tasks now, /proc/loadavg)."""
+    try:
+        with open('/proc/loadavg', encoding='ascii') as f:
+            fields = f.read().split()
+        return f'load {fields[0]} {fields[1]}, {fields[3].split("/")[0]} running'
+    except OSError:
+        return f'load {os.getloadavg()[0]:.2f}'
+
+
+def medians(fns, repeat):
+    """Time the functions interleaved, `repeat` calls each; return (wall, cpu) medians."""
+    for fn in fns:
+        fn()
+    wall = [[] for _ in fns]
+    cpu = [[] for _ in fns]
+    for _ in range(repeat):
+        for j, fn in enumerate(fns):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            fn()
+            cpu[j].append(time.thread_time() - c0)
+            wall[j].append(time.perf_counter() - t0)
+    return ([statistics.median(w) for w in wall], [statistics.median(c) for c in cpu])
+
+
+def parts(case, repeat):
+    """Print the compiled predict's parts: states, the engine (1 and 2 threads), the rest."""
+    s = sample_distances(case)
+    st = case.path.state(s)
+    gravity = bool(case.gravity_damping and path_has_gravity(case.path))
+    dxi0 = case.dxi0_ds
+    split = wkb_compiled.PARALLEL_POINTS
+
+    def engine(points):
+        def run():
+            wkb_compiled.PARALLEL_POINTS = points
+            try:
+                wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
+                                           gravity, case.xi0, dxi0)
+            finally:
+                wkb_compiled.PARALLEL_POINTS = split
+        return run
+
+    def whole(points):
+        def run():
+            wkb_compiled.PARALLEL_POINTS = points
+            try:
+                predict(case, engine='numba')
+            finally:
+                wkb_compiled.PARALLEL_POINTS = split
+        return run
+
+    names = ('path states (path.state)', 'engine, 1 thread', 'engine, 2 threads',
+             'predict, 1 thread', 'predict, 2 threads')
+    never = len(s) + 1
+    wall, cpu = medians((lambda: case.path.state(s), engine(never), engine(0), whole(never),
+                         whole(0)), repeat)
+    print(f'parts of the compiled predict at {len(s)} points, medians of {repeat} '
+          f'interleaved calls ({load()}):')
+    for name, w, c in zip(names, wall, cpu):
+        print(f'  {name:28s} wall {w * 1e3:8.3f} ms   cpu (this thread) {c * 1e3:8.3f} ms')
+    rest = cpu[3] - cpu[0] - cpu[1]
+    print(f'  {"predict beyond the engine":28s} cpu {rest * 1e3:8.3f} ms (1 thread: predict'
+          ' - states - engine)')
 
 
 def main(argv=None):
     """Print the figures and the ratios against the exact method."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--points', type=int, default=10000)
-    ap.add_argument('--repeat', type=int, default=50)
-    ap.add_argument('--exact-repeat', type=int, default=3)
+    ap.add_argument('--repeat', type=int, default=30, help='closed-form calls a round')
+    ap.add_argument('--rounds', type=int, default=5, help='exact solutions, one a round')
     args = ap.parse_args(argv)
-    print(f'# bench_predict {datetime.date.today()}: {" ".join(sys.argv)}')
-    print(f'# load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores')
+    print(f'# bench_predict {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} '
+          f'UTC: {" ".join(sys.argv)}')
+    print(f'# {os.cpu_count()} cores, {load()}')
     t0 = time.perf_counter()
     predict(load_case(default_case_path()), engine='numba')
     print(f'first predict in this process (compile or cache load): '
           f'{time.perf_counter() - t0:.2f} s')
     t_load = median_time(lambda: load_case(default_case_path()), 5)
     case = replace(load_case(default_case_path()), points=args.points)
-    t_numba = median_time(lambda: predict(case, engine='numba'), args.repeat)
-    t_numpy = median_time(lambda: predict(case, engine='numpy'), max(5, args.repeat // 5))
-    t_exact = median_time(lambda: predict(case, method='exact'), args.exact_repeat, warmup=0)
-    print(f'points: {args.points}')
-    print(f'load_case (coast integration), median: {t_load * 1e3:9.2f} ms')
+    print(f'points: {args.points}; load_case (coast integration), median: '
+          f'{t_load * 1e3:.2f} ms')
+    rows = []
+    for r in range(args.rounds):
+        (t_numba, t_numpy), _ = medians((lambda: predict(case, engine='numba'),
+                                         lambda: predict(case, engine='numpy')),
+                                        max(1, args.repeat // 2))
+        t_exact = median_time(lambda: predict(case, method='exact'), 1, warmup=int(r == 0))
+        (t_after,), _ = medians((lambda: predict(case, engine='numba'),), args.repeat)
+        t_numba = statistics.median((t_numba, t_after))
+        rows.append((t_numba, t_numpy, t_exact))
+        print(f'round {r + 1}: numba {t_numba * 1e3:8.3f} ms  numpy {t_numpy * 1e3:8.3f} ms  '
+              f'exact {t_exact * 1e3:9.1f} ms  exact/numba {t_exact / t_numba:6.0f}x  '
+              f'({load()})')
+    t_numba, t_numpy, t_exact = (statistics.median(c) for c in zip(*rows))
     print(f'predict wkb, numba engine, median:     {t_numba * 1e3:9.3f} ms')
     print(f'predict wkb, numpy engine, median:     {t_numpy * 1e3:9.3f} ms')
     print(f'predict exact, median:                 {t_exact * 1e3:9.1f} ms')
-    print(f'ratio exact / wkb (numba): {t_exact / t_numba:8.0f}x   (goal >= 1000x)')
+    print(f'ratio exact / wkb (numba): {t_exact / t_numba:8.0f}x   (goal >= 1000x; rounds '
+          f'{min(e / n for n, _, e in rows):.0f}-{max(e / n for n, _, e in rows):.0f}x)')
     print(f'ratio exact / wkb (numpy): {t_exact / t_numpy:8.0f}x')
     print(f'ratio numpy / numba:       {t_numpy / t_numba:8.1f}x')
+    parts(case, args.repeat)
 
 
 if __name__ == '__main__':
