@@ -36,7 +36,8 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_node_latency import cpu_seconds, flight_table  # noqa: E402
+from bench_node_latency import (  # noqa: E402
+    cpu_seconds, fill_flight, flight_table, publish_paced, wait_for_subscribers)
 
 REPO = Path(__file__).resolve().parent.parent
 TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
@@ -132,43 +133,15 @@ def run_publisher(args):
     node = rclpy.create_node('bench_inputs_publisher')
     cls = _classes()
     pubs = {t: node.create_publisher(cls[t], t, qos_profile_sensor_data) for t in TOPICS}
-    end = time.monotonic() + 60.0
-    while min(pb.get_subscription_count() for pb in pubs.values()) < args.expect:
-        if time.monotonic() > end:
-            sys.exit('publisher: the subscribers did not all match')
-        time.sleep(0.02)
+    wait_for_subscribers(pubs, args.expect, timeout=60.0)
     msgs = {t: cls[t]() for t in TOPICS}
     every = {t: round(BASE_RATES['roll_rate'] / BASE_RATES[t]) for t in TOPICS}
     if (n_short := int(total * base) - len(h)) > 0:
         print(f'publisher: the coast ends {n_short / base:.1f} s early', file=sys.stderr)
-    counts = dict.fromkeys(TOPICS, 0)
     n = min(int(total * base), len(h))
     print(json.dumps({'start': time.monotonic()}), flush=True)
-    t0 = time.perf_counter()
-    last = 0
-    for k in range(n):
-        wait = t0 + k / base - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-        for topic in TOPICS:
-            if k % every[topic]:
-                continue
-            m = msgs[topic]
-            if topic == 'altitude':
-                m.point.z = h[k]
-            elif topic == 'velocity':
-                m.vector.x, m.vector.z = vx[k], vz[k]
-            elif topic == 'roll_rate':
-                m.angular_velocity.x = p[k]
-            else:
-                m.vector.x, m.vector.y = 1e-3 * (k % 7), 1e-3
-            ns = time.time_ns()
-            ns = max(ns, last + 1)
-            last = ns
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            pubs[topic].publish(m)
-            counts[topic] += 1
-    print(json.dumps({'counts': counts, 'wall': time.perf_counter() - t0}), flush=True)
+    counts, _, wall = publish_paced(pubs, msgs, every, fill_flight(h, vx, vz, p), n, base)
+    print(json.dumps({'counts': counts, 'wall': wall}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 

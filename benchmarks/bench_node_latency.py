@@ -110,6 +110,63 @@ def flight_table(duration, rate):
             (ss.speed * np.sin(ss.gamma)).tolist(), ss.roll_rate.tolist())
 
 
+def wait_for_subscribers(pubs, expect=1, timeout=30.0):
+    """Wait until every publisher has `expect` matched subscriptions; exit if they do not."""
+    end = time.monotonic() + timeout
+    while min(pb.get_subscription_count() for pb in pubs.values()) < expect:
+        if time.monotonic() > end:
+            sys.exit('publisher: the subscribers did not all match')
+        time.sleep(0.02)
+
+
+def publish_paced(pubs, msgs, every, fill, n, base, stamps=None):
+    """
+    Publish msgs[topic] every every[topic] ticks of `base` Hz, for n ticks, in real time.
+
+    fill(topic, msg, k) sets the message's values at tick k; the header stamp is the
+    system clock just before publishing, strictly increasing (appended to `stamps`
+    if given). Returns (counts per topic, ticks started more than 5 ms late, wall s).
+    """
+    counts = dict.fromkeys(pubs, 0)
+    last = late = 0
+    t0 = time.perf_counter()
+    for k in range(n):
+        wait = t0 + k / base - time.perf_counter()
+        if wait > 0:
+            time.sleep(wait)
+        elif wait < -0.005:
+            late += 1
+        for topic, pub in pubs.items():
+            if k % every[topic]:
+                continue
+            m = msgs[topic]
+            fill(topic, m, k)
+            ns = time.time_ns()
+            if ns <= last:
+                ns = last + 1
+            last = ns
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            pub.publish(m)
+            if stamps is not None:
+                stamps.append(ns)
+            counts[topic] += 1
+    return counts, late, time.perf_counter() - t0
+
+
+def fill_flight(h, vx, vz, p):
+    """Return fill(topic, msg, k) for publish_paced: the flight's sample k."""
+    def fill(topic, m, k):
+        if topic == 'altitude':
+            m.point.z = h[k]
+        elif topic == 'velocity':
+            m.vector.x, m.vector.z = vx[k], vz[k]
+        elif topic == 'roll_rate':
+            m.angular_velocity.x = p[k]
+        else:   # yaw_measured
+            m.vector.x, m.vector.y = 1e-3 * (k % 7), 1e-3
+    return fill
+
+
 def run_publisher(args):
     import rclpy
     from rclpy.qos import qos_profile_sensor_data
@@ -121,50 +178,18 @@ def run_publisher(args):
     h, vx, vz, p = flight_table(total + 1.0, base)
     rclpy.init()
     node = rclpy.create_node('bench_publisher')
-    pubs = {k: node.create_publisher(c, k, qos_profile_sensor_data) for k, c in
-            (('altitude', PointStamped), ('velocity', Vector3Stamped), ('roll_rate', Imu))}
-    end = time.monotonic() + 30.0
-    while min(pb.get_subscription_count() for pb in pubs.values()) < 1:
-        if time.monotonic() > end:
-            sys.exit('publisher: the node under test did not subscribe')
-        time.sleep(0.05)
+    classes = {'altitude': PointStamped, 'velocity': Vector3Stamped, 'roll_rate': Imu}
+    pubs = {k: node.create_publisher(c, k, qos_profile_sensor_data)
+            for k, c in classes.items()}
+    wait_for_subscribers(pubs)
     time.sleep(1.0)
-    msgs = {'altitude': PointStamped(), 'velocity': Vector3Stamped(), 'roll_rate': Imu()}
+    msgs = {k: c() for k, c in classes.items()}
     every = {'altitude': round(base / args.altitude_rate),
              'velocity': round(base / args.velocity_rate), 'roll_rate': 1}
-    order = ('altitude', 'velocity', 'roll_rate')
     stamps = array('q')
-    counts = dict.fromkeys(order, 0)
-    last = 0
     n = min(int(total * base), len(h))
-    t0 = time.perf_counter()
-    late = 0
-    for k in range(n):
-        due = t0 + k / base
-        wait = due - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-        elif wait < -0.005:
-            late += 1
-        for topic in order:
-            if k % every[topic]:
-                continue
-            m = msgs[topic]
-            if topic == 'altitude':
-                m.point.z = h[k]
-            elif topic == 'velocity':
-                m.vector.x, m.vector.z = vx[k], vz[k]
-            else:
-                m.angular_velocity.x = p[k]
-            ns = time.time_ns()
-            if ns <= last:
-                ns = last + 1
-            last = ns
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            pubs[topic].publish(m)
-            stamps.append(ns)
-            counts[topic] += 1
-    wall = time.perf_counter() - t0
+    counts, late, wall = publish_paced(pubs, msgs, every, fill_flight(h, vx, vz, p), n, base,
+                                       stamps)
     with open(args.stamps_file, 'wb') as f:
         stamps.tofile(f)
     print(json.dumps({'counts': counts, 'wall': wall, 'late_ticks': late}), flush=True)

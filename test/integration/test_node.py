@@ -128,9 +128,9 @@ class Rig:
             self.spin_until(lambda: self.received() > n0)
 
     def received(self):
-        f = self.node.fusion
+        f = self.node.supervisor.fusion
         return (sum(f.accepted.values()) + sum(f.rejected.values())
-                + self.node.waiting_for_clock)
+                + self.node.supervisor.waiting_for_clock)
 
     def tick(self, flight, i, t_ns=None):
         """
@@ -154,7 +154,8 @@ class Rig:
 
     def drain(self):
         """Spin until every output the node published has arrived."""
-        self.spin_until(lambda: len(self.bounds) == len(self.modal) == self.node.published)
+        self.spin_until(lambda: len(self.bounds) == len(self.modal)
+                        == self.node.supervisor.published)
 
     def status(self):
         return self.diags[-1].status[0]
@@ -187,8 +188,8 @@ def fly(rig, flight, start, stop, step=1, settle=True):
     for i in range(start, stop, step):
         rig.tick(flight, i)
     if settle:   # the update of the last tick is out
-        rig.spin_until(lambda: rig.node.last_estimate is not None
-                       and rig.node.last_stamp_ns == rig.t_ns)
+        rig.spin_until(lambda: rig.node.supervisor.last_estimate is not None
+                       and rig.node.supervisor.last_stamp_ns == rig.t_ns)
     rig.drain()
 
 
@@ -205,7 +206,7 @@ def test_forecast_with_decaying_spin(rig, flight25):
     rig.spin_until(lambda: len(rig.forecasts) > 0)
     data = np.array(rig.forecasts[-1].data).reshape(4, -1)
     assert np.all(np.isfinite(data)) and data.shape[1] > 3
-    p = rig.node.predictor
+    p = rig.node.supervisor.predictor
     fc = forecast(p.vehicle, p.atmosphere, p.state(), p.arms(), p.rho_max, 'decaying',
                   120000.0, 1000.0, branch_sign=p.branch_sign, roll_decay_time=2.0)
     t0 = fc.path.time[0]
@@ -304,19 +305,22 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
 
     def check(reason_part, bad):
         nonlocal i
-        nb, nd = node.published, len(rig.diags)
+        nb, nd = node.supervisor.published, len(rig.diags)
         t_ns = ns_of(flight25.t[i]) + 1_000_000_000
         rig.clock(t_ns)
         bad(t_ns)
-        rig.spin_until(lambda: len(rig.diags) > nd)
-        st = rig.status()
+        # The first report naming the refusal (one already on its way when the bad
+        # sample was sent may come before it).
+        rig.spin_until(lambda: any(reason_part in d.status[0].message
+                                   for d in rig.diags[nd:]))
+        st = next(d.status[0] for d in rig.diags[nd:] if reason_part in d.status[0].message)
         assert st.level == DiagnosticStatus.ERROR, st.message
-        assert 'invalid input' in st.message and reason_part in st.message, st.message
-        assert node.published == nb   # nothing published from the bad sample
+        assert 'invalid input' in st.message, st.message
+        assert node.supervisor.published == nb   # nothing published from the bad sample
         # The node keeps working.
         i += 1
         rig.tick(flight25, i)
-        rig.spin_until(lambda: node.published > nb)
+        rig.spin_until(lambda: node.supervisor.published > nb)
         i += 1
 
     check('altitude: non-finite value nan', lambda t: rig.send('altitude', math.nan, t))
@@ -331,7 +335,7 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
     # Bytes that are no Imu (the subscription is raw: the node decodes them itself).
     check('roll_rate: malformed sensor_msgs/msg/Imu', lambda t: rig.pub(
         'roll_rate', Imu).publish(b'\x00\x01\x00\x00\x07\x00\x00\x00'))
-    rej = dict(node.fusion.rejected)
+    rej = dict(node.supervisor.fusion.rejected)
     assert rej == {('altitude', 'non-finite'): 1, ('velocity', 'non-finite'): 1,
                    ('velocity', 'zero-speed'): 1, ('velocity', 'negative-speed'): 1,
                    ('velocity', 'out-of-order'): 1, ('roll_rate', 'non-finite'): 1}
@@ -340,14 +344,14 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
 
     # A missing topic: roll_rate stops. Its age passes stale_timeout (0.5 s): STALE,
     # and nothing is published from the stale data.
-    nb = node.published
+    nb = node.supervisor.published
     for j in range(i, i + 25):
         t, h, vx, vy, vz, p = f.sample(j)
         t_ns = ns_of(t) + 1_000_000_000
         rig.clock(t_ns)
         rig.send('velocity', (vx, vy, vz), t_ns)
         rig.send('altitude', h, t_ns)
-    published = node.published - nb
+    published = node.supervisor.published - nb
     assert 0 < published <= 13   # 0.5 s of ticks at 25 Hz, then nothing
     rig.spin_until(lambda: any(d.status[0].level == DiagnosticStatus.STALE
                                for d in rig.diags))
@@ -355,9 +359,9 @@ def test_bad_inputs_are_diagnosed_and_the_node_keeps_working(rig, flight25):
     assert 'stale input: roll_rate' in stale[-1].message
     assert node.diagnose().level == DiagnosticStatus.STALE
     # It comes back when roll_rate does.
-    nb = node.published
+    nb = node.supervisor.published
     rig.tick(f, i + 25)
-    rig.spin_until(lambda: node.published > nb)
+    rig.spin_until(lambda: node.supervisor.published > nb)
     assert node.diagnose().level != DiagnosticStatus.STALE
     rig.drain()
     assert all_finite(rig.bounds) and all_finite(rig.modal)
@@ -367,13 +371,13 @@ def test_before_the_first_clock_nothing_is_used(rig):
     """use_sim_time: now() = 0 until /clock; unstamped inputs wait for it."""
     rig.node.set_parameters([Parameter('altitude_msg_type', value='std_msgs/msg/Float64')])
     rig.send('altitude', 9000.0, 0, cls=Float64)
-    assert rig.node.waiting_for_clock == 1
+    assert rig.node.supervisor.waiting_for_clock == 1
     st = rig.node.diagnose()
     assert st.level == DiagnosticStatus.STALE and '/clock' in st.message
-    assert rig.node.fusion.latest['altitude'] is None
+    assert rig.node.supervisor.fusion.latest['altitude'] is None
     rig.clock(5_000_000_000)
     rig.send('altitude', 9000.0, 0, cls=Float64)   # stamped with the node clock now
-    assert rig.node.fusion.latest['altitude'][1] == 9000.0
+    assert rig.node.supervisor.fusion.latest['altitude'][1] == 9000.0
     assert rig.node.diagnose().message.startswith('waiting for input: velocity, roll_rate')
 
 
@@ -407,7 +411,7 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
         assert not res.successful and part in res.reason, res.reason
     assert node.get_parameter('atmosphere').value == 'us76'
     assert node.get_parameter('stale_timeout').value == 0.5
-    assert node.config['stale_timeout'] == 0.5 and node.atmosphere.name == 'us76'
+    assert node.config['stale_timeout'] == 0.5 and node.supervisor.atmosphere.name == 'us76'
     bad = load_yaml(default_vehicle_path())
     del bad['mass']
     (tmp_path / 'bad.yaml').write_text(yaml.safe_dump(bad))
@@ -421,7 +425,8 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
     (tmp_path / 'stiff.yaml').write_text(yaml.safe_dump(data))
     (res,) = _set(rig, client, vehicle_file=str(tmp_path / 'stiff.yaml'))
     assert res.successful, res.reason
-    assert node.vehicle.name == 'stiffer' and node.predictor.vehicle is node.vehicle
+    sup = node.supervisor
+    assert sup.vehicle.name == 'stiffer' and sup.predictor.vehicle is sup.vehicle
     rig.tick(flight25, 40)
     rig.spin_until(lambda: rig.modal[-1].header.stamp.nanosec
                    == (ns_of(flight25.t[40]) + 1_000_000_000) % 1_000_000_000)
@@ -461,20 +466,20 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
 
     # Accepted: the exponential atmosphere with its constants, as one change.
     (res,) = _set(rig, client, atmosphere='exponential', rho0=1.2, scale_height=7000.0)
-    assert res.successful and node.atmosphere.name == 'exponential'
-    assert node.predictor.atmosphere.scale_height == 7000.0
+    assert res.successful and node.supervisor.atmosphere.name == 'exponential'
+    assert node.supervisor.predictor.atmosphere.scale_height == 7000.0
     # Accepted: the initial disturbance split, re-fitted at the first sample.
     (res,) = _set(rig, client, initial_nutation_fraction=1.0)
     assert res.successful
     rig.send('altitude', h, t_ns + 1_000_000)
-    assert node.last_estimate.precession_amp == 0.0
+    assert node.supervisor.last_estimate.precession_amp == 0.0
     # Accepted: gravity's share of the damping, the prediction re-built with it.
     (res,) = _set(rig, client, gravity_damping='yes')
     assert not res.successful and 'BOOL' in res.reason   # rclpy's own type check
-    old = node.predictor
+    old = node.supervisor.predictor
     (res,) = _set(rig, client, gravity_damping=True)
-    assert res.successful and node.predictor.gravity_damping
-    assert node.predictor is not old and node.predictor.samples > 0   # path replayed
+    assert res.successful and node.supervisor.predictor.gravity_damping
+    assert sup.predictor is not old and sup.predictor.samples > 0   # path replayed
     (res,) = _set(rig, client, forecast_rate=0.0, record_path=str(tmp_path / 'r.mcap'))
     assert res.successful and node._forecast_timer is None
 
@@ -505,7 +510,7 @@ def test_params_file_is_read_at_start(tmp_path):
     r = Rig(args=['--ros-args', '--params-file', str(path)])
     try:
         assert r.node.config['stale_timeout'] == 2.5
-        assert r.node.atmosphere.name == 'exponential'
+        assert r.node.supervisor.atmosphere.name == 'exponential'
     finally:
         r.close()
 
@@ -520,10 +525,10 @@ def test_yaw_measured_refits_the_modes(rig, flight25):
         m.header.stamp = stamp(rig.t_ns)
         m.vector.x, m.vector.y = 0.001 * math.cos(i), 0.001 * math.sin(i)
         pub.publish(m)
-        rig.spin_until(lambda: node._stamp_ns['yaw_measured'] == rig.t_ns)
-    assert node.predictor.fit_source == 'measured'
+        rig.spin_until(lambda: node.supervisor.stamp_ns['yaw_measured'] == rig.t_ns)
+    assert node.supervisor.predictor.fit_source == 'measured'
     assert values(node.diagnose())['fit source'] == 'measured'
-    assert node.last_estimate.upper < 0.01   # fitted to 1 mrad, not the initial 2 deg
+    assert node.supervisor.last_estimate.upper < 0.01   # fitted to 1 mrad, not the initial 2 deg
 
 
 @pytest.mark.parametrize('rig', [(('update_rate', 5.0),)], indirect=True)
@@ -531,17 +536,17 @@ def test_update_rate_decouples_updates_from_inputs(rig, flight25):
     """update_rate > 0: a timer (node clock) updates from the latest of each input."""
     fly(rig, flight25, 0, 50, settle=False)   # 2 s of sim time at 25 Hz
     node = rig.node
-    assert 8 <= node.published <= 12   # 5 Hz, not 25 Hz
-    assert node.inputs_merged == 0
+    assert 8 <= node.supervisor.published <= 12   # 5 Hz, not 25 Hz
+    assert node.supervisor.inputs_merged == 0
     # Each output is stamped with the newest input it used: a tick's velocity stamp.
     tick_ns = {ns_of(t) + 1_000_000_000 for t in flight25.t[:50]}
     assert all(b.header.stamp.sec * 10**9 + b.header.stamp.nanosec in tick_ns
                for b in rig.bounds)
     (res,) = node.set_parameters([Parameter('update_rate', value=0.0)])
     assert res.successful and node._update_timer is None
-    n = node.published
+    n = node.supervisor.published
     fly(rig, flight25, 50, 60)
-    assert node.published >= n + 10
+    assert node.supervisor.published >= n + 10
 
 
 def test_time_jumping_back_restarts_the_prediction(rig, default_case, make_flight):
@@ -557,7 +562,7 @@ def test_time_jumping_back_restarts_the_prediction(rig, default_case, make_fligh
         rig.tick(flight, i)
     rig.drain()
     second = [(m.header.stamp.sec, m.vector.y) for m in rig.bounds[n_first:]]
-    assert rig.node.flight_restarts == 1
+    assert rig.node.supervisor.flight_restarts == 1
     assert len(second) >= n_first - 2
     # The second pass predicts the same flight: the same bounds at the same stamps.
     a, b = dict(first), dict(second)

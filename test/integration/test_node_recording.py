@@ -49,7 +49,7 @@ def test_node_records_inputs_outputs_and_diagnostics(flight25, tmp_path):
         fly(rig, flight25, 0, 40)
         rig.node.publish_diagnostics()
         rig.spin_until(lambda: rig.diags)
-        published = rig.node.published
+        published = rig.node.supervisor.published
         bounds_seen = list(rig.bounds)
     finally:
         rig.close()
@@ -111,7 +111,7 @@ def test_writer_process_death_is_an_error_and_the_node_keeps_predicting(flight25
         os.kill(recorder.pid, signal.SIGKILL)
         # Inputs keep coming; the node notices the death when it writes to the pipe
         # or reads EOF on the status stream, and never stops predicting.
-        n0 = node.published
+        n0 = node.supervisor.published
         i = 20
         end = time.monotonic() + 10.0
         while recorder.ok or i < 30:
@@ -119,7 +119,7 @@ def test_writer_process_death_is_an_error_and_the_node_keeps_predicting(flight25
             fly(rig, flight25, i, i + 1)
             i += 1
         fly(rig, flight25, i, i + 5)
-        assert node.published >= n0 + (i + 5 - 20)   # at least one update a tick
+        assert node.supervisor.published >= n0 + (i + 5 - 20)   # at least one update a tick
         nd = len(rig.diags)
         node.publish_diagnostics()
         rig.spin_until(lambda: len(rig.diags) > nd)

@@ -76,7 +76,7 @@ class Run:
         m.header.stamp = stamp(t_ns)
         m.vector.x, m.vector.y = self.yaw(t)
         rig.pub('yaw_measured', Vector3Stamped).publish(m)
-        rig.spin_until(lambda: self.node._stamp_ns['yaw_measured'] == t_ns)
+        rig.spin_until(lambda: self.node.supervisor.stamp_ns['yaw_measured'] == t_ns)
 
     def tick(self, flight, i, velocity=None, skip_velocity=False):
         t, h, vx, vy, vz, p = flight.sample(i)
@@ -144,7 +144,7 @@ def test_one_outlier_is_refused_named_and_leaves_the_bounds(
         assert 'invalid input' in st.message and part in st.message, st.message
         key = {'velocity': 'speed-range', 'altitude': 'altitude-range',
                'roll_rate': 'roll-rate-range'}[topic]
-        assert dict(node.fusion.rejected) == {(topic, key): 1}
+        assert dict(node.supervisor.fusion.rejected) == {(topic, key): 1}
         assert values(node.diagnose())[f'rejected {topic} {key}'] == '1'
         for i in range(OUTLIER_TICK, TICKS):
             run.tick(flight, i)
@@ -178,7 +178,7 @@ def test_a_second_of_absurd_velocity_while_yaw_measured_flows(
             window = [d.status[0] for d in rig.diags if t0_ns < d.header.stamp.sec * 10**9
                       + d.header.stamp.nanosec <= t1_ns]
             if kind == 'outlier':
-                refused = node.fusion.rejected[('velocity', 'speed-range')]
+                refused = node.supervisor.fusion.rejected[('velocity', 'speed-range')]
                 during = window
         finally:
             run.close()
@@ -227,31 +227,31 @@ def test_an_exception_in_a_callback_is_an_error_and_the_node_goes_on(flight, mea
     try:
         node, rig = run.node, run.rig
         _fly(run, flight, 0, YAW_FROM_TICK + 5)
-        measure = node.predictor.measure
+        measure = node.supervisor.predictor.measure
 
         def overflow(*args, **kwargs):
             raise OverflowError('complex exponentiation')
-        node.predictor.measure = overflow   # fault injection: the real callback path
-        n0 = node.published
+        node.supervisor.predictor.measure = overflow   # fault injection: the real callback path
+        n0 = node.supervisor.published
         _fly(run, flight, YAW_FROM_TICK + 5, YAW_FROM_TICK + 10)
-        assert node.callback_errors == 5
-        assert node.published == n0 + 2 * 5   # the path updates go on (2 a tick)
+        assert node.faults.callback_errors == 5
+        assert node.supervisor.published == n0 + 2 * 5   # the path updates go on (2 a tick)
         st = _fresh_status(rig)
         assert _level(st) == DiagnosticStatus.ERROR[0], st.message
         assert 'internal error: 5 exception(s) caught in callbacks' in st.message
         assert 'OverflowError: complex exponentiation' in st.message
         assert values(st)['callback exceptions'] == '5'
-        node.predictor.measure = measure
+        node.supervisor.predictor.measure = measure
         # A timer's callback too: the periodic diagnostics themselves.
         diagnose = node.diagnose
         node.diagnose = overflow
         node._diag_timer.callback()   # as the executor calls it
         node.diagnose = diagnose
-        assert node.callback_errors == 6
-        assert 'publish_diagnostics' in node.last_callback_error
+        assert node.faults.callback_errors == 6
+        assert 'publish_diagnostics' in node.faults.last_callback_error
         _fly(run, flight, YAW_FROM_TICK + 10, YAW_FROM_TICK + 15)
-        assert node.callback_errors == 6 and node.published == n0 + 2 * 10
-        assert node.predictor.fit_source == 'measured'
+        assert node.faults.callback_errors == 6 and node.supervisor.published == n0 + 2 * 10
+        assert node.supervisor.predictor.fit_source == 'measured'
     finally:
         run.close()
 
@@ -262,9 +262,9 @@ def test_stopped_output_is_an_error_never_a_frozen_warn(flight, measured_yaw):
     try:
         node, rig = run.node, run.rig
         _fly(run, flight, 0, 50)
-        update = node.predictor.update
-        node.predictor.update = lambda *a: None   # every update refused ...
-        node.predictor.last_rejection = 'injected refusal'
+        update = node.supervisor.predictor.update
+        node.supervisor.predictor.update = lambda *a: None   # every update refused ...
+        node.supervisor.predictor.last_rejection = 'injected refusal'
         nd = len(rig.diags)
         _fly(run, flight, 50, 70)   # ... for 0.8 s of fresh input
         st = node.diagnose()
@@ -273,10 +273,10 @@ def test_stopped_output_is_an_error_never_a_frozen_warn(flight, measured_yaw):
             in st.message and 'injected refusal' in st.message
         levels = {_level(d.status[0]) for d in rig.diags[nd:]}
         assert levels <= {DiagnosticStatus.ERROR[0]}, levels
-        node.predictor.update = update
-        n0 = node.published
+        node.supervisor.predictor.update = update
+        n0 = node.supervisor.published
         _fly(run, flight, 70, 75)
-        assert node.published == n0 + 2 * 5   # altitude and velocity advance the stamp
+        assert node.supervisor.published == n0 + 2 * 5   # altitude and velocity advance the stamp
         st = node.diagnose()
         assert 'output stopped' not in st.message
     finally:
@@ -295,7 +295,7 @@ def test_an_unusable_record_path_at_start_is_an_error_and_the_node_predicts(
         assert node.recorder is None and node.get_parameter('record_path').value == str(path)
         t_ns = _fly(run, flight, 0, 20)
         rig.drain()
-        assert node.published >= 20 and rig.bounds[-1].header.stamp == stamp(t_ns)
+        assert node.supervisor.published >= 20 and rig.bounds[-1].header.stamp == stamp(t_ns)
         st = _fresh_status(rig)
         assert _level(st) == DiagnosticStatus.ERROR[0], st.message
         assert st.message.startswith('recording failed (record_path: ')
@@ -316,8 +316,8 @@ def test_yaw_limit_deg_makes_the_predicted_peak_an_error(flight, measured_yaw):
     try:
         node, rig = run.node, run.rig
         _fly(run, flight, 0, 100)
-        rig.spin_until(lambda: node.forecast_result is not None
-                       and node.forecast_stamp_ns == node.last_stamp_ns)
+        rig.spin_until(lambda: node.supervisor.forecast_result is not None
+                       and node.supervisor.forecast_stamp_ns == node.supervisor.last_stamp_ns)
         v = values(node.diagnose())
         upper, peak = float(v['yaw upper [rad]']), float(v['predicted peak ahead [rad]'])
         assert peak > upper and v['yaw limit [rad]'] == 'none'
@@ -352,7 +352,7 @@ def test_divergent_regime_is_a_warn_with_the_predicted_peak(flight25_full):
     try:
         fly(rig, flight25_full, 0, len(flight25_full))
         node = rig.node
-        rig.spin_until(lambda: node.forecast_stamp_ns == node.last_stamp_ns)
+        rig.spin_until(lambda: node.supervisor.forecast_stamp_ns == node.supervisor.last_stamp_ns)
         st = node.diagnose()
         assert values(st)['regime'] == 'divergent'
         assert _level(st) == DiagnosticStatus.WARN[0], st.message
@@ -391,8 +391,8 @@ def test_a_stall_loses_no_input_and_costs_one_batch(flight, measured_yaw):
         pubs = {t: rig.drv.create_publisher(c, t, qos) for t, c in (
             ('altitude', PointStamped), ('velocity', Vector3Stamped), ('roll_rate', Imu))}
         rig.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()))
-        before = dict(node.received)
-        batches = node.batches
+        before = dict(node.supervisor.received)
+        batches = node.supervisor.batches
         _, h, vx, vy, vz, p = flight.sample(10)
         n = 2000
         for k in range(1, n + 1):   # not spinning: the node is "stalled"
@@ -413,10 +413,11 @@ def test_a_stall_loses_no_input_and_costs_one_batch(flight, measured_yaw):
                 pubs['altitude'].publish(a)
         rig.clock(t_ns + n * 1_000_000)
         want = {'roll_rate': n, 'velocity': n // 10, 'altitude': n // 50}
-        rig.spin_until(lambda: all(node.received[t] - before[t] == want[t] for t in want))
-        assert not node.fusion.rejected
-        assert node.largest_batch >= 1000   # taken in a few batches, not 2240 callbacks
-        assert node.batches - batches < 50
+        rig.spin_until(lambda: all(node.supervisor.received[t] - before[t] == want[t]
+                                   for t in want))
+        assert not node.supervisor.fusion.rejected
+        assert node.supervisor.largest_batch >= 1000   # taken in a few batches, not 2240 callbacks
+        assert node.supervisor.batches - batches < 50
         rig.drain()
         assert rig.bounds[-1].header.stamp == stamp(t_ns + n * 1_000_000)
     finally:

@@ -9,6 +9,8 @@ set-parameters callback: it returns (reason, loaded), reason None when the chang
 accepted, `loaded` holding the objects built while checking (a vehicle read from a
 new vehicle_file, an atmosphere), so that the node swaps them in without reading
 the file twice. config/params.yaml holds the same defaults (a test checks that).
+What an accepted value does to the prediction (the gates, the atmosphere, which
+changes re-build the predictor) is supervisor.py's (Supervisor.apply).
 """
 
 import math
@@ -23,7 +25,8 @@ from yaw_predictor.errors import InputError
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.io.messages import ADAPTERS, DEFAULT_TYPES
 from yaw_predictor.predict.forecast import ALL_SPIN_MODELS
-from yaw_predictor.predict.fusion import Gates
+from yaw_predictor.ros.forecast_runner import MODES as FORECAST_WORKERS
+from yaw_predictor.ros.supervisor import atmosphere_mapping
 from yaw_predictor.theory import kernels as K
 
 
@@ -91,11 +94,11 @@ SPECS = (
          'thread that hands the GIL over every ~0.1 ms of work), process (a child process: '
          'no GIL shared, for a machine with a core to spare) or inline (in the forecast '
          'timer callback, delaying the inputs behind it).',
-         choices=('thread', 'process', 'inline')),
+         choices=FORECAST_WORKERS),
     Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
-    # Plausibility gates (physics/fusion.py Gates): outliers are refused and counted.
+    # Plausibility gates (predict/fusion.py Gates): outliers are refused and counted.
     Spec('min_altitude', -1000.0, 'Altitude samples below this are refused, m.',
          (-1.0e5, 1.0e7)),
     Spec('max_altitude', 1.0e6, 'Altitude samples above this are refused, m.',
@@ -134,15 +137,6 @@ SPECS = (
 )
 SPEC = {s.name: s for s in SPECS}
 DEFAULTS = {s.name: s.default for s in SPECS}
-# Changes of these re-build the predictor over the flown path.
-REBUILD_KEYS = ('vehicle_file', 'atmosphere', 'rho0', 'scale_height', 'speed_of_sound',
-                'derivative_spacing', 'min_speed', 'gravity_damping')
-GATE_KEYS = tuple(Gates._fields)
-
-
-def gates(config):
-    """Return the fusion's Gates of a config mapping."""
-    return Gates(*(float(config[k]) for k in GATE_KEYS))
 
 
 def descriptor(spec):
@@ -173,15 +167,6 @@ def declare(node):
 def build_atmosphere(config):
     """Build the atmosphere of a config mapping (raises InputError)."""
     return atmosphere_from_mapping(atmosphere_mapping(config))
-
-
-def atmosphere_mapping(config):
-    """Return the atmosphere of a config as an atmosphere_from_mapping mapping."""
-    if config['atmosphere'] == 'us76':
-        return {'model': 'us76'}
-    return {'model': 'exponential', 'rho0': config['rho0'],
-            'scale_height': config['scale_height'],
-            'speed_of_sound': config['speed_of_sound']}
 
 
 def vehicle_path(value):

@@ -1,0 +1,284 @@
+# Copyright 2026 The yaw_predictor authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The rules of the node's /diagnostics status, as plain data (no rclpy here).
+
+DiagnosticsBuilder.build(supervisor, ...) returns a Report: level (OK 0, WARN 1,
+ERROR 2, STALE 3, the values of diagnostic_msgs/DiagnosticStatus), name, hardware_id,
+message and the key/value pairs; the node converts it to a DiagnosticArray.
+
+The level is the most severe of the rules that apply, and the message joins their
+texts, the most severe first ('ok' when none applies):
+- STALE: waiting for /clock (use_sim_time) or for an input; an input older than
+  stale_timeout; no input accepted for max(stale_timeout, 2 diagnostic_period) s of
+  the wall clock (the node clock stands still when /clock stops).
+- ERROR: output stopped (fresh inputs, nothing published for longer than
+  stale_timeout, or two update periods); input refused or an exception caught since
+  the last report (or within diagnostic_period of it); non-oscillatory motion; the
+  predicted peak above yaw_limit_deg; the recording failed.
+- WARN: the critical density ahead (the forecast's crossing); the divergent regime
+  (with the predicted peak and where it comes); the WKB error's running max above
+  delta_warn; the roll rate within resonance_band of the pitch frequency; messages
+  dropped by the recorder.
+"""
+
+import math
+import time
+from typing import List, NamedTuple, Optional, Tuple
+
+import numpy as np
+
+from yaw_predictor.ros.supervisor import INPUTS
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+STATUS_NAME = 'yaw_predictor: stability'
+
+
+class Report(NamedTuple):
+    """A diagnostic status as plain data."""
+
+    level: int
+    name: str
+    hardware_id: str
+    message: str
+    values: List[Tuple[str, str]]
+
+
+class Recording(NamedTuple):
+    """What the recorder reports: label ('off', 'failed' or the file), error, dropped."""
+
+    label: str = 'off'
+    error: Optional[str] = None
+    dropped: int = 0
+
+
+def fmt(x, spec='.6g'):
+    """Format a number for a key/value: 'none' for None and non-finite values."""
+    return 'none' if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+        else format(x, spec)
+
+
+def peak_ahead(est, fc, t_now):
+    """Return (peak upper bound ahead, its altitude, time to it): None, None for now."""
+    if fc is None:
+        return est.upper, None, None
+    times = fc.path.time
+    i0 = int(np.searchsorted(times, est.t))
+    if i0 >= len(times):
+        return est.upper, None, None
+    j = i0 + int(np.argmax(fc.upper[i0:]))
+    if fc.upper[j] <= est.upper:
+        return est.upper, None, None
+    return float(fc.upper[j]), float(fc.path.altitude[j]), float(times[j]) - t_now
+
+
+def level_key(est, fc, delta_warn):
+    """Return what decides the level from an estimate: a change is reported at once."""
+    return (est.regime, fc is not None and fc.crossing is not None,
+            est.delta_max > delta_warn)
+
+
+class DiagnosticsBuilder:
+    """
+    Build the status from a Supervisor (see the module docstring).
+
+    Refusals and exceptions are counted 'since the last report': build() marks them
+    seen. `changed(sup, est)` tells whether an estimate's level_key differs from that
+    of the last report (the node then publishes one at once).
+    """
+
+    def __init__(self, name=STATUS_NAME):
+        self.name = name
+        self._rejected_seen = 0
+        self._errors_seen = 0
+        self._last_key = None
+
+    def changed(self, sup, est):
+        """Tell whether est's level key differs from that of the last report."""
+        return level_key(est, sup.forecast_result, sup.config['delta_warn']) != self._last_key
+
+    def reported(self, sup):
+        """Note the level key of the supervisor's last estimate as reported."""
+        if sup.last_estimate is not None:
+            self._last_key = level_key(sup.last_estimate, sup.forecast_result,
+                                       sup.config['delta_warn'])
+
+    def build(self, sup, now_ns, node_name, recording=Recording(), mono_ns=None):
+        """
+        Return the Report of the supervisor's state at node-clock time now_ns.
+
+        node_name: the 'node' value; recording: a Recording; mono_ns: the monotonic
+        clock now (time.monotonic_ns() by default).
+        """
+        c = sup.config
+        mono = time.monotonic_ns() if mono_ns is None else mono_ns
+        levels, msgs = [], []
+
+        def add(level, text):
+            levels.append(level)
+            msgs.append(text)
+
+        stamps = sup.stamp_ns
+        ages = {t: (None if ns is None else (now_ns - ns) * 1e-9) for t, ns in stamps.items()}
+        self._inputs(sup, now_ns, ages, mono, add)
+        self._faults(sup, mono, add)
+        est, fc = sup.last_estimate, sup.forecast_result
+        crossing = fc.crossing if fc is not None else None
+        ttg, peak = None, (None, None, None)
+        if est is not None:
+            # From now on the node clock (the newest input if the clock is not usable).
+            t_now = est.t if now_ns == 0 or sup.epoch_ns is None else \
+                (now_ns - sup.epoch_ns) * 1e-9
+            if crossing is not None:
+                ttg = crossing.time - t_now
+                if ttg > 0:
+                    add(WARN, fc.warning(now=t_now))
+            peak = peak_ahead(est, fc, t_now)
+            self._prediction(c, est, peak, add)
+        if recording.error is not None:
+            add(ERROR, f'recording failed ({recording.error}); still predicting')
+        elif recording.dropped:
+            add(WARN, f'recording dropped {recording.dropped} message(s)')
+        # The most severe first (sorted is stable: otherwise in the order above).
+        order = sorted(range(len(msgs)), key=lambda i: -levels[i])
+        message = '; '.join(msgs[i] for i in order) if msgs else 'ok'
+        values = self._values(sup, node_name, est, fc, crossing, ttg, peak, ages, recording)
+        return Report(level=max(levels, default=OK), name=self.name,
+                      hardware_id=sup.vehicle.name, message=message, values=values)
+
+    @staticmethod
+    def _inputs(sup, now_ns, ages, mono, add):
+        c = sup.config
+        missing = [t for t in INPUTS if sup.stamp_ns[t] is None]
+        if now_ns == 0:
+            add(STALE, 'waiting for /clock (use_sim_time)')
+            return
+        if missing:
+            add(STALE, 'waiting for input: ' + ', '.join(missing))
+            return
+        old = [t for t in INPUTS if ages[t] > c['stale_timeout']]
+        old += [t for t in sup.stale_inputs if t not in old]
+        wall_gap = max(c['stale_timeout'], 2.0 * c['diagnostic_period'])
+        silent = None if sup.input_wall_ns is None else (mono - sup.input_wall_ns) * 1e-9
+        if old:
+            add(STALE, 'stale input: ' + ', '.join(f'{t} ({ages[t]:.3g} s)' for t in old)
+                + f' older than stale_timeout {c["stale_timeout"]:g} s: no output')
+        elif silent is not None and silent > wall_gap:
+            add(STALE, f'no input accepted for {silent:.3g} s of wall-clock time: no output')
+        else:
+            DiagnosticsBuilder._output(sup, add)
+
+    @staticmethod
+    def _output(sup, add):
+        """ERROR when the inputs are fresh but the outputs have stopped."""
+        c = sup.config
+        since = sup.last_stamp_ns if sup.last_stamp_ns is not None else \
+            sup.complete_since_ns
+        if since is None:
+            return
+        allowed = c['stale_timeout']
+        if c['update_rate'] > 0:
+            allowed = max(allowed, 2.0 / c['update_rate'])
+        gap = (sup.newest_ns() - since) * 1e-9
+        if gap > allowed:
+            why = []
+            if sup.suppressed_nonfinite:
+                why.append(f'{sup.suppressed_nonfinite} non-finite estimate(s) suppressed')
+            if sup.predictor.last_rejection:
+                why.append(f'last update refused: {sup.predictor.last_rejection}')
+            if sup.faults.last_callback_error:
+                why.append(f'last exception: {sup.faults.last_callback_error}')
+            add(ERROR, f'output stopped: nothing published for the last {gap:.3g} s of '
+                'fresh input' + (f' ({"; ".join(why)})' if why else ''))
+
+    def _faults(self, sup, mono, add):
+        f = sup.faults
+        if f.rejections > self._rejected_seen or mono < f.rejection_hold_ns:
+            add(ERROR, f'invalid input: {f.rejections - self._rejected_seen} sample(s) '
+                f'refused since the last report ({f.rejections} in all), last: '
+                f'{f.last_rejection}')
+            self._rejected_seen = f.rejections
+        if f.callback_errors > self._errors_seen or mono < f.error_hold_ns:
+            add(ERROR, f'internal error: {f.callback_errors} exception(s) caught in '
+                f'callbacks, last: {f.last_callback_error}; still running')
+            self._errors_seen = f.callback_errors
+
+    @staticmethod
+    def _prediction(c, est, peak, add):
+        where = (f'{math.degrees(peak[0]):.3g} deg '
+                 + ('now' if peak[1] is None else
+                    f'at {peak[1] / 1e3:.1f} km in {max(peak[2], 0.0):.1f} s'))
+        if est.regime == 'non-oscillatory':
+            add(ERROR, 'non-oscillatory motion (Re u^2 <= 0): the WKB bounds do not apply')
+        elif est.regime == 'divergent':
+            add(WARN, 'divergent regime: the yaw envelope is growing; predicted peak '
+                + where)
+        limit = math.radians(c['yaw_limit_deg'])
+        if limit > 0.0 and peak[0] > limit:
+            add(ERROR, f'yaw limit: predicted peak upper bound {where}, above '
+                f'yaw_limit_deg {c["yaw_limit_deg"]:g}')
+        if est.delta_max > c['delta_warn']:
+            add(WARN, f'WKB accuracy degrading: max |delta| {est.delta_max:.3g} > '
+                f'{c["delta_warn"]:g}')
+        m = est.resonance_margin
+        if m is not None and abs(m - 1.0) < c['resonance_band']:
+            add(WARN, f'roll rate near the pitch frequency (margin {m:.3f})')
+
+    @staticmethod
+    def _values(sup, node_name, est, fc, crossing, ttg, peak, ages, recording):
+        c = sup.config
+
+        def g(name):
+            return None if est is None else getattr(est, name)
+
+        values = [
+            ('node', node_name),
+            ('regime', g('regime') or 'none'),
+            ('density [kg/m^3]', fmt(g('density'))),
+            ('critical density [kg/m^3]', fmt(g('critical_density'))),
+            ('critical altitude [m]', fmt(crossing.altitude if crossing else None, '.1f')),
+            ('time to critical [s]', fmt(ttg if ttg is not None and ttg > 0 else None,
+                                         '.3f')),
+            ('wkb delta', fmt(g('delta'))),
+            ('wkb delta max', fmt(g('delta_max'))),
+            ('pitch natural frequency [rad/s]', fmt(g('pitch_frequency'))),
+            ('pitch damping ratio', fmt(g('damping_ratio'))),
+            ('roll-resonance margin', fmt(g('resonance_margin'))),
+            ('yaw lower [rad]', fmt(g('lower'))),
+            ('yaw upper [rad]', fmt(g('upper'))),
+            ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
+            ('predicted peak ahead [rad]', fmt(peak[0])),
+            ('predicted peak altitude [m]', fmt(peak[1], '.1f')),
+            ('time to predicted peak [s]', fmt(peak[2], '.3f')),
+            ('yaw limit [rad]', fmt(math.radians(c['yaw_limit_deg'])
+                                    if c['yaw_limit_deg'] > 0 else None)),
+            ('callback exceptions', str(sup.faults.callback_errors)),
+            ('altitude [m]', fmt(g('altitude'), '.1f')),
+            ('speed [m/s]', fmt(g('speed'), '.2f')),
+            ('mach', fmt(g('mach'), '.4g')),
+            ('fit source', g('fit_source') or 'none'),
+            ('yaw_measured fit', sup.measure_status or 'ok'),
+            ('samples', str(sup.predictor.samples)),
+            ('outputs published', str(sup.published)),
+            ('inputs accepted', str(sum(sup.fusion.accepted.values()))),
+            ('inputs merged', str(sup.inputs_merged)),
+            ('input batches', str(sup.batches)),
+            ('largest input batch', str(sup.largest_batch)),
+            ('suppressed non-finite outputs', str(sup.suppressed_nonfinite)),
+            ('samples before /clock', str(sup.waiting_for_clock)),
+            ('forecasts failed', str(sup.forecasts_failed)),
+            ('flight restarts (time jumped back)', str(sup.flight_restarts)),
+            ('recording', recording.label),
+        ]
+        values += [(f'age {t} [s]', fmt(a, '.4f')) for t, a in ages.items()]
+        values += [(f'received {t}', str(n)) for t, n in sup.received.items()]
+        for t, counter in sup.streams.items():
+            sm = counter.summary()
+            values += [(f'expected {t} (from the stamps)', str(sm['expected'])),
+                       (f'largest gap {t} [s]', fmt(sm['largest_gap_s'], '.4f'))]
+        values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
+                   sorted(sup.fusion.rejected.items())]
+        values += [(f'rejected {k}', str(n)) for k, n in sorted(sup.predictor.rejected.items())]
+        values += [(f're-anchored {t} (a step, not an outlier)', str(n))
+                   for t, n in sorted(sup.fusion.reanchored.items())]
+        return values
