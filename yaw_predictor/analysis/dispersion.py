@@ -369,11 +369,16 @@ def check_values(job, v, first):
 
 
 def run_chunk(job, k):
-    """Evaluate chunk k of a Job; return {'first', 'count', output columns, 'upper_at'}."""
+    """
+    Evaluate chunk k of a Job; return {'first', 'count', output columns, 'upper_at'}.
+
+    Also 'seconds': wall seconds of its draws, coasts and grid kernel (benchmarks).
+    """
     from yaw_predictor.predict.maps import compiled as C
     from yaw_predictor.predict.maps import grid as maps
     first = k * job.chunk
     m = min(job.samples, first + job.chunk) - first
+    t0 = time.perf_counter()
     v = sample_values(job, draws(job.spec, job.seed, first, first + m))
     ev = C.GridEvaluator.for_cases(
         job.vehicle, job.gravity, job.until_altitude, job.table, job.spin, job.points,
@@ -381,6 +386,7 @@ def run_chunk(job, k):
         v['xi0'], v['xi_rate0'] / v['speed0'], v['altitude0'], v['speed0'], v['gamma0'],
         v['roll_rate0'], job.spec.altitudes)
     cases = np.arange(m)
+    t1 = t2 = time.perf_counter()
     if job.model == 'straight':
         ev.run(C.MODE_STRAIGHT, cases)
     elif job.coasts:
@@ -388,11 +394,14 @@ def run_chunk(job, k):
                                       v['gamma0'], job.until_altitude, engine='numba',
                                       workers=maps._default_workers(job.workers),
                                       drags=v['drags'])
+        t2 = time.perf_counter()
         ev.run(C.MODE_COAST, cases, cases, nodes=nodes)
     else:
         ev.run(C.MODE_SHARED, cases, shared=job.shared)
     r = ev.outputs()
+    t3 = time.perf_counter()
     out = {'first': first, 'count': m,
+           'seconds': {'draws': t1 - t0, 'coasts': t2 - t1, 'grid': t3 - t2},
            'peak_yaw_rad': r['peak_upper_rad'], 'peak_altitude_m': r['peak_altitude_m'],
            'final_yaw_rad': r['final_upper_rad'],
            'critical_altitude_m': r['critical_altitude_m'],
@@ -449,7 +458,7 @@ def make_job(case, samples, seed, workers=None):
 
 # --- running: in this process or on a Dask cluster -------------------------------------
 
-def _collect(job, results_iter, progress):
+def _collect(job, results_iter, progress, timing=None):
     n = job.samples
     cols = {k: np.empty(n, dtype=np.int8 if k == 'regime_end' else float)
             for k in OUTPUT_COLUMNS if k != 'trusted'}
@@ -460,15 +469,22 @@ def _collect(job, results_iter, progress):
         for k in cols:
             cols[k][sl] = r[k]
         done += r['count']
+        if timing is not None:
+            for k, t in r['seconds'].items():
+                timing[k] = timing.get(k, 0.0) + t
         if progress:
             progress(done, n)
     cols['trusted'] = cols['wkb_delta_max'] <= TRUST_LIMIT
     return cols
 
 
-def run_local(job, progress=None):
-    """Run every chunk in this process (numba threads); return the result columns."""
-    return _collect(job, (run_chunk(job, k) for k in range(job.chunks)), progress)
+def run_local(job, progress=None, timing=None):
+    """
+    Run every chunk in this process (numba threads); return the result columns.
+
+    timing: a dict to add each stage's seconds to (draws, coasts, grid), summed over chunks.
+    """
+    return _collect(job, (run_chunk(job, k) for k in range(job.chunks)), progress, timing)
 
 
 def connect(address, timeout=10.0):
@@ -484,7 +500,7 @@ def connect(address, timeout=10.0):
         raise InputError(f'--scheduler {address}: cannot connect ({e})') from None
 
 
-def run_dask(job, client, progress=None):
+def run_dask(job, client, progress=None, timing=None):
     """Send the chunks to a Dask cluster (client: a distributed.Client); return columns."""
     from distributed import as_completed
     # The job once per worker; numba threads: one per worker thread is the cluster's.
@@ -499,18 +515,18 @@ def run_dask(job, client, progress=None):
     try:
         # as_completed and release look the client up as the current one.
         with client.as_current():
-            return _collect(job, results(), progress)
+            return _collect(job, results(), progress, timing)
     finally:
         client.cancel(futures)
 
 
-def run(job, scheduler=None, progress=None):
+def run(job, scheduler=None, progress=None, timing=None):
     """Run a Job locally or on the cluster at `scheduler`; return the result columns."""
     if scheduler is None:
-        return run_local(job, progress)
+        return run_local(job, progress, timing)
     client = connect(scheduler)
     try:
-        return run_dask(job, client, progress)
+        return run_dask(job, client, progress, timing)
     finally:
         client.close()
 
@@ -703,6 +719,7 @@ class Result:
     columns: dict
     summary: dict
     seconds: float
+    timing: dict = None    # seconds per stage, summed over chunks (run_local's)
 
 
 def run_job(job, draws_, scheduler=None, limit_deg=None, progress=None):
@@ -713,10 +730,11 @@ def run_job(job, draws_, scheduler=None, limit_deg=None, progress=None):
         from yaw_predictor.predict.maps import compiled as C
         if C.needs_compile(('grid', 'coast') if job.coasts else ('grid',)):
             note('compiling the map kernels (first run only)...')
-    cols = run(job, scheduler=scheduler, progress=progress)
+    timing = {}
+    cols = run(job, scheduler=scheduler, progress=progress, timing=timing)
     return Result(job=job, draws=draws_, columns=cols,
                   summary=summarise(job, draws_, cols, limit_deg),
-                  seconds=time.perf_counter() - t0)
+                  seconds=time.perf_counter() - t0, timing=timing)
 
 
 def run_dispersion(case, samples, seed=0, scheduler=None, limit_deg=None, progress=None,

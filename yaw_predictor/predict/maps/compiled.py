@@ -108,6 +108,13 @@ def _lookup(h, tab, tabp):
     return K.atmosphere_in_cell(tab, i, f)
 
 
+@njit(**_INLINE)
+def _critical_density(i, a_k, a_d, a_m, a_tt, a_g, a_pg, rho_max):
+    """kernels.physical_critical_density at sample i of a case's rows."""
+    return K.physical_critical_density(a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], rho_max,
+                                       C_KD, a_pg[i])
+
+
 # --- the grid kernel ----------------------------------------------------------------
 
 @njit(**_NO_RC)
@@ -212,7 +219,6 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         if i == 0:
             v00 = vv
         a_re[i], a_im[i], a_w[i] = re, im, ww
-        a_rcr[i] = K.physical_critical_density(k, D, M, T, G, rho_max, C_KD, pg)
 
     # Pass 3: F' and the end-corrected cumulative integrals of w and Re P
     # (maps._uniform_cumulative: h (C_j - (f_0 + f_j)/2) - h^2 (f'_j - f'_0)/12).
@@ -295,6 +301,10 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         reg_prev = reg
         # First sign change of rho - rho_cr (critical.first_crossing), interpolated.
         if not crossed and i < n - 1:
+            # The critical density only up to the first crossing (all that is used).
+            if i == 0:
+                a_rcr[0] = _critical_density(0, a_k, a_d, a_m, a_tt, a_g, a_pg, rho_max)
+            a_rcr[i + 1] = _critical_density(i + 1, a_k, a_d, a_m, a_tt, a_g, a_pg, rho_max)
             d0 = a_rho[i] - a_rcr[i]
             d1 = a_rho[i + 1] - a_rcr[i + 1]
             if np.isfinite(d0) and np.isfinite(d1):
