@@ -86,8 +86,41 @@ class IdentifyResult:
     vehicle: object = field(repr=False, default=None)
 
     def vehicle_mapping(self, name=None):
-        """Return the prior vehicle's mapping with the fitted parameters (module docstring)."""
-        return updated_vehicle_mapping(self.vehicle, self.scale, name=name)
+        """
+        Return the prior vehicle's mapping with the fitted parameters (module docstring).
+
+        Its `uncertainty:` block holds the fitted 1-sigmas (`uncertainty_block`) beside the
+        prior's for what was not fitted, so the next prediction's confidence bounds are
+        calibrated by this flight.
+        """
+        out = updated_vehicle_mapping(self.vehicle, self.scale, name=name)
+        out['uncertainty'] = self.uncertainty_block()
+        return out
+
+    def uncertainty_block(self):
+        """
+        Return the vehicle file's `uncertainty:` mapping: 1-sigma per coefficient.
+
+        Through the coefficient that realises each fitted parameter (module docstring):
+        M as CM_alpha {rel: sigma of a_M}; D as CMq_plus_CMalphadot and T as CMp_alpha,
+        each the change of Eq. 4 inverted (kernels.eq4_cmq, eq4_cmp) by one sigma at the
+        reference Mach. The fit's correlations are not kept (the block is per key).
+        The prior's entries for the other keys are kept.
+        """
+        block = {k: ({'rel': v} if kind == 'rel' else v)
+                 for k, (kind, v) in (self.vehicle.uncertainty or {}).items()}
+        mach, props = self.reference_mach, self.vehicle.mass_props
+        cna = float(self.vehicle.coefficient('CN_alpha', mach))
+        cd = float(self.vehicle.coefficient('CD', mach))
+        if 'M' in self.names:
+            block['CM_alpha'] = {'rel': float(f'{self.scale_sigma["M"]:.4g}')}
+        for name, key, inverse in (('D', 'CMq_plus_CMalphadot', K.eq4_cmq),
+                                   ('T', 'CMp_alpha', K.eq4_cmp)):
+            if name in self.names:
+                v, s = self.values[name], self.sigma[name]
+                step = inverse(v + s, cna, cd, props) - inverse(v, cna, cd, props)
+                block[key] = float(f'{abs(step):.4g}')
+        return block
 
     def summary(self):
         """Return a JSON-friendly dict of the fit."""
@@ -140,16 +173,17 @@ def _project(c, xi, j, span):
 
 
 def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
-             gravity=None):
+             gravity='inverse-square'):
     """
     Fit D, M, T (a subset: `fit`) and the mode amplitudes to a flight's yaw_measured.
 
     flight: a SimulatedFlight-like object (series of altitude, velocity, roll_rate,
     yaw_measured); vehicle: the prior (its Mach shapes are kept); atmosphere: default
-    US76; window: (t0, t1) in s to restrict the fitted samples. gravity: None fits
-    Eq. 3 as it stands; a value in m/s^2 (or 'inverse-square') adds gravity's share of
-    V'/V to the damping (sixdof.compare.with_gravity_deceleration) so that the fitted D
-    is the aerodynamic one on a real, gravity-decelerated coast. Returns IdentifyResult;
+    US76; window: (t0, t1) in s to restrict the fitted samples. gravity: 'inverse-square'
+    (the default, as the theory's gravity_damping) or a value in m/s^2 adds gravity's
+    share of V'/V to the damping (sixdof.compare.with_gravity_deceleration) so that the
+    fitted D is the aerodynamic one on a real, gravity-decelerated coast; None fits the
+    paper's Eq. 3. Returns IdentifyResult;
     raises IdentifyError when the record cannot support the fit.
     """
     names = tuple(fit)

@@ -53,6 +53,23 @@ def _positive(text):
     return v
 
 
+def _checked(check, text):
+    try:
+        return check(_finite(text), 'value')
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e).split(': ', 1)[1]) from None
+
+
+def _probability(text):
+    from yaw_predictor.predict.confidence import check_confidence
+    return _checked(check_confidence, text)
+
+
+def _model_error(text):
+    from yaw_predictor.predict.confidence import check_model_error
+    return _checked(check_model_error, text)
+
+
 def _seed(text):
     try:
         v = int(text)
@@ -316,7 +333,9 @@ def cmd_replay(args):
         res = replay(args.flight, args.report, vehicle, atm, remap=args.remap,
                      fit_window=args.fit_window,
                      initial_yaw=complex(0.0, math.radians(args.initial_yaw_deg)),
-                     quiet=args.quiet, gravity_damping=args.gravity_damping)
+                     quiet=args.quiet, gravity_damping=args.gravity_damping,
+                     bound_confidence=args.bound_confidence,
+                     **({} if args.model_error is None else {'model_error': args.model_error}))
     except RecordingOpenError as e:
         raise InputError(str(e)) from None
     m = res.metrics
@@ -332,6 +351,10 @@ def cmd_replay(args):
               f'{fmt(m.get("coverage_trusted"))}), upper/peak median '
               f'{fmt(m.get("upper_bound_ratio_median"))}, critical altitude '
               f'{_fmt_alt(m.get("critical_altitude_m"))}')
+        if m.get('coverage_confidence') is not None:
+            print(f'at confidence {m["bound_confidence"]:g}: coverage '
+                  f'{fmt(m["coverage_confidence"])}, upper/peak median '
+                  f'{fmt(m["upper_bound_ratio_median_confidence"])}')
         print(f'report: {res.report_path}\npredictions: {res.predictions_path}')
     return 0
 
@@ -483,6 +506,12 @@ def _add_simulate_replay(sub):
                     default=True,
                     help="gravity's share of V'/V in Eq. 3's damping (default on, as "
                     "theory.gravity_damping; --no-gravity-damping: the paper's Eq. 3)")
+    rp.add_argument('--bound-confidence', type=_probability, default=0.95, metavar='P',
+                    help='confidence of the bounds beside the nominal ones (default: '
+                    '%(default)s; docs/confidence.md)')
+    rp.add_argument('--model-error', type=_model_error, default=None, metavar='REL',
+                    help="the model's relative 1-sigma against real coasts (default: the "
+                    '6-DOF calibration of docs/confidence.md)')
     rp.add_argument('--live', action='store_true', help='publish the recorded inputs with '
                     '/clock for a running node (use_sim_time:=true)')
     rp.add_argument('--rate', type=_positive, default=1.0, help='live playback rate factor')
@@ -497,9 +526,10 @@ def _add_simulate_replay(sub):
                      '(default: %(default)s)')
     idp.add_argument('--window', metavar='T0:T1', help='fit only this window, s after the '
                      'first sample')
-    idp.add_argument('--gravity', choices=('none', 'inverse-square'), default='none',
-                     help="add gravity's share of V'/V to the damping (for real coasts; "
-                     'the built-in simulator flies Eq. 3 without it)')
+    idp.add_argument('--gravity', choices=('none', 'inverse-square'),
+                     default='inverse-square',
+                     help="gravity's share of V'/V in the damping, as the theory's default "
+                     "gravity_damping (none: the paper's Eq. 3)")
     idp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO')
     idp.add_argument('-o', '--output', default='out/identify', help='directory for '
                      'vehicle_identified.yaml, identify.json, identify.png')

@@ -12,15 +12,16 @@ from yaw_predictor.environment.atmosphere import atmosphere_from_mapping
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
+from yaw_predictor.predict import confidence
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
              'simulation', 'theory', 'dispersion')
-THEORY_KEYS = ('gravity_damping',)
+THEORY_KEYS = ('gravity_damping', 'model_error')
 STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
 BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin',
                   'roll_decay_time_s')
 YAW_KEYS = ('alpha_deg', 'beta_deg', 'alpha_rate_deg_s', 'beta_rate_deg_s')
-OUTPUT_KEYS = ('until_altitude', 'points')
+OUTPUT_KEYS = ('until_altitude', 'points', 'bound_confidence')
 STRAIGHT_LABELS = {'altitude0': 'trajectory.altitude0', 'speed0': 'trajectory.speed',
                    'gamma_deg': 'trajectory.gamma_deg'}
 BALLISTIC_LABELS = {'altitude0': 'trajectory.altitude0', 'speed0': 'trajectory.speed0',
@@ -40,6 +41,8 @@ class Case:
     simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
     # theory.gravity_damping: P = rho D + pg (wkb.py); false is the paper's Eq. 3.
     gravity_damping: bool = True
+    bound_confidence: float = confidence.DEFAULT_CONFIDENCE   # output.bound_confidence
+    model_error: float = confidence.MODEL_ERROR   # theory.model_error (docs/confidence.md)
     dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion.py)
 
     @property
@@ -169,6 +172,10 @@ def case_from_mapping(data, base_dir, name='case'):
     gravity = theory.get('gravity_damping', True)
     if not isinstance(gravity, bool):
         raise InputError(f'theory.gravity_damping: expected true or false, got {gravity!r}')
+    model_error = confidence.check_model_error(
+        theory.get('model_error', confidence.MODEL_ERROR), 'theory.model_error')
+    p = confidence.check_confidence(out.get('bound_confidence', confidence.DEFAULT_CONFIDENCE),
+                                    'output.bound_confidence')
 
     yaw = data.get('initial_yaw', {}) or {}
     _check_keys('initial_yaw', yaw, YAW_KEYS)
@@ -180,6 +187,7 @@ def case_from_mapping(data, base_dir, name='case'):
     return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
                 path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points,
                 simulation=data.get('simulation'), gravity_damping=gravity,
+                bound_confidence=p, model_error=model_error,
                 dispersion=_dispersion_section(data.get('dispersion')))
 
 

@@ -8,7 +8,7 @@ pitch-rate coefficients per (q l / V), the Magnus moment per (p l / V) per radia
 yaw, l = reference length. A statically stable vehicle has CM_alpha < 0, so M < 0.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
 
@@ -30,7 +30,8 @@ def _mach_point(mach, knots, values, count):
 AERO_KEYS = ('CN_alpha', 'CD', 'CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
 MASS_KEYS = ('reference_area', 'reference_length', 'mass', 'axial_inertia',
              'transverse_inertia')
-TOP_KEYS = ('name',) + MASS_KEYS + ('aero', 'notes')
+TOP_KEYS = ('name',) + MASS_KEYS + ('aero', 'notes', 'uncertainty')
+UNCERTAINTY_KEYS = AERO_KEYS + MASS_KEYS   # the optional 1-sigma block (docs/confidence.md)
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,8 @@ class Vehicle:
     axial_inertia: float        # Ix, kg m^2
     transverse_inertia: float   # I = Iy = Iz, kg m^2
     aero: dict
+    # key -> ('abs', sigma) or ('rel', r): the `uncertainty:` block, 1-sigma; None: none
+    uncertainty: dict = None
 
     @property
     def is_constant(self):
@@ -123,7 +126,26 @@ class Vehicle:
                                  f'{", ".join(AERO_KEYS)})')
             aero[k] = Coefficient(value=np.array([float(v)]))
         return Vehicle(self.name, self.reference_area, self.reference_length, self.mass,
-                       self.axial_inertia, self.transverse_inertia, aero)
+                       self.axial_inertia, self.transverse_inertia, aero, self.uncertainty)
+
+    def sigma(self, key):
+        """Return the 1-sigma of `key` as ('abs', sigma) or ('rel', r); None if not given."""
+        return (self.uncertainty or {}).get(key)
+
+    def shifted(self, key, n_sigma):
+        """
+        Copy with `key` (an aero coefficient or a mass property) moved by n_sigma * 1-sigma.
+
+        An absolute sigma shifts a Mach table as a whole, a relative one scales it.
+        """
+        kind, size = self.sigma(key)
+        if key in AERO_KEYS:
+            c = self.aero[key]
+            value = c.value + n_sigma * size if kind == 'abs' else c.value * (1.0 + n_sigma * size)
+            return replace(self, aero={**self.aero, key: Coefficient(value=value, mach=c.mach)})
+        value = getattr(self, key)
+        value = value + n_sigma * size if kind == 'abs' else value * (1.0 + n_sigma * size)
+        return replace(self, **{key: float(value)})
 
 
 def _number(value, key):
@@ -184,7 +206,44 @@ def vehicle_from_mapping(data, source='vehicle'):
         aero[key] = _coefficient(data['aero'][key], f'aero.{key}')
     if np.any(aero['CD'].value < 0):
         raise InputError('aero.CD: must be non-negative')
-    return Vehicle(name=str(data.get('name', 'unnamed')), aero=aero, **values)
+    return Vehicle(name=str(data.get('name', 'unnamed')), aero=aero,
+                   uncertainty=_uncertainty(data.get('uncertainty'), values), **values)
+
+
+def _uncertainty(block, mass_values):
+    """
+    Validate the optional `uncertainty:` block: key -> ('abs', sigma) or ('rel', r).
+
+    Each entry is a 1-sigma: a number (the key's units) or {rel: r} (a fraction of the
+    value). A mass property's sigma must stay below its value (the prediction evaluates
+    the vehicle at +-1 sigma).
+    """
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        raise InputError('uncertainty: expected a mapping of coefficient or mass property: '
+                         '1-sigma')
+    unknown = set(block) - set(UNCERTAINTY_KEYS)
+    if unknown:
+        raise InputError(f'uncertainty: unknown key(s) {sorted(unknown)} (expected '
+                         f'{", ".join(UNCERTAINTY_KEYS)})')
+    out = {}
+    for key, v in block.items():
+        name = f'uncertainty.{key}'
+        if isinstance(v, dict):
+            if set(v) != {'rel'}:
+                raise InputError(f'{name}: expected a number or {{rel: fraction}}, got {v!r}')
+            kind, size = 'rel', _number(v['rel'], f'{name}.rel')
+        else:
+            kind, size = 'abs', _number(v, name)
+        if size < 0:
+            raise InputError(f'{name}: a 1-sigma must be non-negative, got {size!r}')
+        if key in MASS_KEYS and (size >= 1.0 if kind == 'rel' else size >= mass_values[key]):
+            raise InputError(f'{name}: 1-sigma must be below the value of {key} '
+                             f'({mass_values[key]:g}), got {v!r}')
+        if size > 0:
+            out[key] = (kind, size)
+    return out
 
 
 def load_yaml(path):

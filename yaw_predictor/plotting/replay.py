@@ -49,6 +49,12 @@ def plot_bounds(series, pred, path):
             (ax[1], c.altitude / 1000.0,
              None if ty is None else np.interp(ty, pred.time, c.altitude) / 1000.0,
              'altitude (km)')):
+        if getattr(pred, 'upper_conf', None) is not None:
+            # A lower bound of 0 (none) drawn at the log axis' floor.
+            a.fill_between(x_pred, np.maximum(pred.lower_conf * DEG, 1e-6),
+                           pred.upper_conf * DEG, color='C1',
+                           alpha=0.18, lw=0,
+                           label=f'bounds at confidence {pred.bound_confidence:g}')
         if ty is not None:
             a.plot(*_decimate(x_meas, mag * DEG), color='0.55', lw=0.5, label='measured |xi|')
         a.plot(*_decimate(x_pred, pred.upper * DEG, 1000), 'C3', lw=1.2,

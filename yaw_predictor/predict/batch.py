@@ -7,6 +7,7 @@ import csv
 import numpy as np
 
 from yaw_predictor.flight.case import sample_distances
+from yaw_predictor.predict import confidence
 from yaw_predictor.predict import forced
 from yaw_predictor.theory import critical, wkb, wkb_compiled
 from yaw_predictor.theory import kernels as K
@@ -16,7 +17,7 @@ from yaw_predictor.theory.reference import solve_numerical
 COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s', 'roll_rate_rad_s',
            'nutation_rate_rad_s', 'precession_rate_rad_s', 'nutation_amp_rad',
            'precession_amp_rad', 'yaw_lower_rad', 'yaw_upper_rad', 'beta_rad', 'alpha_rad',
-           'wkb_delta', 'wkb_delta_max', 'regime',
+           'wkb_delta', 'wkb_delta_max', 'regime', 'yaw_lower_conf_rad', 'yaw_upper_conf_rad',
            # Extensions beyond the spec's minimum:
            'mach', 'gamma_rad', 'k_1_m', 'critical_density_kg_m3') + forced.COLUMNS
 
@@ -76,7 +77,7 @@ def _compiled_columns(case, s):
     return cols, gravity
 
 
-def predict(case, method='wkb', engine=None):
+def predict(case, method='wkb', engine=None, with_confidence=True):
     """
     Predict the yaw motion along the case's path; returns (columns dict, summary dict).
 
@@ -113,6 +114,9 @@ def predict(case, method='wkb', engine=None):
                      'beta_rad': xi.real, 'alpha_rad': xi.imag})
     # The path's curvature as a forcing of Eq. 3 (docs/curvature.md).
     forcing = forced.add_forced(case, s, cols, method, engine, r)
+    if with_confidence:   # bounds at case.bound_confidence (predict.confidence)
+        cols['yaw_lower_conf_rad'], cols['yaw_upper_conf_rad'] = confidence.case_bounds(
+            case, cols, lambda c: predict(c, 'wkb', engine, with_confidence=False)[0])
     upper, alt = cols['yaw_upper_rad'], cols['altitude_m']
     rho_cr = cols['critical_density_kg_m3']
     cross = critical.first_crossing(s, cols['density_kg_m3'], rho_cr)
@@ -136,6 +140,10 @@ def predict(case, method='wkb', engine=None):
         lerp = (1.0 - f, f)
         summary['critical_altitude_m'] = float(lerp @ alt[i:i + 2])
         summary['critical_density_kg_m3'] = float(lerp @ rho_cr[i:i + 2])
+    if with_confidence:   # its peak where the WKB is trusted (beyond, the band is vast)
+        trusted = cols['wkb_delta_max'] <= K.TRUST_LIMIT
+        summary.update(bound_confidence=case.bound_confidence, peak_upper_conf_trusted_rad=(
+            float(np.max(cols['yaw_upper_conf_rad'][trusted])) if trusted.any() else None))
     return cols, summary
 
 

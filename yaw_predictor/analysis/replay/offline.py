@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
+from yaw_predictor.predict import confidence
 from yaw_predictor.theory import critical, wkb
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficients_from_state
@@ -55,6 +56,12 @@ class OfflinePrediction:
     critical_altitude_m: float    # first crossing, None if none
     fit: dict                     # how the amplitudes were obtained
     rejected: dict = field(default_factory=dict)   # topic -> count of dropped samples
+    vehicle: object = None        # the vehicle predicted with
+    fit_variance: tuple = None    # (var upper, var lower) from the fit's covariance, rad^2
+    bound_confidence: float = None   # p of the bounds below; None: not computed
+    lower_conf: np.ndarray = None    # rad, bounds at confidence p (predict.confidence)
+    upper_conf: np.ndarray = None
+    peak_ahead_conf: np.ndarray = None
 
 
 def _clean(topic, t, vals, rejected):
@@ -193,9 +200,14 @@ def unit_modes(c, r):
 
 
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
-                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True):
+                   initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True,
+                   bound_confidence=confidence.DEFAULT_CONFIDENCE,
+                   model_error=confidence.MODEL_ERROR):
     """
     Re-predict a flight from its sample series (see the module docstring).
+
+    bound_confidence: p of the confidence bounds (predict.confidence; None: none), with
+    the model's relative 1-sigma model_error and the vehicle's `uncertainty:` block.
 
     gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping);
     False is the paper's Eq. 3.
@@ -248,6 +260,7 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
                                 smooth_derivatives=True, with_gravity=gravity_damping)
 
     fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    fit_var = None
     r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
                      delta='local')
     if len(fit_t):
@@ -256,8 +269,10 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
         xm = y[win, 0] + 1j * y[win, 1]
         a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
         (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
+        cov = confidence.least_squares_covariance(a, xm - a @ [k0, k1])
         xn, xp = xn[at_update], xp[at_update]
         amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
+        fit_var = confidence.fit_variance(cov, k0, k1, np.abs(xn), np.abs(xp))
         fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
                'window_start_s': float(start), 'window_end_s': float(start + fit_window),
                'samples': int(len(fit_t)), 'K0': [k0.real, k0.imag],
@@ -285,10 +300,19 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     if cross is not None:
         s_cr, i = cross
         crit_alt = float(np.interp(s_cr, s[i:i + 2], alt[i:i + 2]))
-    return OfflinePrediction(
+    pred = OfflinePrediction(
         time=t, coefficients=c, result=r, lower=lower, upper=upper, peak_ahead=peak_ahead,
         nutation_rate=r.nutation_rate * speed, precession_rate=r.precession_rate * speed,
-        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=fit, rejected=rejected)
+        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=fit, rejected=rejected,
+        vehicle=vehicle, fit_variance=fit_var)
+    if bound_confidence is not None:
+        def rerun(shifted):
+            return predict_flight(series, shifted, atmosphere, initial_yaw, initial_yaw_rate,
+                                  fit_window, gravity_damping, bound_confidence=None)
+        pred.bound_confidence = confidence.check_confidence(bound_confidence)
+        pred.lower_conf, pred.upper_conf, pred.peak_ahead_conf = confidence.flight_bounds(
+            pred, rerun, pred.bound_confidence, model_error)
+    return pred
 
 
 def local_peak(t, x, period):
@@ -357,6 +381,17 @@ def flight_metrics(series, pred):
         at_peak = m
     inside = (mag >= lower * (1 - 1e-9)) & (mag <= upper * (1 + 1e-9))
     ratio = upper[at_peak] / np.maximum(mag[at_peak], 1e-12)
+    if pred.upper_conf is not None:
+        lo_c = np.interp(ty, pred.time, pred.lower_conf)
+        up_c = np.interp(ty, pred.time, pred.upper_conf)
+        ratio_c = up_c[at_peak] / np.maximum(mag[at_peak], 1e-12)
+        out.update({
+            'bound_confidence': pred.bound_confidence,
+            'coverage_confidence': float(np.mean(((mag >= lo_c) & (mag <= up_c))[m])),
+            'upper_bound_ratio_median_confidence': float(np.median(ratio_c)),
+            # Peaks at or below the upper bound at p: the fraction p states.
+            'peaks_below_upper_confidence': float(np.mean(mag[at_peak] <= up_c[at_peak])),
+        })
     dmax = np.interp(ty, pred.time, pred.result.delta_max)
     trusted = m & (dmax <= TRUSTED_DELTA)
     out.update({

@@ -14,6 +14,7 @@ import numpy as np
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight, TRUSTED_DELTA
 from yaw_predictor.analysis.replay.report import write_report
 from yaw_predictor.io import flight_io
+from yaw_predictor.predict import confidence
 
 NODE_NS = '/yaw_predictor_node'
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -80,6 +81,11 @@ def _diagnostics_message(pred, i, stamp_ns):
         'roll-resonance margin': (f'{c.roll_rate[i] / omega:.4g}' if omega > 0 else 'inf'),
         'source': 'offline replay',
     }
+    if pred.upper_conf is not None:
+        values.update({'bound confidence': f'{pred.bound_confidence:g}',
+                       'lower bound at confidence': f'{pred.lower_conf[i]:.6g}',
+                       'upper bound at confidence': f'{pred.upper_conf[i]:.6g}',
+                       'forecast peak at confidence': f'{pred.peak_ahead_conf[i]:.6g}'})
     arr = DiagnosticArray()
     arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
     st = DiagnosticStatus(level=level, name='yaw_predictor: stability', message=text,
@@ -101,6 +107,11 @@ def write_predictions(pred, path):
     bounds_t, freq_t = f'{NODE_NS}/yaw_bounds', f'{NODE_NS}/modal_frequencies'
     rec.register_topic(bounds_t, vt)
     rec.register_topic(freq_t, vt)
+    conf_t = f'{NODE_NS}/yaw_bounds_confidence'
+    if pred.upper_conf is not None:
+        rec.register_topic(conf_t, vt)
+        conf = list(zip(pred.lower_conf.tolist(), pred.upper_conf.tolist(),
+                        pred.peak_ahead_conf.tolist()))
     rec.register_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
     stamps = np.round(pred.time * 1e9).astype(np.int64).tolist()
     lo, up, pk = pred.lower.tolist(), pred.upper.tolist(), pred.peak_ahead.tolist()
@@ -113,6 +124,9 @@ def write_predictions(pred, path):
                                                                  pk[i]), t, t)
         rec.write(freq_t, vt, flight_io.encode_vector3_stamped(t, 'base_link', nu[i], pr[i],
                                                                dm[i]), t, t)
+        if pred.upper_conf is not None:
+            rec.write(conf_t, vt, flight_io.encode_vector3_stamped(t, 'base_link', *conf[i]),
+                      t, t)
         if pred.time[i] >= next_diag:
             rec.write('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
                       serialize_message(_diagnostics_message(pred, i, t)), t, t)
@@ -122,16 +136,23 @@ def write_predictions(pred, path):
 
 
 def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=2.0,
-           initial_yaw=complex(0.0, math.radians(2.0)), quiet=False, gravity_damping=True):
-    """Run the whole offline replay; returns a ReplayResult (gravity_damping: wkb.py)."""
+           initial_yaw=complex(0.0, math.radians(2.0)), quiet=False, gravity_damping=True,
+           bound_confidence=confidence.DEFAULT_CONFIDENCE, model_error=confidence.MODEL_ERROR):
+    """
+    Run the whole offline replay; returns a ReplayResult (gravity_damping: wkb.py).
+
+    bound_confidence, model_error: the bounds at a confidence (predict.confidence).
+    """
     t0 = time.perf_counter()
     prog = Progress('reading', quiet=quiet)
     series, report = flight_io.read_flight(flight_path, remap=remap, progress=prog)
     prog.done(report.message)
     pred = predict_flight(series, vehicle, atmosphere, initial_yaw=initial_yaw,
-                          fit_window=fit_window, gravity_damping=gravity_damping)
+                          fit_window=fit_window, gravity_damping=gravity_damping,
+                          bound_confidence=bound_confidence, model_error=model_error)
     metrics = flight_metrics(series, pred)
     metrics['gravity_damping'] = bool(gravity_damping)
+    metrics['model_error'] = model_error
     metrics['recording'] = {'path': str(flight_path), 'complete': report.complete,
                             'read': report.message}
     out = Path(report_dir)

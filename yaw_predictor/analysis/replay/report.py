@@ -36,6 +36,10 @@ def write_report(out_dir, series, pred, metrics, source='', notes=()):
         f'{_fmt(metrics.get("coverage_trusted"))} |',
         f'| upper bound / measured local peak, median | '
         f'{_fmt(metrics.get("upper_bound_ratio_median"))} |',
+        f'| coverage of the bounds at confidence {metrics.get("bound_confidence")} | '
+        f'{_fmt(metrics.get("coverage_confidence"))} |',
+        f'| their upper bound / measured local peak, median | '
+        f'{_fmt(metrics.get("upper_bound_ratio_median_confidence"))} |',
         f'| critical altitude (predicted) | '
         f'{"none" if crit is None else f"{crit / 1000:.2f} km"} |',
         f'| fit window | {metrics.get("fit_window_s")} s '
