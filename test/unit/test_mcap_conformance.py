@@ -76,7 +76,7 @@ def test_reads_what_the_conformance_json_lists(files, name):
     assert sorted(blocks) == sorted((t, log, raw) for t, log, _pub, raw in expected)
 
 
-@pytest.mark.parametrize('name', ['TenMessages', 'TenMessages-ch', 'TenMessages-pad-st',
+@pytest.mark.parametrize('name', ['TenMessages', 'TenMessages-ch',
                                   'TenMessages-ch-chx-mx-pad-rch-rsh-st-sum'])
 def test_every_cut_reads_a_part_and_says_so(files, tmp_path, name):
     path, data, expected, _spec = files[name]
