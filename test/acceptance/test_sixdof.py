@@ -186,11 +186,14 @@ def test_gravity_term_keeps_the_vacuum_cone_angle_constant():
     speed = v0 - g * t
     s = v0 * t - 0.5 * g * t ** 2
     veh = _constant_vehicle()
-    c = coefficients_from_state(veh, ExponentialAtmosphere(rho0=1e-9), s, t, 2e5 + s,
-                                speed, np.full_like(t, math.pi / 2), np.full_like(t, 60.0))
+    state = (veh, ExponentialAtmosphere(rho0=1e-9), s, t, 2e5 + s, speed,
+             np.full_like(t, math.pi / 2), np.full_like(t, 60.0))
+    c = coefficients_from_state(*state)
     xi0 = 0.02
     plain = wkb.evaluate(c, xi0, 1j * c.G[0] * xi0)
-    fixed = wkb.evaluate(cmp.with_gravity_deceleration(c, g=g), xi0, 1j * c.G[0] * xi0)
+    # Gravity's share of the damping, the theory's gravity_damping at a constant g.
+    fixed = wkb.evaluate(coefficients_from_state(*state, with_gravity=True, g=g), xi0,
+                         1j * c.G[0] * xi0)
     assert fixed.upper == pytest.approx(xi0, rel=2e-3)
     assert plain.upper[-1] == pytest.approx(xi0 * speed[-1] / v0, rel=0.05)
 

@@ -47,7 +47,9 @@ from yaw_predictor.ros.predictor_node import PredictorNode
 MEDIAN_RTOL = 5e-3
 P99_RTOL = 1e-2
 RATE = 4.0
-GRAVITY_DAMPING = True   # the same theory on both sides (the node's default differs)
+# The same theory on both sides (the node's default differs); the node's live bounds
+# are the free motion's (no path-curvature forcing, docs/curvature.md).
+GRAVITY_DAMPING = True
 
 
 def stamp(msg):
@@ -154,7 +156,7 @@ def test_live_replay_matches_offline(tmp_path):
         start[key] = TopicSeries(ser.time[i:], ser.values[i:])
     offline = predict_flight(start, load_vehicle(default_vehicle_path()), us76(),
                              initial_yaw=complex(0.0, math.radians(2.0)),
-                             gravity_damping=GRAVITY_DAMPING)
+                             gravity_damping=GRAVITY_DAMPING, path_curvature=False)
     assert abs(offline.time[0] - t[0]) < 1e-6
     upper = np.array([m.vector.y for m in got])
     lower = np.array([m.vector.x for m in got])

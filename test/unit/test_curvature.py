@@ -146,3 +146,30 @@ def test_forecast_carries_the_forced_bounds_as_the_batch(make_flight):
     ref = np.interp(fc.path.time, cols['time_s'], cols['yaw_upper_rad'])
     inside = fc.path.altitude < 39000.0
     assert np.max(np.abs(fc.upper - ref)[inside] / ref[inside]) < 1e-2
+
+
+def test_replay_with_path_curvature_is_predict_on_the_flown_path():
+    """
+    Replay (analysis/flown_path.py's path, no yaw_measured) = predict() with the forcing.
+
+    Both from the case's initial yaw at the first sample; the replay rebuilds the path
+    from the simulated topics (linear interpolation), predict() from the coast itself.
+    """
+    from yaw_predictor.analysis.replay.offline import predict_flight
+    from yaw_predictor.flight.simulation import simulate
+    case = _case()
+    series = {k: v for k, v in simulate(case).series.items() if k != 'yaw_measured'}
+    cols, summary = predict(case)
+    on = predict_flight(series, case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                        initial_yaw_rate=case.xi_rate0, bound_confidence=None,
+                        path_curvature=True)
+    off = predict_flight(series, case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                         initial_yaw_rate=case.xi_rate0, bound_confidence=None)
+    assert on.fit['path_curvature']['peak_forced_rad'] == pytest.approx(
+        summary['peak_forced_rad'], rel=0.02)
+    late = on.time > 20.0
+    ref = np.interp(on.time, cols['time_s'], cols['yaw_upper_rad'])
+    assert np.max(np.abs(on.upper - ref)[late] / ref[late]) < 0.01
+    free = np.interp(off.time, cols['time_s'], cols['yaw_upper_free_rad'])
+    assert np.max(np.abs(off.upper - free)[late] / free[late]) < 0.01
+    assert np.max(on.upper[late] / off.upper[late]) > 1.05   # the forcing shows by 40 km

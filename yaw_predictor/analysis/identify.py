@@ -4,7 +4,7 @@
 Aerodynamic parameters from a flown yaw history: least squares on the WKB motion.
 
 What is fitted. Along the flown path (rebuilt from the altitude, velocity and
-roll_rate topics, yaw_predictor.analysis.sixdof.compare.path_from_flight) the WKB motion
+roll_rate topics, yaw_predictor.analysis.flown_path.path_from_flight) the WKB motion
 xi = K0 xi_n + K1 xi_p (wkb.evaluate) depends on Eq. 4's damping D, static M and
 Magnus T parameters. The prior vehicle gives their shapes over Mach; the fit scales
 them: D(S) = a_D D_prior(S), M(S) = a_M M_prior(S), T(S) = a_T T_prior(S), for the
@@ -41,8 +41,7 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from yaw_predictor.analysis.sixdof.compare import (
-    common_times, measured_yaw, path_coefficients, with_gravity_deceleration)
+from yaw_predictor.analysis.flown_path import common_times, measured_yaw, path_coefficients
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.errors import InputError
 from yaw_predictor.theory import kernels as K
@@ -145,16 +144,13 @@ def noise_rms(values):
     return float(np.mean(1.4826 * mad / math.sqrt(70.0)))
 
 
-def _scaled(c, names, a, extra=None):
-    """Scale D, M, T of c; extra = (d, dd_ds) added to the damping after scaling."""
+def _scaled(c, names, a):
+    """Scale D, M, T of c (gravity's share of the damping, c.P_gravity, stays)."""
     kw = {}
     for name, factor in zip(names, a):
         kw[name] = getattr(c, name) * factor
         if name == 'D':
             kw['dD_ds'] = c.dD_ds * factor
-    if extra is not None:
-        kw['D'] = kw.get('D', c.D) + extra[0]
-        kw['dD_ds'] = kw.get('dD_ds', c.dD_ds) + extra[1]
     return replace(c, **kw)
 
 
@@ -181,7 +177,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     yaw_measured); vehicle: the prior (its Mach shapes are kept); atmosphere: default
     US76; window: (t0, t1) in s to restrict the fitted samples. gravity: 'inverse-square'
     (the default, as the theory's gravity_damping) or a value in m/s^2 adds gravity's
-    share of V'/V to the damping (sixdof.compare.with_gravity_deceleration) so that the
+    share of V'/V to the damping (flown_path.path_coefficients' gravity) so that the
     fitted D is the aerodynamic one on a real, gravity-decelerated coast; None fits the
     paper's Eq. 3. Returns IdentifyResult;
     raises IdentifyError when the record cannot support the fit.
@@ -202,12 +198,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     t = t_all[keep]
     if len(t) < 16:
         raise IdentifyError('identify: fewer than 16 yaw samples in the fit window')
-    c = path_coefficients(flight, vehicle, atmosphere, t)
-    extra = None
-    if gravity is not None:
-        cg = with_gravity_deceleration(c, g=None if gravity == 'inverse-square'
-                                       else float(gravity))
-        extra = (cg.D - c.D, cg.dD_ds - c.dD_ds)
+    c = path_coefficients(flight, vehicle, atmosphere, t, gravity=gravity)
     xi = measured_yaw(flight, t)
     y = flight.series['yaw_measured']
     sel = (y.time >= t[0]) & (y.time <= t[-1])
@@ -219,7 +210,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
             f'identify: no usable oscillation: yaw amplitude {math.degrees(amp):.3g} deg '
             f'(90th percentile) is below {MIN_SNR:g} x the measurement noise '
             f'({math.degrees(noise):.3g} deg rms per axis)')
-    prior = wkb.evaluate(_scaled(c, (), (), extra), 0.0, 0.0, motion=False)
+    prior = wkb.evaluate(_scaled(c, (), ()), 0.0, 0.0, motion=False)
     if np.mean(prior.oscillatory) < 0.9:
         raise IdentifyError('identify: no usable oscillation: the motion of the prior vehicle '
                             'is not oscillatory over most of the record (Re u^2 <= 0)')
@@ -234,7 +225,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     scale_r = 1.0 / noise
 
     def residual(a):
-        _, _, r = _project(_scaled(c, names, a, extra), xi, j, span)
+        _, _, r = _project(_scaled(c, names, a), xi, j, span)
         return np.concatenate([r.real, r.imag]) * scale_r
 
     a0 = np.ones(len(names))
@@ -242,7 +233,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     a = sol.x
     if not np.all(np.isfinite(a)):
         raise IdentifyError('identify: the fit did not converge')
-    cf = _scaled(c, names, a, extra)
+    cf = _scaled(c, names, a)
     motion, amp, r = _project(cf, xi, j, span)
     n_res, p = 2 * len(t), len(names) + 4
     rss = float(np.sum(np.abs(r) ** 2))
@@ -270,7 +261,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     mach_ref = float(np.median(c.mach))
     ref = vehicle.parameters(mach_ref, 0.0, 1.0)
     prior_vals = {'D': float(ref.D), 'M': float(ref.M), 'T': float(ref.T)}
-    prior_motion, _, _ = _project(_scaled(c, (), (), extra), xi, j, span)
+    prior_motion, _, _ = _project(_scaled(c, (), ()), xi, j, span)
     return IdentifyResult(
         names=names,
         values={n: prior_vals[n] * float(a[i]) for i, n in enumerate(names)},

@@ -60,14 +60,21 @@ def _smooth_gradient(y, s, length=1000.0):
     return _gradient(ys, s)
 
 
-def gravity_damping(altitude, speed, gamma):
-    """Gravity's share of the damping term P of Eq. 3 (1/m): kernels.gravity_damping."""
+def gravity_damping(altitude, speed, gamma, g=None):
+    """
+    Gravity's share of the damping term P of Eq. 3 (1/m): kernels.gravity_damping.
+
+    g: a constant gravity (m/s^2, kernels.gravity_share) instead of the inverse-square one.
+    """
+    if g is not None:
+        return K.gravity_share(float(g), np.asarray(speed, float), np.sin(gamma))
     return K.gravity_damping(np.asarray(altitude, float), np.asarray(speed, float),
                              np.sin(gamma))
 
 
 def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma, roll_rate,
-                            dgamma_ds=None, smooth_derivatives=False, with_gravity=False):
+                            dgamma_ds=None, smooth_derivatives=False, with_gravity=False,
+                            g=None):
     """
     Sample the atmosphere and Eq. 4 at given path states (arrays over s).
 
@@ -77,7 +84,8 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
     smooth_derivatives: dD/dS and dG/dS from samples smoothed over about 1 km of path
     (for noisy measured data; sensor noise would otherwise dominate the i G'/2 term).
     with_gravity: also carry gravity's share of the damping (`gravity_damping`) and its
-    derivative (differenced like dD/dS), which wkb then adds to rho D.
+    derivative (differenced like dD/dS), which wkb then adds to rho D; g: a constant
+    gravity for it (m/s^2; default the inverse-square kernels.gravity).
     """
     s = np.asarray(s, dtype=float)
     rho, slope, curvature, sound = atmosphere.at(altitude)
@@ -96,7 +104,7 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
         dD_ds, dG_ds = _gradient(D, s), _gradient(G, s)
     pg = dpg = None
     if with_gravity:
-        pg = np.broadcast_to(gravity_damping(altitude, speed, gamma), s.shape).astype(float)
+        pg = np.broadcast_to(gravity_damping(altitude, speed, gamma, g), s.shape).astype(float)
         dpg = _smooth_gradient(pg, s) if smooth_derivatives else _gradient(pg, s)
     return PathCoefficients(
         P_gravity=pg, dPg_ds=dpg,

@@ -7,13 +7,17 @@ Input: per-topic sample series (time in s, values) as yaw_predictor.flight.simul
 as the MCAP reader returns: altitude (m), velocity (ENU m/s), roll_rate (rad/s),
 optional yaw_measured (beta, alpha rad).
 
-The flown path is rebuilt at the velocity samples (each gives speed and flight-path
-angle) and at the yaw_measured instants of the fit window: altitude, roll rate, speed
-and flight-path angle, all smooth, are interpolated linearly to those instants (the
-node uses the latest sample; both agree to the sampling error), S is the trapezoid
-integral of speed. Along that path the WKB integrals are exactly those of the batch
-theory (wkb.evaluate), so the whole flight costs a few array passes: the same physics
-as the streaming node, without its per-sample Python overhead.
+The flown path is rebuilt at the velocity samples and at the yaw_measured instants of
+the fit window by analysis/flown_path.py (the reconstruction identify and the 6-DOF
+comparison use), interpolating the topics linearly (the node uses the latest sample;
+both agree to the sampling error); S is the integral of speed. Along that path the WKB
+integrals are exactly those of the batch theory (wkb.evaluate), so the whole flight
+costs a few array passes: the same physics as the streaming node, without its
+per-sample Python overhead. With gravity's damping and path_curvature the path's
+curvature forces the yaw (docs/curvature.md): the forced response from the first
+sample is taken off the measured yaw before the fit, and the bounds are those of the
+forced motion, as predict() has them (`fit['path_curvature']` gives its peak and
+flagged samples).
 
 Mode amplitudes: fitted by linear least squares of xi_measured ~ K0 xi_n + K1 xi_p over
 the first `fit_window` seconds after yaw_measured appears, then frozen, so the rest is
@@ -30,9 +34,10 @@ import math
 
 import numpy as np
 
+from yaw_predictor.analysis import flown_path
 from yaw_predictor.errors import InputError
 from yaw_predictor.predict import confidence
-from yaw_predictor.theory import critical, wkb
+from yaw_predictor.theory import critical, curvature, wkb
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficients_from_state
 
@@ -202,7 +207,7 @@ def unit_modes(c, r):
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                    initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True,
                    bound_confidence=confidence.DEFAULT_CONFIDENCE,
-                   model_error=confidence.MODEL_ERROR):
+                   model_error=confidence.MODEL_ERROR, path_curvature=False):
     """
     Re-predict a flight from its sample series (see the module docstring).
 
@@ -210,7 +215,9 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     the model's relative 1-sigma model_error and the vehicle's `uncertainty:` block.
 
     gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping);
-    False is the paper's Eq. 3.
+    False is the paper's Eq. 3. path_curvature: with it, the path's curvature as a
+    forcing (docs/curvature.md); False (for now the default, as the streaming node's
+    live bounds and the reference simulator's truth): the free motion alone.
     """
     missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
     if missing:
@@ -229,8 +236,6 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     t, vel = tv[sel], vel[sel]
     if len(t) < 3:
         raise InputError('flight: fewer than three velocity samples after all inputs start')
-    speed_v = np.linalg.norm(vel, axis=1)
-    gamma_v = np.arcsin(np.clip(vel[:, 2] / speed_v, -1.0, 1.0))
 
     ym = series.get('yaw_measured')
     if ym is not None and len(ym.time) > 0:
@@ -251,22 +256,25 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     # there, never interpolated themselves.
     grid = np.union1d(t, fit_t)
     at_update = np.searchsorted(grid, t)
-    speed = np.interp(grid, t, speed_v)
-    gamma = np.interp(grid, t, gamma_v)
-    alt = np.interp(grid, th, h[:, 0])
-    roll = np.interp(grid, tp, p[:, 0])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
-    c = coefficients_from_state(vehicle, atmosphere, s, grid, alt, speed, gamma, roll,
-                                smooth_derivatives=True, with_gravity=gravity_damping)
+    st = flown_path.path_states((th, h), (t, vel), (tp, p), grid, interpolation='linear')
+    s, alt, speed = st.s, st.altitude, st.speed
+    c = coefficients_from_state(vehicle, atmosphere, s, grid, alt, speed, st.gamma,
+                                st.roll_rate, smooth_derivatives=True,
+                                with_gravity=gravity_damping)
 
     fit = {'method': 'initial_disturbance', 'window_s': 0.0}
     fit_var = None
     r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
                      delta='local')
+    # The path's curvature as a forcing (docs/curvature.md), zero at the first sample.
+    fr = (curvature.forced_numpy(c, r, vehicle)
+          if gravity_damping and path_curvature and len(grid) > 2 else None)
     if len(fit_t):
         xn, xp = unit_modes(c, r)
         at_fit = np.searchsorted(grid, fit_t)
         xm = y[win, 0] + 1j * y[win, 1]
+        if fr is not None:   # the free modes carry what the forced response does not
+            xm = xm - fr.xi[at_fit]
         a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
         (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
         cov = confidence.least_squares_covariance(a, xm - a @ [k0, k1])
@@ -292,6 +300,13 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     s, alt, speed = s[at_update], alt[at_update], speed[at_update]
     upper = amp_n + amp_p
     lower = np.abs(amp_n - amp_p)
+    if fr is not None:
+        fr = _take(fr, at_update, len(grid))
+        m_n, m_p = (k0 * xn, k1 * xp) if len(fit_t) else curvature.free_modes_numpy(c, r)
+        amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
+        fit['path_curvature'] = {
+            'peak_forced_rad': float(np.max(np.where(fr.flag, np.abs(fr.xi), fr.envelope))),
+            'flagged_samples': int(fr.flag.sum())}
     peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
     rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)),
                                     pg=wkb.gravity_terms(c)[0])
@@ -308,7 +323,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     if bound_confidence is not None:
         def rerun(shifted):
             return predict_flight(series, shifted, atmosphere, initial_yaw, initial_yaw_rate,
-                                  fit_window, gravity_damping, bound_confidence=None)
+                                  fit_window, gravity_damping, bound_confidence=None,
+                                  path_curvature=path_curvature)
         pred.bound_confidence = confidence.check_confidence(bound_confidence)
         pred.lower_conf, pred.upper_conf, pred.peak_ahead_conf = confidence.flight_bounds(
             pred, rerun, pred.bound_confidence, model_error)

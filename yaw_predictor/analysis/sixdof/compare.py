@@ -6,9 +6,10 @@ Stone's theory against a flown yaw history (any SimulatedFlight-like structure).
 Pure numpy/scipy, no RocketPy: it works on the node's input topics, so it serves the
 6-DOF validation now and replay later.
 
-1. `path_from_flight`: the path as flown (S = Int |V| dt, altitude, speed, flight-path
-   angle, roll rate) from the altitude, velocity and roll_rate topics, interpolated to
-   the yaw sample times.
+1. The path as flown from the altitude, velocity and roll_rate topics at the yaw
+   sample times: analysis/flown_path.py (re-exported here: `path_from_flight`,
+   `path_coefficients`, `measured_yaw`, `common_times`), the reconstruction replay and
+   identify use too; gravity's share of the damping through its `gravity` option.
 2. `fit_wkb`: the WKB motion (wkb.evaluate) along that path with its two mode amplitudes
    K0, K1 fitted by linear least squares to the measured yaw over a window (the same
    idea as replay's --fit-window): the WKB motion is linear in (xi, dxi/dS) at the fit
@@ -23,93 +24,12 @@ Pure numpy/scipy, no RocketPy: it works on the node's input topics, so it serves
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
-from yaw_predictor.flight.trajectory import PathState
-from yaw_predictor.theory import kernels as K
-from yaw_predictor.theory import wkb
-from yaw_predictor.theory.coefficients import coefficients_from_state
-from yaw_predictor.theory.quadrature import cumulative_integral
+from yaw_predictor.analysis.flown_path import (  # noqa: F401 (the module's API)
+    common_times, measured_yaw, path_coefficients, path_from_flight)
+from yaw_predictor.theory import curvature, wkb
 from yaw_predictor.theory.reference import solve_numerical
-
-
-PATH_TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
-
-
-def _interp(t, series, column=0):
-    """Cubic (not-a-knot) interpolation: a linear one puts kinks in rho(S) at every sample."""
-    return CubicSpline(series.time, series.values[:, column])(t)
-
-
-def common_times(flight):
-    """yaw_measured sample times inside the time span that every path topic covers."""
-    ser = flight.series
-    missing = [k for k in PATH_TOPICS if k not in ser or len(ser[k].time) < 4]
-    if missing:
-        raise ValueError(f'flight: topic(s) {", ".join(missing)} missing or too short')
-    lo = max(ser[k].time[0] for k in PATH_TOPICS)
-    hi = min(ser[k].time[-1] for k in PATH_TOPICS)
-    t = ser['yaw_measured'].time
-    return t[(t >= lo) & (t <= hi)]
-
-
-def path_from_flight(flight, t=None):
-    """
-    Return the flown path as a PathState at times t (default: common_times(flight)).
-
-    Uses only the topics: altitude (m), velocity (ENU, m/s), roll_rate (rad/s),
-    interpolated by cubic splines. The velocity is the ground velocity (there is no
-    wind topic), so S and gamma assume still air. Noisy topics would need smoothing
-    first: the WKB error of Eq. 28 differentiates rho(S) twice.
-    """
-    ser = flight.series
-    t = common_times(flight) if t is None else np.asarray(t, dtype=float)
-    v = np.stack([_interp(t, ser['velocity'], i) for i in range(3)], axis=1)
-    speed = np.linalg.norm(v, axis=1)
-    if np.any(speed <= 0):
-        raise ValueError('velocity topic: zero speed, the path is undefined')
-    return PathState(s=cumulative_integral(speed, t), time=t,
-                     altitude=_interp(t, ser['altitude']), speed=speed,
-                     gamma=np.arcsin(np.clip(v[:, 2] / speed, -1.0, 1.0)),
-                     roll_rate=_interp(t, ser['roll_rate']))
-
-
-def path_coefficients(flight, vehicle, atmosphere, t=None):
-    """Eq. 3's coefficients (PathCoefficients) along the flown path."""
-    p = path_from_flight(flight, t)
-    return coefficients_from_state(vehicle, atmosphere, p.s, p.time, p.altitude, p.speed,
-                                   p.gamma, p.roll_rate)
-
-
-def measured_yaw(flight, t=None):
-    """Complex yaw beta + i alpha (rad) of yaw_measured at times t (default common_times)."""
-    y = flight.series['yaw_measured']
-    if t is None:
-        t = common_times(flight)
-        i = np.searchsorted(y.time, t)
-        return y.values[i, 0] + 1j * y.values[i, 1]
-    return _interp(t, y, 0) + 1j * _interp(t, y, 1)
-
-
-def with_gravity_deceleration(c, g=None):
-    """
-    Return c with gravity's share of V'/V in the damping: rho D - g sin(gamma) / V^2.
-
-    Eq. 3's damping term P = rho D is Murphy's with the speed changing by drag only:
-    turning the moment equation I theta_tt = ... into S brings theta'' + (V'/V) theta'
-    with V'/V = -(rho A / 2m) CD - g sin(gamma) / V^2, and D keeps only the first part
-    (its -2 CD is the lift's -CD plus this one). Where gravity decelerates as much as
-    drag (high up) the dropped part matters: in vacuum a spinning body's coning angle
-    is constant in time (its angular momentum is), while Eq. 3 without it shrinks the
-    angle in proportion to V. This variant puts it back, as a diagnostic:
-    D_eff = D + pg / rho, pg = -g sin(gamma) / V^2 (kernels.gravity_share), with g
-    (m/s^2) a constant or, by default, the inverse-square kernels.gravity.
-    """
-    g = K.gravity(c.altitude) if g is None else g
-    d = c.D + K.gravity_share(g, c.speed, np.sin(c.gamma)) / c.density
-    ds = np.gradient(d, c.s, edge_order=2) if len(c.s) > 2 else np.zeros_like(d)
-    return replace(c, D=d, dD_ds=ds)
 
 
 @dataclass
@@ -147,8 +67,39 @@ def fit_wkb(c, xi, window):
                   residual_rms=float(np.sqrt(np.mean(np.abs(resid) ** 2))))
 
 
-def exact_linear(c, fit):
-    """Eq. 3 integrated numerically along c from the fitted (xi, dxi/dS): xi over c.s."""
+def fit_forced(c, xi, window, vehicle):
+    """
+    `fit_wkb` with the path's curvature as a forcing (docs/curvature.md).
+
+    The forced response along c (zero at c's first sample; the coast's gravity turn
+    from the measured speed and flight-path angle) is taken off the measured yaw, the
+    free modes are fitted to the rest, and the result's motion, mode amplitudes and
+    bounds become those of the forced motion (curvature.forced_bounds). Returns
+    (WKBFit, ForcedResponse).
+    """
+    mask = np.zeros(len(c.s), dtype=bool)
+    mask[window] = True
+    base = wkb.evaluate(c, 1.0, 0.0, fit_index=int(np.flatnonzero(mask)[0]))
+    fr = curvature.forced_numpy(c, base, vehicle)
+    fit = fit_wkb(c, np.asarray(xi) - fr.xi, mask)
+    m_n, m_p = curvature.free_modes_numpy(c, fit.result)
+    amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
+    res = replace(fit.result, nutation_amp=amp_n, precession_amp=amp_p, lower=lower,
+                  upper=upper, xi=fit.result.xi + fr.xi)
+    resid = res.xi[mask] - np.asarray(xi)[mask]
+    return replace(fit, result=res,
+                   residual_rms=float(np.sqrt(np.mean(np.abs(resid) ** 2)))), fr
+
+
+def exact_linear(c, fit, forcing=None):
+    """
+    Eq. 3 integrated numerically along c from the fitted (xi, dxi/dS): xi over c.s.
+
+    Gravity's share of the damping where c carries it; forcing: f (complex, on c's
+    samples, linear between them) for the forced Eq. 3, whose response then starts
+    at the fit point (fit.xi0, fit.dxi0_ds: the free motion's start, which `fit_forced`
+    fits to the yaw less the forced response).
+    """
     j = fit.fit_index
 
     def at(s):
@@ -158,10 +109,15 @@ def exact_linear(c, fit):
 
         def lerp(a):
             return float((1 - f) * a[k] + f * a[k + 1])
-        return lerp(c.density), lerp(c.D), lerp(c.M), lerp(c.T), lerp(c.G)
+        return lerp(c.density), lerp(c.D), lerp(c.M), lerp(c.T), lerp(c.G), lerp(pg)
 
+    def forcing_at(s):
+        return complex(np.interp(s, c.s, forcing.real) + 1j * np.interp(s, c.s, forcing.imag))
+
+    pg = np.zeros(len(c.s)) if c.P_gravity is None else c.P_gravity
     out = np.full(len(c.s), np.nan, dtype=complex)
-    fwd, _ = solve_numerical(c.s[j:], at, fit.xi0, fit.dxi0_ds, rtol=1e-9)
+    fwd, _ = solve_numerical(c.s[j:], at, fit.xi0, fit.dxi0_ds, rtol=1e-9,
+                             forcing_at=None if forcing is None else forcing_at)
     out[j:] = fwd
     return out
 
