@@ -75,6 +75,9 @@ class Rig:
         d.create_subscription(Vector3Stamped, NS + 'yaw_bounds', self.bounds.append, 1000)
         d.create_subscription(Vector3Stamped, NS + 'modal_frequencies', self.modal.append,
                               1000)
+        self.confidence = []
+        d.create_subscription(Vector3Stamped, NS + 'yaw_bounds_confidence',
+                              self.confidence.append, 1000)
         d.create_subscription(Float64MultiArray, NS + 'forecast', self.forecasts.append, 100)
         d.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 100)
         self.ex = SingleThreadedExecutor(context=self.ctx)
@@ -154,7 +157,7 @@ class Rig:
 
     def drain(self):
         """Spin until every output the node published has arrived."""
-        self.spin_until(lambda: len(self.bounds) == len(self.modal)
+        self.spin_until(lambda: len(self.bounds) == len(self.modal) == len(self.confidence)
                         == self.node.supervisor.published)
 
     def status(self):
@@ -215,7 +218,9 @@ def test_forecast_with_decaying_spin(rig, flight25):
                                rtol=1e-9)
 
 
-@pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'),)], indirect=True)
+# The paper's Eq. 3, as default_batch (conftest).
+@pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'), ('gravity_damping', False))],
+                         indirect=True)
 def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
         rig, flight25, default_batch):
     """(a) bounds = batch predict() of the same flight; (b) the warning is on time."""
@@ -250,12 +255,18 @@ def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
         got = int(last[f'received {topic}'])
         assert int(last[f'expected {topic} (from the stamps)']) == got > n // 2
         assert float(last[f'largest gap {topic} [s]']) == pytest.approx(1.0 / 25.0, rel=1e-3)
-    # The forecast topic: 4 labelled rows.
+    # The forecast topic: 6 labelled rows, the last two the bounds at bound_confidence.
     fc = rig.forecasts[-1]
-    assert fc.layout.dim[0].label == 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
-    assert fc.layout.dim[0].size == 4 and fc.layout.dim[1].label.startswith('points t0=')
-    data = np.array(fc.data).reshape(4, -1)
+    assert fc.layout.dim[0].label == ('altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad,'
+                                      'yaw_lower_conf_rad,yaw_upper_conf_rad')
+    assert fc.layout.dim[0].size == 6 and fc.layout.dim[1].label.startswith('points t0=')
+    data = np.array(fc.data).reshape(6, -1)
     assert np.all(np.isfinite(data)) and np.all(np.diff(data[1]) > 0)
+    assert np.all(data[5] >= data[3]) and np.all(data[4] <= data[2])
+    # ~/yaw_bounds_confidence, stamped like ~/yaw_bounds, outside the nominal bounds.
+    assert [c.header.stamp for c in rig.confidence] == [b.header.stamp for b in rig.bounds]
+    assert all(c.vector.x <= b.vector.x and c.vector.y > b.vector.y and
+               c.vector.z >= c.vector.y for c, b in zip(rig.confidence, rig.bounds))
 
     # (b) The warning: present before the crossing, with the right time to go.
     t_cross = float(np.interp(summary['critical_altitude_m'], cols['altitude_m'][:1000],

@@ -100,12 +100,15 @@ def test_one_update_per_tick_and_the_outputs(default_case, flight):
     est, ns = outs[-1]
     assert ns == ns_of(flight.t[49]) and sup.last_stamp_ns == ns
     vectors = sup.outputs(est)
-    assert len(vectors) == len(S.VECTOR_OUTPUTS) == 2
-    assert [t for t, _ in S.VECTOR_OUTPUTS] == ['~/yaw_bounds', '~/modal_frequencies']
-    (lo, up, peak), (nut, prec, dmax) = vectors
+    assert len(vectors) == len(S.VECTOR_OUTPUTS) == 3
+    assert [t for t, _ in S.VECTOR_OUTPUTS] == ['~/yaw_bounds', '~/modal_frequencies',
+                                                '~/yaw_bounds_confidence']
+    (lo, up, peak), (nut, prec, dmax), (lo_c, up_c, peak_c) = vectors
     assert (lo, up, nut, prec, dmax) == (est.lower, est.upper, est.nutation_rate,
                                          est.precession_rate, est.delta_max)
     assert peak == up   # no forecast yet
+    # At bound_confidence: outside the nominal bounds, by the model error at least.
+    assert lo_c <= lo and up_c >= up * 1.1 and peak_c == up_c
     assert not events and sup.faults.rejections == 0
     assert sup.streams['velocity'].summary()['expected'] == 50
 
@@ -182,12 +185,14 @@ def test_forecast_job_and_its_result(default_case, flight):
     assert job.atmosphere_mapping == {'model': 'us76'} and job.vehicle is sup.vehicle
     fc = job.run()
     rows = sup.forecast_done(job.stamp_ns, fc)
-    assert rows.shape[0] == 4 and np.all(np.isfinite(rows))
+    assert rows.shape[0] == 6 and np.all(np.isfinite(rows))   # with the bounds at p
     assert sup.forecast_result is fc and sup.forecast_stamp_ns == job.stamp_ns
     # The peak ahead goes into ~/yaw_bounds' z.
     est, ns = tick(sup, flight, 50)[-1]
-    (lo, up, peak), _ = sup.outputs(est)
+    (lo, up, peak), _, (lo_c, up_c, peak_c) = sup.outputs(est)
     assert peak == max(up, fc.peak_after(est.t))
+    # ... and the forecast's band at p into ~/yaw_bounds_confidence.
+    assert lo_c <= lo and up < up_c <= peak_c and peak_c >= float(np.max(fc.upper_conf[-1:]))
     # A forecast of a flight since restarted (its stamp far ahead of the newest) is dropped.
     sup.restart('test')
     assert sup.forecast_result is None

@@ -24,7 +24,7 @@ with z the one-sided normal quantile of p. The four sources:
     6-DOF flights of docs/validation_6dof.md.
 """
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 import math
 from statistics import NormalDist
 
@@ -156,3 +156,101 @@ def flight_bounds(pred, rerun, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
     lower_p, upper_p = combine(pred.upper, pred.lower, pred.result.delta_max, p,
                                var_u, var_l, shifted, model_error)
     return lower_p, upper_p, np.maximum.accumulate(upper_p[::-1])[::-1]
+
+
+@dataclass(frozen=True)
+class StreamSpread:
+    """
+    What a forecast from the streaming prediction needs for its bounds at p.
+
+    fit_variance: (var U, var L) now (rad^2), (0, 0) without a fit to measured yaw;
+    upper: the nominal upper bound now; delta_max: Eq. 28's running max now; rebuild:
+    for amplitudes from the initial disturbance, (path samples, StreamingPredictor
+    keyword arguments) to carry each +-1 sigma vehicle along the path flown so far;
+    None when measured yaw pins the amplitudes now.
+    """
+
+    p: float
+    model_error: float
+    delta_max: float
+    upper: float
+    fit_variance: tuple = (0.0, 0.0)
+    rebuild: tuple = None
+
+
+def streaming_spread(sp, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
+    """Return the StreamSpread of a StreamingPredictor now (its newest estimate)."""
+    est = sp.estimate
+    fit = sp.fit_covariance()
+    var = (0.0, 0.0)
+    rebuild = None
+    if fit is not None:
+        var = tuple(float(v) for v in fit_variance(fit[0], sp.K0, sp.K1, fit[1], fit[2]))
+    elif uncertain_keys(sp.vehicle):
+        rebuild = (sp.path_samples(), dict(
+            initial_yaw=sp.initial_yaw, initial_yaw_rate=sp.initial_yaw_rate,
+            nutation_fraction=sp.nutation_fraction,
+            derivative_spacing=sp.derivative_spacing, min_speed=sp.min_speed,
+            printed=sp.printed, gravity_damping=sp.gravity_damping))
+    return StreamSpread(p=float(p), model_error=float(model_error),
+                        delta_max=float(est.delta_max), upper=float(est.upper),
+                        fit_variance=var, rebuild=rebuild)
+
+
+def _rebuilt_arms(vehicle, atmosphere, rebuild):
+    """Return the mode arms now of a prediction with another vehicle on the same path."""
+    from yaw_predictor.predict.streaming import StreamingPredictor
+    samples, kwargs = rebuild
+    sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
+    for raw in samples:
+        sp.update(*raw)
+    return sp.arms()
+
+
+def forecast_bounds(job, fc):
+    """
+    Return (lower_p, upper_p) along a forecast `fc` of a job (ros.job.ForecastJob).
+
+    Each +-1 sigma vehicle is forecast from the same state (its own trajectory,
+    compared at the same times) continuing the same arms, or, for amplitudes from the
+    initial disturbance, the arms that vehicle gives along the path flown so far. The
+    fit's relative variance now is carried along in proportion to the bound.
+    """
+    spread = job.confidence
+    shifted = []
+    for key in uncertain_keys(job.vehicle):
+        runs = []
+        for n in (1.0, -1.0):
+            v = job.vehicle.shifted(key, n)
+            arms = job.arms if spread.rebuild is None else _rebuilt_arms(
+                v, job.atmosphere, spread.rebuild)
+            f = replace(job, vehicle=v, arms=arms, confidence=None).run()
+            runs.append((np.interp(fc.path.time, f.path.time, f.upper),
+                         np.interp(fc.path.time, f.path.time, f.lower)))
+        shifted.append((runs[0][0], runs[0][1], runs[1][0], runs[1][1]))
+    scale = (np.asarray(fc.upper) / max(spread.upper, np.finfo(float).tiny)) ** 2
+    var_u, var_l = spread.fit_variance
+    return combine(fc.upper, fc.lower, spread.delta_max, spread.p, var_u * scale,
+                   var_l * scale, shifted, spread.model_error)
+
+
+def bounds_now(est, fc, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
+    """
+    Return (lower_p, upper_p, peak_p) (rad) at a streaming estimate: ~/yaw_bounds_confidence.
+
+    From the newest forecast's band, as ratios to its nominal bounds at the estimate's
+    time, applied to the estimate's bounds; peak_p: the largest upper bound at p from now
+    to the end of the forecast. Before a forecast: the model's error and the WKB term.
+    """
+    if fc is None or fc.upper_conf is None or len(fc.upper) == 0:
+        lo, up = combine(est.upper, est.lower, est.delta_max, p, model_error=model_error)
+        return float(lo), float(up), float(up)
+    t = fc.path.time
+    up_f = max(float(np.interp(est.t, t, fc.upper)), np.finfo(float).tiny)
+    ratio = float(np.interp(est.t, t, fc.upper_conf)) / up_f
+    width = float(np.interp(est.t, t, fc.lower - fc.lower_conf)) / up_f
+    up = est.upper * ratio
+    lo = max(est.lower - width * est.upper, 0.0)
+    i = int(np.searchsorted(t, est.t))
+    peak = max(up, float(np.max(fc.upper_conf[i:]))) if i < len(t) else up
+    return lo, up, peak

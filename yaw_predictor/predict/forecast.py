@@ -343,6 +343,8 @@ class Forecast:
     peak_time: float
     peak_altitude: float
     forced: Optional[np.ndarray] = None   # rad, the path-curvature share of upper (or None)
+    lower_conf: Optional[np.ndarray] = None   # rad, bounds at a confidence (predict.confidence)
+    upper_conf: Optional[np.ndarray] = None
 
     def __post_init__(self):
         self._times = self.path.time.tolist()

@@ -622,6 +622,30 @@ class StreamingPredictor:
         self.fit_source = 'measured'
         return None
 
+    def fit_covariance(self):
+        """
+        Return (C, |xi_n|, |xi_p|) of the fit to measured yaw now, or None if not fitted.
+
+        C: the covariance of K0, K1 from the fit's residual (predict.confidence); the unit
+        modes' magnitudes at the newest sample, to carry it to the bounds.
+        """
+        from yaw_predictor.predict.confidence import least_squares_covariance
+        m = self._measured
+        if self.fit_source != 'measured' or len(m) < 3:
+            return None
+        a = np.array([[x[1], x[2]] for x in m])
+        y = np.array([x[3] for x in m])
+        cov = least_squares_covariance(a, y - a @ np.array([self.K0, self.K1]))
+        xn, xp = self._modes()
+        return cov, abs(xn), abs(xp)
+
+    def path_samples(self):
+        """Return the path so far as `rebuilt` feeds it again: raw update() arguments."""
+        raws = list(self.history)
+        if self._last_raw is not None and (not raws or raws[-1] is not self._last_raw):
+            raws.append(self._last_raw)
+        return raws
+
     def clear_measured(self):
         """Forget the measurements and return to the initial disturbance."""
         self._measured.clear()

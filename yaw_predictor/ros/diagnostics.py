@@ -28,6 +28,7 @@ from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from yaw_predictor.predict import confidence
 from yaw_predictor.ros.supervisor import INPUTS
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -50,6 +51,17 @@ class Recording(NamedTuple):
     label: str = 'off'
     error: Optional[str] = None
     dropped: int = 0
+
+
+def _confidence_values(est, fc, c):
+    """Return the bounds at bound_confidence (~/yaw_bounds_confidence) as key-values."""
+    lo = up = peak = None
+    if est is not None:
+        lo, up, peak = confidence.bounds_now(est, fc, c['bound_confidence'], c['model_error'])
+    return [('bound confidence', fmt(c['bound_confidence'])),
+            ('yaw lower at confidence [rad]', fmt(lo)),
+            ('yaw upper at confidence [rad]', fmt(up)),
+            ('forecast peak upper at confidence [rad]', fmt(peak))]
 
 
 def fmt(x, spec='.6g'):
@@ -247,6 +259,7 @@ class DiagnosticsBuilder:
             ('yaw lower [rad]', fmt(g('lower'))),
             ('yaw upper [rad]', fmt(g('upper'))),
             ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
+            *_confidence_values(est, fc, c),
             ('predicted peak ahead [rad]', fmt(peak[0])),
             ('predicted peak altitude [m]', fmt(peak[1], '.1f')),
             ('time to predicted peak [s]', fmt(peak[2], '.3f')),

@@ -11,6 +11,7 @@ process, and hands the Forecast back with the job's stamp.
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Tuple
 
+from yaw_predictor.predict.confidence import forecast_bounds
 from yaw_predictor.predict.forecast import forecast
 
 
@@ -40,14 +41,18 @@ class ForecastJob:
     step: float
     gravity_damping: bool = False
     roll_decay_time: Optional[float] = None
+    confidence: Any = None   # predict.confidence.StreamSpread: the bounds at p too; None: not
 
     def run(self, pause=None):
         """Compute the forecast; return the Forecast (raises ValueError, ArithmeticError)."""
-        return forecast(self.vehicle, self.atmosphere, self.state, self.arms, self.rho_max,
-                        self.spin, self.until_altitude, self.step, pause=pause,
-                        branch_sign=self.branch_sign,
-                        gravity_damping=self.gravity_damping,
-                        roll_decay_time=self.roll_decay_time)
+        fc = forecast(self.vehicle, self.atmosphere, self.state, self.arms, self.rho_max,
+                      self.spin, self.until_altitude, self.step, pause=pause,
+                      branch_sign=self.branch_sign,
+                      gravity_damping=self.gravity_damping,
+                      roll_decay_time=self.roll_decay_time)
+        if self.confidence is not None:
+            fc.lower_conf, fc.upper_conf = forecast_bounds(self, fc)
+        return fc
 
     def without_models(self):
         """Return the job without vehicle and atmosphere (what a child process is sent)."""

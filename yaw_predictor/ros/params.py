@@ -24,6 +24,7 @@ from yaw_predictor.environment.atmosphere import atmosphere_from_mapping
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.io.messages import ADAPTERS, DEFAULT_TYPES
+from yaw_predictor.predict import confidence
 from yaw_predictor.predict.forecast import ALL_SPIN_MODELS
 from yaw_predictor.ros.forecast_runner import MODES as FORECAST_WORKERS
 from yaw_predictor.ros.supervisor import atmosphere_mapping
@@ -117,9 +118,16 @@ SPECS = (
          'receive-time stamps, s.', (0.0, 60.0)),
     Spec('yaw_limit_deg', 0.0, 'ERROR on /diagnostics when the forecast peak upper bound '
          'exceeds this total yaw; 0: no limit, deg.', (0.0, 180.0)),
-    Spec('gravity_damping', False, "Add gravity's share of V'/V, -g sin(gamma)/V^2, to the "
-         'damping of Eq. 3 (the paper neglects it; against a 6-DOF simulator it is the '
-         'largest error above ~30 km). Changing it re-builds the prediction.'),
+    Spec('gravity_damping', True, "Add gravity's share of V'/V, -g sin(gamma)/V^2, to the "
+         'damping of Eq. 3 (the paper neglects it: false is its Eq. 3; against a 6-DOF '
+         'simulator it is the largest error above ~30 km). Changing it re-builds the '
+         'prediction.'),
+    Spec('bound_confidence', confidence.DEFAULT_CONFIDENCE, 'Confidence p of '
+         '~/yaw_bounds_confidence: fit covariance, WKB error, the uncertainty block of '
+         'the vehicle file and the model error (docs/confidence.md).', (0.5, 0.9999)),
+    Spec('model_error', confidence.MODEL_ERROR, "The model's relative 1-sigma against "
+         'real coasts, for the bounds at bound_confidence (docs/confidence.md).',
+         (0.0, 0.99)),
     Spec('delta_warn', K.TRUST_LIMIT, 'WARN when the running max of the WKB error |delta| exceeds '
          'this (the paper: 0.1 for engineering accuracy).', (0.0, 1.0e6)),
     Spec('resonance_band', 0.2, 'WARN when |roll rate / pitch frequency - 1| is below '

@@ -26,8 +26,11 @@ Outputs (reliable QoS), each stamped with the newest input stamp used:
                        the coast (rad; the current upper bound before a forecast)
   ~/modal_frequencies  geometry_msgs/Vector3Stamped: x nutation, y precession (rad/s),
                        z running max of the WKB error |delta|
-  ~/forecast           std_msgs/Float64MultiArray, 4 x n row-major: dim[0] labelled
-                       'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad', dim[1]
+  ~/yaw_bounds_confidence  geometry_msgs/Vector3Stamped: x lower, y upper bound at
+                       bound_confidence, z the forecast peak at it (rad; docs/confidence.md)
+  ~/forecast           std_msgs/Float64MultiArray, 6 x n row-major: dim[0] labelled
+                       'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad,' and
+                       'yaw_lower_conf_rad,yaw_upper_conf_rad' (one string), dim[1]
                        'points t0=<sec>.<nanosec>' (the message has no header: the
                        stamp of its start is carried in that label)
   /diagnostics         diagnostic_msgs/DiagnosticArray, status 'yaw_predictor: stability'
@@ -92,6 +95,7 @@ from yaw_predictor.ros.supervisor import Faults, INPUTS, Supervisor, TOPICS, VEC
 
 NODE_NAME = 'yaw_predictor_node'
 FORECAST_ROWS = 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
+FORECAST_ROWS_CONF = FORECAST_ROWS + ',yaw_lower_conf_rad,yaw_upper_conf_rad'
 IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics per second
 VECTOR3_TYPE = 'geometry_msgs/msg/Vector3Stamped'
 __all__ = ['main', 'PredictorNode', 'RECORDER_FACTORY', 'STATUS_NAME']
@@ -633,7 +637,9 @@ class PredictorNode(Node):
         msg = Float64MultiArray()
         n = rows.shape[1]
         sec, nsec = divmod(ns, 1_000_000_000)
-        msg.layout.dim = [MultiArrayDimension(label=FORECAST_ROWS, size=4, stride=4 * n),
+        k = rows.shape[0]
+        msg.layout.dim = [MultiArrayDimension(label=FORECAST_ROWS if k == 4 else
+                                              FORECAST_ROWS_CONF, size=k, stride=k * n),
                           MultiArrayDimension(label=f'points t0={sec}.{nsec:09d}', size=n,
                                               stride=n)]
         msg.data = rows.ravel().tolist()

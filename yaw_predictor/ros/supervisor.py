@@ -25,7 +25,10 @@ row here (and its parameter, if any, in params.py).
 import math
 import time
 
+import numpy as np
+
 from yaw_predictor.analysis.replay.offline import TopicCounter
+from yaw_predictor.predict import confidence
 from yaw_predictor.predict.fusion import Gates, InputFusion
 from yaw_predictor.predict.streaming import StreamingPredictor
 from yaw_predictor.ros.job import ForecastJob
@@ -63,6 +66,11 @@ def _bounds_xyz(est, fc, config):
     return est.lower, est.upper, peak
 
 
+def _confidence_xyz(est, fc, config):
+    """~/yaw_bounds_confidence: lower, upper and the peak ahead at bound_confidence (rad)."""
+    return confidence.bounds_now(est, fc, config['bound_confidence'], config['model_error'])
+
+
 def _modal_xyz(est, fc, config):
     """~/modal_frequencies: nutation, precession (rad/s), running max of |delta|."""
     return est.nutation_rate, est.precession_rate, est.delta_max
@@ -72,6 +80,7 @@ def _modal_xyz(est, fc, config):
 VECTOR_OUTPUTS = (
     ('~/yaw_bounds', _bounds_xyz),
     ('~/modal_frequencies', _modal_xyz),
+    ('~/yaw_bounds_confidence', _confidence_xyz),
 )
 
 
@@ -306,7 +315,8 @@ class Supervisor:
             atmosphere_mapping=atmosphere_mapping(c), state=p.state(), arms=p.arms(),
             rho_max=p.rho_max, branch_sign=p.branch_sign, spin=c['forecast_spin'],
             until_altitude=c['forecast_until_altitude'], step=c['forecast_step'],
-            gravity_damping=p.gravity_damping, roll_decay_time=c['forecast_roll_decay_time'])
+            gravity_damping=p.gravity_damping, roll_decay_time=c['forecast_roll_decay_time'],
+            confidence=confidence.streaming_spread(p, c['bound_confidence'], c['model_error']))
 
     def forecast_done(self, ns, fc):
         """
@@ -319,6 +329,8 @@ class Supervisor:
         if ns > newest + TIME_JUMP_BACK_NS:
             return None
         rows = fc.rows()
+        if fc.upper_conf is not None:   # the bounds at bound_confidence: two more rows
+            rows = np.vstack([rows, fc.lower_conf, fc.upper_conf])
         if not bool(rows.size) or not math.isfinite(float(rows.sum())):
             self.forecasts_failed += 1
             return None
