@@ -4,6 +4,7 @@
 Benchmark: `predict` (the closed form) against `predict(method='exact')`, same process.
 
 Run:  .venv/bin/python benchmarks/bench_predict.py [--points 10000] [--rounds 5]
+                                                   [--gravity-damping case|on|off]
 
 The embedded default case at `--points` points. Timed: predict(case) with each engine
 (numba, numpy), path sampling included (the coast's states at the points, the
@@ -13,8 +14,9 @@ method='exact') (the numerical solution of Eq. 3). The machine is shared, so the
 methods are interleaved: each round times the exact method once and the closed form
 `--repeat` times around it, and prints the load beside its figures. The summary takes
 medians over the rounds. Then the compiled predict's parts: the path's states, the
-batch engine (wkb_compiled.evaluate_path) on one and on two threads, and the rest of
-predict, as wall and CPU (thread) time medians.
+batch engine (wkb_compiled.evaluate_path) on one and on two threads (and as its
+`two_threads` chooses by the machine's load), and the rest of predict, as wall and CPU
+(thread) time medians.
 Goal (issue 13): the closed form at least 1000x faster than the exact solution.
 """
 
@@ -65,32 +67,27 @@ def parts(case, repeat):
     st = case.path.state(s)
     gravity = bool(case.gravity_damping and path_has_gravity(case.path))
     dxi0 = case.dxi0_ds
-    split = wkb_compiled.PARALLEL_POINTS
 
-    def engine(points):
+    def threads(fn, count):
         def run():
-            wkb_compiled.PARALLEL_POINTS = points
+            wkb_compiled.THREADS = count
             try:
-                wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
-                                           gravity, case.xi0, dxi0)
+                fn()
             finally:
-                wkb_compiled.PARALLEL_POINTS = split
+                wkb_compiled.THREADS = None
         return run
 
-    def whole(points):
-        def run():
-            wkb_compiled.PARALLEL_POINTS = points
-            try:
-                predict(case, engine='numba')
-            finally:
-                wkb_compiled.PARALLEL_POINTS = split
-        return run
+    def engine():
+        wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
+                                   gravity, case.xi0, dxi0)
+
+    def whole():
+        predict(case, engine='numba')
 
     names = ('path states (path.state)', 'engine, 1 thread', 'engine, 2 threads',
-             'predict, 1 thread', 'predict, 2 threads')
-    never = len(s) + 1
-    wall, cpu = medians((lambda: case.path.state(s), engine(never), engine(0), whole(never),
-                         whole(0)), repeat)
+             'predict, 1 thread', 'predict, 2 threads', 'predict, threads by load')
+    wall, cpu = medians((lambda: case.path.state(s), threads(engine, 1), threads(engine, 2),
+                         threads(whole, 1), threads(whole, 2), whole), repeat)
     print(f'parts of the compiled predict at {len(s)} points, medians of {repeat} '
           f'interleaved calls ({load()}):')
     for name, w, c in zip(names, wall, cpu):
@@ -106,6 +103,9 @@ def main(argv=None):
     ap.add_argument('--points', type=int, default=10000)
     ap.add_argument('--repeat', type=int, default=30, help='closed-form calls a round')
     ap.add_argument('--rounds', type=int, default=5, help='exact solutions, one a round')
+    ap.add_argument('--gravity-damping', choices=('case', 'on', 'off'), default='case',
+                    help="theory.gravity_damping: the case's, or on / off (off: the paper's "
+                         'Eq. 3, without the path-curvature forcing)')
     args = ap.parse_args(argv)
     print(f'# bench_predict {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} '
           f'UTC: {" ".join(sys.argv)}')
@@ -116,8 +116,10 @@ def main(argv=None):
           f'{time.perf_counter() - t0:.2f} s')
     t_load = median_time(lambda: load_case(default_case_path()), 5)
     case = replace(load_case(default_case_path()), points=args.points)
-    print(f'points: {args.points}; load_case (coast integration), median: '
-          f'{t_load * 1e3:.2f} ms')
+    if args.gravity_damping != 'case':
+        case = replace(case, gravity_damping=args.gravity_damping == 'on')
+    print(f'points: {args.points}; gravity_damping {case.gravity_damping}; load_case (coast '
+          f'integration), median: {t_load * 1e3:.2f} ms')
     rows = []
     for r in range(args.rounds):
         (t_numba, t_numpy), _ = medians((lambda: predict(case, engine='numba'),

@@ -13,7 +13,8 @@ is the temporaries, not the arithmetic.
 
 Four stages: the coefficients, the normal form, the integrals (sequential), then the
 bounds; on paths of PARALLEL_POINTS or more each runs on two threads (by points, the
-integrals by integrand), with the same arithmetic as on one.
+integrals by integrand), with the same arithmetic as on one, unless the machine's other
+cores are taken (`two_threads`).
 
 Compiled once per machine (`cache=True`); the first run says so on stderr.
 """
@@ -161,6 +162,7 @@ _STAGES = (_coefficients, _normal_form, _integrals, _fit, _bounds)
 
 
 PARALLEL_POINTS = 4096   # paths at least this long run on two threads
+THREADS = None   # None: `two_threads` decides; 1 or 2 to impose (benchmarks)
 _CPUS = os.cpu_count() or 1
 _LOCAL = threading.local()
 _POOL = []
@@ -205,12 +207,13 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
                        f(state.gamma, dtype=float))
     roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
     c = float(c)
-    _split(_coefficients, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
+    two = two_threads(n)
+    _split(_coefficients, two, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
            bool(gravity), out, scratch)
-    _split(_normal_form, n, s, c, out, scratch, cscratch)
-    rho_max = max(_pair(_integrals, n, s, out, scratch, cscratch))
+    _split(_normal_form, two, n, s, c, out, scratch, cscratch)
+    rho_max = max(_pair(_integrals, two, s, out, scratch, cscratch))
     k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
-    _split(_bounds, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), out, scratch,
+    _split(_bounds, two, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), out, scratch,
            cscratch)
     _WARM[0] = True
     cols = {name: out[i] for i, name in enumerate(ROWS)}
@@ -219,9 +222,24 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     return cols, complex(k0), complex(k1)
 
 
-def _parallel(n):
-    """Tell whether a path of n points is split between two threads."""
-    return n >= PARALLEL_POINTS and AVAILABLE and _CPUS >= 2
+def two_threads(n):
+    """
+    Tell whether a path of n points is split between two threads.
+
+    Only if no more tasks are runnable right now than there are cores (/proc/loadavg,
+    this one included): on a loaded machine the second thread waits for a core at
+    every stage and the split was slower than one thread (benchmarks/RESULTS.md).
+    """
+    if THREADS is not None:
+        return THREADS >= 2 and AVAILABLE
+    if n < PARALLEL_POINTS or not AVAILABLE or _CPUS < 2:
+        return False
+    try:
+        with open('/proc/loadavg', 'rb') as f:
+            runnable = int(f.read().split()[3].split(b'/')[0])
+    except (OSError, ValueError, IndexError):
+        return True
+    return runnable <= _CPUS
 
 
 def _worker():
@@ -230,17 +248,17 @@ def _worker():
     return _POOL[0]
 
 
-def _pair(stage, n, *args):
-    """Return (stage(0, *args), stage(1, *args)), the two parts on two threads if long."""
-    if not _parallel(n):
+def _pair(stage, two, *args):
+    """Return (stage(0, *args), stage(1, *args)), the two parts on two threads if `two`."""
+    if not two:
         return stage(0, *args), stage(1, *args)
     other = _worker().submit(stage, 1, *args)
     return stage(0, *args), other.result()
 
 
-def _split(stage, n, *args):
-    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads for long paths."""
-    if not _parallel(n):
+def _split(stage, two, n, *args):
+    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads if `two`."""
+    if not two:
         stage(0, n, *args)
         return
     half = n // 2
