@@ -6,8 +6,9 @@ Gravity's share of the damping (theory.gravity_damping): physics and plumbing.
 The independent check is angular momentum: above the atmosphere no moment acts, so a
 spinning body's coning angle stays constant in TIME while gravity slows the coast.
 Eq. 3 with P = rho D + pg (pg = -g sin(gamma)/V^2) must reproduce that, the paper's
-P = rho D must not (its envelope shrinks like sqrt(V) there), and the WKB solution
-with pg must follow the numerical solution of the same equation.
+P = rho D must not (its envelope shrinks like sqrt(V) there). That the WKB solution with
+pg follows the numerical solution of the same equation through the atmosphere:
+acceptance/test_gravity_damping_reference.py.
 """
 
 import math
@@ -17,7 +18,7 @@ import pytest
 
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.errors import InputError
-from yaw_predictor.flight.case import case_from_mapping, default_case_path, load_case
+from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.predict.batch import predict
@@ -68,28 +69,6 @@ def test_gravity_term_is_minus_g_sin_gamma_over_v_squared():
                          np.array([math.pi / 2, math.radians(30.0)]))
     g100 = 9.80665 * (6371008.8 / (6371008.8 + 100e3)) ** 2
     np.testing.assert_allclose(pg, [-9.80665e-6, -g100 * 0.5 / 500.0 ** 2], rtol=1e-4)
-
-
-def test_wkb_with_gravity_follows_the_exact_solution_through_the_atmosphere():
-    case = load_case(default_case_path())
-    s = np.linspace(0.0, case.path.s_end, 4000)
-    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-    assert c.P_gravity is not None and np.all(c.P_gravity[:-1] < 0)   # 0 at apogee
-    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
-    at = coefficient_function(case.path, case.vehicle, case.atmosphere, with_gravity=True)
-    xn, xp = (solve_numerical(s, at, *r.mode_start[i])[0] for i in (0, 1))
-    scale = np.abs(xn) + np.abs(xp)
-    err = np.abs(r.xi - (xn + xp)) / scale
-    trusted = r.delta_max < 1e-2
-    assert trusted.sum() > 1000
-    # The same bound as the paper's equation (test_wkb_accuracy: 3 % below 1e-2).
-    assert err[trusted].max() < 0.03
-    # And the term matters on this coast where the theory is trusted: the bound at the
-    # last row with delta_max < 1e-2 (51 km) is 17 % larger (measured).
-    plain = wkb.evaluate(sample_path(case.path, case.vehicle, case.atmosphere, s),
-                         case.xi0, case.dxi0_ds)
-    j = np.flatnonzero(trusted)[-1]
-    assert r.upper[j] > 1.1 * plain.upper[j]
 
 
 def test_straight_path_has_no_gravity_share():
