@@ -434,9 +434,9 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
         # The path's curvature forces the yaw (docs/curvature.md): the arms continued as
         # complex modes plus the forced response from now, bounded as predict() does.
         (m_n, dm_n), (m_p, dm_p) = arms
-        fr, y_n, y_p = curvature.forced_path(
-            path, atmosphere, vehicle, True, complex(m_n + m_p), complex(dm_n + dm_p),
-            c=K.kd_factor(printed), sign=0.0 if branch_sign is None else float(branch_sign))
+        fr, y_n, y_p = curvature.forced_path(path, atmosphere, vehicle, True,
+                                             complex(m_n + m_p), complex(dm_n + dm_p),
+                                             printed=printed)
         _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
         forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
     crossing = None
@@ -467,7 +467,8 @@ def warm_up(vehicle, atmosphere):
     seconds, which a flight in progress cannot wait for.
     """
     forecast(vehicle, atmosphere, (0.0, 0.0, 10000.0, 1000.0, 1.3, 10.0),
-             ((1e-3 + 0j, 0j), (1e-3 + 0j, 0j)), until_altitude=20000.0)
+             ((1e-3 + 0j, 0j), (1e-3 + 0j, 0j)), until_altitude=20000.0,
+             gravity_damping=True)   # with the path-curvature forcing's stages too
 
 
 def _no_pause():

@@ -24,8 +24,9 @@ where the modes hold; those samples are flagged.
 The total motion is (m_n + a_n) + (m_p + a_p), m = K y the free modes, so the bounds
 are |m_n + a_n| + |m_p + a_p| and their difference (flagged samples: the free bounds
 widened by |xi_f|). Engines: `forced_numpy` (PathCoefficients and a WKBResult of the
-numpy engine), `forced_path` (compiled, from the path states, for the compiled batch
-engine and the forecast). The forcing is applied with gravity's share of the damping
+numpy engine), `forced_path` (from the path states, for the compiled batch engine and
+the forecast, on the numpy engine's integrals); the recursion is one compiled loop
+(numba, cached). The forcing is applied with gravity's share of the damping
 (theory.gravity_damping), whose V'/V it needs, and only on paths with gravity.
 """
 
@@ -35,7 +36,6 @@ import numpy as np
 
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit
-from yaw_predictor.theory.quadrature import cumulative_integral_into, gradient_into
 
 RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
 RK4_MAX_SUBSTEPS = 20000
@@ -153,12 +153,13 @@ def forcing_numpy(c, vehicle, dgamma_ds=None):
                                lift, c.G)
 
 
-def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None):
+def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False):
     """
     Return the forced response along PathCoefficients c, WKBResult r (numpy engine).
 
     r: wkb.evaluate(c, ...) (its integrals and u); f: the forcing (default
-    `forcing_numpy`). Returns a ForcedResponse, zero at the first sample.
+    `forcing_numpy`); printed: the paper's k D (as wkb.evaluate). Returns a
+    ForcedResponse, zero at the first sample.
     """
     s = np.asarray(c.s, float)
     if f is None:
@@ -168,7 +169,7 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None):
     u = np.asarray(r.u)
     v, w = u.real, u.imag
     re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                              K.KD_CORRECTED, pg, dpg)
+                              K.kd_factor(printed), pg, dpg)
     F = re + 1j * im
     sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
     pc, ps = K.half_phase(v, w, sign)
@@ -193,12 +194,12 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None):
                           repose=repose)
 
 
-def free_modes_numpy(c, r):
+def free_modes_numpy(c, r, printed=False):
     """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
     pg = 0.0 if c.P_gravity is None else c.P_gravity
     dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
     re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                              K.KD_CORRECTED, pg, dpg)
+                              K.kd_factor(printed), pg, dpg)
     sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
     pc, ps = K.half_phase(r.u.real, r.u.imag, sign)
     ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
@@ -206,137 +207,31 @@ def free_modes_numpy(c, r):
     return r.K0 * y_n, r.K1 * y_p
 
 
-# --- the compiled engine (batch and forecast) -----------------------------------------
+# --- from path states (the compiled batch engine, the forecast) --------------------
 
-def _path_inputs(s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, sign, work,
-                 cwork):
+def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False):
     """
-    Eq. 3's terms, the forcing and the WKB integrals along a path, point by point.
+    Return (ForcedResponse, m_n, m_p) along a path of states (PathState-like `state`).
 
-    work (14, n) and cwork (first 7 of 12 rows, n) receive the rows named below; returns
-    the branch sign used with the rows the caller needs (Re u, Im u, Re P, integrals).
+    The numpy engine's sampling and WKB integrals (coefficients_from_state,
+    wkb.evaluate, a few array passes) and the compiled recursion: m_n, m_p are the
+    free WKB modes fitted to xi0, dxi0 (rad, rad/m) at the first sample. The mode
+    labels follow G at the first sample; a swapped label swaps a_n, a_p with m_n, m_p,
+    so the bounds (`forced_bounds`) do not depend on it.
     """
-    n = s.shape[0]
-    rho, D, M, T, G, pg, lift, omega, dD, dG, dpg, domega, re, im = (
-        work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8],
-        work[9], work[10], work[11], work[12], work[13])
-    F, dF, d2F, P, Q, f, g = (cwork[0], cwork[1], cwork[2], cwork[3], cwork[4], cwork[5],
-                              cwork[6])
-    kk = np.empty(n)
-    for i in range(n):
-        r, slope, _, a = K.atmosphere_at(h[i], table)
-        sgi, cgi = np.sin(gamma[i]), np.cos(gamma[i])
-        rho[i] = r
-        kk[i] = K.density_gradient(slope, sgi)
-        cna, cd, cma, cmq, cmp = K.aero_at(speed[i] / a, aero)
-        D[i], M[i], T[i] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
-        G[i] = K.eq4_g(roll[i], speed[i], mass_props)
-        pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
-        lift[i] = K.eq4_lift(cna, cd, mass_props)
-        omega[i] = K.path_turn_rate(K.gravity_turn(h[i], speed[i], cgi), h[i], cgi)
-    gradient_into(D, s, dD)
-    gradient_into(G, s, dG)
-    gradient_into(pg, s, dpg)
-    gradient_into(omega, s, domega)
-    if sign == 0.0:
-        sign = K.branch_sign(G[0])
-    v, w, rd = np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
-                                        c, pg[i], dpg[i])
-        v[i], w[i] = K.modal_root(re[i], im[i], sign)
-        rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
-        F[i] = complex(re[i], im[i])
-        P[i], Q[i] = K.eq3_pq(rho[i], D[i], M[i], T[i], G[i], pg[i])
-        f[i] = K.curvature_forcing(omega[i], domega[i], rd[i], rho[i], lift[i], G[i])
-        g[i] = K.forced_source(f[i], complex(v[i], w[i]))
-    gradient_into(F, s, dF)
-    gradient_into(dF, s, d2F)
-    int_rd, int_g, int_v, int_w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    cumulative_integral_into(rd, s, int_rd)
-    cumulative_integral_into(G, s, int_g)
-    cumulative_integral_into(v, s, int_v)
-    cumulative_integral_into(w, s, int_w)
-    return sign, kk, v, w, rd, int_rd, int_g, int_v, int_w
-
-
-def _forced_path(s, h, speed, gamma, roll, table, mass_props, knots, values, counts, c,
-                 gravity, xi0, dxi0, sign, work, cwork, dln, dlp, flag, a_n, a_p):
-    """
-    Run the compiled engine: `_path_inputs`, the free modes, the flags and `_recurse`.
-
-    The free modes m_n, m_p (cwork rows 10, 11) are fitted to xi0, dxi0 at the first
-    sample, as the compiled batch engine fits them; xi_f goes to cwork row 9.
-    """
-    n = s.shape[0]
-    aero = (knots, values, counts)
-    sign, kk, v, w, rd, int_rd, int_g, int_v, int_w = _path_inputs(
-        s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, sign, work, cwork)
-    M, G, re = work[2], work[4], work[12]
-    F, dF, d2F, P, Q, f, g, r_n, r_p, xf, m_n, m_p = (
-        cwork[0], cwork[1], cwork[2], cwork[3], cwork[4], cwork[5], cwork[6], cwork[7],
-        cwork[8], cwork[9], cwork[10], cwork[11])
-    prev_n = prev_p = prev_h = 0j
-    k0 = k1 = 0j
-    for i in range(n):
-        u = complex(v[i], w[i])
-        r_n[i], r_p[i] = K.mode_log_derivatives(rd[i], G[i], F[i], dF[i], u)
-        ln_n, ln_p = K.mode_log_amplitudes(int_rd[i], abs(F[i]), int_w[i])
-        pc, ps = K.half_phase(v[i], w[i], sign)
-        y_n, y_p = K.unit_modes(ln_n, ln_p, int_g[i], int_v[i], pc, ps)
-        if i == 0:
-            k0, k1 = K.fit_two_modes(xi0, dxi0, y_n, y_p, r_n[0], r_p[0])
-        m_n[i], m_p[i] = k0 * y_n, k1 * y_p
-        half = complex(pc, ps)
-        ln_nc = ln_n + 1j * (0.5 * int_g[i] + int_v[i])
-        ln_pc = ln_p + 1j * (0.5 * int_g[i] - int_v[i])
-        if i > 0:
-            z = half * np.conj(prev_h)
-            turn = np.arctan2(z.imag, z.real)
-            dln[i - 1] = ln_nc - prev_n + 1j * turn
-            dlp[i - 1] = ln_pc - prev_p + 1j * turn
-        prev_n, prev_p, prev_h = ln_nc, ln_pc, half
-        delta = K.eq28_delta(F[i], dF[i], d2F[i])
-        flag[i] = (not K.oscillatory(re[i], G[i], M[i])) or abs(delta) > K.TRUST_LIMIT
-    _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf)
-    return sign
-
-
-_path_inputs = njit(_path_inputs, _nrt=True)
-_forced_path = njit(_forced_path, nogil=True)
-
-
-def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j,
-                c=K.KD_CORRECTED, sign=0.0):
-    """
-    Return the forced response along a path of states (compiled; PathState-like).
-
-    Returns (ForcedResponse, m_n, m_p): m_n, m_p the free WKB modes fitted to xi0,
-    dxi0 (rad, rad/m) at the first sample. sign: the nutation branch's sign of Re u
-    (0: that of G at the first sample).
-    """
+    from yaw_predictor.theory import wkb
+    from yaw_predictor.theory.coefficients import coefficients_from_state
     n = len(state.s)
     if n < 3:
         raise ValueError(f'the forced response needs at least 3 points, got {n}')
-    mass_props, (knots, values, counts) = vehicle.pack()
-    a = np.ascontiguousarray
-    s = a(state.s, dtype=float)
-    h, speed, gamma = (a(state.altitude, dtype=float), a(state.speed, dtype=float),
-                       a(state.gamma, dtype=float))
-    roll = a(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
-    work = np.empty((14, n))
-    cwork = np.empty((12, n), dtype=complex)
-    dln, dlp = np.empty(n - 1, complex), np.empty(n - 1, complex)
-    flag = np.zeros(n, dtype=np.bool_)
-    a_n, a_p = np.empty(n, complex), np.empty(n, complex)
+    c = coefficients_from_state(vehicle, atmosphere, np.asarray(state.s, float),
+                                state.time, state.altitude, state.speed, state.gamma,
+                                state.roll_rate, with_gravity=gravity)
     with np.errstate(all='ignore'):
-        _forced_path(s, h, speed, gamma, roll, atmosphere.table, mass_props, knots, values,
-                     counts, float(c), bool(gravity), complex(xi0), complex(dxi0),
-                     float(sign), work, cwork, dln, dlp, flag, a_n, a_p)
-        repose = K.repose_yaw(cwork[5], work[0], work[2], work[3], work[4])
-    fr = ForcedResponse(a_n=a_n, a_p=a_p, xi=cwork[9].copy(), flag=flag,
-                        forcing=cwork[5].copy(), repose=repose)
-    return fr, cwork[10].copy(), cwork[11].copy()
+        r = wkb.evaluate(c, complex(xi0), complex(dxi0), motion=False, printed=printed)
+    fr = forced_numpy(c, r, vehicle, printed=printed)
+    m_n, m_p = free_modes_numpy(c, r, printed=printed)
+    return fr, m_n, m_p
 
 
 # --- bounds --------------------------------------------------------------------------
