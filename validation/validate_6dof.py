@@ -7,9 +7,10 @@ For each case in validation/cases/: fly it in RocketPy from its disturbed burnou
 state, convert the rocket to a vehicle mapping and the flight to the node's input
 topics (yaw_predictor.analysis.sixdof.rocketpy_io), evaluate the WKB motion along the flown
 path with its two mode amplitudes fitted to the first --fit-window seconds of the
-6-DOF yaw, and score the prediction against the 6-DOF total angle of attack. Two
-theory variants are scored: Eq. 3 as the library implements it, and the same with
-gravity's share of V'/V put back into the damping (compare.with_gravity_deceleration).
+6-DOF yaw, and score the prediction against the 6-DOF total angle of attack. Three
+theory variants are scored: the paper's Eq. 3; Eq. 3 with gravity's share of V'/V in
+the damping (theory.gravity_damping); and the product's default, gravity's damping
+and the path's curvature as a forcing (docs/curvature.md, compare.fit_forced).
 The same flight is also re-predicted by replay's offline pipeline
 (replay.offline.predict_flight, the code behind `yaw-predictor replay`) and scored by
 its own metrics; with --mcap-dir it is written as a flight MCAP with the node's input
@@ -20,12 +21,13 @@ Identification (yaw_predictor.analysis.identify): from the 6-DOF yaw with white 
 damping x 1.5, CMp_alpha = 3), D, M and T are fitted and compared with the converted
 vehicle's, which are RocketPy's own equivalent values.
 
-Writes docs/img/sixdof_<case>.png (and sixdof_identify_<case>.png) and prints Markdown
-tables of the figures.
+Writes docs/img/sixdof_<case>.png (and sixdof_identify_<case>.png), prints Markdown
+tables of the figures, and with --model-error FILE the per-case scores and the model
+error's statistics (the measured peaks over the predicted upper bound) as JSON.
 
 Usage: python validation/validate_6dof.py [--cases A.yaml ...] [--no-plots]
        [--no-gravity] [--fit-window 1.5] [--vehicle-dir DIR] [--mcap-dir DIR]
-       [--json FILE]
+       [--json FILE] [--model-error FILE] [--no-identify]
 """
 
 import argparse
@@ -33,10 +35,12 @@ import copy
 import json
 import math
 from pathlib import Path
+import re
 import sys
 import time
 
 import numpy as np
+from scipy.signal import find_peaks
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -48,11 +52,11 @@ from yaw_predictor.analysis.sixdof.rocketpy_io import (  # noqa: E402
     EnvironmentAtmosphere, flight_from_rocketpy, flight_states, vehicle_mapping_from_rocket,
     yaw_at_nodes)
 from yaw_predictor.flight.vehicle import vehicle_from_mapping  # noqa: E402
-from yaw_predictor.theory import wkb  # noqa: E402
 
 IDENTIFY_NOISE = 1e-4      # rad (0.006 deg) per axis, added to the 6-DOF yaw
 IDENTIFY_WINDOWS = ((0.0, 15.0), None)   # s after burnout; None: the whole record
-VARIANTS = (('eq3', 'Eq. 3 (library)'), ('eq3_gravity', "Eq. 3 + gravity in V'/V"))
+VARIANTS = (('eq3', 'Eq. 3 (paper)'), ('eq3_gravity', "Eq. 3 + gravity's damping"),
+            ('default', 'default (+ path curvature)'))
 
 
 def beat_window(c, r, cycles=1.5, lo=0.3, hi=12.0):
@@ -65,24 +69,35 @@ def beat_window(c, r, cycles=1.5, lo=0.3, hi=12.0):
     return length
 
 
-def vacuum_ratio_measured(c, r, modal):
+def peak_statistics(c, r, xi, after):
     """
-    Measured E/E_vac of each mode: its amplitude over the WKB's vacuum amplitude.
+    Return the model error at the 6-DOF's local peaks after `after` (s): peak / upper.
 
-    The WKB vacuum amplitude of a mode is its predicted amplitude divided by the
-    predicted E/E_vac (wkb.vacuum_amplitude_ratio) at the same point.
+    Returns the figures the confidence bounds calibrate on (predict.confidence): the
+    log-ratio's mean and standard deviation, its quantiles, and the factor on the
+    upper bound that would cover 95 % of the peaks; and the peaks themselves (time,
+    altitude, ratio, the running max of |delta|) for fits against altitude or delta.
     """
-    ratio = wkb.vacuum_amplitude_ratio(r, c)
-    out = []
-    for amp_meas, amp_pred in ((modal.fast_amp, r.nutation_amp),
-                               (modal.slow_amp, r.precession_amp)):
-        rp = np.interp(modal.time, c.time, ratio)
-        ap = np.interp(modal.time, c.time, amp_pred)
-        out.append(amp_meas * rp / ap)
-    return ratio, out
+    mag = np.abs(xi)
+    peaks, _ = find_peaks(mag)
+    peaks = peaks[c.time[peaks] >= after]
+    if not len(peaks):
+        return {}
+    q = mag[peaks] / r.upper[peaks]
+    lq = np.log(q)
+    return {'model_error': {
+        'peaks': int(len(peaks)),
+        'log_ratio_mean': float(np.mean(lq)), 'log_ratio_std': float(np.std(lq)),
+        'ratio_p50': float(np.median(q)), 'ratio_p95': float(np.percentile(q, 95)),
+        'ratio_max': float(np.max(q)),
+        'upper_factor_for_95pc': float(max(np.percentile(q, 95), 1.0)),
+        'samples': {'time_s': c.time[peaks].round(4).tolist(),
+                    'altitude_m': c.altitude[peaks].round(1).tolist(),
+                    'peak_over_upper': q.round(5).tolist(),
+                    'wkb_delta_max': r.delta_max[peaks].round(6).tolist()}}}
 
 
-def analyse(case_path, fit_window, gravity_off=False):
+def analyse(case_path, fit_window, gravity_off=False, with_identify=True):
     case = load_sixdof_case(case_path)
     if gravity_off:
         case.data.setdefault('environment', {})['gravity'] = 0.0
@@ -106,22 +121,27 @@ def analyse(case_path, fit_window, gravity_off=False):
     }
     atm = EnvironmentAtmosphere(env)
     base = cmp.path_coefficients(sim, vehicle, atm)
+    # The product's gravity's damping (inverse-square g; RocketPy flies a constant g).
+    grav = cmp.path_coefficients(sim, vehicle, atm, gravity='inverse-square')
     xi = cmp.measured_yaw(sim)
     t = base.time
     window = (t > 0.0) & (t <= fit_window)
     results = {}
     from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
     for key, _ in VARIANTS:
-        c = base if key == 'eq3' else cmp.with_gravity_deceleration(
-            base, g=float(case.data.get('environment', {}).get('gravity', 9.80665)))
-        fit = cmp.fit_wkb(c, xi, window)
+        c = base if key == 'eq3' else grav
+        forced = None
+        if key == 'default':
+            fit, forced = cmp.fit_forced(c, xi, window, vehicle)
+        else:
+            fit = cmp.fit_wkb(c, xi, window)
         r = fit.result
         after = 2 * math.pi / abs(r.nutation_rate[fit.fit_index] * c.speed[fit.fit_index])
         length = beat_window(c, r)
         modal = cmp.modal_analysis(t, xi, length)
         modal_wkb = cmp.modal_analysis(t, r.xi, length)
         m = cmp.compare(c, fit, xi, after, modal, modal_wkb)
-        exact = cmp.exact_linear(c, fit)
+        exact = cmp.exact_linear(c, fit, None if forced is None else forced.forcing)
         score = t >= after
         m['exact_vs_6dof_rel'] = float(np.sqrt(np.mean(np.abs(exact - xi)[score] ** 2)
                                                / np.mean(np.abs(xi[score]) ** 2)))
@@ -131,17 +151,19 @@ def analyse(case_path, fit_window, gravity_off=False):
         # The product's own replay path (yaw-predictor replay), with the matching damping:
         # the gravity variant through the core option (inverse-square g).
         pred = predict_flight(sim.series, vehicle, atm, fit_window=fit_window,
-                              gravity_damping=key != 'eq3')
+                              gravity_damping=key != 'eq3', path_curvature=key == 'default')
         rm = flight_metrics(sim.series, pred)
         m['replay_coverage'] = rm['coverage']
         m['replay_ratio_median'] = rm['upper_bound_ratio_median']
-        ratio, ratio_meas = vacuum_ratio_measured(c, r, modal)
+        m.update(peak_statistics(c, r, xi, after))
+        if forced is not None:
+            m['forced_flagged_samples'] = int(forced.flag.sum())
+            m['forced_peak_deg'] = float(np.degrees(np.max(forced.envelope)))
         results[key] = {'c': c, 'fit': fit, 'modal': modal, 'modal_wkb': modal_wkb,
-                        'metrics': m, 'ratio': ratio, 'ratio_meas': ratio_meas,
-                        'exact': exact, 'replay': rm}
+                        'metrics': m, 'exact': exact, 'replay': rm, 'forced': forced}
     replay_metrics = {key: res['replay'] for key, res in results.items()}
     gravity = float(case.data.get('environment', {}).get('gravity', 9.80665))
-    ident = identify_case(sim, mapping, vehicle, atm, gravity)
+    ident = identify_case(sim, mapping, vehicle, atm, gravity) if with_identify else []
     return {'case': case, 'mapping': mapping, 'vehicle': vehicle, 'sim': sim, 'xi': xi,
             'checks': checks, 'results': results, 'replay': replay_metrics,
             'identify': ident}
@@ -157,8 +179,13 @@ def wrong_prior(mapping):
 
 
 def identify_case(sim, mapping, vehicle, atm, gravity):
-    """Identify D, M, T from the noisy 6-DOF yaw, starting from a wrong prior."""
-    from yaw_predictor.analysis.identify import identify
+    """
+    Identify D, M, T from the noisy 6-DOF yaw, starting from a wrong prior.
+
+    A record identify refuses (IdentifyError: e.g. a disturbance damped out within a
+    second or two) is kept as a row with its reason, not a crash.
+    """
+    from yaw_predictor.analysis.identify import identify, IdentifyError
     from yaw_predictor.flight.simulation import SimulatedFlight, TopicSeries
 
     y = sim.series['yaw_measured']
@@ -172,72 +199,15 @@ def identify_case(sim, mapping, vehicle, atm, gravity):
     out = []
     for g in (None, gravity):
         for window in IDENTIFY_WINDOWS:
-            res = identify(noisy, prior, atmosphere=atm, gravity=g, window=window)
+            try:
+                res = identify(noisy, prior, atmosphere=atm, gravity=g, window=window)
+            except IdentifyError as e:
+                out.append({'gravity': g, 'window': window, 'error': str(e)})
+                continue
             ref = vehicle.parameters(res.reference_mach, 0.0, 1.0)
             truth = {'D': float(ref.D), 'M': float(ref.M), 'T': float(ref.T)}
             out.append({'gravity': g, 'window': window, 'result': res, 'truth': truth})
     return out
-
-
-def plot_case(out, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    case, xi = out['case'], out['xi']
-    a, b = out['results']['eq3'], out['results']['eq3_gravity']
-    c = a['c']
-    t, h_km = c.time, c.altitude / 1e3
-    fig, ax = plt.subplots(3, 1, figsize=(7.2, 8.6), dpi=80)
-    ax[0].plot(t, np.degrees(np.abs(xi)), color='k', lw=0.6, label='RocketPy |xi| (total AoA)')
-    for res, col, lab in ((a, 'tab:red', 'Eq. 3'), (b, 'tab:blue', "Eq. 3 + gravity V'/V")):
-        r = res['fit'].result
-        ax[0].plot(t, np.degrees(r.upper), color=col, lw=1.2, label=f'WKB bounds, {lab}')
-        ax[0].plot(t, np.degrees(r.lower), color=col, lw=1.2)
-    ax[0].axvspan(t[0], t[res['fit'].window].max(), color='0.85', label='fit window')
-    ax[0].set_xlabel('time since burnout (s)')
-    ax[0].set_ylabel('angle of attack (deg)')
-    ax[0].set_title(f'{case.name}: 6-DOF total angle of attack and predicted bounds',
-                    fontsize=10)
-    ax[0].legend(fontsize=7, loc='upper left', ncol=2)
-    top = ax[0].secondary_xaxis('top', functions=(
-        lambda x: np.interp(x, t, h_km), lambda y: np.interp(y, h_km, t)))
-    top.set_xticks(np.arange(10 * math.ceil(h_km[0] / 10), h_km[-1], 10))
-    top.set_xlabel('altitude (km)', fontsize=8)
-
-    m, r = a['modal'], a['fit'].result
-    every = slice(None, None, max(1, len(m.time) // 45))
-    hm = np.interp(m.time, t, h_km)[every]
-    ax[1].plot(h_km, r.nutation_rate * c.speed, color='tab:red', label='Eq. 42 nutation')
-    ax[1].plot(h_km, r.precession_rate * c.speed, color='tab:orange',
-               label='Eq. 42 precession')
-    ax[1].plot(h_km, c.roll_rate * out['vehicle'].axial_inertia
-               / out['vehicle'].transverse_inertia, color='0.5', ls=':',
-               label='vacuum nutation p Ix/I')
-    ax[1].plot(hm, m.fast[every], 'o', ms=3, color='k', mfc='none',
-               label='RocketPy nutation (matrix pencil)')
-    ax[1].plot(hm, m.slow[every], 's', ms=3, color='k', mfc='none',
-               label='RocketPy precession (matrix pencil)')
-    ax[1].set_xlabel('altitude (km)')
-    ax[1].set_ylabel('modal frequency (rad/s)')
-    ax[1].legend(fontsize=7)
-    ax[1].grid(alpha=0.3)
-
-    for res, col, lab in ((a, 'tab:red', 'Eq. 3'), (b, 'tab:blue', 'Eq. 3 + gravity')):
-        ax[2].plot(h_km, res['ratio'], color=col, label=f'WKB E/E_vac, {lab}')
-        sub = slice(None, None, max(1, len(res['modal'].time) // 45))
-        hm = np.interp(res['modal'].time, t, h_km)[sub]
-        ax[2].plot(hm, res['ratio_meas'][0][sub], 'o', ms=3, color=col, mfc='none',
-                   label=f'RocketPy nutation amp. / E_vac of {lab}')
-        ax[2].plot(hm, res['ratio_meas'][1][sub], 's', ms=3, color=col, mfc='none',
-                   label=f'RocketPy precession amp. / E_vac of {lab}')
-    ax[2].set_xlabel('altitude (km)')
-    ax[2].set_ylabel('E / E_vacuum')
-    ax[2].legend(fontsize=7)
-    ax[2].grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
 
 
 def identify_table(outs):
@@ -246,8 +216,12 @@ def identify_table(outs):
              'residual / noise |', '|' + '---|' * 9]
     for o in outs:
         for row in o['identify']:
-            r, tr = row['result'], row['truth']
             win = 'all' if row['window'] is None else f'{row["window"][0]:g}-{row["window"][1]:g}'
+            if 'error' in row:
+                lines.append(f'| {o["case"].name} | {"yes" if row["gravity"] else "no"} | '
+                             f'{win} | refused: {row["error"]} |')
+                continue
+            r, tr = row['result'], row['truth']
             cells = [f'{r.values[n] / tr[n]:.5f} +- {r.sigma[n] / abs(tr[n]):.1g}'
                      for n in ('D', 'M', 'T')]
             prior = ', '.join(f'{r.prior[n] / tr[n]:.2f}' for n in ('D', 'M', 'T'))
@@ -281,6 +255,9 @@ def table(outs):
         ('precession amp. 6-DOF/WKB, median', lambda o, m:
          f'{m["precession_amp_ratio_median"]:.3f}'),
         ('WKB max |delta|', lambda o, m: f'{m["delta_max"]:.3g}'),
+        ('peak / upper: median, 95 %, max', lambda o, m:
+         f'{m["model_error"]["ratio_p50"]:.3f}, {m["model_error"]["ratio_p95"]:.3f}, '
+         f'{m["model_error"]["ratio_max"]:.3f}' if 'model_error' in m else '-'),
         ('replay (offline): coverage', lambda o, m: f'{m["replay_coverage"]:.1%}'),
         ('replay (offline): upper / peak, median',
          lambda o, m: f'{m["replay_ratio_median"]:.3f}'),
@@ -309,10 +286,14 @@ def main(argv=None):
     ap.add_argument('--mcap-dir', type=Path, default=None,
                     help='also write each flight as an MCAP of the node inputs (for replay)')
     ap.add_argument('--json', type=Path, default=None, help='write the figures as JSON')
+    ap.add_argument('--model-error', type=Path, default=None,
+                    help='write the per-case scores and model-error statistics as JSON')
+    ap.add_argument('--no-identify', action='store_true', help='skip the identification')
     args = ap.parse_args(argv)
     outs = []
     for path in args.cases:
-        out = analyse(path, args.fit_window, gravity_off=args.no_gravity)
+        out = analyse(path, args.fit_window, gravity_off=args.no_gravity,
+                      with_identify=not args.no_identify)
         outs.append(out)
         ck = out['checks']
         print(f'{out["case"].name}: RocketPy {ck["rocketpy_run_s"]:.1f} s, altitude '
@@ -331,27 +312,71 @@ def main(argv=None):
             print(f'  wrote {mcap}')
         if not args.no_plots:
             args.img_dir.mkdir(parents=True, exist_ok=True)
+            from yaw_predictor.plotting.identify import plot_identify
+            from yaw_predictor.plotting.sixdof import plot_sixdof_case
             png = args.img_dir / f'sixdof_{out["case"].name}.png'
-            plot_case(out, png)
-            from yaw_predictor.analysis.identify import plot
-            ident = args.img_dir / f'sixdof_identify_{out["case"].name}.png'
-            plot(out['identify'][2]['result'], ident)
-            for p in (png, ident):
+            plot_sixdof_case(out, png)
+            written = [png]
+            if len(out['identify']) > 2 and 'result' in out['identify'][2]:
+                ident = args.img_dir / f'sixdof_identify_{out["case"].name}.png'
+                plot_identify(out['identify'][2]['result'], ident)
+                written.append(ident)
+            for p in written:
                 print(f'  wrote {p.relative_to(ROOT) if p.is_relative_to(ROOT) else p} '
                       f'({p.stat().st_size / 1024:.0f} kB)')
     print()
     print(table(outs))
-    print()
-    print(identify_table(outs))
+    if not args.no_identify:
+        print()
+        print(identify_table(outs))
     if args.json:
         data = {o['case'].name: {
             'checks': o['checks'], 'replay': o['replay'],
             'identify': [{'gravity': row['gravity'], 'window': row['window'],
+                          'error': row['error']} if 'error' in row else
+                         {'gravity': row['gravity'], 'window': row['window'],
                           'truth': row['truth'], **row['result'].summary()}
                          for row in o['identify']],
             **{k: o['results'][k]['metrics'] for k, _ in VARIANTS}} for o in outs}
         args.json.write_text(json.dumps(data, indent=1))
+    if args.model_error:
+        write_model_error(outs, args.model_error, args.fit_window)
     return 0
+
+
+def write_model_error(outs, path, fit_window):
+    """Write the per-case scores and model-error statistics (module docstring) as JSON."""
+    keep = ('coverage', 'coverage_tol', 'peaks', 'peak_ratio_median', 'peak_ratio_p05',
+            'peak_ratio_p95', 'motion_error_rel', 'exact_vs_6dof_rel', 'wkb_vs_exact_rel',
+            'delta_max', 'replay_coverage', 'replay_ratio_median', 'scored_from_s',
+            'forced_flagged_samples', 'forced_peak_deg', 'model_error')
+    cases = {}
+    for o in outs:
+        cases[o['case'].name] = {
+            'description': o['case'].description,
+            'altitude_range_m': o['checks']['altitude_range_m'],
+            **{k: {n: v for n, v in o['results'][k]['metrics'].items() if n in keep}
+               for k, _ in VARIANTS}}
+    pooled = {}
+    for k, _ in VARIANTS:
+        q = np.concatenate([o['results'][k]['metrics']['model_error']['samples']
+                            ['peak_over_upper'] for o in outs
+                            if 'model_error' in o['results'][k]['metrics']])
+        lq = np.log(q)
+        pooled[k] = {'peaks': int(len(q)), 'log_ratio_mean': float(np.mean(lq)),
+                     'log_ratio_std': float(np.std(lq)), 'ratio_p50': float(np.median(q)),
+                     'ratio_p95': float(np.percentile(q, 95)), 'ratio_max': float(q.max())}
+    data = {'what': 'RocketPy 6-DOF coasts scored against the WKB bounds fitted over the '
+                    f'first {fit_window:g} s (validation/validate_6dof.py); model_error: '
+                    'measured local peaks of |xi| over the predicted upper bound',
+            'variants': dict(VARIANTS), 'pooled': pooled, 'cases': cases}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Numeric lists on one line each: the per-peak samples stay readable and small.
+    text = re.sub(r'\[\s+([-+0-9.eE,\s]+?)\s+\]',
+                  lambda m: '[' + ' '.join(m.group(1).split()) + ']',
+                  json.dumps(data, indent=1))
+    path.write_text(text + '\n')
+    print(f'wrote {path}')
 
 
 if __name__ == '__main__':
