@@ -58,12 +58,14 @@ def test_agrees_with_brute_force_predict(straight):
     ref = {k: np.empty(n) for k in ('peak', 'final', 'crit', 'delta', 'at')}
     for i in range(n):
         ci = D.sample_case(case, res.job, res.draws, i)
-        c, s = predict(ci)
-        ref['peak'][i] = s['peak_upper_rad']
-        ref['final'][i] = s['final_upper_rad']
+        c, s = predict(ci, with_confidence=False)
+        # The free motion's bounds: the maps' and the dispersion's (no path-curvature
+        # forcing, which predict adds to yaw_upper_rad on a coast with gravity).
+        ref['peak'][i] = s['peak_upper_free_rad']
+        ref['final'][i] = s['final_upper_free_rad']
         ref['crit'][i] = np.nan if s['critical_altitude_m'] is None else s['critical_altitude_m']
         ref['delta'][i] = s['wkb_delta_max']
-        ref['at'][i] = np.interp(40000.0, c['altitude_m'], c['yaw_upper_rad'])
+        ref['at'][i] = np.interp(40000.0, c['altitude_m'], c['yaw_upper_free_rad'])
     rtol = 1e-9 if straight else 1e-4
     np.testing.assert_allclose(cols['peak_yaw_rad'], ref['peak'], rtol=rtol)
     np.testing.assert_allclose(cols['final_yaw_rad'], ref['final'], rtol=rtol)

@@ -87,8 +87,8 @@ def test_initial_yaw_alone_scales_the_peak_quantiles_exactly():
     peak = res.columns['peak_yaw_rad']
     ratio = peak / alpha
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)
-    _, nominal = predict(case)
-    assert ratio[0] * abs(case.xi0) == pytest.approx(nominal['peak_upper_rad'], rel=1e-9)
+    _, nominal = predict(case, with_confidence=False)
+    assert ratio[0] * abs(case.xi0) == pytest.approx(nominal['peak_upper_free_rad'], rel=1e-9)
     for k, q in D.quantiles(alpha).items():
         assert res.summary['peak_yaw_rad'][k] == pytest.approx(ratio[0] * q, rel=1e-12)
     at = res.columns['upper_at'][:, 0] / alpha

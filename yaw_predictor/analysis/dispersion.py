@@ -626,6 +626,9 @@ def summarise(job, d, cols, limit_deg=None):
         'path': 'coast per sample' if job.coasts else (
             'straight per sample' if job.model == 'straight' else 'shared coast'),
         'gravity_damping': job.gravity,
+        # The bounds are the free motion's (the maps' engine): predict's path-curvature
+        # forcing (predict/forced.py) is not in them.
+        'path_curvature_forcing': False,
         'block': BLOCK,
     })
     return s

@@ -102,6 +102,17 @@ def _coef(j, mach, const, nt, sc, off, knots, values):
 
 
 @njit(**_INLINE)
+def _modulus(re, im):
+    """
+    Return |re + i im| by sqrt.
+
+    abs() of a complex is libm's hypot, a fifth of the kernel's time (perf), guarding
+    against an overflow that u^2 and Eq. 28's delta are far from.
+    """
+    return np.sqrt(re * re + im * im)
+
+
+@njit(**_INLINE)
 def _lookup(h, tab, tabp):
     """maps.AtmosphereTable.lookup at one altitude (kernels.uniform_cell, atmosphere_in_cell)."""
     i, f = K.uniform_cell(h, tabp[0], tabp[1], int(tabp[2]))
@@ -266,7 +277,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         re, im, w = a_re[i], a_im[i], a_w[i]
         F = complex(re, im)
         dF = complex(a_dre[i], a_dim[i])
-        ln, lp = K.mode_log_amplitudes(a_irp[i], abs(F), a_iw[i])
+        ln, lp = K.mode_log_amplitudes(a_irp[i], _modulus(re, im), a_iw[i])
         amp_n = K.scaled_amplitude(k0a, ln)
         amp_p = K.scaled_amplitude(k1a, lp)
         upper = amp_n + amp_p
@@ -285,7 +296,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
             fout[_ALTS + ka, c] = np.nan
             ka += 1
         u_prev = upper
-        d = abs(K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv))))
+        dz = K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv)))
+        d = _modulus(dz.real, dz.imag)
         if d > dmax or d != d:
             dmax = d
         growth = K.growth_rate(amp_n, amp_p, a_rp[i], K.log_rate(F, dF), w)
