@@ -48,10 +48,13 @@ def _ballistic(spin='constant_p_over_v', until=80000.0, atmosphere=None, **traj)
     t = {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0, 'gamma0_deg': 82.0,
          'roll_rate0': 18.85, 'spin': spin}
     t.update(traj)
+    # The paper's Eq. 3 unless a test sets gravity_damping: with it predict() adds the
+    # path-curvature forcing, which the maps do not carry (the gravity tests below).
     return case_from_mapping({
         'vehicle': str(default_vehicle_path()), 'atmosphere': atmosphere or {'model': 'us76'},
         'trajectory': t, 'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
-        'output': {'until_altitude': until, 'points': 400}}, '/')
+        'output': {'until_altitude': until, 'points': 400},
+        'theory': {'gravity_damping': False}}, '/')
 
 
 def _sweeps(*texts):
