@@ -107,8 +107,8 @@ def test_engines_agree_on_the_same_case(data):
             assert list(fast[key]) == list(ref[key])
         else:
             # The motion's components and the lower bound on the scale of the motion.
-            big = ref['yaw_upper_rad'] if key in ('beta_rad', 'alpha_rad',
-                                                  'yaw_lower_rad') else None
+            big = ref['yaw_upper_rad'] if key in ('beta_rad', 'alpha_rad', 'yaw_lower_rad',
+                                                  'yaw_lower_free_rad') else None
             _close(fast[key], ref[key], key, big)
 
     # One-point maps share the case's own path: the same samples as predict.
