@@ -335,6 +335,7 @@ def cmd_replay(args):
                      initial_yaw=complex(0.0, math.radians(args.initial_yaw_deg)),
                      quiet=args.quiet, gravity_damping=args.gravity_damping,
                      bound_confidence=args.bound_confidence,
+                     path_curvature=args.path_curvature,
                      **({} if args.model_error is None else {'model_error': args.model_error}))
     except RecordingOpenError as e:
         raise InputError(str(e)) from None
@@ -506,6 +507,9 @@ def _add_simulate_replay(sub):
                     default=True,
                     help="gravity's share of V'/V in Eq. 3's damping (default on, as "
                     "theory.gravity_damping; --no-gravity-damping: the paper's Eq. 3)")
+    rp.add_argument('--path-curvature', action='store_true',
+                    help="with gravity's damping, the path's curvature as a forcing of "
+                    'Eq. 3 (docs/curvature.md; off: the free motion, as the node shows)')
     rp.add_argument('--bound-confidence', type=_probability, default=0.95, metavar='P',
                     help='confidence of the bounds beside the nominal ones (default: '
                     '%(default)s; docs/confidence.md)')

@@ -137,11 +137,13 @@ def write_predictions(pred, path):
 
 def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=2.0,
            initial_yaw=complex(0.0, math.radians(2.0)), quiet=False, gravity_damping=True,
-           bound_confidence=confidence.DEFAULT_CONFIDENCE, model_error=confidence.MODEL_ERROR):
+           bound_confidence=confidence.DEFAULT_CONFIDENCE, model_error=confidence.MODEL_ERROR,
+           path_curvature=False):
     """
     Run the whole offline replay; returns a ReplayResult (gravity_damping: wkb.py).
 
-    bound_confidence, model_error: the bounds at a confidence (predict.confidence).
+    bound_confidence, model_error: the bounds at a confidence (predict.confidence);
+    path_curvature: the path's curvature as a forcing (docs/curvature.md).
     """
     t0 = time.perf_counter()
     prog = Progress('reading', quiet=quiet)
@@ -149,9 +151,11 @@ def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=
     prog.done(report.message)
     pred = predict_flight(series, vehicle, atmosphere, initial_yaw=initial_yaw,
                           fit_window=fit_window, gravity_damping=gravity_damping,
-                          bound_confidence=bound_confidence, model_error=model_error)
+                          bound_confidence=bound_confidence, model_error=model_error,
+                          path_curvature=path_curvature)
     metrics = flight_metrics(series, pred)
     metrics['gravity_damping'] = bool(gravity_damping)
+    metrics['path_curvature'] = bool(path_curvature and gravity_damping)
     metrics['model_error'] = model_error
     metrics['recording'] = {'path': str(flight_path), 'complete': report.complete,
                             'read': report.message}
