@@ -134,6 +134,18 @@ def _mode_log_steps(ln_n, ln_p, int_g, int_v, pc, ps):
 
 # --- the numpy engine ---------------------------------------------------------------
 
+def _mode_terms(c, r, printed=False):
+    """Return u^2 (re, im), the half phase (pc, ps) and the modes' log-amplitudes."""
+    pg = 0.0 if c.P_gravity is None else c.P_gravity
+    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
+    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
+                              K.kd_factor(printed), pg, dpg)
+    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
+    pc, ps = K.half_phase(r.u.real, r.u.imag, sign)
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
+    return re, im, pc, ps, ln_n, ln_p
+
+
 def forcing_numpy(c, vehicle, dgamma_ds=None):
     """
     Return the forcing f (complex, 1/m) along PathCoefficients c (kernels).
@@ -165,15 +177,9 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False):
     if f is None:
         f = forcing_numpy(c, vehicle, dgamma_ds)
     pg = 0.0 if c.P_gravity is None else c.P_gravity
-    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
     u = np.asarray(r.u)
-    v, w = u.real, u.imag
-    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                              K.kd_factor(printed), pg, dpg)
+    re, im, pc, ps, ln_n, ln_p = _mode_terms(c, r, printed)
     F = re + 1j * im
-    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
-    pc, ps = K.half_phase(v, w, sign)
-    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.abs(F), r.int_u.imag)
     dln, dlp = _mode_log_steps(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
     re_p = K.damping_re_p(c.density, c.D, pg)
     dF = np.gradient(F, s, edge_order=2)
@@ -196,13 +202,7 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False):
 
 def free_modes_numpy(c, r, printed=False):
     """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
-    pg = 0.0 if c.P_gravity is None else c.P_gravity
-    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
-    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                              K.kd_factor(printed), pg, dpg)
-    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
-    pc, ps = K.half_phase(r.u.real, r.u.imag, sign)
-    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
+    _, _, pc, ps, ln_n, ln_p = _mode_terms(c, r, printed)
     y_n, y_p = K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
     return r.K0 * y_n, r.K1 * y_p
 
