@@ -39,10 +39,12 @@ SCRATCH_ROWS, COMPLEX_ROWS = 21, 3
 def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, out,
                   scratch):
     """Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise)."""
-    rho, kk, mach = out[0], out[1], out[2]
-    sg, D, M, T, G, pg = (scratch[0], scratch[16], scratch[17], scratch[18], scratch[19],
-                          scratch[20])
-    for i in range(lo, hi):
+    # Views of the share, indexed from 0: no negative-index wraparound in the loop.
+    h, speed, gamma, roll = h[lo:hi], speed[lo:hi], gamma[lo:hi], roll[lo:hi]
+    rho, kk, mach = out[0][lo:hi], out[1][lo:hi], out[2][lo:hi]
+    sg, D, M, T, G, pg = (scratch[0][lo:hi], scratch[16][lo:hi], scratch[17][lo:hi],
+                          scratch[18][lo:hi], scratch[19][lo:hi], scratch[20][lo:hi])
+    for i in range(hi - lo):
         r, slope, _, a = K.atmosphere_at(h[i], table)
         sgi = np.sin(gamma[i])
         sg[i] = sgi
@@ -66,7 +68,11 @@ def _normal_form(lo, hi, s, c, out, scratch, cscratch):
     gradient_part_into(G, s, dG, lo, hi)
     gradient_part_into(pg, s, dpg, lo, hi)
     sign = K.branch_sign(G[0])   # the rule of every engine: G at the start
-    for i in range(lo, hi):
+    re, im, v, w, rd, dD, dG, dpg = (re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi],
+                                     dD[lo:hi], dG[lo:hi], dpg[lo:hi])
+    D, M, T, G, pg, F = D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi], F[lo:hi]
+    rho, kk = rho[lo:hi], kk[lo:hi]
+    for i in range(hi - lo):
         re[i], im[i] = K.normal_form_u2(rho[i], kk[i], D[i], M[i], T[i], G[i], dD[i], dG[i],
                                         c, pg[i], dpg[i])
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
@@ -116,39 +122,50 @@ def _fit(xi0, dxi0, scratch, cscratch):
 
 def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
     """Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density."""
-    re, im, v, w, rd, int_rd, int_g, int_v, int_w = (
-        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[12],
-        scratch[13], scratch[14], scratch[15])
+    re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
+        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
+        scratch[12], scratch[13], scratch[14], scratch[15])
     D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
     F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
     kk = out[1]
     gradient_part_into(dF, s, d2F, lo, hi)
+    re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
+        re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi], ln_n[lo:hi], ln_p[lo:hi],
+        int_rd[lo:hi], int_g[lo:hi], int_v[lo:hi], int_w[lo:hi])
+    D, M, T, G, pg = D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi]
+    F, dF, d2F, kk, speed = F[lo:hi], dF[lo:hi], d2F[lo:hi], kk[lo:hi], speed[lo:hi]
+    nut_r, prec_r, amp_n_r, amp_p_r, lower, upper, beta, alpha, delta, rho_cr, code = (
+        out[3][lo:hi], out[4][lo:hi], out[5][lo:hi], out[6][lo:hi], out[7][lo:hi],
+        out[8][lo:hi], out[9][lo:hi], out[10][lo:hi], out[11][lo:hi], out[13][lo:hi],
+        out[14][lo:hi])
+    # A loop of its own: cheaper than one more call inside the long loop below.
+    for i in range(hi - lo):
+        ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
+                                                                    + im[i] * im[i]), int_w[i])
     ak0, ak1 = abs(k0), abs(k1)
-    for i in range(lo, hi):
-        ln_n, ln_p = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i] + im[i] * im[i]),
-                                           int_w[i])
-        e_n = K.scaled_amplitude(1.0, ln_n)
-        e_p = K.scaled_amplitude(1.0, ln_p)
-        amp_n = K.scaled_amplitude(ak0, ln_n)
-        amp_p = K.scaled_amplitude(ak1, ln_p)
-        out[5][i] = amp_n
-        out[6][i] = amp_p
-        out[7][i] = abs(amp_n - amp_p)
-        out[8][i] = amp_n + amp_p
+    for i in range(hi - lo):
+        e_n = K.scaled_amplitude(1.0, ln_n[i])
+        e_p = K.scaled_amplitude(1.0, ln_p[i])
+        amp_n = K.scaled_amplitude(ak0, ln_n[i])
+        amp_p = K.scaled_amplitude(ak1, ln_p[i])
+        amp_n_r[i] = amp_n
+        amp_p_r[i] = amp_p
+        lower[i] = abs(amp_n - amp_p)
+        upper[i] = amp_n + amp_p
         nut, prec = K.modal_rates(G[i], v[i])
-        out[3][i], out[4][i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
+        nut_r[i], prec_r[i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
         if motion:
             pc, ps = K.half_phase(v[i], w[i], sign)
-            out[9][i], out[10][i] = K.motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
+            beta[i], alpha[i] = K.motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
         else:
-            out[9][i] = np.nan
-            out[10][i] = np.nan
-        out[11][i] = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
+            beta[i] = np.nan
+            alpha[i] = np.nan
+        delta[i] = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
         osc = K.oscillatory(re[i], G[i], M[i])
         growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
-        out[14][i] = K.regime(osc, growth)
-        out[13][i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
-                                                 pg[i])
+        code[i] = K.regime(osc, growth)
+        rho_cr[i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
+                                                pg[i])
 
 
 # Every stage but the fit releases the GIL: a long path is split between two threads
