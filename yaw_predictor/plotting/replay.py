@@ -12,20 +12,22 @@ DEG = 180.0 / math.pi
 
 
 def _decimate(x, y, bins=2000):
-    """Min/max per bin: keeps a fast oscillation's envelope with 2 * bins points."""
-    n = len(x)
-    if x is None or n <= 2 * bins:
+    """Min/max per bin: keeps a fast oscillation's envelope with about 2 * bins points."""
+    if x is None or len(x) <= 2 * bins:
         return x, y
-    m = n // bins
-    xs = np.asarray(x)[:m * bins].reshape(bins, m)
-    ys = np.asarray(y)[:m * bins].reshape(bins, m)
+    x, y = np.asarray(x), np.asarray(y)
+    m = len(x) // bins
+    xs = x[:m * bins].reshape(bins, m)
+    ys = y[:m * bins].reshape(bins, m)
     lo, hi = ys.argmin(axis=1), ys.argmax(axis=1)
     first = np.minimum(lo, hi)
     second = np.maximum(lo, hi)
     rows = np.arange(bins)
     xo = np.stack([xs[rows, first], xs[rows, second]], axis=1).ravel()
     yo = np.stack([ys[rows, first], ys[rows, second]], axis=1).ravel()
-    return xo, yo
+    # The last len(x) % bins points (fewer than one bin) as they are: the line ends
+    # where the data ends.
+    return np.concatenate([xo, x[m * bins:]]), np.concatenate([yo, y[m * bins:]])
 
 
 def _measured(series):
