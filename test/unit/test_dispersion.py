@@ -98,6 +98,22 @@ def test_initial_yaw_alone_scales_the_peak_quantiles_exactly():
     assert np.ptp(res.columns['critical_altitude_m']) == 0.0
 
 
+def test_sensitivity_sees_an_effect_that_is_not_monotonic():
+    # beta about 0: the peak goes with |xi0| = sqrt(alpha^2 + beta^2), even in beta, so its
+    # rank correlation is ~0 while it drives the spread; the roll rate's range is tiny.
+    case = _case({'initial_yaw.beta_deg': {'normal': 2.0},
+                  'trajectory.roll_rate0': {'uniform': [18.84, 18.86]}})
+    res = D.run_dispersion(case, 4000, seed=2)
+    s = res.summary
+    assert list(s['sensitivity']) == ['initial_yaw.beta_deg', 'trajectory.roll_rate0']
+    assert s['sensitivity']['initial_yaw.beta_deg'] > 0.95
+    # (10 bins: the tails' bins are wide, so eta^2 is ~0.84 of the true share here.)
+    assert s['sensitivity_variance_fraction']['initial_yaw.beta_deg'] > 0.75
+    assert abs(s['sensitivity_rank_correlation']['initial_yaw.beta_deg']) < 0.1
+    lo, hi = s['sensitivity_peak_deciles_rad']['initial_yaw.beta_deg']
+    assert lo > s['peak_yaw_rad']['p50'] and hi > s['peak_yaw_rad']['p50']
+
+
 def test_wilson_interval():
     lo, hi = D.wilson_interval(0, 100)
     assert lo == 0.0 and hi == pytest.approx(0.03699, abs=1e-5)

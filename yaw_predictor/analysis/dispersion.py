@@ -560,31 +560,50 @@ def _ranks(x):
     return rankdata(x)
 
 
+SENSITIVITY_BINS = 10      # equal-count bins of a parameter for its variance share
+
+
 def sensitivity(spec, d, peak):
     """
-    Rank the parameters by what drives the peak: Spearman correlations and shares.
+    Rank the parameters by what drives the peak: variance shares and rank correlations.
 
-    Returns (shares, correlations, swings): share = rho^2 / sum(rho^2) (the variance of
-    the peak's ranks explained, were they additive); swing = the median peak of the
-    samples in a parameter's lowest and highest decile (rad), for the tornado chart.
+    Returns (shares, fractions, correlations, swings), largest share first. fraction: the
+    first-order variance share of the peak (the correlation ratio eta^2: the variance of
+    the peak's mean over SENSITIVITY_BINS equal-count bins of the parameter, over the
+    peak's variance; it sees effects that are not monotonic, e.g. of |beta|); share:
+    the fractions normalised to sum 1. correlation: Spearman's rho (signed). swing: the
+    median peak of the samples in a parameter's lowest and highest decile (rad), for the
+    tornado chart.
     """
     ok = np.isfinite(peak)
-    rp = _ranks(peak[ok])
-    rho, swing = {}, {}
+    y = peak[ok]
+    rp = _ranks(y)
+    var = float(np.var(y)) if len(y) else 0.0
+    rho, swing, frac = {}, {}, {}
     for j, p in enumerate(spec.parameters):
         x = d[ok, j]
         rx = _ranks(x)
         c = np.corrcoef(rx, rp)[0, 1] if len(rp) > 2 and np.ptp(rp) > 0 else 0.0
         rho[p.key] = float(c) if np.isfinite(c) else 0.0
+        # Equal-count bins by rank (ties share a bin), the conditional means' variance.
+        b = np.minimum((rx - 1) * SENSITIVITY_BINS // max(len(x), 1),
+                       SENSITIVITY_BINS - 1).astype(np.intp)
+        counts = np.bincount(b, minlength=SENSITIVITY_BINS)
+        sums = np.bincount(b, weights=y, minlength=SENSITIVITY_BINS)
+        used = counts > 0
+        means = sums[used] / counts[used]
+        between = float(np.sum(counts[used] * (means - y.mean()) ** 2) / len(y)) if len(y) \
+            else 0.0
+        frac[p.key] = between / var if var > 0 else 0.0
         lo, hi = np.quantile(x, [0.1, 0.9]) if len(x) else (np.nan, np.nan)
         sel_lo, sel_hi = x <= lo, x >= hi
-        swing[p.key] = (float(np.median(peak[ok][sel_lo])) if sel_lo.any() else None,
-                        float(np.median(peak[ok][sel_hi])) if sel_hi.any() else None)
-    total = sum(r * r for r in rho.values())
-    shares = {k: (r * r / total if total > 0 else 0.0) for k, r in rho.items()}
+        swing[p.key] = (float(np.median(y[sel_lo])) if sel_lo.any() else None,
+                        float(np.median(y[sel_hi])) if sel_hi.any() else None)
+    total = sum(frac.values())
+    shares = {k: (f / total if total > 0 else 0.0) for k, f in frac.items()}
     order = sorted(shares, key=lambda k: (-shares[k], k))
-    return ({k: shares[k] for k in order}, {k: rho[k] for k in order},
-            {k: swing[k] for k in order})
+    return ({k: shares[k] for k in order}, {k: frac[k] for k in order},
+            {k: rho[k] for k in order}, {k: swing[k] for k in order})
 
 
 def summarise(job, d, cols, limit_deg=None):
@@ -592,7 +611,7 @@ def summarise(job, d, cols, limit_deg=None):
     peak = cols['peak_yaw_rad']
     n = job.samples
     has_crit = np.isfinite(cols['critical_altitude_m'])
-    shares, rho, swing = sensitivity(job.spec, d, peak)
+    shares, frac, rho, swing = sensitivity(job.spec, d, peak)
     s = {
         'samples': n,
         'seed': job.seed,
@@ -619,6 +638,7 @@ def summarise(job, d, cols, limit_deg=None):
         'trust_limit': TRUST_LIMIT,
         'regime_end': {name: int(np.count_nonzero(cols['regime_end'] == i))
                        for i, name in enumerate(K.REGIME_NAMES)},
+        'sensitivity_variance_fraction': frac,
         'sensitivity_rank_correlation': rho,
         'sensitivity_peak_deciles_rad': {k: list(v) for k, v in swing.items()},
         'parameters': {p.key: _describe(p) for p in job.spec.parameters},
@@ -763,7 +783,7 @@ def write_outputs(res, out_dir, plots=True):
             title=f'Peak yaw over {n} dispersed coasts (seed {res.job.seed})'))
         written.append(plot_tornado(
             s['sensitivity_peak_deciles_rad'], s['peak_yaw_rad']['p50'] or 0.0,
-            out / 'tornado.png', s['sensitivity_rank_correlation']))
+            out / 'tornado.png', s['sensitivity_rank_correlation'], s['sensitivity']))
     return written
 
 

@@ -37,13 +37,20 @@ def plot_peak_distribution(peak_rad, path, limit_deg=None, title='', dpi=100):
     return path
 
 
-def plot_tornado(swings, nominal_rad, path, correlations=None, top=15, title='', dpi=100):
+def _label(k, shares, correlations):
+    parts = ([f'share {100 * shares[k]:.1f} %'] if shares else []) + (
+        [f'rho {correlations[k]:+.2f}'] if correlations else [])
+    return f'{k} ({", ".join(parts)})' if parts else k
+
+
+def plot_tornado(swings, nominal_rad, path, correlations=None, shares=None, top=15, title='',
+                 dpi=100):
     """
     Tornado chart: per parameter, the median peak (deg) of its lowest and highest decile.
 
     swings: {key: (low-decile median, high-decile median) in rad}, sorted most
     important first; nominal_rad: the median peak, the chart's axis;
-    correlations: {key: Spearman rho} for the labels.
+    correlations: {key: Spearman rho}, shares: {key: variance share}, for the labels.
     """
     plt = pyplot()
     keys = list(swings)[:top][::-1]
@@ -55,13 +62,12 @@ def plot_tornado(swings, nominal_rad, path, correlations=None, top=15, title='',
                 label='lowest 10 % of the parameter' if i == 0 else None)
         ax.barh(i, hi - mid, left=mid, color='tab:orange', alpha=0.8,
                 label='highest 10 % of the parameter' if i == 0 else None)
-    labels = [k if correlations is None else f'{k} (rho {correlations[k]:+.2f})'
-              for k in keys]
+    labels = [_label(k, shares, correlations) for k in keys]
     ax.set_yticks(range(len(keys)), labels, fontsize=8)
     ax.axvline(mid, color='k', linewidth=0.8)
     ax.set_xlabel('median peak upper bound, deg (axis: the median over all samples)')
     ax.legend(fontsize=8, loc='lower right')
-    ax.set_title(title or 'What drives the peak yaw (Spearman rank correlation)', fontsize=10)
+    ax.set_title(title or 'What drives the peak yaw (first-order variance share)', fontsize=10)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
