@@ -41,7 +41,7 @@ yaw_predictor_node:
     yaw_limit_deg: 0.0          # ERROR when the forecast peak exceeds this; 0 = off
     gravity_damping: true       # -g sin(gamma)/V^2 in Eq. 3's damping (false: the paper's)
     bound_confidence: 0.95      # p of ~/yaw_bounds_confidence (docs/confidence.md)
-    model_error: 0.092          # the model's relative 1-sigma against 6-DOF coasts
+    model_error: 0.005          # the model's relative 1-sigma against 6-DOF coasts
     delta_warn: 0.1             # WARN above this max WKB error |delta|
     resonance_band: 0.2         # WARN when |p / omega_pitch - 1| is below this
     diagnostic_period: 1.0      # s

@@ -9,6 +9,7 @@ its updates are compared with a StreamingPredictor fed the same samples directly
 
 import math
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 import pytest
@@ -108,7 +109,9 @@ def test_one_update_per_tick_and_the_outputs(default_case, flight):
                                          est.precession_rate, est.delta_max)
     assert peak == up   # no forecast yet
     # At bound_confidence: outside the nominal bounds, by the model error at least.
-    assert lo_c <= lo and up_c >= up * 1.1 and peak_c == up_c
+    z = NormalDist().inv_cdf(DEFAULTS['bound_confidence'])
+    assert lo_c <= lo and up_c >= up * math.exp(0.999 * z * DEFAULTS['model_error'])
+    assert up_c > up and peak_c == up_c
     assert not events and sup.faults.rejections == 0
     assert sup.streams['velocity'].summary()['expected'] == 50
 

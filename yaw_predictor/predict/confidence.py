@@ -20,8 +20,8 @@ with z the one-sided normal quantile of p. The four sources:
 (c) the vehicle file's `uncertainty:` block: each 1-sigma by central differences,
     re-running the same engine on the same path with the vehicle at +-1 sigma
     (Vehicle.shifted), so no formula is written twice;
-(d) the model's own error, a relative 1-sigma m (MODEL_ERROR) calibrated against the
-    6-DOF flights of docs/validation_6dof.md.
+(d) the model's own error, a relative 1-sigma m (MODEL_ERROR): the rms of ln(peak / U)
+    over the 6-DOF peaks after the fit window of docs/validation_6dof.md.
 """
 
 from dataclasses import dataclass, replace
@@ -33,10 +33,10 @@ import numpy as np
 from yaw_predictor.errors import InputError
 
 DEFAULT_CONFIDENCE = 0.95
-# (d) The model's relative 1-sigma against 6-DOF coasts (docs/confidence.md): the worst
-# documented 5th percentile of nominal upper / 6-DOF peak, 0.86 (issue 15's new coast,
-# gravity's term on), read as a one-sided 95 % point of ln(peak / upper): ln(1/0.86)/1.645.
-MODEL_ERROR = 0.092
+# (d) The model's relative 1-sigma against 6-DOF coasts (docs/confidence.md): the rms of
+# ln(peak / upper) over the RocketPy peaks after the fit window, pooled over the four cases
+# of docs/validation_6dof.md in the default configuration (186 peaks: 0.0049), rounded up.
+MODEL_ERROR = 0.005
 # (b) Relative amplitude error per unit of Eq. 28's running max |delta| (docs/confidence.md:
 # 0.72 measured on the default coast against the numerical solution, 1.8 in physics.md's run).
 WKB_ERROR_FACTOR = 2.0
