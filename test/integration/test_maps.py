@@ -118,11 +118,15 @@ def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_a
 
 
 def _check_case(c, f, ci, cols, s, rtol_final, rtol_delta, atol_alt):
-    """Check grid point f of columns c against predict()'s rows and summary."""
+    """Check grid point f of columns c against predict()'s rows and summary.
+
+    The maps give the free motion (amplifications of the initial yaw): predict's free
+    bounds, without the path-curvature forced response (which does not scale with it).
+    """
     ref = abs(ci.xi0)
-    assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_rad'] / ref,
+    assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_free_rad'] / ref,
                                                        rel=rtol_final)
-    assert c['final_amplification'][f] == pytest.approx(s['final_upper_rad'] / ref,
+    assert c['final_amplification'][f] == pytest.approx(s['final_upper_free_rad'] / ref,
                                                         rel=rtol_final)
     assert c['wkb_delta_max'][f] == pytest.approx(s['wkb_delta_max'], rel=rtol_delta)
     if s['critical_altitude_m'] is None:
