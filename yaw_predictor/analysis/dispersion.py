@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import json
 import math
 import time
+import uuid
 
 import numpy as np
 
@@ -505,7 +506,9 @@ def run_dask(job, client, progress=None, timing=None):
     from distributed import as_completed
     # The job once per worker; numba threads: one per worker thread is the cluster's.
     fjob = client.scatter(job, broadcast=True, hash=False)
-    futures = [client.submit(run_chunk, fjob, k, pure=False, key=f'dispersion-{k}-{id(job)}')
+    # Keys unique to this run: several runs may share one cluster.
+    token = uuid.uuid4().hex
+    futures = [client.submit(run_chunk, fjob, k, pure=False, key=f'dispersion-{token}-{k}')
                for k in range(job.chunks)]
 
     def results():
