@@ -20,8 +20,8 @@ import numpy as np
 
 from timing import median_time
 from yaw_predictor.flight.case import default_case_path, load_case
-from yaw_predictor.predict import forecast as fc_mod
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction import forecast as fc_mod
+from yaw_predictor.prediction.streaming import StreamingPredictor
 
 
 def state_at(case, seconds, rate=100.0):

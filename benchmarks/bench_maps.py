@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 from yaw_predictor.flight.case import default_case_path, load_case
-from yaw_predictor.predict.batch import predict
-from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.prediction.batch import predict
+from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.theory import critical, wkb
 from yaw_predictor.theory.coefficients import sample_path
 
@@ -63,7 +63,7 @@ def _loop_case(ci):
 _COLD = """
 import time
 t0 = time.perf_counter()
-from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.flight.case import default_case_path, load_case
 case = load_case(default_case_path())
 case.points = 50

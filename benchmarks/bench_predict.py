@@ -30,7 +30,7 @@ import time
 
 from timing import median_time
 from yaw_predictor.flight.case import default_case_path, load_case, sample_distances
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction.batch import predict
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import wkb_compiled
 from yaw_predictor.theory.coefficients import path_has_gravity

@@ -34,8 +34,8 @@ import time
 import numpy as np
 
 from yaw_predictor.flight.case import default_case_path, load_case
-from yaw_predictor.predict import streaming
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction import streaming
+from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.theory import jit
 
 HEADING_DEG = 30.0
@@ -94,7 +94,7 @@ def run_step(case, samples, step):
 # A fresh process whose numba cache is NUMBA_CACHE_DIR (an empty one: a compile; theory/jit
 # honours it): prints compile_step()'s seconds and the cache hits.
 _COLD = """
-from yaw_predictor.predict import streaming
+from yaw_predictor.prediction import streaming
 print(streaming.compile_step(), sum(streaming._step_c.stats.cache_hits.values()))
 """
 

@@ -63,7 +63,7 @@ def default_case():
 @pytest.fixture(scope='session')
 def default_batch(default_case):
     """Return predict() of the embedded default case: (columns, summary)."""
-    from yaw_predictor.predict.batch import predict
+    from yaw_predictor.prediction.batch import predict
     return predict(default_case)
 
 

@@ -30,6 +30,6 @@ def __getattr__(name):
             return load_case(default_case_path())
         return default_case
     if name in ('predict', 'Prediction'):
-        from yaw_predictor.predict import batch
+        from yaw_predictor.prediction import batch
         return getattr(batch, 'predict_columns' if name == 'predict' else name)
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

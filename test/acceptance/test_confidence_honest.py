@@ -22,8 +22,8 @@ from yaw_predictor.analysis.replay.offline import local_peak, predict_flight
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
 from yaw_predictor.flight.vehicle import load_yaml
-from yaw_predictor.predict import confidence
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction import confidence
+from yaw_predictor.prediction.batch import predict
 from yaw_predictor.theory import kernels as K
 
 FLIGHTS = 40

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from yaw_predictor.flight.case import case_from_mapping, default_case_path, sample_distances
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction.batch import predict
 from yaw_predictor.theory import curvature, wkb
 from yaw_predictor.theory.coefficients import coefficient_function, sample_path
 from yaw_predictor.theory.reference import solve_numerical

@@ -17,7 +17,7 @@ import pytest
 from yaw_predictor.analysis import dispersion as D
 from yaw_predictor.apps import cli
 from yaw_predictor.flight.case import case_from_mapping, default_case_path, read_yaml
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction.batch import predict
 
 DATA = default_case_path().parent
 BASE = read_yaml(default_case_path())

@@ -22,8 +22,8 @@ from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.trajectory import BallisticCoast
 from yaw_predictor.flight.vehicle import default_vehicle_path
 from yaw_predictor.plotting import maps as map_plots
-from yaw_predictor.predict.batch import predict
-from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.prediction.batch import predict
+from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.coefficients import PathCoefficients
 

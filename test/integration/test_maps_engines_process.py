@@ -22,7 +22,7 @@ def test_numpy_fallback_without_numba(tmp_path):
     code = """
 import sys
 sys.modules['numba'] = None   # import numba raises ImportError
-from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.flight.case import default_case_path, load_case
 assert maps.default_engine() == 'numpy'
 case = load_case(default_case_path())

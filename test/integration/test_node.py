@@ -30,7 +30,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
-from yaw_predictor.predict.forecast import forecast
+from yaw_predictor.prediction.forecast import forecast
 from yaw_predictor.ros import params
 from yaw_predictor.ros.predictor_node import PredictorNode, STATUS_NAME
 

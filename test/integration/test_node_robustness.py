@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter as rclpy_parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile
 from sensor_msgs.msg import Imu
 from test_node import fly, ns_of, Rig, stamp, values
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction.batch import predict
 
 # Comparisons need the same updates in both runs: no forecast (its timer is on the
 # wall clock), one input at a time.

@@ -20,8 +20,8 @@ import pytest
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.predict import confidence
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction import confidence
+from yaw_predictor.prediction.batch import predict
 
 UNCERTAINTY = {'CM_alpha': {'rel': 0.05}, 'CMq_plus_CMalphadot': {'rel': 0.1},
                'CMp_alpha': 0.5, 'transverse_inertia': {'rel': 0.03}}

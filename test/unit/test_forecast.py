@@ -18,9 +18,9 @@ import yaml
 
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.trajectory import BallisticCoast
-from yaw_predictor.predict import forecast as F
-from yaw_predictor.predict.batch import predict
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction import forecast as F
+from yaw_predictor.prediction.batch import predict
+from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.theory import kernels as K
 
 DECAY_S = 20.0

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from test_supervisor import DEFAULTS, tick
 
-from yaw_predictor.predict.forecast import forecast
+from yaw_predictor.prediction.forecast import forecast
 from yaw_predictor.ros import forecast_runner as R
 from yaw_predictor.ros import supervisor as S
 

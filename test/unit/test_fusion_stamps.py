@@ -4,7 +4,7 @@
 
 import numpy as np
 import pytest
-from yaw_predictor.predict.fusion import InputFusion
+from yaw_predictor.prediction.fusion import InputFusion
 
 
 def test_equal_receive_stamps_replace_the_value():

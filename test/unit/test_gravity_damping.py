@@ -21,7 +21,7 @@ from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
-from yaw_predictor.predict.batch import predict
+from yaw_predictor.prediction.batch import predict
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.coefficients import coefficient_function, gravity_damping, sample_path
 from yaw_predictor.theory.reference import solve_numerical
@@ -125,8 +125,8 @@ def gravity_batch(gravity_case):
 def test_streaming_and_forecast_with_gravity_match_the_batch(gravity_case, gravity_batch,
                                                              default_flight):
     """The node's path (streaming, knots for dpg/dS) and its forecast, with the term."""
-    from yaw_predictor.predict.forecast import forecast
-    from yaw_predictor.predict.streaming import StreamingPredictor
+    from yaw_predictor.prediction.forecast import forecast
+    from yaw_predictor.prediction.streaming import StreamingPredictor
     case, (cols, _) = gravity_case, gravity_batch
     sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                             initial_yaw_rate=case.xi_rate0, gravity_damping=True)
@@ -204,7 +204,7 @@ def test_critical_density_with_gravity_moves_with_the_envelope_minimum():
 
 
 def test_scalar_critical_root_with_gravity_matches_the_vectorised_one():
-    from yaw_predictor.predict.streaming import physical_root_scalar
+    from yaw_predictor.prediction.streaming import physical_root_scalar
     from yaw_predictor.theory import critical
     rng = np.random.default_rng(3)
     n = 400

@@ -29,9 +29,9 @@ import numpy as np
 import pytest
 
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
-from yaw_predictor.predict.batch import COLUMNS, predict
-from yaw_predictor.predict.maps import grid as maps
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction.batch import COLUMNS, predict
+from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import path_has_gravity
 

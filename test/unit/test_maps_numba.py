@@ -23,7 +23,7 @@ import pytest
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
-from yaw_predictor.predict.maps import grid as maps
+from yaw_predictor.prediction.maps import grid as maps
 
 FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
           'final_upper_rad')
@@ -151,7 +151,7 @@ def test_progress_note_is_one_prefixed_line(capsys):
 
 def test_us76_table_kernel_lookup_matches_numpy():
     # The kernel's table lookup against AtmosphereTable.lookup, at and between nodes.
-    from yaw_predictor.predict.maps import compiled as maps_numba
+    from yaw_predictor.prediction.maps import compiled as maps_numba
     table = maps.AtmosphereTable(us76(), 0.0, 150000.0)
     h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
     for g, r in zip(maps_numba.lookup(table, h), table.lookup(h)):

@@ -18,10 +18,10 @@ from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.trajectory import BallisticCoast
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.predict.batch import predict
-from yaw_predictor.predict.forecast import forecast, propagate
-from yaw_predictor.predict.fusion import InputFusion
-from yaw_predictor.predict.streaming import physical_root_scalar, StreamingPredictor
+from yaw_predictor.prediction.batch import predict
+from yaw_predictor.prediction.forecast import forecast, propagate
+from yaw_predictor.prediction.fusion import InputFusion
+from yaw_predictor.prediction.streaming import physical_root_scalar, StreamingPredictor
 from yaw_predictor.theory import critical, wkb
 from yaw_predictor.theory.coefficients import sample_path
 
@@ -399,7 +399,7 @@ def test_forecast_continues_the_streaming_bounds(default_case, default_batch,
 def test_plain_python_step_matches_the_compiled_one(default_case, default_flight,
                                                     monkeypatch):
     """Without numba the same step runs uncompiled on the same kernels: same numbers."""
-    from yaw_predictor.predict import streaming
+    from yaw_predictor.prediction import streaming
     case, n = default_case, 400
     compiled = run(StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                                       gravity_damping=True), default_flight, n)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from yaw_predictor.predict.fusion import Gates
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction.fusion import Gates
+from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.ros import supervisor as S
 from yaw_predictor.ros.job import ForecastJob
 

@@ -13,7 +13,7 @@ it. Two reserved keys: `altitudes_m` (where the yaw is reported) and `correlatio
 normal, a uniform one through the normal CDF).
 
 Engine. A dispersion is a set of perturbed cases, so it runs on the stability maps'
-compiled engine (predict/maps/compiled.py, the kernels of theory/kernels.py) with
+compiled engine (prediction/maps/compiled.py, the kernels of theory/kernels.py) with
 per-sample values: `GridEvaluator.for_cases` for mass properties, aero scales and
 offsets, start states, roll rates and initial yaw, `integrate_coasts(drags=...)` for
 per-sample coasts (A / 2m and CD change the path). Coasts are only integrated when a
@@ -375,8 +375,8 @@ def run_chunk(job, k):
 
     Also 'seconds': wall seconds of its draws, coasts and grid kernel (benchmarks).
     """
-    from yaw_predictor.predict.maps import compiled as C
-    from yaw_predictor.predict.maps import grid as maps
+    from yaw_predictor.prediction.maps import compiled as C
+    from yaw_predictor.prediction.maps import grid as maps
     first = k * job.chunk
     m = min(job.samples, first + job.chunk) - first
     t0 = time.perf_counter()
@@ -416,7 +416,7 @@ def run_chunk(job, k):
 
 def make_job(case, samples, seed, workers=None):
     """Check the case's dispersion and the draws; return the Job and all draws (N, params)."""
-    from yaw_predictor.predict.maps import grid as maps
+    from yaw_predictor.prediction.maps import grid as maps
     spec = parse_spec(case)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or \
             not 1 <= samples <= MAX_SAMPLES:
@@ -650,7 +650,7 @@ def summarise(job, d, cols, limit_deg=None):
             'straight per sample' if job.model == 'straight' else 'shared coast'),
         'gravity_damping': job.gravity,
         # The bounds are the free motion's (the maps' engine): predict's path-curvature
-        # forcing (predict/forced.py) is not in them.
+        # forcing (prediction/forced.py) is not in them.
         'path_curvature_forcing': False,
         'block': BLOCK,
     })
@@ -752,7 +752,7 @@ def run_job(job, draws_, scheduler=None, limit_deg=None, progress=None):
     t0 = time.perf_counter()
     note = getattr(progress, 'note', None)
     if note and scheduler is None:
-        from yaw_predictor.predict.maps import compiled as C
+        from yaw_predictor.prediction.maps import compiled as C
         if C.needs_compile(('grid', 'coast') if job.coasts else ('grid',)):
             note('compiling the map kernels (first run only)...')
     timing = {}

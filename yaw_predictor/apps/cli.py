@@ -61,12 +61,12 @@ def _checked(check, text):
 
 
 def _probability(text):
-    from yaw_predictor.predict.confidence import check_confidence
+    from yaw_predictor.prediction.confidence import check_confidence
     return _checked(check_confidence, text)
 
 
 def _model_error(text):
-    from yaw_predictor.predict.confidence import check_model_error
+    from yaw_predictor.prediction.confidence import check_model_error
     return _checked(check_model_error, text)
 
 
@@ -173,7 +173,7 @@ def _fmt_alt(h):
 
 def cmd_predict(args):
     from yaw_predictor.flight.case import default_case_path, load_case
-    from yaw_predictor.predict.batch import predict, write_csv
+    from yaw_predictor.prediction.batch import predict, write_csv
 
     case_path = Path(args.case) if args.case else default_case_path()
     case = load_case(case_path)
@@ -222,7 +222,7 @@ def cmd_map(args):
 
     from yaw_predictor.flight.case import default_case_path, load_case
     from yaw_predictor.plotting import maps as map_plots
-    from yaw_predictor.predict.maps import grid as maps
+    from yaw_predictor.prediction.maps import grid as maps
 
     sweeps = [maps.parse_sweep(s) for s in args.sweep]
     case = load_case(Path(args.case) if args.case else default_case_path())
@@ -590,7 +590,7 @@ def _add_dispersion(sub):
 def cmd_dispersion(args):
     from yaw_predictor.analysis import dispersion as disp
     from yaw_predictor.flight.case import default_case_path, load_case
-    from yaw_predictor.predict.maps.grid import stderr_progress
+    from yaw_predictor.prediction.maps.grid import stderr_progress
 
     case = load_case(Path(args.case) if args.case else default_case_path())
     disp.parse_spec(case)

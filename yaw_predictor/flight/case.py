@@ -12,7 +12,7 @@ from yaw_predictor.environment.atmosphere import atmosphere_from_mapping
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.predict import confidence
+from yaw_predictor.prediction import confidence
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
              'simulation', 'theory', 'dispersion')

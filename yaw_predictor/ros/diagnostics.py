@@ -28,7 +28,7 @@ from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from yaw_predictor.predict import confidence
+from yaw_predictor.prediction import confidence
 from yaw_predictor.ros.supervisor import INPUTS
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -11,14 +11,14 @@ process, and hands the Forecast back with the job's stamp.
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Tuple
 
-from yaw_predictor.predict.confidence import forecast_bounds
-from yaw_predictor.predict.forecast import forecast
+from yaw_predictor.prediction.confidence import forecast_bounds
+from yaw_predictor.prediction.forecast import forecast
 
 
 @dataclass(frozen=True)
 class ForecastJob:
     """
-    The inputs of one forecast (predict.forecast.forecast), SI units.
+    The inputs of one forecast (prediction.forecast.forecast), SI units.
 
     stamp_ns: the newest input stamp of the snapshot (the forecast's stamp);
     vehicle, atmosphere: the prediction's (None in a job sent to a child process,

@@ -24,8 +24,8 @@ from yaw_predictor.environment.atmosphere import atmosphere_from_mapping
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.io.messages import ADAPTERS, DEFAULT_TYPES
-from yaw_predictor.predict import confidence
-from yaw_predictor.predict.forecast import ALL_SPIN_MODELS
+from yaw_predictor.prediction import confidence
+from yaw_predictor.prediction.forecast import ALL_SPIN_MODELS
 from yaw_predictor.ros.forecast_runner import MODES as FORECAST_WORKERS
 from yaw_predictor.ros.supervisor import atmosphere_mapping
 from yaw_predictor.theory import kernels as K
@@ -99,7 +99,7 @@ SPECS = (
     Spec('derivative_spacing', 50.0, 'Path length over which samples are averaged before '
          'differencing (dD/dS, dG/dS, the WKB error of Eq. 28), m.', (1.0, 10000.0)),
     Spec('min_speed', 10.0, 'Samples slower than this are refused, m/s.', (0.1, 1000.0)),
-    # Plausibility gates (predict/fusion.py Gates): outliers are refused and counted.
+    # Plausibility gates (prediction/fusion.py Gates): outliers are refused and counted.
     Spec('min_altitude', -1000.0, 'Altitude samples below this are refused, m.',
          (-1.0e5, 1.0e7)),
     Spec('max_altitude', 1.0e6, 'Altitude samples above this are refused, m.',

@@ -87,7 +87,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from yaw_predictor.io import messages as adapters
 from yaw_predictor.io.mcap import cdr
-from yaw_predictor.predict.forecast import warm_up as forecast_warm_up
+from yaw_predictor.prediction.forecast import warm_up as forecast_warm_up
 from yaw_predictor.ros import params
 from yaw_predictor.ros.diagnostics import DiagnosticsBuilder, Recording, STATUS_NAME
 from yaw_predictor.ros.forecast_runner import make_runner

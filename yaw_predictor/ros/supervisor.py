@@ -28,9 +28,9 @@ import time
 import numpy as np
 
 from yaw_predictor.analysis.replay.offline import TopicCounter
-from yaw_predictor.predict import confidence
-from yaw_predictor.predict.fusion import Gates, InputFusion
-from yaw_predictor.predict.streaming import StreamingPredictor
+from yaw_predictor.prediction import confidence
+from yaw_predictor.prediction.fusion import Gates, InputFusion
+from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.ros.job import ForecastJob
 
 INPUTS = ('altitude', 'velocity', 'roll_rate')

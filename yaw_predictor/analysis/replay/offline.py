@@ -36,7 +36,7 @@ import numpy as np
 
 from yaw_predictor.analysis import flown_path
 from yaw_predictor.errors import InputError
-from yaw_predictor.predict import confidence
+from yaw_predictor.prediction import confidence
 from yaw_predictor.theory import critical, curvature, wkb
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficients_from_state

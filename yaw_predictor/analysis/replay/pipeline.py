@@ -14,7 +14,7 @@ import numpy as np
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight, TRUSTED_DELTA
 from yaw_predictor.analysis.replay.report import write_report
 from yaw_predictor.io import flight_io
-from yaw_predictor.predict import confidence
+from yaw_predictor.prediction import confidence
 
 NODE_NS = '/yaw_predictor_node'
 DIAGNOSTICS_PERIOD_S = 1.0

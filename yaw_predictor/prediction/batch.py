@@ -7,8 +7,8 @@ import csv
 import numpy as np
 
 from yaw_predictor.flight.case import sample_distances
-from yaw_predictor.predict import confidence
-from yaw_predictor.predict import forced
+from yaw_predictor.prediction import confidence
+from yaw_predictor.prediction import forced
 from yaw_predictor.theory import critical, wkb, wkb_compiled
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity, sample_path

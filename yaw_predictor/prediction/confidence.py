@@ -199,7 +199,7 @@ def streaming_spread(sp, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
 
 def _rebuilt_arms(vehicle, atmosphere, rebuild):
     """Return the mode arms now of a prediction with another vehicle on the same path."""
-    from yaw_predictor.predict.streaming import StreamingPredictor
+    from yaw_predictor.prediction.streaming import StreamingPredictor
     samples, kwargs = rebuild
     sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
     for raw in samples:

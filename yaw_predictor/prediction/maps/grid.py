@@ -420,7 +420,7 @@ def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
     vehicle's CD (maps_numba.integrate_once).
     """
     if _resolve_engine(engine) == 'numba':
-        from yaw_predictor.predict.maps import compiled as maps_numba
+        from yaw_predictor.prediction.maps import compiled as maps_numba
 
         def once(*a, todo=None):
             return maps_numba.integrate_once(
@@ -772,7 +772,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None, 
 
     ev = None
     if engine == 'numba':
-        from yaw_predictor.predict.maps import compiled as maps_numba
+        from yaw_predictor.prediction.maps import compiled as maps_numba
         note = getattr(progress, 'note', None)
         if note and maps_numba.needs_compile(('grid', 'coast') if coasts else ('grid',)):
             note('compiling map kernels (first run only)...')
@@ -889,7 +889,7 @@ def exact_spot_checks(case, result, indices):
     indices: grid index tuples. Returns a list of row dicts (grid indices, swept values,
     the grid's WKB amplifications beside the exact ones and their relative difference).
     """
-    from yaw_predictor.predict.batch import predict
+    from yaw_predictor.prediction.batch import predict
 
     rows = []
     for index in indices:

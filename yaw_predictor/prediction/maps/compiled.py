@@ -520,7 +520,7 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers, dr
     drags: None (the vehicle's A / 2m and CD) or (3, m) per coast: A / 2m, a scale and an
     offset of the vehicle's CD (dispersions).
     """
-    from yaw_predictor.predict.maps.grid import coast_drag
+    from yaw_predictor.prediction.maps.grid import coast_drag
     drag, (cd_knots, cd_values, cd_n) = coast_drag(vehicle)
     drags = (np.array([[drag], [1.0], [0.0]]) if drags is None
              else np.ascontiguousarray(drags, dtype=float))

@@ -629,7 +629,7 @@ class StreamingPredictor:
         C: the covariance of K0, K1 from the fit's residual (predict.confidence); the unit
         modes' magnitudes at the newest sample, to carry it to the bounds.
         """
-        from yaw_predictor.predict.confidence import least_squares_covariance
+        from yaw_predictor.prediction.confidence import least_squares_covariance
         m = self._measured
         if self.fit_source != 'measured' or len(m) < 3:
             return None
