@@ -21,9 +21,16 @@ Identification (yaw_predictor.analysis.identify): from the 6-DOF yaw with white 
 damping x 1.5, CMp_alpha = 3), D, M and T are fitted and compared with the converted
 vehicle's, which are RocketPy's own equivalent values.
 
-Writes docs/img/sixdof_<case>.png (and sixdof_identify_<case>.png), prints Markdown
-tables of the figures, and with --model-error FILE the per-case scores and the model
-error's statistics (the measured peaks over the predicted upper bound) as JSON.
+Bounds at a confidence p (prediction.confidence): replay's band and the band on this
+script's fit are scored beside the nominal bounds; the model error m they use is
+calibrated here as the rms of ln(peak / upper) over the 6-DOF peaks after the fit window,
+pooled over the cases, and checked leave-one-case-out (each case's band with m from the
+others; docs/confidence.md).
+
+Writes docs/img/sixdof_<case>.png (and sixdof_identify_<case>.png, sixdof_confidence.png),
+prints Markdown tables of the figures, and with --model-error FILE the per-case scores
+and the model error's statistics (the measured peaks over the predicted upper bound) as
+JSON.
 
 Usage: python validation/validate_6dof.py [--cases A.yaml ...] [--no-plots]
        [--no-gravity] [--fit-window 1.5] [--vehicle-dir DIR] [--mcap-dir DIR]
@@ -73,7 +80,7 @@ def peak_statistics(c, r, xi, after):
     """
     Return the model error at the 6-DOF's local peaks after `after` (s): peak / upper.
 
-    Returns the figures the confidence bounds calibrate on (predict.confidence): the
+    Returns the figures the confidence bounds calibrate on (prediction.confidence): the
     log-ratio's mean and standard deviation, its quantiles, and the factor on the
     upper bound that would cover 95 % of the peaks; and the peaks themselves (time,
     altitude, ratio, the running max of |delta|) for fits against altitude or delta.
@@ -155,18 +162,88 @@ def analyse(case_path, fit_window, gravity_off=False, with_identify=True):
         rm = flight_metrics(sim.series, pred)
         m['replay_coverage'] = rm['coverage']
         m['replay_ratio_median'] = rm['upper_bound_ratio_median']
+        m.update(confidence_scores(rm, ''))
         m.update(peak_statistics(c, r, xi, after))
+        # The calibration sample of the model error: the peaks after the fit window only.
+        m['model_error_after_fit'] = peak_statistics(
+            c, r, xi, max(after, float(t[window].max()))).get('model_error')
+        m.update(fit_band_scores(c, r, xi, max(after, float(t[window].max()))))
         if forced is not None:
             m['forced_flagged_samples'] = int(forced.flag.sum())
             m['forced_peak_deg'] = float(np.degrees(np.max(forced.envelope)))
         results[key] = {'c': c, 'fit': fit, 'modal': modal, 'modal_wkb': modal_wkb,
-                        'metrics': m, 'exact': exact, 'replay': rm, 'forced': forced}
+                        'metrics': m, 'exact': exact, 'replay': rm, 'forced': forced,
+                        'pred': pred}
     replay_metrics = {key: res['replay'] for key, res in results.items()}
     gravity = float(case.data.get('environment', {}).get('gravity', 9.80665))
     ident = identify_case(sim, mapping, vehicle, atm, gravity) if with_identify else []
     return {'case': case, 'mapping': mapping, 'vehicle': vehicle, 'sim': sim, 'xi': xi,
             'checks': checks, 'results': results, 'replay': replay_metrics,
             'identify': ident}
+
+
+def confidence_scores(rm, suffix):
+    """Return replay's figures of the bounds at p (flight_metrics), named for the tables."""
+    return {f'conf_coverage{suffix}': rm['coverage_confidence'],
+            f'conf_ratio_median{suffix}': rm['upper_bound_ratio_median_confidence'],
+            f'conf_peaks_below{suffix}': rm['peaks_below_upper_confidence']}
+
+
+def fit_band_scores(c, r, xi, after):
+    """
+    Score the bounds at p on this script's own fit (Eq. 28's delta and m; no fit variance).
+
+    The 6-DOF yaw has no noise: the fit's residual is the model's error, which m
+    carries, so (a) is left out. Scored on the samples and local peaks after `after`.
+    """
+    from yaw_predictor.prediction import confidence
+    lo_p, up_p = confidence.combine(r.upper, r.lower, r.delta_max)
+    mag = np.abs(xi)
+    score = c.time >= after
+    peaks, _ = find_peaks(mag)
+    peaks = peaks[score[peaks]]
+    inside = (mag >= lo_p) & (mag <= up_p)
+    return {'fit_conf_coverage': float(np.mean(inside[score])),
+            'fit_conf_ratio_median': float(np.median(up_p[peaks] / mag[peaks])),
+            'fit_conf_peaks_below': float(np.mean(mag[peaks] <= up_p[peaks]))}
+
+
+def calibrated_model_error(outs, key='default', leave_out=None):
+    """
+    Return (m, peaks): the model error of prediction.confidence from the 6-DOF peaks.
+
+    m = the rms of ln(peak / upper) over the peaks after the fit window (bias and
+    scatter together), pooled over the cases but `leave_out` (a case name).
+    """
+    lq = np.log(np.concatenate([
+        o['results'][key]['metrics']['model_error_after_fit']['samples']['peak_over_upper']
+        for o in outs if o['case'].name != leave_out
+        and o['results'][key]['metrics']['model_error_after_fit']]))
+    return float(np.sqrt(np.mean(lq ** 2))), int(len(lq))
+
+
+def leave_one_out(outs, key='default'):
+    """
+    Score each case's bounds at p with m calibrated on the other cases only.
+
+    The converted vehicles have no `uncertainty:` block, so the band is re-combined from
+    the same replay prediction (its fit's variance, Eq. 28's delta) with the other m.
+    """
+    from yaw_predictor.analysis.replay.offline import flight_metrics
+    from yaw_predictor.prediction import confidence
+
+    def no_rerun(vehicle):
+        raise RuntimeError('a converted vehicle has no uncertainty block')
+    for o in outs:
+        m_loo, n = calibrated_model_error(outs, key, leave_out=o['case'].name)
+        res = o['results'][key]
+        pred = copy.copy(res['pred'])
+        pred.lower_conf, pred.upper_conf, pred.peak_ahead_conf = confidence.flight_bounds(
+            pred, no_rerun, pred.bound_confidence, m_loo)
+        met = res['metrics']
+        met['model_error_loo'] = m_loo
+        met['model_error_loo_peaks'] = n
+        met.update(confidence_scores(flight_metrics(o['sim'].series, pred), '_loo'))
 
 
 def wrong_prior(mapping):
@@ -261,8 +338,53 @@ def table(outs):
         ('replay (offline): coverage', lambda o, m: f'{m["replay_coverage"]:.1%}'),
         ('replay (offline): upper / peak, median',
          lambda o, m: f'{m["replay_ratio_median"]:.3f}'),
+        ('replay at p: coverage', lambda o, m: f'{m["conf_coverage"]:.1%}'),
+        ('replay at p: upper_p / peak, median', lambda o, m: f'{m["conf_ratio_median"]:.3f}'),
+        ('replay at p: peaks <= upper_p', lambda o, m: f'{m["conf_peaks_below"]:.1%}'),
     ]
     cols = [(o, key) for o in outs for key, _ in VARIANTS]
+    return markdown(rows, cols)
+
+
+def confidence_table(outs, key='default'):
+    """Tabulate the default configuration's nominal bounds and bounds at p (Markdown)."""
+    after = [o['results'][key]['metrics']['model_error_after_fit'] for o in outs]
+    rows = [
+        ('nominal (6-DOF fit): coverage', lambda o, m: f'{m["coverage"]:.1%}'),
+        ('nominal (6-DOF fit): upper / peak, median',
+         lambda o, m: f'{m["peak_ratio_median"]:.3f}'),
+        ('nominal (replay): coverage', lambda o, m: f'{m["replay_coverage"]:.1%}'),
+        ('nominal (replay): upper / peak, median',
+         lambda o, m: f'{m["replay_ratio_median"]:.3f}'),
+        ('at p on the 6-DOF fit: coverage', lambda o, m: f'{m["fit_conf_coverage"]:.1%}'),
+        ('at p on the 6-DOF fit: upper_p / peak, median',
+         lambda o, m: f'{m["fit_conf_ratio_median"]:.3f}'),
+        ('at p on the 6-DOF fit: peaks <= upper_p',
+         lambda o, m: f'{m["fit_conf_peaks_below"]:.1%}'),
+        ('at p (replay), m default: coverage', lambda o, m: f'{m["conf_coverage"]:.1%}'),
+        ('at p (replay), m default: upper_p / peak, median',
+         lambda o, m: f'{m["conf_ratio_median"]:.3f}'),
+        ('at p (replay), m default: peaks <= upper_p',
+         lambda o, m: f'{m["conf_peaks_below"]:.1%}'),
+        ('m calibrated on the other cases', lambda o, m: f'{m["model_error_loo"]:.4f} '
+         f'({m["model_error_loo_peaks"]} peaks)'),
+        ('at p (replay), m of the others: coverage', lambda o, m: f'{m["conf_coverage_loo"]:.1%}'),
+        ('at p (replay), m of the others: upper_p / peak, median',
+         lambda o, m: f'{m["conf_ratio_median_loo"]:.3f}'),
+        ('at p (replay), m of the others: peaks <= upper_p',
+         lambda o, m: f'{m["conf_peaks_below_loo"]:.1%}'),
+        ('peaks after the fit window', lambda o, m: f'{m["model_error_after_fit"]["peaks"]}'),
+        ('ln(peak / upper) after the fit window: mean, sd', lambda o, m:
+         f'{m["model_error_after_fit"]["log_ratio_mean"]:+.4f}, '
+         f'{m["model_error_after_fit"]["log_ratio_std"]:.4f}'),
+        ('WKB max |delta| (Eq. 28, running)', lambda o, m: f'{m["delta_max"]:.3g}'),
+    ]
+    assert all(after)
+    return markdown(rows, [(o, key) for o in outs])
+
+
+def markdown(rows, cols):
+    """Rows (name, fmt(out, metrics)) over columns (out, variant) as a Markdown table."""
     head = '| | ' + ' | '.join(f'{o["case"].name}: {dict(VARIANTS)[k]}' for o, k in cols) + ' |'
     lines = [head, '|' + '---|' * (len(cols) + 1)]
     for name, fmt in rows:
@@ -324,8 +446,22 @@ def main(argv=None):
             for p in written:
                 print(f'  wrote {p.relative_to(ROOT) if p.is_relative_to(ROOT) else p} '
                       f'({p.stat().st_size / 1024:.0f} kB)')
+    leave_one_out(outs)
+    if not args.no_plots:
+        from yaw_predictor.plotting.sixdof import plot_confidence_band
+        png = args.img_dir / 'sixdof_confidence.png'
+        plot_confidence_band(outs, png)
+        print(f'wrote {png.relative_to(ROOT) if png.is_relative_to(ROOT) else png}')
+    m_all, n_all = calibrated_model_error(outs)
     print()
     print(table(outs))
+    print()
+    from yaw_predictor.prediction.confidence import MODEL_ERROR
+    print(f'model error m (rms of ln(peak / upper) after the fit window, default '
+          f'configuration, {n_all} peaks of {len(outs)} cases): {m_all:.4f}; the bounds '
+          f'at p below use MODEL_ERROR = {MODEL_ERROR:g}')
+    print()
+    print(confidence_table(outs))
     if not args.no_identify:
         print()
         print(identify_table(outs))
@@ -349,7 +485,11 @@ def write_model_error(outs, path, fit_window):
     keep = ('coverage', 'coverage_tol', 'peaks', 'peak_ratio_median', 'peak_ratio_p05',
             'peak_ratio_p95', 'motion_error_rel', 'exact_vs_6dof_rel', 'wkb_vs_exact_rel',
             'delta_max', 'replay_coverage', 'replay_ratio_median', 'scored_from_s',
-            'forced_flagged_samples', 'forced_peak_deg', 'model_error')
+            'forced_flagged_samples', 'forced_peak_deg', 'model_error',
+            'model_error_after_fit', 'fit_conf_coverage', 'fit_conf_ratio_median',
+            'fit_conf_peaks_below', 'conf_coverage', 'conf_ratio_median', 'conf_peaks_below',
+            'model_error_loo', 'model_error_loo_peaks', 'conf_coverage_loo',
+            'conf_ratio_median_loo', 'conf_peaks_below_loo')
     cases = {}
     for o in outs:
         cases[o['case'].name] = {
@@ -366,9 +506,21 @@ def write_model_error(outs, path, fit_window):
         pooled[k] = {'peaks': int(len(q)), 'log_ratio_mean': float(np.mean(lq)),
                      'log_ratio_std': float(np.std(lq)), 'ratio_p50': float(np.median(q)),
                      'ratio_p95': float(np.percentile(q, 95)), 'ratio_max': float(q.max())}
+        m_all, n_all = calibrated_model_error(outs, k)
+        q = np.concatenate([o['results'][k]['metrics']['model_error_after_fit']['samples']
+                            ['peak_over_upper'] for o in outs])
+        lq = np.log(q)
+        pooled[k]['after_fit_window'] = {
+            'peaks': n_all, 'log_ratio_mean': float(np.mean(lq)),
+            'log_ratio_std': float(np.std(lq)), 'log_ratio_rms': m_all,
+            'ratio_p95': float(np.percentile(q, 95)), 'ratio_max': float(q.max())}
     data = {'what': 'RocketPy 6-DOF coasts scored against the WKB bounds fitted over the '
                     f'first {fit_window:g} s (validation/validate_6dof.py); model_error: '
                     'measured local peaks of |xi| over the predicted upper bound',
+            'calibration': 'model error m = rms of ln(peak / upper) over the peaks after '
+                           'the fit window, pooled over the cases (pooled.<variant>.'
+                           'after_fit_window.log_ratio_rms; model_error_loo: the same without '
+                           'the case, conf_*_loo: its bounds at p with that m)',
             'variants': dict(VARIANTS), 'pooled': pooled, 'cases': cases}
     path.parent.mkdir(parents=True, exist_ok=True)
     # Numeric lists on one line each: the per-peak samples stay readable and small.

@@ -83,3 +83,61 @@ def plot_sixdof_case(out, path):
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
+
+
+def plot_confidence_band(outs, path, key='default'):
+    """
+    Write the bounds at confidence p against the 6-DOF yaw, one row per case.
+
+    outs: validate_6dof.analyse's results; the bounds are replay's (the 'pred' of the
+    variant `key`: nominal lower, upper and the band lower_conf..upper_conf). Left: |xi|
+    and the bounds; right: the 6-DOF local peaks and the upper bound at p over the
+    nominal upper bound, where the margin is visible.
+    """
+    from scipy.signal import find_peaks
+    plt = pyplot()
+    n = len(outs)
+    fig, axes = plt.subplots(n, 2, figsize=(10.0, 2.5 * n), dpi=80, squeeze=False,
+                             gridspec_kw={'width_ratios': (3, 2)})
+    for row, out in zip(axes, outs):
+        res = out['results'][key]
+        c, pred = res['c'], res['pred']
+        t, mag = c.time, np.abs(out['xi'])
+        ax = row[0]
+        ax.fill_between(pred.time, np.degrees(np.maximum(pred.lower_conf, 1e-12)),
+                        np.degrees(pred.upper_conf), color='tab:blue', alpha=0.2, lw=0,
+                        label=f'bounds at p = {pred.bound_confidence:g}')
+        ax.plot(t, np.degrees(mag), color='k', lw=0.6, label='RocketPy |xi| (total AoA)')
+        ax.plot(pred.time, np.degrees(pred.upper), color='tab:blue', lw=0.9,
+                label='nominal bounds')
+        ax.plot(pred.time, np.degrees(pred.lower), color='tab:blue', lw=0.6)
+        start = pred.fit.get('window_start_s', pred.time[0])
+        end = pred.fit.get('window_end_s', start)
+        ax.axvspan(start, end, color='0.85', label='fit window')
+        top = max(float(np.degrees(np.max(mag))), 1e-3)
+        ax.set_yscale('log')
+        ax.set_ylim(top * 1e-3, top * 3.0)
+        m = res['metrics']
+        ax.set_title(f'{out["case"].name}: at p coverage {m["conf_coverage"]:.1%}, '
+                     f'median upper_p / peak {m["conf_ratio_median"]:.3f}', fontsize=9)
+        ax.set_ylabel('deg')
+        ax.grid(alpha=0.3)
+        ax = row[1]
+        up = np.interp(t, pred.time, pred.upper)
+        peaks, _ = find_peaks(mag)
+        peaks = peaks[t[peaks] > end]
+        ax.plot(pred.time, pred.upper_conf / pred.upper, color='tab:blue', lw=1.0,
+                label='upper at p / nominal upper')
+        ax.plot(t[peaks], mag[peaks] / up[peaks], '.', ms=4, color='k',
+                label='6-DOF local peak / nominal upper')
+        ax.axhline(1.0, color='0.5', lw=0.6)
+        ax.axvspan(start, end, color='0.85')
+        ax.set_ylim(0.97, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc='lower left')
+    axes[0, 1].legend(fontsize=7, loc='lower right')
+    for ax in axes[-1]:
+        ax.set_xlabel('time since burnout (s)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
