@@ -55,7 +55,7 @@ def test_agrees_with_brute_force_predict(straight):
     n = 200
     res = D.run_dispersion(case, n, seed=5)
     cols = res.columns
-    ref = {k: np.empty(n) for k in ('peak', 'final', 'crit', 'delta', 'at')}
+    ref = {k: np.empty(n) for k in ('peak', 'final', 'crit', 'delta', 'at', 'peak_delta')}
     for i in range(n):
         ci = D.sample_case(case, res.job, res.draws, i)
         c, s = predict(ci, with_confidence=False)
@@ -66,10 +66,14 @@ def test_agrees_with_brute_force_predict(straight):
         ref['crit'][i] = np.nan if s['critical_altitude_m'] is None else s['critical_altitude_m']
         ref['delta'][i] = s['wkb_delta_max']
         ref['at'][i] = np.interp(40000.0, c['altitude_m'], c['yaw_upper_free_rad'])
+        ref['peak_delta'][i] = c['wkb_delta_max'][np.argmax(c['yaw_upper_free_rad'])]
     rtol = 1e-9 if straight else 1e-4
     np.testing.assert_allclose(cols['peak_yaw_rad'], ref['peak'], rtol=rtol)
     np.testing.assert_allclose(cols['final_yaw_rad'], ref['final'], rtol=rtol)
     np.testing.assert_allclose(cols['wkb_delta_max'], ref['delta'], rtol=0.05)
+    # The running error at the peak decides `trusted` (the peak's own error).
+    np.testing.assert_allclose(cols['peak_wkb_delta_max'], ref['peak_delta'], rtol=0.05)
+    assert np.array_equal(cols['trusted'], ref['peak_delta'] <= D.TRUST_LIMIT)
     np.testing.assert_allclose(cols['critical_altitude_m'], ref['crit'],
                                atol=1e-6 if straight else 0.05)
     np.testing.assert_allclose(cols['upper_at'][:, 1], ref['at'], rtol=rtol)

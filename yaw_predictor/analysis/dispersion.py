@@ -61,7 +61,8 @@ PATH_FIELDS = ('altitude0', 'speed0', 'gamma_deg', 'vehicle.mass', 'vehicle.refe
                'vehicle.aero.CD')
 # Per-sample outputs (the table's columns after the drawn values; docs/dispersion.md).
 OUTPUT_COLUMNS = ('peak_yaw_rad', 'peak_altitude_m', 'final_yaw_rad', 'critical_altitude_m',
-                  'critical_time_s', 'wkb_delta_max', 'trusted', 'regime_end',
+                  'critical_time_s', 'wkb_delta_max', 'peak_wkb_delta_max', 'trusted',
+                  'regime_end',
                   'non_oscillatory_fraction', 'end_altitude_m')
 
 
@@ -407,6 +408,7 @@ def run_chunk(job, k):
            'final_yaw_rad': r['final_upper_rad'],
            'critical_altitude_m': r['critical_altitude_m'],
            'critical_time_s': r['critical_time_s'], 'wkb_delta_max': r['wkb_delta_max'],
+           'peak_wkb_delta_max': r['peak_wkb_delta_max'],
            'regime_end': r['regime_end'].astype(np.int8),
            'non_oscillatory_fraction': r['non_oscillatory_fraction'],
            'end_altitude_m': r['end_altitude_m'],
@@ -475,7 +477,9 @@ def _collect(job, results_iter, progress, timing=None):
                 timing[k] = timing.get(k, 0.0) + t
         if progress:
             progress(done, n)
-    cols['trusted'] = cols['wkb_delta_max'] <= TRUST_LIMIT
+    # Trusted: the peak itself lies where the approximation holds (a coast to apogee
+    # always ends untrusted; what the peak quantiles need is the peak's own error).
+    cols['trusted'] = cols['peak_wkb_delta_max'] <= TRUST_LIMIT
     return cols
 
 
@@ -621,6 +625,7 @@ def summarise(job, d, cols, limit_deg=None):
         'peak_yaw_rad': quantiles(peak),
         'critical_altitude_m': quantiles(cols['critical_altitude_m']),
         'untrusted_fraction': float(np.mean(~cols['trusted'])),
+        'untrusted_anywhere_fraction': float(np.mean(~(cols['wkb_delta_max'] <= TRUST_LIMIT))),
         'sensitivity': shares,
     }
     if limit_deg is not None:
@@ -809,8 +814,9 @@ def report_lines(res):
         lo, hi = s['p_exceed_ci']
         lines.append(f'P(peak > {s["limit_deg"]:g} deg) = {s["p_exceed"]:.4g} '
                      f'(95 % interval {lo:.4g} to {hi:.4g})')
-    lines.append(f'approximation not trusted (wkb_delta_max > {TRUST_LIMIT:g}) at '
-                 f'{100 * s["untrusted_fraction"]:.1f} % of the samples')
+    lines.append(f'approximation not trusted (wkb_delta_max > {TRUST_LIMIT:g}) at the peak '
+                 f'in {100 * s["untrusted_fraction"]:.1f} % of the samples (somewhere on the '
+                 f'path in {100 * s["untrusted_anywhere_fraction"]:.1f} %)')
     top = list(s['sensitivity'].items())[:3]
     lines.append('the peak is driven by: ' + ', '.join(f'{k} ({100 * v:.1f} %)'
                                                        for k, v in top))

@@ -49,8 +49,9 @@ FLOAT_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final
               'non_oscillatory_fraction', 'non_oscillatory_altitude_m', 'wkb_delta_max',
               'end_altitude_m')
 # Rows after FLOAT_KEYS (dispersions): time of the critical crossing from the start of
-# the path and the altitude of the peak bound.
-EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m')
+# the path, the altitude of the peak bound and the running max of |delta| there (is the
+# peak itself where the approximation is trusted).
+EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m', 'peak_wkb_delta_max')
 _ALTS = len(FLOAT_KEYS) + len(EXTRA_KEYS)   # first fout row of the altitudes
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
 COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
@@ -270,6 +271,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     crit = crit_t = np.nan
     crossed = False
     peak_h = np.nan
+    peak_d = np.nan
     na = alts.shape[0]
     ka = 0
     u_prev = 0.0
@@ -283,7 +285,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         upper = amp_n + amp_p
         if i == 0:
             start = upper
-        if upper > peak or upper != upper:
+        at_peak = upper > peak or upper != upper
+        if at_peak:
             peak = upper
             peak_h = a_h[i]
         # The bound where the path first reaches each altitude of alts (ascending).
@@ -300,6 +303,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         d = _modulus(dz.real, dz.imag)
         if d > dmax or d != d:
             dmax = d
+        if at_peak:
+            peak_d = dmax
         growth = K.growth_rate(amp_n, amp_p, a_rp[i], K.log_rate(F, dF), w)
         reg = K.regime(K.oscillatory(re, a_g[i], a_m[i]), growth)
         if reg == K.REGIME_NON_OSCILLATORY:
@@ -335,8 +340,9 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     fout[5, c] = first_non
     fout[6, c] = dmax
     fout[7, c] = a_h[n - 1]
-    fout[_ALTS - 2, c] = crit_t
-    fout[_ALTS - 1, c] = peak_h
+    fout[_ALTS - 3, c] = crit_t
+    fout[_ALTS - 2, c] = peak_h
+    fout[_ALTS - 1, c] = peak_d
     for r in range(ka, na):
         fout[_ALTS + r, c] = np.nan
     iout[0, c] = reg0
