@@ -35,7 +35,7 @@ from yaw_predictor.errors import InputError
 DEFAULT_CONFIDENCE = 0.95
 # (d) The model's relative 1-sigma against 6-DOF coasts (docs/confidence.md): the rms of
 # ln(peak / upper) over the RocketPy peaks after the fit window, pooled over the four cases
-# of docs/validation_6dof.md in the default configuration (186 peaks: 0.0049), rounded up.
+# of docs/validation_6dof.md in the default configuration (187 peaks: 0.0049), rounded up.
 MODEL_ERROR = 0.005
 # (b) Relative amplitude error per unit of Eq. 28's running max |delta| (docs/confidence.md:
 # 0.72 measured on the default coast against the numerical solution, 1.8 in physics.md's run).
