@@ -20,7 +20,7 @@ from yaw_predictor.flight.case import case_from_mapping, default_case_path, samp
 from yaw_predictor.prediction import forecast as F
 from yaw_predictor.prediction.batch import predict
 from yaw_predictor.prediction.streaming import StreamingPredictor
-from yaw_predictor.theory import curvature, wkb
+from yaw_predictor.theory import curvature, wkb, wkb_compiled
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import coefficient_function, sample_path
 from yaw_predictor.theory.reference import solve_numerical
@@ -129,6 +129,37 @@ def test_batch_engines_agree_and_no_forcing_without_gravity():
     off, so = predict(_case(gravity=False))
     assert not so['path_curvature_forcing']
     assert np.all(off['yaw_forced_rad'] == 0.0) and np.all(off['forced_flag'] == 0)
+
+
+def test_compiled_forced_stages_equal_the_numpy_engine():
+    """
+    The compiled engine's forced response (its own stages) is the numpy engine's.
+
+    To apogee, through the flagged non-oscillatory end (the numerical steps), on one
+    and on two threads (the shares' seam in the mode log steps): the forced columns to
+    1e-9 of their scale, the flags identical, and the two thread counts bit for bit.
+    """
+    data = yaml.safe_load(default_case_path().read_text())
+    data['output'].update(points=1500)
+    data['theory'] = {'gravity_damping': True}
+    case = case_from_mapping(data, default_case_path().parent)
+    b, _ = predict(case, engine='numpy', with_confidence=False)
+    runs = []
+    for threads in (1, 2):
+        wkb_compiled.THREADS = threads
+        try:
+            runs.append(predict(case, engine='numba', with_confidence=False)[0])
+        finally:
+            wkb_compiled.THREADS = None
+    a = runs[0]
+    assert 0 < np.sum(a['forced_flag']) < len(a['forced_flag'])
+    assert np.array_equal(a['forced_flag'], b['forced_flag'])
+    for key in ('yaw_forced_rad', 'yaw_upper_rad', 'yaw_lower_rad', 'beta_rad', 'alpha_rad',
+                'nutation_amp_rad', 'precession_amp_rad', 'yaw_upper_free_rad'):
+        scale = np.max(np.abs(b[key]))
+        assert scale > 0, key
+        assert np.max(np.abs(a[key] - b[key])) <= 1e-9 * scale, key
+        assert np.array_equal(runs[1][key], a[key]), key
 
 
 def test_forecast_carries_the_forced_bounds_as_the_batch(make_flight):

@@ -55,11 +55,17 @@ def _numpy_columns(case, s):
 
 
 def _compiled_columns(case, s):
-    """Return the same columns by the compiled engine (wkb_compiled)."""
+    """
+    Return (columns, gravity, the engine's columns) by the compiled engine (wkb_compiled).
+
+    The engine's columns carry the forced response where forced.applies (gravity).
+    """
     st = case.path.state(s)
     gravity = bool(case.gravity_damping and path_has_gravity(case.path))
-    out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
-                                           gravity, case.xi0, case.dxi0_ds)
+    engine_out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle,
+                                                  K.KD_CORRECTED, gravity, case.xi0,
+                                                  case.dxi0_ds, forced=gravity)
+    out = {**engine_out, **engine_out.get('free', {})}
     speed = np.asarray(st.speed, float)
     cols = {
         's_m': s, 'time_s': st.time, 'altitude_m': st.altitude, 'density_kg_m3': out['density'],
@@ -74,7 +80,7 @@ def _compiled_columns(case, s):
         'mach': out['mach'], 'gamma_rad': st.gamma, 'k_1_m': out['k'],
         'critical_density_kg_m3': out['critical_density'],
     }
-    return cols, gravity
+    return cols, gravity, engine_out
 
 
 def predict(case, method='wkb', engine=None, with_confidence=True):
@@ -95,9 +101,9 @@ def predict(case, method='wkb', engine=None, with_confidence=True):
     if engine == 'numba' and not wkb_compiled.AVAILABLE:
         raise ValueError('engine numba: numba is not installed (use engine numpy)')
     s = sample_distances(case)
-    r = None
+    r = engine_out = None
     if engine == 'numba' and method == 'wkb':
-        cols, gravity = _compiled_columns(case, s)
+        cols, gravity, engine_out = _compiled_columns(case, s)
     else:
         cols, r, gravity = _numpy_columns(case, s)
     if method == 'exact':
@@ -113,7 +119,7 @@ def predict(case, method='wkb', engine=None, with_confidence=True):
                      'yaw_upper_rad': amp_n + amp_p, 'yaw_lower_rad': np.abs(amp_n - amp_p),
                      'beta_rad': xi.real, 'alpha_rad': xi.imag})
     # The path's curvature as a forcing of Eq. 3 (docs/curvature.md).
-    forcing = forced.add_forced(case, s, cols, method, engine, r)
+    forcing = forced.add_forced(case, s, cols, method, engine, r, engine_out)
     if with_confidence:   # bounds at case.bound_confidence (predict.confidence)
         cols['yaw_lower_conf_rad'], cols['yaw_upper_conf_rad'] = confidence.case_bounds(
             case, cols, lambda c: predict(c, 'wkb', engine, with_confidence=False)[0])

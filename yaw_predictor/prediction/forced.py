@@ -37,14 +37,16 @@ def _numerical(case, s, scale):
     return xf
 
 
-def add_forced(case, s, cols, method='wkb', engine='numba', r=None):
+def add_forced(case, s, cols, method='wkb', engine='numba', r=None, compiled=None):
     """
     Add the forced response to predict()'s columns (module docstring); return a summary.
 
     r: the numpy engine's WKBResult (engine 'numpy'; its coefficients are sampled
-    again); the compiled engine computes the path's terms in one compiled pass of its
-    own (curvature.forced_path). method 'exact':
-    the forced response from the numerical solution, added to the exact modes' bounds.
+    again); compiled: the compiled engine's columns from
+    wkb_compiled.evaluate_path(..., forced=True), which carry the forced response
+    already (its compiled stages, theory/curvature.py); else curvature.forced_path.
+    method 'exact': the forced response from the numerical solution, added to the
+    exact modes' bounds.
     """
     n = len(s)
     # The free motion's bounds, linear in the initial yaw (the maps' amplifications).
@@ -56,6 +58,14 @@ def add_forced(case, s, cols, method='wkb', engine='numba', r=None):
         cols['yaw_forced_rad'] = np.zeros(n)
         cols['forced_flag'] = np.zeros(n, dtype=np.int8)
         return {'path_curvature_forcing': False, **free}
+    if method == 'wkb' and compiled is not None and 'forced' in compiled:
+        flag, forced = compiled['forced_flag'], compiled['forced']
+        cols.update({'nutation_amp_rad': compiled['nutation_amp'],
+                     'precession_amp_rad': compiled['precession_amp'],
+                     'yaw_upper_rad': compiled['upper'], 'yaw_lower_rad': compiled['lower'],
+                     'beta_rad': compiled['beta'], 'alpha_rad': compiled['alpha'],
+                     'yaw_forced_rad': forced, 'forced_flag': flag})
+        return _summary(cols, free, forced, flag)
     if engine == 'numpy' and r is not None:
         c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
         fr = curvature.forced_numpy(c, r, case.vehicle)
@@ -81,6 +91,11 @@ def add_forced(case, s, cols, method='wkb', engine='numba', r=None):
                  'beta_rad': cols['beta_rad'] + xf.real,
                  'alpha_rad': cols['alpha_rad'] + xf.imag,
                  'yaw_forced_rad': forced, 'forced_flag': flag.astype(np.int8)})
+    return _summary(cols, free, forced, flag)
+
+
+def _summary(cols, free, forced, flag):
+    """Return add_forced's summary of the forced columns."""
     first = np.flatnonzero(flag)
     return {'path_curvature_forcing': True, **free,
             'peak_forced_rad': float(np.max(forced)),

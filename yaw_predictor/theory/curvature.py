@@ -36,6 +36,7 @@ import numpy as np
 
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit
+from yaw_predictor.theory.quadrature import gradient_part_into
 
 RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
 RK4_MAX_SUBSTEPS = 20000
@@ -236,22 +237,103 @@ def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, print
 
 # --- bounds --------------------------------------------------------------------------
 
+@K.jitable
+def bounds_of(m_n, m_p, a_n, a_p, xi, flag):
+    """
+    (amp_n, amp_p, lower, upper, forced) of the forced motion (m_n + a_n) + (m_p + a_p).
+
+    Arrays (numpy) or one sample (compiled). Flagged samples (the modes fail): the free
+    bounds widened by |xi_f|; forced: |a_n| + |a_p|, or |xi_f| where flagged.
+    """
+    free_n, free_p, xf = np.abs(m_n), np.abs(m_p), np.abs(xi)
+    amp_n = K.select(flag, free_n + xf, np.abs(m_n + a_n))
+    amp_p = K.select(flag, free_p, np.abs(m_p + a_p))
+    lower = K.select(flag, np.maximum(np.abs(free_n - free_p) - xf, 0.0),
+                     np.abs(amp_n - amp_p))
+    forced = K.select(flag, xf, np.abs(a_n) + np.abs(a_p))
+    return amp_n, amp_p, lower, amp_n + amp_p, forced
+
+
 def forced_bounds(m_n, m_p, fr):
     """
     (amp_n, amp_p, lower, upper) of the forced motion (m_n + a_n) + (m_p + a_p) (rad).
 
     Flagged samples (the modes fail): the free bounds widened by |xi_f|.
     """
-    amp_n = np.abs(m_n + fr.a_n)
-    amp_p = np.abs(m_p + fr.a_p)
-    free_n, free_p = np.abs(m_n), np.abs(m_p)
-    xf = np.abs(fr.xi)
-    amp_n = np.where(fr.flag, free_n + xf, amp_n)
-    amp_p = np.where(fr.flag, free_p, amp_p)
-    upper = amp_n + amp_p
-    lower = np.where(fr.flag, np.maximum(np.abs(free_n - free_p) - xf, 0.0),
-                     np.abs(amp_n - amp_p))
-    return amp_n, amp_p, lower, upper
+    return bounds_of(m_n, m_p, fr.a_n, fr.a_p, fr.xi, fr.flag)[:4]
+
+
+# --- the compiled engine's stages (wkb_compiled.evaluate_path with forced=True) --------
+# Rows of the engine's blocks they read, by number (wkb_compiled's layout): out 0 rho,
+# 11 |delta|; scratch 2, 3 Re/Im u^2, 4, 5 v, w, 6 Re P, 7, 8 the mode log-amplitudes,
+# 13, 14 Int G, Int v, 16-20 D M T G pg, 21 the lift slope, 22 Omega; cscratch 0, 1 F, F'.
+# Their own: fscratch, complex rows FORCED_ROWS; dom, Omega'; flag.
+FORCED_ROWS = ('g', 'r_n', 'r_p', 'P', 'Q', 'f', 'm_n', 'm_p', 'dln', 'dlp', 'a_n', 'a_p',
+               'xi', 'half')
+
+
+def _forced_terms(lo, hi, s, sign, k0, k1, out, scratch, cscratch, fscratch, dom, flag):
+    """Stage 1, points lo..hi-1: the forcing, sources, modes and their log steps."""
+    n = s.shape[0]
+    rho, delta = out[0], out[11]
+    re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5], scratch[6],
+                                              scratch[7], scratch[8], scratch[13], scratch[14])
+    D, M, T, G, pg, lift, omega = (scratch[16], scratch[17], scratch[18], scratch[19],
+                                   scratch[20], scratch[21], scratch[22])
+    F, dF = cscratch[0], cscratch[1]
+    g, r_n, r_p, P, Q, f, m_n, m_p, dln, dlp, half = (
+        fscratch[0], fscratch[1], fscratch[2], fscratch[3], fscratch[4], fscratch[5],
+        fscratch[6], fscratch[7], fscratch[8], fscratch[9], fscratch[13])
+    gradient_part_into(omega, s, dom, lo, hi)
+    for i in range(lo, hi):
+        fi = K.curvature_forcing(omega[i], dom[i], rd[i], rho[i], lift[i], G[i])
+        u = complex(v[i], w[i])
+        f[i] = fi
+        g[i] = K.forced_source(fi, u)
+        r_n[i], r_p[i] = K.mode_log_derivatives(rd[i], G[i], F[i], dF[i], u)
+        P[i], Q[i] = K.eq3_pq(rho[i], D[i], M[i], T[i], G[i], pg[i])
+        flag[i] = (not K.oscillatory(re[i], G[i], M[i])) or delta[i] > K.TRUST_LIMIT
+        pc, ps = K.half_phase(v[i], w[i], sign)
+        half[i] = complex(pc, ps)
+        y_n, y_p = K.unit_modes(ln_n[i], ln_p[i], int_g[i], int_v[i], pc, ps)
+        m_n[i] = k0 * y_n
+        m_p[i] = k1 * y_p
+    # The steps of the modes' complex logs (`_mode_log_steps`), j -> j + 1.
+    for j in range(lo, min(hi, n - 1)):
+        if j + 1 < hi:
+            h1 = half[j + 1]
+        else:   # the next share's first sample, computed alike
+            pc, ps = K.half_phase(v[j + 1], w[j + 1], sign)
+            h1 = complex(pc, ps)
+        z = h1 * np.conj(half[j])
+        common = 0.5 * (int_g[j + 1] - int_g[j]) + np.arctan2(z.imag, z.real)
+        dv = int_v[j + 1] - int_v[j]
+        dln[j] = (ln_n[j + 1] - ln_n[j]) + 1j * (common + dv)
+        dlp[j] = (ln_p[j + 1] - ln_p[j]) + 1j * (common - dv)
+
+
+def _forced_recursion(s, fscratch, flag):
+    """Stage 2, the whole path: a_n, a_p, xi_f (`_recurse`)."""
+    _recurse(s, fscratch[8], fscratch[9], fscratch[0], fscratch[1], fscratch[2],
+             fscratch[3], fscratch[4], fscratch[5], flag, fscratch[10], fscratch[11],
+             fscratch[12])
+
+
+def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upper,
+                   beta_f, alpha_f, forced):
+    """Stage 3, points lo..hi-1: the forced motion's bounds, its beta, alpha (+ xi_f)."""
+    m_n, m_p, a_n, a_p, xi = fscratch[6], fscratch[7], fscratch[10], fscratch[11], fscratch[12]
+    for i in range(lo, hi):
+        amp_n[i], amp_p[i], lower[i], upper[i], forced[i] = bounds_of(
+            m_n[i], m_p[i], a_n[i], a_p[i], xi[i], flag[i])
+        beta_f[i] = beta[i] + xi[i].real
+        alpha_f[i] = alpha[i] + xi[i].imag
+
+
+_forced_terms = njit(_forced_terms, _nrt=False, nogil=True)
+_forced_recursion = njit(_forced_recursion, _nrt=False, nogil=True)
+_forced_bounds = njit(_forced_bounds, _nrt=False, nogil=True)
+FORCED_STAGES = (_forced_terms, _forced_recursion, _forced_bounds)
 
 
 # --- the reference -------------------------------------------------------------------

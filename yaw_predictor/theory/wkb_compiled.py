@@ -25,6 +25,7 @@ import threading
 
 import numpy as np
 
+from yaw_predictor.theory import curvature
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (for callers)
 from yaw_predictor.theory.quadrature import (cumulative_integral_into, gradient_into,
@@ -33,17 +34,24 @@ from yaw_predictor.theory.quadrature import (cumulative_integral_into, gradient_
 ROWS = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp',
         'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta', 'delta_max',
         'critical_density', 'regime')
-SCRATCH_ROWS, COMPLEX_ROWS = 21, 3
+SCRATCH_ROWS, COMPLEX_ROWS = 23, 3
+# The forced response's outputs (`evaluate_path` with forced=True), float rows.
+FORCED_OUT = ('nutation_amp', 'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'forced')
 
 
-def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, out,
-                  scratch):
-    """Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise)."""
+def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, turn,
+                  out, scratch):
+    """
+    Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise).
+
+    turn: also the lift slope and the path's turn rate Omega (the forced response).
+    """
     # Views of the share, indexed from 0: no negative-index wraparound in the loop.
     h, speed, gamma, roll = h[lo:hi], speed[lo:hi], gamma[lo:hi], roll[lo:hi]
     rho, kk, mach = out[0][lo:hi], out[1][lo:hi], out[2][lo:hi]
     sg, D, M, T, G, pg = (scratch[0][lo:hi], scratch[16][lo:hi], scratch[17][lo:hi],
                           scratch[18][lo:hi], scratch[19][lo:hi], scratch[20][lo:hi])
+    lift, omega = scratch[21][lo:hi], scratch[22][lo:hi]
     for i in range(hi - lo):
         r, slope, _, a = K.atmosphere_at(h[i], table)
         sgi = np.sin(gamma[i])
@@ -55,6 +63,10 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
         D[i], M[i], T[i] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
         G[i] = K.eq4_g(roll[i], speed[i], mass_props)
         pg[i] = K.gravity_damping(h[i], speed[i], sgi) if gravity else 0.0
+        if turn:
+            cg = np.cos(gamma[i])
+            lift[i] = K.eq4_lift(cna, cd, mass_props)
+            omega[i] = K.path_turn_rate(K.gravity_turn(h[i], speed[i], cg), h[i], cg)
 
 
 def _normal_form(lo, hi, s, c, out, scratch, cscratch):
@@ -202,14 +214,31 @@ def _scratch(n):
             held[1][:COMPLEX_ROWS * n].reshape(COMPLEX_ROWS, n))
 
 
-def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True):
+def _forced_scratch(n):
+    """Return the forced stages' work rows for n points (complex rows, Omega'), per thread."""
+    rows = len(curvature.FORCED_ROWS)
+    held = getattr(_LOCAL, 'forced', None)
+    if held is None or held[1].size < n:
+        held = _LOCAL.forced = (np.empty(rows * n, dtype=complex), np.empty(n))
+    return held[0][:rows * n].reshape(rows, n), held[1][:n]
+
+
+def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True,
+                  forced=False):
     """
     Return (columns dict of ROWS arrays, K0, K1) of the WKB motion along one path.
 
     state: the path's PathState at the samples. The rates come in rad/s (times V).
+    forced: add the path-curvature forcing's response (theory/curvature.py; a path with
+    gravity, `gravity` true): the columns then hold 'free', the free motion's ROWS
+    named in FORCED_OUT (a dict), and in their place the forced motion's, besides
+    'forced' (|a_n| + |a_p|, or |xi_f| where flagged) and 'forced_flag' (int8, 1 where
+    the modes fail).
     """
     if not _WARM[0]:
-        note_compile('the batch engine', *_STAGES)
+        note_compile('the batch engine', *_STAGES, *curvature.FORCED_STAGES)
+    if forced and not gravity:
+        raise ValueError('the forced response needs a path with gravity (gravity=True)')
     n = len(state.s)
     if n < 3:
         raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
@@ -226,14 +255,25 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     c = float(c)
     two = two_threads(n)
     _split(_coefficients, two, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
-           bool(gravity), out, scratch)
+           bool(gravity), bool(forced), out, scratch)
     _split(_normal_form, two, n, s, c, out, scratch, cscratch)
     rho_max = max(_pair(_integrals, two, s, out, scratch, cscratch))
     k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
     _split(_bounds, two, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), out, scratch,
            cscratch)
-    _WARM[0] = True
     cols = {name: out[i] for i, name in enumerate(ROWS)}
+    if forced:
+        fscratch, dom = _forced_scratch(n)
+        flag = np.empty(n, dtype=np.bool_)
+        _split(curvature._forced_terms, two, n, s, sign, k0, k1, out, scratch, cscratch,
+               fscratch, dom, flag)
+        curvature._forced_recursion(s, fscratch, flag)
+        rows = tuple(np.empty(n) for _ in FORCED_OUT)
+        _split(curvature._forced_bounds, two, n, fscratch, flag, out[9], out[10], *rows)
+        cols['free'] = {name: cols[name] for name in FORCED_OUT[:-1]}
+        cols.update(zip(FORCED_OUT, rows))
+        cols['forced_flag'] = flag.view(np.int8)
+    _WARM[0] = True
     # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
     np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
     return cols, complex(k0), complex(k1)
