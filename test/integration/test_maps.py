@@ -118,7 +118,8 @@ def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_a
 
 
 def _check_case(c, f, ci, cols, s, rtol_final, rtol_delta, atol_alt):
-    """Check grid point f of columns c against predict()'s rows and summary.
+    """
+    Check grid point f of columns c against predict()'s rows and summary.
 
     The maps give the free motion (amplifications of the initial yaw): predict's free
     bounds, without the path-curvature forced response (which does not scale with it).
