@@ -639,16 +639,7 @@ class FlightReader:
                 if ref.inline is not None:
                     continue
                 try:
-                    buf = self._chunk_records(ref)
-                    n, p = len(buf), 0
-                    while p + 9 <= n:
-                        op, length = _BQ.unpack_from(buf, p)
-                        e = p + 9 + length
-                        if e > n:
-                            break
-                        if op == Opcode.SCHEMA or op == Opcode.CHANNEL:
-                            self._chunk_meta(op, buf[p + 9:e])
-                        p = e
+                    self._scan_chunk_meta(self._chunk_records(ref))
                 except Exception:  # noqa: B902 - damaged chunks are reported when read
                     continue
             for channel_id in list(self._raw_channels):
@@ -774,19 +765,23 @@ class FlightReader:
             return None
         return MessageBlock(raw, channel, log_time, offset + 9 + 22, length - 22)
 
+    def _scan_chunk_meta(self, buf):
+        """Take the schema and channel records among a chunk's decompressed records."""
+        n, p = len(buf), 0
+        while p + 9 <= n:
+            op, length = _BQ.unpack_from(buf, p)
+            e = p + 9 + length
+            if e > n:
+                break
+            if op == Opcode.SCHEMA or op == Opcode.CHANNEL:
+                self._chunk_meta(op, buf[p + 9:e])
+            p = e
+
     def _meta_done_for(self, ref, buf, channel) -> bool:
         """Make sure the channels of ``channel`` are known (their records may be here)."""
         missing = [c for c in np.unique(channel).tolist() if self._resolve_channel(c) is None]
         if missing:
-            n, p = len(buf), 0
-            while p + 9 <= n:
-                op, length = _BQ.unpack_from(buf, p)
-                e = p + 9 + length
-                if e > n:
-                    break
-                if op == Opcode.SCHEMA or op == Opcode.CHANNEL:
-                    self._chunk_meta(op, buf[p + 9:e])
-                p = e
+            self._scan_chunk_meta(buf)
             for c in missing:
                 if self._resolve_channel(c) is None:
                     self._late_channels([])

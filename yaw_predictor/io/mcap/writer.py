@@ -138,7 +138,18 @@ _COMPRESSIONS = {'none': CompressionType.NONE, '': CompressionType.NONE,
                  'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
 
 
-class McapRecorder:
+class ClosingContext:
+    """`with recorder:` closes it on the way out (exceptions pass through)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class McapRecorder(ClosingContext):
     """
     Write messages to a rosbag2-style MCAP file, at once, in the caller's thread.
 
@@ -325,13 +336,6 @@ class McapRecorder:
                 self._io_failed(err)
             self._deadline = None
         return self.status()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
     def status(self) -> RecorderStatus:
         """Return a snapshot of the state and counters."""

@@ -62,7 +62,7 @@ import time
 from typing import Dict, Optional, Tuple
 import weakref
 
-from yaw_predictor.io.mcap.writer import _open_exclusive, RecorderStatus
+from yaw_predictor.io.mcap.writer import _open_exclusive, ClosingContext, RecorderStatus
 from yaw_predictor.io.rosbag2 import qos as qos_mod
 from yaw_predictor.io.rosbag2 import schemas
 
@@ -86,7 +86,7 @@ def _close_at_exit(ref):
         recorder.close()
 
 
-class ProcessRecorder:
+class ProcessRecorder(ClosingContext):
     """
     Record messages to a rosbag2-style MCAP file written by a child process.
 
@@ -352,13 +352,6 @@ class ProcessRecorder:
                     self._proc.stdout.close()
             self._closed = True
         return self.status()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
     def status(self) -> RecorderStatus:
         """Return a snapshot of the state and counters (the child's, plus this side's)."""
