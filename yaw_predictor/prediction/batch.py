@@ -23,6 +23,7 @@ COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s', 'roll_ra
 
 
 ENGINES = ('numba', 'numpy')
+_REGIME_NAMES = np.asarray(wkb.REGIME_NAMES)
 
 
 def default_engine():
@@ -62,9 +63,12 @@ def _compiled_columns(case, s):
     """
     st = case.path.state(s)
     gravity = bool(case.gravity_damping and path_has_gravity(case.path))
+    # case.dxi0_ds evaluates the path at 0 once more (scipy's dense output): s[0] is 0.
+    dxi0 = (case.xi_rate0 / float(st.speed[0]) if len(s) and s[0] == 0.0
+            else case.dxi0_ds)
     engine_out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle,
-                                                  K.KD_CORRECTED, gravity, case.xi0,
-                                                  case.dxi0_ds, forced=gravity)
+                                                  K.KD_CORRECTED, gravity, case.xi0, dxi0,
+                                                  forced=gravity)
     out = {**engine_out, **engine_out.get('free', {})}
     speed = np.asarray(st.speed, float)
     cols = {
@@ -76,7 +80,7 @@ def _compiled_columns(case, s):
         'yaw_lower_rad': out['lower'], 'yaw_upper_rad': out['upper'],
         'beta_rad': out['beta'], 'alpha_rad': out['alpha'],
         'wkb_delta': out['delta'], 'wkb_delta_max': out['delta_max'],
-        'regime': np.asarray(wkb.REGIME_NAMES)[out['regime'].astype(np.intp)],
+        'regime': _REGIME_NAMES.take(out['regime'].astype(np.intp)),
         'mach': out['mach'], 'gamma_rad': st.gamma, 'k_1_m': out['k'],
         'critical_density_kg_m3': out['critical_density'],
     }

@@ -104,6 +104,17 @@ def combine(upper, lower, delta_max, p=DEFAULT_CONFIDENCE, var_upper=0.0, var_lo
     upper = np.asarray(upper, float)
     lower = np.asarray(lower, float)
     tiny = np.finfo(float).tiny
+    if (not shifted and np.ndim(var_upper) == 0 and np.ndim(var_lower) == 0
+            and var_upper == 0.0 and var_lower == 0.0 and upper.size
+            and np.min(upper) ** 2 > 0.0):
+        # The model's error alone: one factor for the upper bound (the same arithmetic
+        # as below, on one element), a few array passes (u^2 > 0: no 0/0 below either).
+        wkb = WKB_ERROR_FACTOR * np.asarray(delta_max, float)
+        grow = np.exp(np.minimum(z * np.sqrt(np.full(1, 0.0 + model_error ** 2)), 700.0))
+        upper_p = upper * (1.0 + wkb) * grow[0]
+        lower_p = np.maximum(lower - wkb * upper - z * np.sqrt((model_error * upper) ** 2),
+                             0.0)
+        return lower_p, upper_p
     u = np.maximum(upper, tiny)
     s2 = np.asarray(var_upper, float) / (u * u) + model_error ** 2
     v2 = np.asarray(var_lower, float) + (model_error * upper) ** 2

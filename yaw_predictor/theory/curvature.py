@@ -61,6 +61,49 @@ class ForcedResponse:
 
 # --- the recursion, shared by every engine --------------------------------------------
 
+@K.jitable
+def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
+    """
+    Step j -> j + 1 where the modes fail at either end: (a_n, a_p, xi_f, xi_f') after it.
+
+    From the modes' a_n, a_p at j if they hold there, else from x, dx; RK4 substeps of
+    the forced Eq. 3 with P, Q, f linear over the step; back onto the modes at j + 1 if
+    they hold there, else a_n = xi_f, a_p = 0.
+    """
+    if not flag[j]:
+        x = an + ap
+        dx = an * r_n[j] + ap * r_p[j]
+    rate = max(abs(P[j]), abs(P[j + 1]), np.sqrt(abs(Q[j])), np.sqrt(abs(Q[j + 1])))
+    m = int(min(max(np.ceil(abs(h) * rate / RK4_STEP), 1.0), RK4_MAX_SUBSTEPS))
+    d = h / m
+    for i in range(m):
+        t0 = i / m
+        th = (i + 0.5) / m
+        t1 = (i + 1.0) / m
+        p0, q0, f0 = (P[j] + t0 * (P[j + 1] - P[j]), Q[j] + t0 * (Q[j + 1] - Q[j]),
+                      f[j] + t0 * (f[j + 1] - f[j]))
+        ph, qh, fh = (P[j] + th * (P[j + 1] - P[j]), Q[j] + th * (Q[j + 1] - Q[j]),
+                      f[j] + th * (f[j + 1] - f[j]))
+        p1, q1, f1 = (P[j] + t1 * (P[j + 1] - P[j]), Q[j] + t1 * (Q[j + 1] - Q[j]),
+                      f[j] + t1 * (f[j + 1] - f[j]))
+        k1x, k1v = dx, K.eq3_acceleration(x, dx, p0, q0, f0)
+        k2x = dx + 0.5 * d * k1v
+        k2v = K.eq3_acceleration(x + 0.5 * d * k1x, k2x, ph, qh, fh)
+        k3x = dx + 0.5 * d * k2v
+        k3v = K.eq3_acceleration(x + 0.5 * d * k2x, k3x, ph, qh, fh)
+        k4x = dx + d * k3v
+        k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, f1)
+        x = x + d / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
+        dx = dx + d / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
+    if flag[j + 1]:
+        an, ap = x, 0j
+    else:
+        # Back onto the modes: a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f'.
+        an = (dx - r_p[j + 1] * x) / (r_n[j + 1] - r_p[j + 1])
+        ap = x - an
+    return an, ap, x, dx
+
+
 def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
     """
     Step a_n, a_p (zero at s[0]) along the path; fill a_n, a_p, xf = a_n + a_p.
@@ -82,40 +125,8 @@ def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
         if not flag[j] and not flag[j + 1]:
             an = K.forced_step(an, dln[j], g[j], g[j + 1], h)
             ap = K.forced_step(ap, dlp[j], -g[j], -g[j + 1], h)
-            x = an + ap
-            dx = an * r_n[j + 1] + ap * r_p[j + 1]
         else:
-            if not flag[j]:
-                x = an + ap
-                dx = an * r_n[j] + ap * r_p[j]
-            rate = max(abs(P[j]), abs(P[j + 1]), np.sqrt(abs(Q[j])), np.sqrt(abs(Q[j + 1])))
-            m = int(min(max(np.ceil(abs(h) * rate / RK4_STEP), 1.0), RK4_MAX_SUBSTEPS))
-            d = h / m
-            for i in range(m):
-                t0 = i / m
-                th = (i + 0.5) / m
-                t1 = (i + 1.0) / m
-                p0, q0, f0 = (P[j] + t0 * (P[j + 1] - P[j]), Q[j] + t0 * (Q[j + 1] - Q[j]),
-                              f[j] + t0 * (f[j + 1] - f[j]))
-                ph, qh, fh = (P[j] + th * (P[j + 1] - P[j]), Q[j] + th * (Q[j + 1] - Q[j]),
-                              f[j] + th * (f[j + 1] - f[j]))
-                p1, q1, f1 = (P[j] + t1 * (P[j + 1] - P[j]), Q[j] + t1 * (Q[j + 1] - Q[j]),
-                              f[j] + t1 * (f[j + 1] - f[j]))
-                k1x, k1v = dx, K.eq3_acceleration(x, dx, p0, q0, f0)
-                k2x = dx + 0.5 * d * k1v
-                k2v = K.eq3_acceleration(x + 0.5 * d * k1x, k2x, ph, qh, fh)
-                k3x = dx + 0.5 * d * k2v
-                k3v = K.eq3_acceleration(x + 0.5 * d * k2x, k3x, ph, qh, fh)
-                k4x = dx + d * k3v
-                k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, f1)
-                x = x + d / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
-                dx = dx + d / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
-            if flag[j + 1]:
-                an, ap = x, 0j
-            else:
-                # Back onto the modes: a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f'.
-                an = (dx - r_p[j + 1] * x) / (r_n[j + 1] - r_p[j + 1])
-                ap = x - an
+            an, ap, x, dx = _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag)
         a_n[j + 1] = an
         a_p[j + 1] = ap
         xf[j + 1] = x if flag[j + 1] else an + ap
@@ -268,22 +279,21 @@ def forced_bounds(m_n, m_p, fr):
 # 11 |delta|; scratch 2, 3 Re/Im u^2, 4, 5 v, w, 6 Re P, 7, 8 the mode log-amplitudes,
 # 13, 14 Int G, Int v, 16-20 D M T G pg, 21 the lift slope, 22 Omega; cscratch 0, 1 F, F'.
 # Their own: fscratch, complex rows FORCED_ROWS; dom, Omega'; flag.
-FORCED_ROWS = ('g', 'r_n', 'r_p', 'P', 'Q', 'f', 'm_n', 'm_p', 'dln', 'dlp', 'a_n', 'a_p',
-               'xi', 'half')
+FORCED_ROWS = ('g', 'r_n', 'r_p', 'P', 'Q', 'f', 'm_n', 'm_p', 'e_n', 'b_n', 'e_p', 'b_p',
+               'a_n', 'a_p', 'xi', 'half')
 
 
 def _forced_terms(lo, hi, s, sign, k0, k1, out, scratch, cscratch, fscratch, dom, flag):
-    """Stage 1, points lo..hi-1: the forcing, sources, modes and their log steps."""
-    n = s.shape[0]
+    """Stage 1, points lo..hi-1: the forcing, its sources, the flags, the free modes."""
     rho, delta = out[0], out[11]
     re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5], scratch[6],
                                               scratch[7], scratch[8], scratch[13], scratch[14])
     D, M, T, G, pg, lift, omega = (scratch[16], scratch[17], scratch[18], scratch[19],
                                    scratch[20], scratch[21], scratch[22])
     F, dF = cscratch[0], cscratch[1]
-    g, r_n, r_p, P, Q, f, m_n, m_p, dln, dlp, half = (
-        fscratch[0], fscratch[1], fscratch[2], fscratch[3], fscratch[4], fscratch[5],
-        fscratch[6], fscratch[7], fscratch[8], fscratch[9], fscratch[13])
+    g, r_n, r_p, P, Q, f, m_n, m_p, half = (fscratch[0], fscratch[1], fscratch[2],
+                                            fscratch[3], fscratch[4], fscratch[5],
+                                            fscratch[6], fscratch[7], fscratch[15])
     gradient_part_into(omega, s, dom, lo, hi)
     for i in range(lo, hi):
         fi = K.curvature_forcing(omega[i], dom[i], rd[i], rho[i], lift[i], G[i])
@@ -298,31 +308,64 @@ def _forced_terms(lo, hi, s, sign, k0, k1, out, scratch, cscratch, fscratch, dom
         y_n, y_p = K.unit_modes(ln_n[i], ln_p[i], int_g[i], int_v[i], pc, ps)
         m_n[i] = k0 * y_n
         m_p[i] = k1 * y_p
-    # The steps of the modes' complex logs (`_mode_log_steps`), j -> j + 1.
+
+
+def _forced_steps(lo, hi, s, scratch, fscratch, flag):
+    """
+    Stage 2, steps lo..hi-1 (j -> j + 1) where the modes hold at both ends: a <- e a + b.
+
+    The steps of the modes' complex logs (`_mode_log_steps`) z, e = exp(z) and
+    b = kernels.forced_step(0, z, ...), the step being affine in a: so the sequential
+    recursion (`_forced_recursion`) is one complex multiply-add a step, as exact.
+    """
+    n = s.shape[0]
+    ln_n, ln_p, int_g, int_v = scratch[7], scratch[8], scratch[13], scratch[14]
+    g, half = fscratch[0], fscratch[15]
+    e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
     for j in range(lo, min(hi, n - 1)):
-        if j + 1 < hi:
-            h1 = half[j + 1]
-        else:   # the next share's first sample, computed alike
-            pc, ps = K.half_phase(v[j + 1], w[j + 1], sign)
-            h1 = complex(pc, ps)
-        z = h1 * np.conj(half[j])
+        if flag[j] or flag[j + 1]:
+            continue
+        h = s[j + 1] - s[j]
+        z = half[j + 1] * np.conj(half[j])
         common = 0.5 * (int_g[j + 1] - int_g[j]) + np.arctan2(z.imag, z.real)
         dv = int_v[j + 1] - int_v[j]
-        dln[j] = (ln_n[j + 1] - ln_n[j]) + 1j * (common + dv)
-        dlp[j] = (ln_p[j + 1] - ln_p[j]) + 1j * (common - dv)
+        dln = (ln_n[j + 1] - ln_n[j]) + 1j * (common + dv)
+        dlp = (ln_p[j + 1] - ln_p[j]) + 1j * (common - dv)
+        e_n[j] = np.exp(dln)
+        b_n[j] = K.forced_step(0j, dln, g[j], g[j + 1], h)
+        e_p[j] = np.exp(dlp)
+        b_p[j] = K.forced_step(0j, dlp, -g[j], -g[j + 1], h)
 
 
 def _forced_recursion(s, fscratch, flag):
-    """Stage 2, the whole path: a_n, a_p, xi_f (`_recurse`)."""
-    _recurse(s, fscratch[8], fscratch[9], fscratch[0], fscratch[1], fscratch[2],
-             fscratch[3], fscratch[4], fscratch[5], flag, fscratch[10], fscratch[11],
-             fscratch[12])
+    """Stage 3, the whole path: a_n, a_p, xi_f (as `_recurse`, on the affine steps)."""
+    n = s.shape[0]
+    r_n, r_p, P, Q, f = fscratch[1], fscratch[2], fscratch[3], fscratch[4], fscratch[5]
+    e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
+    a_n, a_p, xf = fscratch[12], fscratch[13], fscratch[14]
+    an = 0j
+    ap = 0j
+    x = 0j
+    dx = 0j
+    a_n[0] = an
+    a_p[0] = ap
+    xf[0] = x
+    for j in range(n - 1):
+        if not flag[j] and not flag[j + 1]:
+            an = e_n[j] * an + b_n[j]
+            ap = e_p[j] * ap + b_p[j]
+        else:
+            an, ap, x, dx = _numerical_step(j, s[j + 1] - s[j], an, ap, x, dx, r_n, r_p, P,
+                                            Q, f, flag)
+        a_n[j + 1] = an
+        a_p[j + 1] = ap
+        xf[j + 1] = x if flag[j + 1] else an + ap
 
 
 def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upper,
                    beta_f, alpha_f, forced):
-    """Stage 3, points lo..hi-1: the forced motion's bounds, its beta, alpha (+ xi_f)."""
-    m_n, m_p, a_n, a_p, xi = fscratch[6], fscratch[7], fscratch[10], fscratch[11], fscratch[12]
+    """Stage 4, points lo..hi-1: the forced motion's bounds, its beta, alpha (+ xi_f)."""
+    m_n, m_p, a_n, a_p, xi = fscratch[6], fscratch[7], fscratch[12], fscratch[13], fscratch[14]
     for i in range(lo, hi):
         amp_n[i], amp_p[i], lower[i], upper[i], forced[i] = bounds_of(
             m_n[i], m_p[i], a_n[i], a_p[i], xi[i], flag[i])
@@ -331,9 +374,10 @@ def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upp
 
 
 _forced_terms = njit(_forced_terms, _nrt=False, nogil=True)
+_forced_steps = njit(_forced_steps, _nrt=False, nogil=True)
 _forced_recursion = njit(_forced_recursion, _nrt=False, nogil=True)
 _forced_bounds = njit(_forced_bounds, _nrt=False, nogil=True)
-FORCED_STAGES = (_forced_terms, _forced_recursion, _forced_bounds)
+FORCED_STAGES = (_forced_terms, _forced_steps, _forced_recursion, _forced_bounds)
 
 
 # --- the reference -------------------------------------------------------------------

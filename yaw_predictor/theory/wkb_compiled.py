@@ -267,6 +267,7 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
         flag = np.empty(n, dtype=np.bool_)
         _split(curvature._forced_terms, two, n, s, sign, k0, k1, out, scratch, cscratch,
                fscratch, dom, flag)
+        _split(curvature._forced_steps, two, n, s, scratch, fscratch, flag)
         curvature._forced_recursion(s, fscratch, flag)
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
         _split(curvature._forced_bounds, two, n, fscratch, flag, out[9], out[10], *rows)
