@@ -24,10 +24,12 @@ where the modes hold; those samples are flagged.
 The total motion is (m_n + a_n) + (m_p + a_p), m = K y the free modes, so the bounds
 are |m_n + a_n| + |m_p + a_p| and their difference (flagged samples: the free bounds
 widened by |xi_f|). Engines: `forced_numpy` (PathCoefficients and a WKBResult of the
-numpy engine), `forced_path` (from the path states, for the compiled batch engine and
-the forecast, on the numpy engine's integrals); the recursion is one compiled loop
-(numba, cached). The forcing is applied with gravity's share of the damping
-(theory.gravity_damping), whose V'/V it needs, and only on paths with gravity.
+numpy engine, the reference), `forced_path` (from the path states, for the forecast,
+on the numpy engine's integrals), both through one compiled recursion (numba,
+cached); and the compiled batch engine's own stages (`_forced_terms`, `_forced_steps`,
+`_forced_recursion`, `_forced_bounds`: wkb_compiled.evaluate_path with forced=True),
+on the rows that engine holds. The forcing is applied with gravity's share of the
+damping (theory.gravity_damping), whose V'/V it needs, and only on paths with gravity.
 """
 
 from dataclasses import dataclass
@@ -256,10 +258,12 @@ def bounds_of(m_n, m_p, a_n, a_p, xi, flag):
     Arrays (numpy) or one sample (compiled). Flagged samples (the modes fail): the free
     bounds widened by |xi_f|; forced: |a_n| + |a_p|, or |xi_f| where flagged.
     """
-    free_n, free_p, xf = np.abs(m_n), np.abs(m_p), np.abs(xi)
-    amp_n = K.select(flag, free_n + xf, np.abs(m_n + a_n))
-    amp_p = K.select(flag, free_p, np.abs(m_p + a_p))
-    lower = K.select(flag, np.maximum(np.abs(free_n - free_p) - xf, 0.0),
+    # One modulus each: where flagged they are the free modes' |m_n|, |m_p|.
+    xf = np.abs(xi)
+    mod_n = np.abs(K.select(flag, m_n, m_n + a_n))
+    amp_p = np.abs(K.select(flag, m_p, m_p + a_p))
+    amp_n = mod_n + K.select(flag, xf, 0.0)
+    lower = K.select(flag, np.maximum(np.abs(mod_n - amp_p) - xf, 0.0),
                      np.abs(amp_n - amp_p))
     forced = K.select(flag, xf, np.abs(a_n) + np.abs(a_p))
     return amp_n, amp_p, lower, amp_n + amp_p, forced
