@@ -14,9 +14,10 @@ method='exact') (the numerical solution of Eq. 3). The machine is shared, so the
 methods are interleaved: each round times the exact method once and the closed form
 `--repeat` times around it, and prints the load beside its figures. The summary takes
 medians over the rounds. Then the compiled predict's parts: the path's states, the
-batch engine (wkb_compiled.evaluate_path) on one and on two threads (and as its
-`two_threads` chooses by the machine's load), and the rest of predict, as wall and CPU
-(thread) time medians.
+batch engine (wkb_compiled.evaluate_path) without and with its forced-response stages,
+on one and on two threads, predict on one, two and as `two_threads` chooses by the
+machine's load, and predict without the confidence band, as wall and CPU (thread)
+time medians.
 Goal (issue 13): the closed form at least 1000x faster than the exact solution.
 """
 
@@ -77,24 +78,38 @@ def parts(case, repeat):
                 wkb_compiled.THREADS = None
         return run
 
-    def engine():
-        wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
-                                   gravity, case.xi0, dxi0)
+    def engine(forced):
+        def run():
+            wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle, K.KD_CORRECTED,
+                                       gravity, case.xi0, dxi0, forced=forced)
+        return run
 
     def whole():
         predict(case, engine='numba')
 
+    def confidence_off():
+        predict(case, engine='numba', with_confidence=False)
+
+    # predict's engine call: with the forced response where the case has it.
     names = ('path states (path.state)', 'engine, 1 thread', 'engine, 2 threads',
-             'predict, 1 thread', 'predict, 2 threads', 'predict, threads by load')
-    wall, cpu = medians((lambda: case.path.state(s), threads(engine, 1), threads(engine, 2),
-                         threads(whole, 1), threads(whole, 2), whole), repeat)
+             'engine + forced, 1 thread', 'engine + forced, 2 threads',
+             'predict, 1 thread', 'predict, 2 threads', 'predict, threads by load',
+             'predict, no confidence, 1 th')
+    wall, cpu = medians((lambda: case.path.state(s), threads(engine(False), 1),
+                         threads(engine(False), 2), threads(engine(gravity), 1),
+                         threads(engine(gravity), 2), threads(whole, 1), threads(whole, 2),
+                         whole, threads(confidence_off, 1)), repeat)
     print(f'parts of the compiled predict at {len(s)} points, medians of {repeat} '
           f'interleaved calls ({load()}):')
     for name, w, c in zip(names, wall, cpu):
         print(f'  {name:28s} wall {w * 1e3:8.3f} ms   cpu (this thread) {c * 1e3:8.3f} ms')
-    rest = cpu[3] - cpu[0] - cpu[1]
+    print(f'  {"forced stages":28s} cpu {(cpu[3] - cpu[1]) * 1e3:8.3f} ms (1 thread: engine'
+          ' + forced - engine)')
+    rest = cpu[5] - cpu[0] - cpu[3]
     print(f'  {"predict beyond the engine":28s} cpu {rest * 1e3:8.3f} ms (1 thread: predict'
-          ' - states - engine)')
+          ' - states - engine + forced)')
+    print(f'  {"confidence band":28s} cpu {(cpu[5] - cpu[8]) * 1e3:8.3f} ms (1 thread: predict'
+          ' - predict without it)')
 
 
 def main(argv=None):

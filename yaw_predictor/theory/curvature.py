@@ -299,8 +299,18 @@ def _forced_terms(lo, hi, s, sign, k0, k1, out, scratch, cscratch, fscratch, dom
                                             fscratch[3], fscratch[4], fscratch[5],
                                             fscratch[6], fscratch[7], fscratch[15])
     gradient_part_into(omega, s, dom, lo, hi)
-    for i in range(lo, hi):
-        fi = K.curvature_forcing(omega[i], dom[i], rd[i], rho[i], lift[i], G[i])
+    # Views of the share, indexed from 0: no negative-index wraparound a point.
+    rho, delta, re, v, w, rd, ln_n, ln_p, int_g, int_v = (
+        rho[lo:hi], delta[lo:hi], re[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi], ln_n[lo:hi],
+        ln_p[lo:hi], int_g[lo:hi], int_v[lo:hi])
+    D, M, T, G, pg, lift, omega, F, dF, dom_ = (
+        D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi], lift[lo:hi], omega[lo:hi],
+        F[lo:hi], dF[lo:hi], dom[lo:hi])
+    g, r_n, r_p, P, Q, f, m_n, m_p, half, flag = (
+        g[lo:hi], r_n[lo:hi], r_p[lo:hi], P[lo:hi], Q[lo:hi], f[lo:hi], m_n[lo:hi],
+        m_p[lo:hi], half[lo:hi], flag[lo:hi])
+    for i in range(hi - lo):
+        fi = K.curvature_forcing(omega[i], dom_[i], rd[i], rho[i], lift[i], G[i])
         u = complex(v[i], w[i])
         f[i] = fi
         g[i] = K.forced_source(fi, u)
@@ -326,7 +336,12 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
     ln_n, ln_p, int_g, int_v = scratch[7], scratch[8], scratch[13], scratch[14]
     g, half = fscratch[0], fscratch[15]
     e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
-    for j in range(lo, min(hi, n - 1)):
+    top = min(hi + 1, n)   # steps lo..top-2 read the samples lo..top-1
+    s, ln_n, ln_p, int_g, int_v, g, half, flag = (
+        s[lo:top], ln_n[lo:top], ln_p[lo:top], int_g[lo:top], int_v[lo:top], g[lo:top],
+        half[lo:top], flag[lo:top])
+    e_n, b_n, e_p, b_p = e_n[lo:top], b_n[lo:top], e_p[lo:top], b_p[lo:top]
+    for j in range(top - 1 - lo):
         if flag[j] or flag[j + 1]:
             continue
         h = s[j + 1] - s[j]
@@ -369,8 +384,12 @@ def _forced_recursion(s, fscratch, flag):
 def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upper,
                    beta_f, alpha_f, forced):
     """Stage 4, points lo..hi-1: the forced motion's bounds, its beta, alpha (+ xi_f)."""
-    m_n, m_p, a_n, a_p, xi = fscratch[6], fscratch[7], fscratch[12], fscratch[13], fscratch[14]
-    for i in range(lo, hi):
+    m_n, m_p, a_n, a_p, xi = (fscratch[6][lo:hi], fscratch[7][lo:hi], fscratch[12][lo:hi],
+                              fscratch[13][lo:hi], fscratch[14][lo:hi])
+    flag, beta, alpha, amp_n, amp_p, lower, upper, beta_f, alpha_f, forced = (
+        flag[lo:hi], beta[lo:hi], alpha[lo:hi], amp_n[lo:hi], amp_p[lo:hi], lower[lo:hi],
+        upper[lo:hi], beta_f[lo:hi], alpha_f[lo:hi], forced[lo:hi])
+    for i in range(hi - lo):
         amp_n[i], amp_p[i], lower[i], upper[i], forced[i] = bounds_of(
             m_n[i], m_p[i], a_n[i], a_p[i], xi[i], flag[i])
         beta_f[i] = beta[i] + xi[i].real
