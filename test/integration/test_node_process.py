@@ -126,7 +126,10 @@ def _exercise(exe, env, sig, worker):
             ex.spin_once(timeout_sec=0.05)
         # The forecast comes from the node's forecast process or thread.
         assert forecasts, 'no ~/forecast received'
-        assert forecasts[-1].layout.dim[0].size == 4 and len(forecasts[-1].data) > 40
+        # Six rows (the nominal bounds and those at bound_confidence), named by the label.
+        dim = forecasts[-1].layout.dim[0]
+        assert dim.size == 6 and dim.label.split(',')[-1] == 'yaw_upper_conf_rad'
+        assert len(forecasts[-1].data) > 60
         assert len(got) >= 20, f'{len(got)} ~/yaw_bounds received'
         # Stamped with the newest input: here the receive time of the Float64 inputs
         # or a velocity stamp, all on the system clock of both processes.
