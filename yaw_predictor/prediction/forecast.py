@@ -32,6 +32,7 @@ from typing import Optional
 
 import numpy as np
 
+from yaw_predictor.flight.trajectory import PathState
 from yaw_predictor.flight.vehicle import AERO_KEYS
 from yaw_predictor.theory import critical, curvature
 from yaw_predictor.theory import kernels as K
@@ -54,16 +55,10 @@ _CD = AERO_KEYS.index('CD')
 
 
 @dataclass
-class PropagatedPath:
-    """Arrays over the forecast points; s and time continue the caller's values."""
+class PropagatedPath(PathState):
+    """PathState arrays over the forecast points (s, time continue the caller's values)."""
 
-    s: np.ndarray
-    time: np.ndarray
-    altitude: np.ndarray
-    speed: np.ndarray
-    gamma: np.ndarray
-    roll_rate: np.ndarray
-    end_reason: str
+    end_reason: str = ''
 
 
 # Helpers compiled as functions of their own, not inlined into their callers: the
