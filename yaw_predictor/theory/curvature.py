@@ -221,7 +221,7 @@ def free_modes_numpy(c, r, printed=False):
     return r.K0 * y_n, r.K1 * y_p
 
 
-# --- from path states (the compiled batch engine, the forecast) --------------------
+# --- from path states (the forecast; predict with method exact on the numba engine) ---
 
 def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False):
     """
