@@ -179,3 +179,15 @@ def test_identify_block_round_trips_through_the_vehicle_file():
     d0 = float(v.parameters(mach, 0.0, 1.0).D)
     d1 = float(v.shifted('CMq_plus_CMalphadot', 1.0).parameters(mach, 0.0, 1.0).D)
     assert abs(d1 - d0) == pytest.approx(res.sigma['D'], rel=1e-3)
+
+
+def test_a_zero_bound_stays_finite_at_any_confidence():
+    # A bound of exactly 0 (no disturbance, no forcing) with and without variance: the
+    # bounds at p are finite (the node must never publish NaN), 0 where nothing spreads.
+    from yaw_predictor.prediction import confidence as C
+    upper = np.array([0.0, 0.0, 1e-3])
+    lower = np.zeros(3)
+    for var in (0.0, np.array([0.0, 1e-10, 1e-10])):
+        lo, up = C.combine(upper, lower, np.zeros(3), 0.95, var_upper=var, var_lower=var)
+        assert np.all(np.isfinite(lo)) and np.all(np.isfinite(up))
+        assert up[0] == 0.0 and up[2] > 1e-3

@@ -116,7 +116,9 @@ def combine(upper, lower, delta_max, p=DEFAULT_CONFIDENCE, var_upper=0.0, var_lo
                              0.0)
         return lower_p, upper_p
     u = np.maximum(upper, tiny)
-    s2 = np.asarray(var_upper, float) / (u * u) + model_error ** 2
+    # (sigma / u)^2, not var / u^2: u^2 underflows to 0 where the bound is 0 (0/0).
+    with np.errstate(over='ignore'):   # inf where u is 0: capped in exp below
+        s2 = (np.sqrt(np.asarray(var_upper, float)) / u) ** 2 + model_error ** 2
     v2 = np.asarray(var_lower, float) + (model_error * upper) ** 2
     for up_p, lo_p, up_m, lo_m in shifted:
         s2 = s2 + (0.5 * (np.log(np.maximum(up_p, tiny)) - np.log(np.maximum(up_m, tiny)))) ** 2
