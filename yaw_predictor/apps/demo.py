@@ -106,7 +106,8 @@ class LiveView:
 
     def line(self, wall):
         if self.bounds is None:
-            return f'{wall:5.1f} s  waiting for the predictor...'
+            return (f'{wall:5.1f} s  waiting for the predictor (on a first run it compiles its '
+                    'engines first: see nodes.log)...')
         b = self.bounds.vector
         t = self.bounds.header.stamp.sec + self.bounds.header.stamp.nanosec * 1e-9
         alt = '' if self.altitude is None else f'alt {self.altitude / 1000:6.2f} km  '

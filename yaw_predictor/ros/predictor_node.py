@@ -88,6 +88,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from yaw_predictor.io import messages as adapters
 from yaw_predictor.io.mcap import cdr
 from yaw_predictor.prediction.forecast import warm_up as forecast_warm_up
+from yaw_predictor.prediction.streaming import compile_step as compile_streaming_step
 from yaw_predictor.ros import params
 from yaw_predictor.ros.diagnostics import DiagnosticsBuilder, Recording, STATUS_NAME
 from yaw_predictor.ros.forecast_runner import make_runner
@@ -145,9 +146,11 @@ class PredictorNode(Node):
         self.supervisor = Supervisor(self.config, self._loaded.pop('vehicle'),
                                      self._loaded.pop('atmosphere'), notify=self._on_event,
                                      faults=self.faults)
+        # Compiled before the node subscribes or answers anyone: on a machine's first
+        # run the compiles take seconds, which the first samples of a flight in
+        # progress must not queue behind (the input queues would overflow).
+        compile_streaming_step()
         if self.config['forecast_rate'] > 0:
-            # Compiled before the node answers anyone: the first forecast of a flight
-            # must not wait for a compile (seconds on a machine's first run).
             forecast_warm_up(self.supervisor.vehicle, self.supervisor.atmosphere)
         self._diagnostics = DiagnosticsBuilder()
         self._batch = False        # inside _drain_inputs
