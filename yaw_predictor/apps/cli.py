@@ -212,9 +212,25 @@ def cmd_predict(args):
               f'{summary["end_reason"]}; wkb_delta_max {summary["wkb_delta_max"]:.2e}'
               + (' (above 0.1: approximation not trusted at the end)'
                  if summary['wkb_delta_max'] > 0.1 else ''))
+        if summary.get('path_curvature_forcing'):
+            _print_forced(cols, summary)
         print(f'wrote {len(cols["s_m"])} rows to {out}'
               + (f' and the plot to {args.plot}' if args.plot else ''))
     return 0
+
+
+def _print_forced(cols, summary):
+    """Say how much of the bound is the path-curvature forcing, and where it is trusted."""
+    import numpy as np
+    ok = (np.asarray(cols['wkb_delta_max']) <= 0.1) & (np.asarray(cols['forced_flag']) == 0)
+    trusted = (f'{math.degrees(float(np.max(cols["yaw_upper_rad"][ok]))):.3f} deg'
+               if ok.any() else 'none')
+    flag = summary.get('forced_flag_from_altitude_m')
+    print(f'path-curvature forced response up to '
+          f'{math.degrees(summary["peak_forced_rad"]):.3f} deg'
+          + (f' (linear theory flagged from {_fmt_alt(flag)}: forced_flag)' if flag else '')
+          + f'; peak where trusted {trusted}; the free motion peaks at '
+          f'{math.degrees(summary["peak_upper_free_rad"]):.3f} deg')
 
 
 def cmd_map(args):

@@ -137,7 +137,7 @@ class _Plotter:
             m = self._mesh(ax, np.ma.masked_invalid(zo), cmap='RdBu_r', norm=norm)
             ax.figure.colorbar(m, ax=ax, label='peak upper bound / initial yaw')
             sx, sy = self.r.grid.sweeps
-            if np.nanmin(zo) < 1.0 < np.nanmax(zo):
+            if np.isfinite(zo).any() and np.nanmin(zo) < 1.0 < np.nanmax(zo):
                 ax.contour(sx.values, sy.values, zo.T, levels=[1.0], colors='k',
                            linewidths=0.8)
         else:

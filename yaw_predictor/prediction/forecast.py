@@ -10,7 +10,7 @@ classical RK4: BallisticCoast's solve_ivp is far too slow to refresh at 10 Hz. S
 are chosen so that the altitude changes by about `dh` per step (S-steps
 dh / |sin gamma|, capped at `ds_max`), ~100-300 points to apogee; the events (apogee,
 ceiling, ground, minimum speed) are located by secant iterations on a re-taken last
-step. test/test_streaming.py checks it against BallisticCoast.
+step. test/unit/test_streaming.py checks it against BallisticCoast.
 
 `forecast` evaluates the WKB bounds along the propagated path continuing the
 current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each

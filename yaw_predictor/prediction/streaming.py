@@ -6,7 +6,7 @@ The WKB prediction kept up to date sample by sample along the flown path.
 `StreamingPredictor.update(t, altitude, vx, vy, vz, roll_rate)` advances the path by
 one fused sample and returns an `Estimate` (bounds, modal rates, WKB error, regime,
 critical density, pitch frequency); it is the incremental form of `wkb.evaluate`
-and reproduces it on the same flight (test/test_streaming.py). No rclpy here: the
+and reproduces it on the same flight (test/unit/test_streaming.py). No rclpy here: the
 node (yaw_predictor.node) and replay tools feed it.
 
 One step per sample (`_step`) calls the physics kernel (yaw_predictor.theory.kernels)

@@ -3,7 +3,8 @@
 """
 The WKB solution of Eq. 3 along an arbitrary path (Eqs. 23-29, 42, 43, 66).
 
-Derivation (checked in test/test_wkb.py against the numerical solution of Eq. 3).
+Derivation (checked against the numerical solution of Eq. 3 in
+test/acceptance/test_wkb_accuracy.py).
 Eq. 3 reads xi'' + P xi' + Q xi = 0 with P = rho D - i G, Q = -rho (M + i G T).
 Writing xi = U exp(-1/2 Int P dS) gives the normal form U'' + F U = 0 with
 

@@ -15,8 +15,8 @@ scratch block that stays in cache, with `numba.prange` over blocks of cases, and
 coast RK4 is a scalar integrator per coast. The same kernels, differences and
 quadrature in the same order as maps.py, so the two engines agree to rounding (only
 exp, sin, cos, sqrt and complex division round differently here: the C library and
-numba's complex arithmetic rather than numpy's loops); test/test_maps_numba.py
-compares the engines, test/test_maps.py both with predict().
+numba's complex arithmetic rather than numpy's loops); test/unit/test_maps_numba.py
+compares the engines, test/integration/test_maps.py both with predict().
 
 Compiled code is cached next to this file (`cache=True`), so the compile happens once
 per installation; `needs_compile()` tells whether the next run will compile, for the

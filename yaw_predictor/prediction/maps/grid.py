@@ -36,12 +36,12 @@ same for every case so one step is one array operation over all cases). The end
 of the cubic Hermite interpolant; a case whose end falls before sigma = 0.5 (L too
 long, too few steps on its path) or beyond sigma = 1 is integrated again with a
 better L. The case's `points` samples, evenly spaced in its own S, come from the
-cubic Hermite interpolant of the RK4 nodes. test/test_maps.py checks the states and
+cubic Hermite interpolant of the RK4 nodes. test/integration/test_maps.py checks the states and
 the end of the path against BallisticCoast (DOP853, rtol 1e-10).
 
 Evaluation (`grid_metrics`). A map only needs reductions of the envelope, so the WKB
 solution of `wkb.evaluate` is reduced on the uniform S grid of each case (no phases);
-test/test_maps.py asserts that both give the same bounds, delta and regimes, and that
+test/integration/test_maps.py asserts that both give the same bounds, delta and regimes, and that
 a one-point map equals `predict`. The atmosphere's kernel table is resampled every
 10 m (`AtmosphereTable`, exact for US76's 10 m / 100 m nodes and the exponential
 model) so that a lookup is index arithmetic rather than a search.
@@ -50,7 +50,7 @@ Engines. `evaluate_grid(engine=...)`: 'numba' (the default when numba can be imp
 runs maps_numba.py, the kernels compiled case by case in a few passes over each
 case's points, and the coast RK4 one scalar integrator per coast; 'numpy' is this
 module's array code, the reference and the fallback. Both give the same columns to
-rounding (test/test_maps_numba.py).
+rounding (test/unit/test_maps_numba.py).
 """
 
 from concurrent.futures import ThreadPoolExecutor
