@@ -130,3 +130,18 @@ def test_refuses_a_flight_without_usable_oscillation(flight):
     _, short = _case(truth, until=20000.0)
     with pytest.raises(IdentifyError, match='cycles'):
         identify(short, prior, window=(0.0, 0.3))
+
+
+def test_a_coast_to_apogee_is_fitted_up_to_where_the_modes_hold():
+    # The embedded vehicle coasting to apogee: its top stops oscillating and the WKB error
+    # grows; without a window, identify fits the record up to there (it refused the
+    # whole record before) and recovers the vehicle it was flown with.
+    base, _ = _vehicles()
+    case, fl = _case(base, until=200000.0, noise=1e-5)
+    assert case.path.end_reason == 'apogee'
+    res = identify(fl, vehicle_from_mapping(base))
+    t_end = float(fl.series['yaw_measured'].time[-1])
+    assert res.time[-1] < t_end - 1.0            # the top of the coast was left out
+    want = _truth_values(vehicle_from_mapping(base), res.reference_mach)
+    for n in ('D', 'M'):
+        assert res.values[n] == pytest.approx(want[n], rel=0.02)

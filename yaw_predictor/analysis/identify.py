@@ -211,9 +211,19 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
             f'(90th percentile) is below {MIN_SNR:g} x the measurement noise '
             f'({math.degrees(noise):.3g} deg rms per axis)')
     prior = wkb.evaluate(_scaled(c, (), ()), 0.0, 0.0, motion=False)
-    if np.mean(prior.oscillatory) < 0.9:
-        raise IdentifyError('identify: no usable oscillation: the motion of the prior vehicle '
-                            'is not oscillatory over most of the record (Re u^2 <= 0)')
+    osc = np.asarray(prior.oscillatory, bool)
+    usable = osc & (np.asarray(prior.delta_max) <= K.TRUST_LIMIT)
+    if window is None and not usable.all() and usable[0]:
+        # The top of a coast to apogee stops oscillating (Re u^2 <= 0) and the WKB error
+        # grows: without a window of the user's, fit the record up to there.
+        cut = int(np.argmin(usable))
+        if cut >= 16:
+            return identify(flight, vehicle, fit, atmosphere, (float(t[0]), float(t[cut - 1])),
+                            gravity)
+    if np.mean(osc) < 0.9:
+        raise IdentifyError(f'identify: no usable oscillation: the motion of the prior vehicle '
+                            f'is not oscillatory over {100 * (1 - np.mean(osc)):.0f} % of the '
+                            f'fit window (Re u^2 <= 0); choose one with --window T0:T1')
     beat = 0.5 * np.abs(prior.nutation_rate - prior.precession_rate) * c.speed
     cycles = float(np.trapezoid(beat, t) / (2 * math.pi))
     if cycles < MIN_CYCLES:
