@@ -207,7 +207,8 @@ def test_forecast_with_decaying_spin(rig, flight25):
     """Forecast with forecast_spin decaying: the roll rate ahead falls as exp(-t / tau)."""
     fly(rig, flight25, 0, 200)
     rig.spin_until(lambda: len(rig.forecasts) > 0)
-    data = np.array(rig.forecasts[-1].data).reshape(4, -1)
+    msg = rig.forecasts[-1]   # 4 rows, or 6 with the bounds at bound_confidence
+    data = np.array(msg.data).reshape(msg.layout.dim[0].size, -1)[:4]
     assert np.all(np.isfinite(data)) and data.shape[1] > 3
     p = rig.node.supervisor.predictor
     fc = forecast(p.vehicle, p.atmosphere, p.state(), p.arms(), p.rho_max, 'decaying',

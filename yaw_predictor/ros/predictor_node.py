@@ -81,6 +81,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -728,6 +729,11 @@ def main(args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # A signal shuts the context down while the executor builds its wait set: the
+        # same clean exit as above; anything else is a real failure.
+        if rclpy.ok():
+            raise
     except rclpy.exceptions.InvalidParameterValueException as e:
         print(f'yaw_predictor_node: {e}', file=sys.stderr)
         status = 2
