@@ -62,8 +62,8 @@ and /diagnostics) -- and close(). Taps are called in the executor thread, except
 ~/forecast, which is published (and tapped) from the thread that finished the forecast.
 
 The Vector3Stamped outputs are published as CDR bytes packed by one struct
-(io/mcap/cdr.py vector3_stamped_packer, 0.3 us): rclpy's publish of a message object
-spent ~7 us a message more on its Python -> C conversion.
+(io/mcap/cdr.py vector3_stamped_packer): rclpy's publish of a message object spends far
+more on its Python -> C conversion than the packing costs.
 """
 
 from functools import partial
@@ -168,7 +168,7 @@ class PredictorNode(Node):
                                                   event_callbacks=_no_pub_events())
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10,
                                               event_callbacks=_no_pub_events())
-        # Resolved names for the taps (topic_name is a call into rcl, ~2 us, per message).
+        # Resolved names for the taps (topic_name is a call into rcl: once, not a message).
         self._vector_names = [p.topic_name for p in self._vector_pubs]
         self._forecast_name = self.pub_forecast.topic_name
         self._in_names = {}
@@ -498,8 +498,8 @@ class PredictorNode(Node):
         Return the node clock's time in ns, for the taps' log times.
 
         Without sim time the node clock (RCL_ROS_TIME) reads the system clock, which
-        time.time_ns() reads in 0.1 us; rclpy's Clock.now() builds Time objects, 6-18
-        us, a third of what recording cost per input after the writer process.
+        time.time_ns() reads directly; rclpy's Clock.now() builds Time objects, which on
+        the per-input path cost more than the rest of the recording tap.
         """
         clock = self.get_clock()
         if clock.handle.get_ros_time_override_is_enabled():

@@ -66,8 +66,8 @@ class RecorderTap:
         channel = self.recorder.channel(topic, type_name)
         put = self._put
         if cls is bytes:
-            # Later messages take the short way in on_message (~2 us less a message,
-            # cold, than through this closure).
+            # Later messages take the short way in on_message (cheaper a message than
+            # this closure).
             self._raw[(topic, type_name)] = channel
 
             def send(msg, time_ns):

@@ -16,8 +16,8 @@ def cumulative_integral(f, s):
     Corrected trapezoid rule (Euler-Maclaurin, Hermite form) on each interval,
         h (f_i + f_i+1) / 2 - h^2 (f'_i+1 - f'_i) / 12,
     with f' from central differences: fourth-order accurate for smooth f on even steps
-    (third on uneven ones), and a few array passes: scipy's cumulative_simpson took
-    about 0.9 ms on 10,000 complex points here.
+    (third on uneven ones), and a few array passes, cheaper than scipy's
+    cumulative_simpson on the engines' complex arrays.
     """
     f = np.asarray(f)
     s = np.asarray(s, dtype=float)
@@ -30,11 +30,10 @@ def cumulative_integral(f, s):
     if n > 2:
         df = np.empty(out.shape, dtype=out.dtype)
         df[..., 1:-1] = (f[..., 2:] - f[..., :-2]) / (s[..., 2:] - s[..., :-2])
-        # Second-order one-sided end derivatives: a first-order one here (as before)
-        # leaves an O(h^3) error in each end interval, so the whole integral was only
-        # third order and not exact for quadratics.
-        # (Weights as Python floats when s is 1-D: numpy-scalar arithmetic costs about
-        # 1 us an operation, which is most of the cost of these few.)
+        # Second-order one-sided end derivatives: a first-order one leaves an O(h^3)
+        # error in each end interval, so the whole integral would be only third order
+        # and not exact for quadratics. (Weights as Python floats when s is 1-D:
+        # numpy-scalar arithmetic would be most of the cost of these few.)
         a, b = h[..., 0], h[..., 1]
         if np.ndim(a) == 0:
             a, b = float(a), float(b)

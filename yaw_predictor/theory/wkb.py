@@ -35,9 +35,8 @@ shrinks it in proportion to V (test_gravity_damping.py).
 Every formula (normal form, modal root, Eq. 28, mode log-derivatives and amplitudes,
 growth rate, regime rule) is the kernel's (theory/kernels.py); this module is the numpy
 engine that broadcasts them along a sampled path, with the path's finite differences
-and quadrature. Complex transcendental functions are slow in numpy (a complex exp of 10,000 points
-took 0.32 ms here, a complex sqrt 0.24 ms), so the hot path works on real and
-imaginary parts with real sqrt/exp/cos/sin.
+and quadrature. Complex transcendental functions are slow in numpy, so the hot path
+works on real and imaginary parts with real sqrt/exp/cos/sin.
 """
 
 from dataclasses import dataclass
