@@ -47,14 +47,31 @@ def test_phi_functions_series_and_closed_form_agree():
     """The Taylor branch (|z| < 0.2) meets the closed forms, and both are right."""
     mp = pytest.importorskip('mpmath')
     z = np.array([1e-7 + 0j, 0.1j, -0.15 + 0.1j, 0.199, 0.201j, 3 + 40j, -5j])
-    p1, p2 = K.phi_functions(z)
+    ez, p1, p2 = K.phi_functions(z)
     with mp.workdps(40):
-        for zi, a, b in zip(z, p1, p2):
+        for zi, e, a, b in zip(z, ez, p1, p2):
             w = mp.mpc(zi.real, zi.imag)
+            e0 = complex(mp.exp(w))
             e1 = complex((mp.exp(w) - 1) / w)
             e2 = complex((mp.exp(w) * (w - 1) + 1) / w ** 2)
+            assert abs(e - e0) <= 1e-15 * abs(e0)
             assert abs(a - e1) <= 1e-14 * abs(e1)
             assert abs(b - e2) <= 1e-14 * abs(e2)
+
+
+def test_phi_functions_compiled_branch_equals_the_arrays():
+    """The compiled form (one branch evaluated) gives the array form's values, to rounding."""
+    numba = pytest.importorskip('numba')
+    z = np.array([1e-7 + 0j, 0.1j, -0.15 + 0.1j, 0.199, 0.2, 0.201j, 3 + 40j, -5j])
+
+    @numba.njit
+    def each(z, out):
+        for i in range(z.shape[0]):
+            out[0, i], out[1, i], out[2, i] = K.phi_functions(z[i])
+
+    out = np.empty((3, len(z)), complex)
+    each(z, out)
+    np.testing.assert_allclose(out, np.array(K.phi_functions(z)), rtol=1e-15, atol=0.0)
 
 
 def test_forced_step_is_exact_over_many_cycles():

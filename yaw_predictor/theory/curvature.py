@@ -26,10 +26,11 @@ are |m_n + a_n| + |m_p + a_p| and their difference (flagged samples: the free bo
 widened by |xi_f|). Engines: `forced_numpy` (PathCoefficients and a WKBResult of the
 numpy engine, the reference), `forced_path` (from the path states, for the forecast,
 on the numpy engine's integrals), both through one compiled recursion (numba,
-cached); and the compiled batch engine's own stages (`_forced_terms`, `_forced_steps`,
-`_forced_recursion`, `_forced_bounds`: wkb_compiled.evaluate_path with forced=True),
-on the rows that engine holds. The forcing is applied with gravity's share of the
-damping (theory.gravity_damping), whose V'/V it needs, and only on paths with gravity.
+cached); and the compiled batch engine's own stages (`forced_terms_at` inside its
+bounds stage, `_forced_steps`, `_forced_recursion`, `_forced_bounds`:
+wkb_compiled.evaluate_path with forced=True), on the rows that engine holds. The
+forcing is applied with gravity's share of the damping (theory.gravity_damping), whose
+V'/V it needs, and only on paths with gravity.
 """
 
 from dataclasses import dataclass
@@ -38,7 +39,6 @@ import numpy as np
 
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit
-from yaw_predictor.theory.quadrature import gradient_part_into
 
 RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
 RK4_MAX_SUBSTEPS = 20000
@@ -75,7 +75,8 @@ def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
     if not flag[j]:
         x = an + ap
         dx = an * r_n[j] + ap * r_p[j]
-    rate = max(abs(P[j]), abs(P[j + 1]), np.sqrt(abs(Q[j])), np.sqrt(abs(Q[j + 1])))
+    rate = max(K.modulus(P[j]), K.modulus(P[j + 1]), np.sqrt(K.modulus(Q[j])),
+               np.sqrt(K.modulus(Q[j + 1])))
     m = int(min(max(np.ceil(abs(h) * rate / RK4_STEP), 1.0), RK4_MAX_SUBSTEPS))
     d = h / m
     for i in range(m):
@@ -259,13 +260,13 @@ def bounds_of(m_n, m_p, a_n, a_p, xi, flag):
     bounds widened by |xi_f|; forced: |a_n| + |a_p|, or |xi_f| where flagged.
     """
     # One modulus each: where flagged they are the free modes' |m_n|, |m_p|.
-    xf = np.abs(xi)
-    mod_n = np.abs(K.select(flag, m_n, m_n + a_n))
-    amp_p = np.abs(K.select(flag, m_p, m_p + a_p))
+    xf = K.modulus(xi)
+    mod_n = K.modulus(K.select(flag, m_n, m_n + a_n))
+    amp_p = K.modulus(K.select(flag, m_p, m_p + a_p))
     amp_n = mod_n + K.select(flag, xf, 0.0)
     lower = K.select(flag, np.maximum(np.abs(mod_n - amp_p) - xf, 0.0),
                      np.abs(amp_n - amp_p))
-    forced = K.select(flag, xf, np.abs(a_n) + np.abs(a_p))
+    forced = K.select(flag, xf, K.modulus(a_n) + K.modulus(a_p))
     return amp_n, amp_p, lower, amp_n + amp_p, forced
 
 
@@ -287,49 +288,30 @@ FORCED_ROWS = ('g', 'r_n', 'r_p', 'P', 'Q', 'f', 'm_n', 'm_p', 'e_n', 'b_n', 'e_
                'a_n', 'a_p', 'xi', 'half')
 
 
-def _forced_terms(lo, hi, s, sign, k0, k1, out, scratch, cscratch, fscratch, dom, flag):
-    """Stage 1, points lo..hi-1: the forcing, its sources, the flags, the free modes."""
-    rho, delta = out[0], out[11]
-    re, v, w, rd, ln_n, ln_p, int_g, int_v = (scratch[2], scratch[4], scratch[5], scratch[6],
-                                              scratch[7], scratch[8], scratch[13], scratch[14])
-    D, M, T, G, pg, lift, omega = (scratch[16], scratch[17], scratch[18], scratch[19],
-                                   scratch[20], scratch[21], scratch[22])
-    F, dF = cscratch[0], cscratch[1]
-    g, r_n, r_p, P, Q, f, m_n, m_p, half = (fscratch[0], fscratch[1], fscratch[2],
-                                            fscratch[3], fscratch[4], fscratch[5],
-                                            fscratch[6], fscratch[7], fscratch[15])
-    gradient_part_into(omega, s, dom, lo, hi)
-    # Views of the share, indexed from 0: no negative-index wraparound a point.
-    rho, delta, re, v, w, rd, ln_n, ln_p, int_g, int_v = (
-        rho[lo:hi], delta[lo:hi], re[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi], ln_n[lo:hi],
-        ln_p[lo:hi], int_g[lo:hi], int_v[lo:hi])
-    D, M, T, G, pg, lift, omega, F, dF, dom_ = (
-        D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi], lift[lo:hi], omega[lo:hi],
-        F[lo:hi], dF[lo:hi], dom[lo:hi])
-    g, r_n, r_p, P, Q, f, m_n, m_p, half, flag = (
-        g[lo:hi], r_n[lo:hi], r_p[lo:hi], P[lo:hi], Q[lo:hi], f[lo:hi], m_n[lo:hi],
-        m_p[lo:hi], half[lo:hi], flag[lo:hi])
-    for i in range(hi - lo):
-        fi = K.curvature_forcing(omega[i], dom_[i], rd[i], rho[i], lift[i], G[i])
-        u = complex(v[i], w[i])
-        f[i] = fi
-        g[i] = K.forced_source(fi, u)
-        r_n[i], r_p[i] = K.mode_log_derivatives(rd[i], G[i], F[i], dF[i], u)
-        P[i], Q[i] = K.eq3_pq(rho[i], D[i], M[i], T[i], G[i], pg[i])
-        flag[i] = (not K.oscillatory(re[i], G[i], M[i])) or delta[i] > K.TRUST_LIMIT
-        pc, ps = K.half_phase(v[i], w[i], sign)
-        half[i] = complex(pc, ps)
-        y_n, y_p = K.unit_modes(ln_n[i], ln_p[i], int_g[i], int_v[i], pc, ps)
-        m_n[i] = k0 * y_n
-        m_p[i] = k1 * y_p
+@K.jitable
+def forced_terms_at(omega, domega_ds, re_p, rho, lift, D, M, T, G, pg, F, dF, u,
+                    is_oscillatory, delta):
+    """
+    One sample's forced terms: (f, g, r_n, r_p, P, Q, flag) (complex but the flag).
+
+    The forcing f, its source g = f / (2 i u), the modes' log-derivatives, Eq. 3's P, Q
+    and the flag (the modes fail: not oscillatory, or |delta| > TRUST_LIMIT). Stage 1 of
+    the compiled engine's forced response, inside its bounds stage
+    (wkb_compiled._bounds), which holds the free modes and delta already.
+    """
+    fi = K.curvature_forcing(omega, domega_ds, re_p, rho, lift, G)
+    r_n, r_p = K.mode_log_derivatives(re_p, G, F, dF, u)
+    P, Q = K.eq3_pq(rho, D, M, T, G, pg)
+    flag = (not is_oscillatory) or delta > K.TRUST_LIMIT
+    return fi, K.forced_source(fi, u), r_n, r_p, P, Q, flag
 
 
 def _forced_steps(lo, hi, s, scratch, fscratch, flag):
     """
     Stage 2, steps lo..hi-1 (j -> j + 1) where the modes hold at both ends: a <- e a + b.
 
-    The steps of the modes' complex logs (`_mode_log_steps`) z, e = exp(z) and
-    b = kernels.forced_step(0, z, ...), the step being affine in a: so the sequential
+    The steps of the modes' complex logs (`_mode_log_steps`) z and (e, b) =
+    kernels.forced_step_terms(z, ...), the step being affine in a: so the sequential
     recursion (`_forced_recursion`) is one complex multiply-add a step, as exact.
     """
     n = s.shape[0]
@@ -350,10 +332,8 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
         dv = int_v[j + 1] - int_v[j]
         dln = (ln_n[j + 1] - ln_n[j]) + 1j * (common + dv)
         dlp = (ln_p[j + 1] - ln_p[j]) + 1j * (common - dv)
-        e_n[j] = np.exp(dln)
-        b_n[j] = K.forced_step(0j, dln, g[j], g[j + 1], h)
-        e_p[j] = np.exp(dlp)
-        b_p[j] = K.forced_step(0j, dlp, -g[j], -g[j + 1], h)
+        e_n[j], b_n[j] = K.forced_step_terms(dln, g[j], g[j + 1], h)
+        e_p[j], b_p[j] = K.forced_step_terms(dlp, -g[j], -g[j + 1], h)
 
 
 def _forced_recursion(s, fscratch, flag):
@@ -396,11 +376,10 @@ def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upp
         alpha_f[i] = alpha[i] + xi[i].imag
 
 
-_forced_terms = njit(_forced_terms, _nrt=False, nogil=True)
 _forced_steps = njit(_forced_steps, _nrt=False, nogil=True)
 _forced_recursion = njit(_forced_recursion, _nrt=False, nogil=True)
 _forced_bounds = njit(_forced_bounds, _nrt=False, nogil=True)
-FORCED_STAGES = (_forced_terms, _forced_steps, _forced_recursion, _forced_bounds)
+FORCED_STAGES = (_forced_steps, _forced_recursion, _forced_bounds)
 
 
 # --- the reference -------------------------------------------------------------------

@@ -89,6 +89,36 @@ if HAVE_NUMBA:
         return impl
 
 
+def modulus(z):
+    """
+    Return |z| of complex z (np.abs; compiled: sqrt(re^2 + im^2) where that is exact).
+
+    Compiled, the sum of squares is used for 1e-150 < max(|re|, |im|) < 1e150, where it
+    neither overflows nor underflows (within an ulp of hypot); hypot elsewhere.
+    """
+    return np.abs(z)
+
+
+if HAVE_NUMBA:
+    @overload(modulus)
+    def _modulus_compiled(z):
+        def impl(z):
+            a, b = abs(z.real), abs(z.imag)
+            m = max(a, b)
+            if 1e-150 < m < 1e150:
+                return np.sqrt(a * a + b * b)
+            return np.hypot(a, b)
+        return impl
+
+
+@jitable
+def reciprocal(z):
+    """1 / z (complex) as conj(z) / |z|^2: for 1e-150 < |z| < 1e150 (no overflow there)."""
+    a, b = z.real, z.imag
+    d = 1.0 / (a * a + b * b)
+    return a * d - 1j * (b * d)
+
+
 def kd_factor(printed):
     """Return c of the c k D term: 1/2 (derived), or 1 as the paper prints it."""
     return KD_PRINTED if printed else KD_CORRECTED
@@ -352,7 +382,8 @@ def safe_f(F):
     The floor is 1e-100 (1/m^2), not TINY: TINY^3 underflows to 0 and compiled complex
     division raises on 0 where numpy returns inf.
     """
-    return select(np.abs(F) < F_FLOOR, F_FLOOR + 0j, F)
+    # |F| < F_FLOOR by the squared modulus: no hypot, and F_FLOOR^2 = 1e-200 is normal.
+    return select(F.real * F.real + F.imag * F.imag < F_FLOOR * F_FLOOR, F_FLOOR + 0j, F)
 
 
 @jitable
@@ -362,7 +393,7 @@ def eq28_delta(F, F1, F2):
 
     As (5/16) F'^2 z^3 - (1/4) F'' z^2 with z = 1/F: one complex division, not three.
     """
-    z = 1.0 / safe_f(F)
+    z = reciprocal(safe_f(F))   # |F| >= F_FLOOR; |F| of a flight is far below 1e150
     z2 = z * z
     return (0.3125 * F1 * F1 * z - 0.25 * F2) * z2
 
@@ -420,7 +451,7 @@ def mode_log_derivatives(re_p, G, F, dF_ds, u):
 
     xi_(n,p) = exp(-1/2 Int Re P dS + i/2 Int G dS +- i Int u dS) / u^(1/2), Re P = rho D + pg.
     """
-    common = -0.5 * re_p + 0.5j * G - dF_ds / (4.0 * safe_f(F))
+    common = -0.5 * re_p + 0.5j * G - 0.25 * (dF_ds * reciprocal(safe_f(F)))
     return common + 1j * u, common - 1j * u
 
 
@@ -468,36 +499,42 @@ def half_phase(v, w, sign):
 
 
 @jitable
+def mode_values(e_n, e_p, int_g, int_v, pc, ps):
+    """
+    Eq. 29's unit-amplitude modes xi_n, xi_p (complex) from their magnitudes e_n, e_p.
+
+    xi_(n,p) = e_(n,p) exp(i (Int G dS / 2 +- Int v dS)) (pc + i ps), with (pc, ps)
+    from `half_phase`; the phases by real cos/sin (four calls, not two complex exps).
+    """
+    gh = 0.5 * int_g
+    cg, sg, cv, sv = np.cos(gh), np.sin(gh), np.cos(int_v), np.sin(int_v)
+    # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv), then times (pc + i ps).
+    p_, q_, r_, t_ = cg * cv, sg * sv, sg * cv, cg * sv
+    rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
+    return (e_n * ((rn * pc - in_ * ps) + 1j * (rn * ps + in_ * pc)),
+            e_p * ((rp * pc - ip * ps) + 1j * (rp * ps + ip * pc)))
+
+
+@jitable
 def unit_modes(ln_n, ln_p, int_g, int_v, pc, ps):
     """
     Eq. 29's unit-amplitude modes xi_n, xi_p (complex) from their log-amplitudes.
 
-    xi_(n,p) = exp(ln_(n,p) + i (Int G dS / 2 +- Int v dS)) (pc + i ps), with (pc, ps)
-    from `half_phase`; log-amplitudes capped at LOG_CAP.
+    `mode_values` of exp(ln_(n,p)), the log-amplitudes capped at LOG_CAP.
     """
-    half = pc + 1j * ps
-    ln_n = np.minimum(ln_n, LOG_CAP)
-    ln_p = np.minimum(ln_p, LOG_CAP)
-    return (np.exp(ln_n + 1j * (0.5 * int_g + int_v)) * half,
-            np.exp(ln_p + 1j * (0.5 * int_g - int_v)) * half)
+    return mode_values(scaled_amplitude(1.0, ln_n), scaled_amplitude(1.0, ln_p), int_g,
+                       int_v, pc, ps)
 
 
 @jitable
-def motion(e_n, e_p, k0, k1, int_g, int_v, pc, ps):
+def modal_motion(e_n, e_p, k0, k1, int_g, int_v, pc, ps):
     """
-    Return the total motion K0 xi_n + K1 xi_p as (beta, alpha) (rad), in real arithmetic.
+    Return the motion's two parts K0 xi_n, K1 xi_p (complex, rad); the motion is their sum.
 
-    e_n, e_p: the unit modes' magnitudes (exp of their log-amplitudes); the phases
-    exp(i (Int G/2 +- Int v)) and the half phase (pc, ps) of `half_phase`.
+    e_n, e_p: the unit modes' magnitudes (exp of their log-amplitudes, `mode_values`).
     """
-    gh = 0.5 * int_g
-    cg, sg, cv, sv = np.cos(gh), np.sin(gh), np.cos(int_v), np.sin(int_v)
-    # e^{i(g +- v)} = (cg cv -+ sg sv) + i (sg cv +- cg sv).
-    p_, q_, r_, t_ = cg * cv, sg * sv, sg * cv, cg * sv
-    rn, in_, rp, ip = p_ - q_, r_ + t_, p_ + q_, r_ - t_
-    x_re = e_n * (k0.real * rn - k0.imag * in_) + e_p * (k1.real * rp - k1.imag * ip)
-    x_im = e_n * (k0.real * in_ + k0.imag * rn) + e_p * (k1.real * ip + k1.imag * rp)
-    return x_re * pc - x_im * ps, x_re * ps + x_im * pc
+    y_n, y_p = mode_values(e_n, e_p, int_g, int_v, pc, ps)
+    return k0 * y_n, k1 * y_p
 
 
 @jitable
@@ -732,22 +769,19 @@ def forced_source(f, u):
     xi_f = a_n + a_p, a_(n,p)(S) = +-Int y_(n,p)(S) / y_(n,p)(s) f(s) / (2 i u(s)) ds
     (the Wronskian of the unit modes is -2 i u y_n y_p); u on the nutation branch.
     """
-    return f / (2j * select(np.abs(u) > TINY, u, TINY + 0j))
+    return f / (2j * select(modulus(u) > TINY, u, TINY + 0j))
+
+
+PHI_SERIES_BELOW = 0.2   # |z| under which phi1, phi2 come from their Taylor series
 
 
 @jitable
-def phi_functions(z):
+def phi_series(z):
     """
-    phi1 = (e^z - 1) / z and phi2 = (e^z (z - 1) + 1) / z^2 (complex z), for `forced_step`.
+    Taylor series phi1 = sum z^k / (k+1)!, phi2 = sum (k+1) z^k / (k+2)! (ten terms).
 
-    Taylor series phi1 = sum z^k / (k+1)!, phi2 = sum (k+1) z^k / (k+2)! (ten terms)
-    where |z| < 0.2, whose closed forms cancel there.
+    For |z| < PHI_SERIES_BELOW, where the closed forms of `phi_functions` cancel.
     """
-    small = np.abs(z) < 0.2
-    zs = select(small, 1.0 + 0j, z)
-    ez = np.exp(select(small, 0j, z))
-    p1 = (ez - 1.0) / zs
-    p2 = (ez * (zs - 1.0) + 1.0) / (zs * zs)
     s1 = 0j
     s2 = 0j
     c1 = 1.0 / 3628800.0   # 1/10!, then 1/(k+1)! down to 1
@@ -757,18 +791,60 @@ def phi_functions(z):
         s2 = s2 * z + (k + 1.0) * c2
         c1 *= k + 1.0
         c2 *= k + 2.0
-    return select(small, s1, p1), select(small, s2, p2)
+    return s1, s2
+
+
+@jitable
+def phi_closed(z, ez):
+    """The closed forms phi1 = (e^z - 1) / z, phi2 = (e^z (z - 1) + 1) / z^2, ez = e^z."""
+    return (ez - 1.0) / z, (ez * (z - 1.0) + 1.0) / (z * z)
+
+
+def phi_functions(z):
+    """
+    Return (e^z, phi1, phi2) of complex z, for `forced_step_terms`.
+
+    phi1 = (e^z - 1) / z and phi2 = (e^z (z - 1) + 1) / z^2: `phi_series` where
+    |z| < PHI_SERIES_BELOW, there with e^z = 1 + z phi1 (no exp), else `phi_closed`.
+    Arrays: both forms, selected; compiled code evaluates only the one it needs.
+    """
+    small = z.real * z.real + z.imag * z.imag < PHI_SERIES_BELOW * PHI_SERIES_BELOW
+    zs = select(small, 1.0 + 0j, z)
+    ez = np.exp(zs)
+    s1, s2 = phi_series(z)
+    p1, p2 = phi_closed(zs, ez)
+    return select(small, 1.0 + z * s1, ez), select(small, s1, p1), select(small, s2, p2)
+
+
+if HAVE_NUMBA:
+    @overload(phi_functions)
+    def _phi_functions_compiled(z):
+        def impl(z):
+            if z.real * z.real + z.imag * z.imag < PHI_SERIES_BELOW * PHI_SERIES_BELOW:
+                s1, s2 = phi_series(z)
+                return 1.0 + z * s1, s1, s2
+            ez = np.exp(z)
+            p1, p2 = phi_closed(z, ez)
+            return ez, p1, p2
+        return impl
+
+
+@jitable
+def forced_step_terms(dlog, g0, g1, h):
+    """
+    (e, b) of one step of a(S) = Int_S0^S exp(L(S) - L(s)) g(s) ds: a <- e a + b.
+
+    Over [S_j, S_j + h] (complex). L: the complex log of a unit mode, dlog = L(S_j + h)
+    - L(S_j); g: its source (`forced_source`) at both ends. With L and g linear over the
+    step the integral is exact: e = e^z, b = h (g1 phi1(z) - (g1 - g0) phi2(z)), z = dlog
+    (`phi_functions`), so the step may span many oscillation cycles.
+    """
+    e, p1, p2 = phi_functions(dlog)
+    return e, h * (g1 * p1 - (g1 - g0) * p2)
 
 
 @jitable
 def forced_step(a, dlog, g0, g1, h):
-    """
-    One step of a(S) = Int_S0^S exp(L(S) - L(s)) g(s) ds over [S_j, S_j + h] (complex).
-
-    L: the complex log of a unit mode, dlog = L(S_j + h) - L(S_j); g: its source
-    (`forced_source`) at both ends. With L and g linear over the step the integral is
-    exact: a <- e^z a + h (g1 phi1(z) - (g1 - g0) phi2(z)), z = dlog (`phi_functions`),
-    so the step may span many oscillation cycles.
-    """
-    p1, p2 = phi_functions(dlog)
-    return np.exp(dlog) * a + h * (g1 * p1 - (g1 - g0) * p2)
+    """One step a <- e a + b of `forced_step_terms` (complex)."""
+    e, b = forced_step_terms(dlog, g0, g1, h)
+    return e * a + b

@@ -270,7 +270,8 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         # Real cos/sin instead of complex exp (see the module docstring).
         pc, ps = K.half_phase(v, w, sign)
         e_n, e_p = K.scaled_amplitude(1.0, log_amp_n), K.scaled_amplitude(1.0, log_amp_p)
-        xi = _complex(*K.motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps))
+        m_n, m_p = K.modal_motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps)
+        xi = m_n + m_p
 
     oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
     growth = K.growth_rate(amp_n, amp_p, rho_d, K.log_rate(F, dF), w)

@@ -132,24 +132,43 @@ def _fit(xi0, dxi0, scratch, cscratch):
     return k0, k1, sign
 
 
-def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cscratch):
-    """Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density."""
+def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scratch,
+            cscratch, fscratch, dom, flag):
+    """
+    Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density.
+
+    forced: also the forced response's terms (curvature.forced_terms_at, the free modes
+    m_n, m_p and the half phase into fscratch, Omega' into dom, the flags), from the
+    values this stage holds; else fscratch, dom and flag are not touched.
+    """
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
         scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
         scratch[12], scratch[13], scratch[14], scratch[15])
-    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
+    D, M, T, G, pg, lift, omega = (scratch[16], scratch[17], scratch[18], scratch[19],
+                                   scratch[20], scratch[21], scratch[22])
     F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
-    kk = out[1]
+    rho, kk = out[0], out[1]
     gradient_part_into(dF, s, d2F, lo, hi)
+    if forced:
+        gradient_part_into(omega, s, dom, lo, hi)
+    # Views of the share, indexed from 0: no negative-index wraparound a point.
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
         re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi], ln_n[lo:hi], ln_p[lo:hi],
         int_rd[lo:hi], int_g[lo:hi], int_v[lo:hi], int_w[lo:hi])
-    D, M, T, G, pg = D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi]
-    F, dF, d2F, kk, speed = F[lo:hi], dF[lo:hi], d2F[lo:hi], kk[lo:hi], speed[lo:hi]
+    D, M, T, G, pg, lift, omega = (D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi],
+                                   lift[lo:hi], omega[lo:hi])
+    F, dF, d2F, rho, kk, speed = (F[lo:hi], dF[lo:hi], d2F[lo:hi], rho[lo:hi], kk[lo:hi],
+                                  speed[lo:hi])
     nut_r, prec_r, amp_n_r, amp_p_r, lower, upper, beta, alpha, delta, rho_cr, code = (
         out[3][lo:hi], out[4][lo:hi], out[5][lo:hi], out[6][lo:hi], out[7][lo:hi],
         out[8][lo:hi], out[9][lo:hi], out[10][lo:hi], out[11][lo:hi], out[13][lo:hi],
         out[14][lo:hi])
+    if forced:
+        g, r_n, r_p, P, Q, f, m_n, m_p, half = (
+            fscratch[0][lo:hi], fscratch[1][lo:hi], fscratch[2][lo:hi], fscratch[3][lo:hi],
+            fscratch[4][lo:hi], fscratch[5][lo:hi], fscratch[6][lo:hi], fscratch[7][lo:hi],
+            fscratch[15][lo:hi])
+        dom_, flag_ = dom[lo:hi], flag[lo:hi]
     # A loop of its own: cheaper than one more call inside the long loop below.
     for i in range(hi - lo):
         ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
@@ -158,26 +177,37 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, out, scratch, cs
     for i in range(hi - lo):
         e_n = K.scaled_amplitude(1.0, ln_n[i])
         e_p = K.scaled_amplitude(1.0, ln_p[i])
-        amp_n = K.scaled_amplitude(ak0, ln_n[i])
-        amp_p = K.scaled_amplitude(ak1, ln_p[i])
+        amp_n = ak0 * e_n   # K.scaled_amplitude(|K0|, ln_n), from its exp
+        amp_p = ak1 * e_p
         amp_n_r[i] = amp_n
         amp_p_r[i] = amp_p
         lower[i] = abs(amp_n - amp_p)
         upper[i] = amp_n + amp_p
         nut, prec = K.modal_rates(G[i], v[i])
         nut_r[i], prec_r[i] = nut * speed[i], prec * speed[i]   # rad/m -> rad/s
-        if motion:
+        if motion or forced:
             pc, ps = K.half_phase(v[i], w[i], sign)
-            beta[i], alpha[i] = K.motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
+            mn, mp = K.modal_motion(e_n, e_p, k0, k1, int_g[i], int_v[i], pc, ps)
+        if motion:
+            beta[i] = (mn + mp).real
+            alpha[i] = (mn + mp).imag
         else:
             beta[i] = np.nan
             alpha[i] = np.nan
-        delta[i] = abs(K.eq28_delta(F[i], dF[i], d2F[i]))
+        di = K.modulus(K.eq28_delta(F[i], dF[i], d2F[i]))
+        delta[i] = di
         osc = K.oscillatory(re[i], G[i], M[i])
         growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
         code[i] = K.regime(osc, growth)
         rho_cr[i] = K.physical_critical_density(kk[i], D[i], M[i], T[i], G[i], rho_max, c,
                                                 pg[i])
+        if forced:
+            (f[i], g[i], r_n[i], r_p[i], P[i], Q[i], flag_[i]) = curvature.forced_terms_at(
+                omega[i], dom_[i], rd[i], rho[i], lift[i], D[i], M[i], T[i], G[i], pg[i],
+                F[i], dF[i], complex(v[i], w[i]), osc, di)
+            half[i] = complex(pc, ps)
+            m_n[i] = mn
+            m_p[i] = mp
 
 
 # Every stage but the fit releases the GIL: a long path is split between two threads
@@ -212,6 +242,11 @@ def _scratch(n):
     # Contiguous (rows, n) views of the front of the flat blocks: one compiled layout.
     return (held[0][:SCRATCH_ROWS * n].reshape(SCRATCH_ROWS, n),
             held[1][:COMPLEX_ROWS * n].reshape(COMPLEX_ROWS, n))
+
+
+# The bounds stage's forced-response rows where there is none (never touched).
+_NO_FORCED = (np.empty((len(curvature.FORCED_ROWS), 0), dtype=complex), np.empty(0),
+              np.empty(0, dtype=np.bool_))
 
 
 def _forced_scratch(n):
@@ -259,14 +294,15 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     _split(_normal_form, two, n, s, c, out, scratch, cscratch)
     rho_max = max(_pair(_integrals, two, s, out, scratch, cscratch))
     k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
-    _split(_bounds, two, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), out, scratch,
-           cscratch)
-    cols = {name: out[i] for i, name in enumerate(ROWS)}
     if forced:
         fscratch, dom = _forced_scratch(n)
         flag = np.empty(n, dtype=np.bool_)
-        _split(curvature._forced_terms, two, n, s, sign, k0, k1, out, scratch, cscratch,
-               fscratch, dom, flag)
+    else:
+        fscratch, dom, flag = _NO_FORCED
+    _split(_bounds, two, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), bool(forced),
+           out, scratch, cscratch, fscratch, dom, flag)
+    cols = {name: out[i] for i, name in enumerate(ROWS)}
+    if forced:
         _split(curvature._forced_steps, two, n, s, scratch, fscratch, flag)
         curvature._forced_recursion(s, fscratch, flag)
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
