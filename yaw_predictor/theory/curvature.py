@@ -336,20 +336,23 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
         e_p[j], b_p[j] = K.forced_step_terms(dlp, -g[j], -g[j + 1], h)
 
 
-def _forced_recursion(s, fscratch, flag):
-    """Stage 3, the whole path: a_n, a_p, xi_f (as `_recurse`, on the affine steps)."""
-    n = s.shape[0]
+def _forced_recursion(lo, hi, s, fscratch, flag, carry):
+    """
+    Stage 3, samples lo..hi-1 of a_n, a_p, xi_f (as `_recurse`, on the affine steps).
+
+    carry: (a_n, a_p, xi_f, xi_f') at sample lo - 1 (zeros for lo = 0: the response
+    starts from rest at the first sample), left at sample hi - 1, so the path may be
+    taken in pieces, with the same arithmetic as in one.
+    """
     r_n, r_p, P, Q, f = fscratch[1], fscratch[2], fscratch[3], fscratch[4], fscratch[5]
     e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
     a_n, a_p, xf = fscratch[12], fscratch[13], fscratch[14]
-    an = 0j
-    ap = 0j
-    x = 0j
-    dx = 0j
-    a_n[0] = an
-    a_p[0] = ap
-    xf[0] = x
-    for j in range(n - 1):
+    an, ap, x, dx = carry[0], carry[1], carry[2], carry[3]
+    if lo == 0:
+        a_n[0] = an
+        a_p[0] = ap
+        xf[0] = x
+    for j in range(max(lo, 1) - 1, hi - 1):
         if not flag[j] and not flag[j + 1]:
             an = e_n[j] * an + b_n[j]
             ap = e_p[j] * ap + b_p[j]
@@ -359,6 +362,7 @@ def _forced_recursion(s, fscratch, flag):
         a_n[j + 1] = an
         a_p[j + 1] = ap
         xf[j + 1] = x if flag[j + 1] else an + ap
+    carry[0], carry[1], carry[2], carry[3] = an, ap, x, dx
 
 
 def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upper,

@@ -796,7 +796,7 @@ def phi_series(z):
 
 @jitable
 def phi_closed(z, ez):
-    """The closed forms phi1 = (e^z - 1) / z, phi2 = (e^z (z - 1) + 1) / z^2, ez = e^z."""
+    """Return the closed forms phi1 = (e^z - 1) / z, phi2 = (e^z (z - 1) + 1) / z^2; ez = e^z."""
     return (ez - 1.0) / z, (ez * (z - 1.0) + 1.0) / (z * z)
 
 

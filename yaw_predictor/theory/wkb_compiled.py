@@ -11,15 +11,16 @@ agree to rounding (test/unit/test_kernel_agreement.py). Why: the
 numpy engine makes some forty passes over temporaries of the path and most of its time
 is the temporaries, not the arithmetic.
 
-Four stages: the coefficients, the normal form, the integrals (sequential), then the
-bounds; on paths of PARALLEL_POINTS or more each runs on two threads (by points, the
-integrals by integrand), with the same arithmetic as on one, unless the machine's other
-cores are taken (`two_threads`).
+Four stages: the coefficients with the normal form, the integrals (sequential), then
+the bounds (with the forced response's terms and steps); the forced response's
+recursion (sequential) and bounds after them. On paths of PARALLEL_POINTS or more each
+runs on two threads (by points, the integrals by integrand; the few samples at the
+seam of the shares after both), with the same arithmetic as on one, unless the
+machine's other cores are taken (`two_threads`).
 
 Compiled once per machine (`cache=True`); the first run says so on stderr.
 """
 
-from concurrent.futures import ThreadPoolExecutor
 import os
 import threading
 
@@ -69,8 +70,13 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
             omega[i] = K.path_turn_rate(K.gravity_turn(h[i], speed[i], cg), h[i], cg)
 
 
-def _normal_form(lo, hi, s, c, out, scratch, cscratch):
-    """Stage 2, points lo..hi-1: D', G', pg', the normal form, its root, Re P (pointwise)."""
+def _normal_form(lo, hi, s, c, sign, out, scratch, cscratch):
+    """
+    Stage 2, points lo..hi-1: D', G', pg', the normal form, its root, Re P (pointwise).
+
+    sign: the branch sign (kernels.branch_sign of G at the first sample, the rule of
+    every engine).
+    """
     re, im, v, w, rd, dD, dG, dpg = (scratch[2], scratch[3], scratch[4], scratch[5],
                                      scratch[6], scratch[9], scratch[10], scratch[11])
     D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
@@ -79,7 +85,6 @@ def _normal_form(lo, hi, s, c, out, scratch, cscratch):
     gradient_part_into(D, s, dD, lo, hi)
     gradient_part_into(G, s, dG, lo, hi)
     gradient_part_into(pg, s, dpg, lo, hi)
-    sign = K.branch_sign(G[0])   # the rule of every engine: G at the start
     re, im, v, w, rd, dD, dG, dpg = (re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi],
                                      dD[lo:hi], dG[lo:hi], dpg[lo:hi])
     D, M, T, G, pg, F = D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi], F[lo:hi]
@@ -90,6 +95,21 @@ def _normal_form(lo, hi, s, c, out, scratch, cscratch):
         v[i], w[i] = K.modal_root(re[i], im[i], sign)
         rd[i] = K.damping_re_p(rho[i], D[i], pg[i])
         F[i] = complex(re[i], im[i])
+
+
+def _coefficients_and_normal_form(lo, hi, h, speed, gamma, roll, table, mass_props, aero,
+                                  gravity, turn, s, c, sign, out, scratch, cscratch):
+    """
+    Stages 1 and 2 over a share lo..hi-1, without waiting for the other share.
+
+    The normal form's differences read the neighbours, so a share's first and last
+    points next to the other share (the seam) are left to `_normal_form` after both.
+    """
+    _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, turn,
+                  out, scratch)
+    n = s.shape[0]
+    _normal_form(lo + 1 if lo > 0 else lo, hi - 1 if hi < n else hi, s, c, sign, out,
+                 scratch, cscratch)
 
 
 def _integrals(part, s, out, scratch, cscratch):
@@ -138,8 +158,9 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
     Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density.
 
     forced: also the forced response's terms (curvature.forced_terms_at, the free modes
-    m_n, m_p and the half phase into fscratch, Omega' into dom, the flags), from the
-    values this stage holds; else fscratch, dom and flag are not touched.
+    m_n, m_p and the half phase into fscratch, Omega' into dom, the flags) and its
+    affine steps (curvature._forced_steps), from the values this stage holds; else
+    fscratch, dom and flag are not touched.
     """
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
         scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
@@ -208,16 +229,22 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
             half[i] = complex(pc, ps)
             m_n[i] = mn
             m_p[i] = mp
+    if forced:
+        # The affine steps between this share's samples; the one into the other share
+        # (the seam) is left to curvature._forced_steps after both.
+        curvature._forced_steps(lo, hi if hi >= s.shape[0] else hi - 1, s, scratch,
+                                fscratch, flag)
 
 
 # Every stage but the fit releases the GIL: a long path is split between two threads
 # (stages 1, 2 and 4 by points, stage 3 by integrand).
 _coefficients = njit(_coefficients, _nrt=False, nogil=True)
 _normal_form = njit(_normal_form, _nrt=False, nogil=True)
+_coefficients_and_normal_form = njit(_coefficients_and_normal_form, _nrt=False, nogil=True)
 _integrals = njit(_integrals, _nrt=False, nogil=True)
 _fit = njit(_fit, _nrt=False)
 _bounds = njit(_bounds, _nrt=False, nogil=True)
-_STAGES = (_coefficients, _normal_form, _integrals, _fit, _bounds)
+_STAGES = (_coefficients_and_normal_form, _normal_form, _integrals, _fit, _bounds)
 
 
 PARALLEL_POINTS = 4096   # paths at least this long run on two threads
@@ -280,7 +307,6 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     # One array per column: blocks under glibc's mmap threshold come back from the
     # heap without page faults, where one (rows, n) block is mapped afresh each call.
     out = tuple(np.empty(n) for _ in ROWS)
-    scratch, cscratch = _scratch(n)
     mass_props, aero = vehicle.pack()
     f = np.ascontiguousarray
     s = f(state.s, dtype=float)
@@ -288,32 +314,62 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
                        f(state.gamma, dtype=float))
     roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
     c = float(c)
-    two = two_threads(n)
-    _split(_coefficients, two, n, h, speed, gamma, roll, atmosphere.table, mass_props, aero,
-           bool(gravity), bool(forced), out, scratch)
-    _split(_normal_form, two, n, s, c, out, scratch, cscratch)
-    rho_max = max(_pair(_integrals, two, s, out, scratch, cscratch))
+    helper = _helper() if two_threads(n) else None
+    if helper is not None and not helper.claim():
+        helper = None   # another thread's call has it: this one runs on one thread
+    try:
+        cols, k0, k1 = _stages(n, s, h, speed, gamma, roll, atmosphere.table, mass_props,
+                               aero, c, gravity, xi0, dxi0, motion, forced, out, helper)
+    finally:
+        if helper is not None:
+            helper.release()
+    _WARM[0] = True
+    # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
+    np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
+    return cols, complex(k0), complex(k1)
+
+
+def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi0, dxi0,
+            motion, forced, out, helper):
+    """Run the stages (`evaluate_path`), shares on the helper thread if one is given."""
+    scratch, cscratch = _scratch(n)
+    two = helper is not None
+    half = n // 2 if two else n
+    sign = float(K.branch_sign(K.eq4_g(roll[0], speed[0], mass_props)))
+    _split(_coefficients_and_normal_form, helper, n, h, speed, gamma, roll, table,
+           mass_props, aero, bool(gravity), bool(forced), s, c, sign, out, scratch, cscratch)
+    if two:
+        _normal_form(half - 1, half + 1, s, c, sign, out, scratch, cscratch)   # the seam
+    rho_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
     k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
     if forced:
         fscratch, dom = _forced_scratch(n)
         flag = np.empty(n, dtype=np.bool_)
     else:
         fscratch, dom, flag = _NO_FORCED
-    _split(_bounds, two, n, s, speed, c, rho_max, sign, k0, k1, bool(motion), bool(forced),
-           out, scratch, cscratch, fscratch, dom, flag)
+    _split(_bounds, helper, n, s, speed, c, rho_max, sign, k0, k1, bool(motion),
+           bool(forced), out, scratch, cscratch, fscratch, dom, flag)
     cols = {name: out[i] for i, name in enumerate(ROWS)}
     if forced:
-        _split(curvature._forced_steps, two, n, s, scratch, fscratch, flag)
-        curvature._forced_recursion(s, fscratch, flag)
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
-        _split(curvature._forced_bounds, two, n, fscratch, flag, out[9], out[10], *rows)
+        carry = np.zeros(4, dtype=complex)
+        if two:
+            curvature._forced_steps(half - 1, half, s, scratch, fscratch, flag)   # the seam
+            # The first share's bounds as soon as the recursion has passed it.
+            curvature._forced_recursion(0, half, s, fscratch, flag, carry)
+            helper.submit(curvature._forced_bounds, 0, half, fscratch, flag, out[9],
+                          out[10], *rows)
+        rest = half if two else 0
+        try:
+            curvature._forced_recursion(rest, n, s, fscratch, flag, carry)
+            curvature._forced_bounds(rest, n, fscratch, flag, out[9], out[10], *rows)
+        finally:
+            if two:
+                helper.wait()
         cols['free'] = {name: cols[name] for name in FORCED_OUT[:-1]}
         cols.update(zip(FORCED_OUT, rows))
         cols['forced_flag'] = flag.view(np.int8)
-    _WARM[0] = True
-    # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
-    np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
-    return cols, complex(k0), complex(k1)
+    return cols, k0, k1
 
 
 def two_threads(n):
@@ -336,26 +392,82 @@ def two_threads(n):
     return runnable <= _CPUS
 
 
-def _worker():
-    if not _POOL:
-        _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='wkb-batch'))
-    return _POOL[0]
+class _Helper:
+    """
+    The second thread of a two-thread call: one task at a time, handed over by two locks.
+
+    Two bare locks (go, done) instead of an executor's queue and future: a hand-over
+    then costs about half as much, and a path makes four of them. One caller owns the
+    helper at a time (`claim`); others run on their own thread.
+    """
+
+    def __init__(self):
+        self._go, self._done, self._owner = (threading.Lock(), threading.Lock(),
+                                             threading.Lock())
+        self._go.acquire()
+        self._done.acquire()
+        self._task = self._result = self._error = None
+        threading.Thread(target=self._run, name='wkb-batch', daemon=True).start()
+
+    def _run(self):
+        while True:
+            self._go.acquire()
+            fn, args = self._task
+            try:
+                self._result, self._error = fn(*args), None
+            except BaseException as e:   # handed to the caller in `wait`
+                self._result, self._error = None, e
+            self._done.release()
+
+    def claim(self):
+        """Take the helper for one call (False: another thread has it)."""
+        return self._owner.acquire(blocking=False)
+
+    def release(self):
+        """Give the helper back (after `claim` returned True)."""
+        self._owner.release()
+
+    def submit(self, fn, *args):
+        """Start fn(*args) on the helper thread; `wait` for it before the next."""
+        self._task = (fn, args)
+        self._go.release()
+
+    def wait(self):
+        """Return the submitted task's result (raise its exception)."""
+        self._done.acquire()
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+        return self._result
 
 
-def _pair(stage, two, *args):
-    """Return (stage(0, *args), stage(1, *args)), the two parts on two threads if `two`."""
-    if not two:
+def _helper():
+    """Return this process's helper thread, started on first use (again after a fork)."""
+    if not _POOL or _POOL[0][0] != os.getpid():
+        _POOL[:] = [(os.getpid(), _Helper())]
+    return _POOL[0][1]
+
+
+def _pair(stage, helper, *args):
+    """Return (stage(0, *args), stage(1, *args)), part 1 on the helper thread if any."""
+    if helper is None:
         return stage(0, *args), stage(1, *args)
-    other = _worker().submit(stage, 1, *args)
-    return stage(0, *args), other.result()
+    helper.submit(stage, 1, *args)
+    try:
+        first = stage(0, *args)
+    finally:
+        second = helper.wait()
+    return first, second
 
 
-def _split(stage, two, n, *args):
-    """Run stage(lo, hi, *args) over 0..n, in two halves on two threads if `two`."""
-    if not two:
+def _split(stage, helper, n, *args):
+    """Run stage(lo, hi, *args) over 0..n, the second half on the helper thread if any."""
+    if helper is None:
         stage(0, n, *args)
         return
     half = n // 2
-    other = _worker().submit(stage, half, n, *args)
-    stage(0, half, *args)
-    other.result()
+    helper.submit(stage, half, n, *args)
+    try:
+        stage(0, half, *args)
+    finally:
+        helper.wait()
