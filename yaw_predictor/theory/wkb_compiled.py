@@ -114,20 +114,21 @@ def _coefficients_and_normal_form(lo, hi, h, speed, gamma, roll, table, mass_pro
 
 def _integrals(part, s, out, scratch, cscratch):
     """
-    Stage 3, the whole path: part 0 Int Re P and Int G; part 1 Int v, Int w and F'.
+    Stage 3, the whole path: part 0 Int Re P, Int G, the densest air; 1 Int v, Int w, F'.
 
-    Returns the densest air of the path from part 1 (-inf from part 0).
+    Part 0 takes the densest air, so that the two parts' work is about the same.
+    Returns the densest air of the path from part 0 (-inf from part 1).
     """
     v, w, rd, int_rd, int_g, int_v, int_w, G = (scratch[4], scratch[5], scratch[6],
                                                 scratch[12], scratch[13], scratch[14],
                                                 scratch[15], scratch[19])
-    if part == 0:
-        cumulative_integral_into(rd, s, int_rd)
-        cumulative_integral_into(G, s, int_g)
+    if part == 1:
+        cumulative_integral_into(v, s, int_v)
+        cumulative_integral_into(w, s, int_w)
+        gradient_into(cscratch[0], s, cscratch[1])
         return -np.inf
-    cumulative_integral_into(v, s, int_v)
-    cumulative_integral_into(w, s, int_w)
-    gradient_into(cscratch[0], s, cscratch[1])
+    cumulative_integral_into(rd, s, int_rd)
+    cumulative_integral_into(G, s, int_g)
     rho = out[0]
     rho_max = -np.inf
     for i in range(s.shape[0]):
