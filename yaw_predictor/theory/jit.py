@@ -23,7 +23,9 @@ _LOCK = threading.Lock()
 _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The files whose functions the compiled engines inline (besides their own source).
 _DEPENDENCIES = tuple(os.path.join(_PACKAGE_DIR, *p) for p in (
-    ('theory', 'kernels.py'), ('theory', 'quadrature.py')))
+    ('theory', 'kernels.py'), ('theory', 'quadrature.py'),
+    # The batch engine's bounds stage inlines curvature's forced terms and calls its steps.
+    ('theory', 'curvature.py')))
 
 
 def _install_kernel_aware_cache():

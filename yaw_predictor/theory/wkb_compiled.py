@@ -381,8 +381,8 @@ def two_threads(n):
     this one included): on a loaded machine the second thread waits for a core at
     every stage and the split was slower than one thread (benchmarks/RESULTS.md).
     """
-    if THREADS is not None:
-        return THREADS >= 2 and AVAILABLE
+    if THREADS is not None:   # still not below 16 points: each share needs its own ends
+        return THREADS >= 2 and AVAILABLE and n >= 16
     if n < PARALLEL_POINTS or not AVAILABLE or _CPUS < 2:
         return False
     try:
@@ -414,6 +414,7 @@ class _Helper:
         while True:
             self._go.acquire()
             fn, args = self._task
+            self._task = None   # the call's arrays are not held after it
             try:
                 self._result, self._error = fn(*args), None
             except BaseException as e:   # handed to the caller in `wait`
@@ -434,12 +435,22 @@ class _Helper:
         self._go.release()
 
     def wait(self):
-        """Return the submitted task's result (raise its exception)."""
-        self._done.acquire()
-        error, self._error = self._error, None
+        """
+        Return the submitted task's result (raise its exception).
+
+        Interrupted while waiting (KeyboardInterrupt), the helper is given up: its task
+        may still be running, and a later call must not take that task's hand-over for
+        its own. The next call starts a new helper.
+        """
+        try:
+            self._done.acquire()
+        except BaseException:
+            _POOL.clear()
+            raise
+        error, result, self._error, self._result = self._error, self._result, None, None
         if error is not None:
             raise error
-        return self._result
+        return result
 
 
 def _helper():
