@@ -27,7 +27,7 @@ def plot_prediction(cols, summary, path, title='yaw prediction'):
     ax[0].set_xscale('log')
     ax[0].set_xlabel('total yaw (deg)')
     ax[0].set_ylabel('altitude (km)')
-    ax[0].legend(fontsize=8, loc='lower right')
+    ax[0].legend(fontsize=8, loc='upper left')   # the bounds run low right
     two_pi = 2 * math.pi
     ax[1].plot(np.asarray(cols['nutation_rate_rad_s']) / two_pi, h, 'C2', label='nutation')
     ax[1].plot(np.asarray(cols['precession_rate_rad_s']) / two_pi, h, 'C4',
