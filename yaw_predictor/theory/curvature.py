@@ -138,13 +138,25 @@ def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
 _recurse = njit(_recurse, _nrt=False, nogil=True)
 
 
+@K.jitable
+def mode_log_step(ln_n0, ln_n1, ln_p0, ln_p1, int_g0, int_g1, int_v0, int_v1, half0, half1):
+    """
+    Return (dln, dlp): the steps of the unit modes' complex logs from one sample to the next.
+
+    kernels.unit_modes: log y = ln + i (Int G / 2 +- Int v) + i arg(half), half the half
+    phase (pc + i ps); its turn is taken as the angle of half1 conj(half0), unwrapped.
+    """
+    z = half1 * np.conj(half0)
+    common = 0.5 * (int_g1 - int_g0) + np.arctan2(z.imag, z.real)
+    dv = int_v1 - int_v0
+    return (ln_n1 - ln_n0) + 1j * (common + dv), (ln_p1 - ln_p0) + 1j * (common - dv)
+
+
 def _mode_log_steps(ln_n, ln_p, int_g, int_v, pc, ps):
-    """Return the steps of the unit modes' complex logs (kernels.unit_modes), unwrapped."""
+    """Return the steps of the unit modes' complex logs along the path (`mode_log_step`)."""
     half = pc + 1j * ps
-    turn = np.angle(half[1:] * np.conj(half[:-1]))
-    common = 0.5 * np.diff(int_g) + turn
-    dv = np.diff(int_v)
-    return (np.diff(ln_n) + 1j * (common + dv), np.diff(ln_p) + 1j * (common - dv))
+    return mode_log_step(ln_n[:-1], ln_n[1:], ln_p[:-1], ln_p[1:], int_g[:-1], int_g[1:],
+                         int_v[:-1], int_v[1:], half[:-1], half[1:])
 
 
 # --- the numpy engine ---------------------------------------------------------------
@@ -310,7 +322,7 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
     """
     Stage 2, steps lo..hi-1 (j -> j + 1) where the modes hold at both ends: a <- e a + b.
 
-    The steps of the modes' complex logs (`_mode_log_steps`) z and (e, b) =
+    The steps of the modes' complex logs (`mode_log_step`) z and (e, b) =
     kernels.forced_step_terms(z, ...), the step being affine in a: so the sequential
     recursion (`_forced_recursion`) is one complex multiply-add a step, as exact.
     """
@@ -327,11 +339,8 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
         if flag[j] or flag[j + 1]:
             continue
         h = s[j + 1] - s[j]
-        z = half[j + 1] * np.conj(half[j])
-        common = 0.5 * (int_g[j + 1] - int_g[j]) + np.arctan2(z.imag, z.real)
-        dv = int_v[j + 1] - int_v[j]
-        dln = (ln_n[j + 1] - ln_n[j]) + 1j * (common + dv)
-        dlp = (ln_p[j + 1] - ln_p[j]) + 1j * (common - dv)
+        dln, dlp = mode_log_step(ln_n[j], ln_n[j + 1], ln_p[j], ln_p[j + 1], int_g[j],
+                                 int_g[j + 1], int_v[j], int_v[j + 1], half[j], half[j + 1])
         e_n[j], b_n[j] = K.forced_step_terms(dln, g[j], g[j + 1], h)
         e_p[j], b_p[j] = K.forced_step_terms(dlp, -g[j], -g[j + 1], h)
 
