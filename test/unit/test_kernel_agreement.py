@@ -150,3 +150,64 @@ def test_engines_agree_on_the_same_case(data):
     if p0 == 0.0 and data['vehicle']['aero']['CM_alpha'] >= 0.0:
         assert set(ref['regime']) == {'non-oscillatory'}
         assert set(got['regime']) == {'non-oscillatory'}
+
+
+# Streaming (trapezoid integrals, knots, Omega' of the coast in closed form) against
+# the numpy batch engine (fourth-order quadrature, Omega' by differences), both with
+# the forced response: 6.4e-3 of the upper bound measured over 40 random coasts where
+# the two agree on where the modes fail (the flag's edge falls a sample or two apart),
+# on 400 points.
+FORCED_RTOL = 1e-2
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=cases(), start=st.tuples(st.floats(3000.0, 15000.0), st.floats(900.0, 2000.0),
+                                     st.floats(55.0, 88.0), st.floats(0.0, 30.0),
+                                     st.floats(-30.0, -1.0)))
+def test_streaming_carries_the_forced_response_of_predict(data, start):
+    """
+    Streaming fed predict's samples gives predict's full bounds, forced part included.
+
+    Statically stable vehicles: without a restoring moment (CM_alpha >= 0) the forced
+    response has no repose to settle to and the two engines' discretisations of Omega'
+    and F' part by a few per cent on a coarse path (2.3 % seen at CM_alpha = 0).
+    """
+    h0, v0, g0, p0, cma = start
+    data['vehicle']['aero']['CM_alpha'] = cma
+    data['trajectory'] = {'model': 'ballistic', 'altitude0': h0, 'speed0': v0,
+                          'gamma0_deg': g0, 'roll_rate0': p0}
+    data['theory'] = {'gravity_damping': True}
+    # The node is fed at sensor rates; on 120 points the two discretisations part by
+    # 1.9 % (0.7 % on 400, 0.5 % on 1500, one heavily damped coast).
+    data['output']['points'] = 400
+    case = case_from_mapping(data, default_case_path().parent, name='property')
+    ref, _ = predict(case, engine='numpy')
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0, gravity_damping=True,
+                            path_curvature=True)
+    V, gam = ref['speed_m_s'], ref['gamma_rad']
+    upper, lower, share, flag = [], [], [], []
+    for i in range(case.points):
+        e = sp.update(float(ref['time_s'][i]), float(ref['altitude_m'][i]),
+                      float(V[i] * math.cos(gam[i])), 0.0, float(V[i] * math.sin(gam[i])),
+                      float(ref['roll_rate_rad_s'][i]))
+        assert e is not None and e.finite
+        upper.append(e.upper)
+        lower.append(e.lower)
+        share.append(e.forced)
+        flag.append(e.forced_flag)
+    flag = np.array(flag)
+    assert np.max(ref['yaw_forced_rad']) > 0.0   # the forcing is there to be carried
+    osc = ref['regime'] != 'non-oscillatory'
+    # Relative to the bound, floored at 1 % of its peak: where the free motion and the
+    # forced response nearly cancel (a bound of 1e-5 of the 2 deg start) the two
+    # discretisations part in relative terms on a coarse path, not in yaw.
+    scale = np.maximum(ref['yaw_upper_rad'], 0.01 * np.max(ref['yaw_upper_rad']))
+    for both in ((ref['forced_flag'] == 0) & ~flag & osc, (ref['forced_flag'] == 1) & flag & osc):
+        for got, want in ((upper, 'yaw_upper_rad'), (lower, 'yaw_lower_rad'),
+                          (share, 'yaw_forced_rad')):
+            err = np.abs(np.asarray(got) - ref[want])[both] / scale[both]
+            assert err.size == 0 or err.max() < FORCED_RTOL, (want, err.max())
+    # The flags agree but for a sample or two about the edge, or the whole flagged tail
+    # where one engine's Eq. 28 passes the limit and the other's stays just under it.
+    assert np.count_nonzero(flag != (ref['forced_flag'] == 1)) <= max(3, 0.5 * case.points)

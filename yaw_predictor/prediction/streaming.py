@@ -64,7 +64,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from yaw_predictor.theory import jit, kernels as K
+from yaw_predictor.theory import curvature, jit, kernels as K
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.jit import njit
 
@@ -83,14 +83,41 @@ F_CUBE_FLOOR = 1e-100         # |F| below this: F^3 underflows in Eq. 28, u = 0 
 _KNOT_W = 6                   # a knot and a block sum: S, D, M, T, G, pg
 _BLK = 41                     # block sums
 _KNOTS = _BLK + _KNOT_W       # the last three knots, oldest first
-STATE_SIZE = _KNOTS + 3 * _KNOT_W
+# The forced response (theory/curvature.py): its switch, the complex amplitudes K0, K1,
+# the previous sample's terms of the recursion (complex as two slots) and its carry.
+_FORCED = _KNOTS + 3 * _KNOT_W
+(_K0_RE, _K0_IM, _K1_RE, _K1_IM, _F_LN_N, _F_LN_P, _F_IG, _F_IV, _F_HALF, _F_G, _F_RN,
+ _F_RP, _F_P, _F_Q, _F_F, _F_FLAG, _F_AN, _F_AP, _F_X, _F_DX) = (
+    _FORCED + 1 + j for j in (0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 14, 16, 18, 20, 22, 23,
+                              25, 27, 29))
+STATE_SIZE = _F_DX + 2
 # Slots of the output array of one step.
 (_O_S, _O_V, _O_GAMMA, _O_RHO, _O_K, _O_MACH, _O_LOWER, _O_UPPER, _O_AN, _O_AP, _O_NUT,
  _O_PREC, _O_DELTA, _O_DMAX, _O_REGIME, _O_OSC, _O_GROWTH, _O_RHO_CR, _O_PITCH, _O_ZETA,
- _O_MARGIN, _O_HAS_PITCH) = range(22)
-OUT_SIZE = 22
+ _O_MARGIN, _O_HAS_PITCH, _O_FORCED, _O_FLAG) = range(24)
+OUT_SIZE = 24
 # Return codes of a step.
 OK, NON_FINITE, TOO_SLOW, OUT_OF_ORDER = 0, 1, 2, 3
+
+
+@K.jitable
+def _cget(st, i):
+    """Return the complex value kept in slots i, i + 1."""
+    return complex(st[i], st[i + 1])
+
+
+@K.jitable
+def _cset(st, i, z):
+    """Keep a complex value in slots i, i + 1."""
+    st[i] = z.real
+    st[i + 1] = z.imag
+
+
+@K.jitable
+def _half(st):
+    """Return the principal root's half phase (pc + i ps), as the batch engines take it."""
+    pc, ps = K.half_phase(st[_UP_RE], st[_UP_IM], 1.0)
+    return complex(pc, ps)
 
 
 @K.jitable
@@ -106,6 +133,78 @@ def _bounds(st, out):
     out[_O_AP] = amp_p
     out[_O_GROWTH] = growth
     out[_O_REGIME] = K.regime(st[_OSC] != 0.0, growth)
+    out[_O_FORCED] = 0.0
+    out[_O_FLAG] = 0.0
+    if st[_FORCED] != 0.0:
+        _forced_bounds(st, out)
+
+
+@K.jitable
+def _forced_bounds(st, out):
+    """The bounds of the forced motion (m_n + a_n) + (m_p + a_p) (curvature.bounds_of)."""
+    half = _half(st)
+    y_n, y_p = K.unit_modes(st[_LOG_N], st[_LOG_P], st[_IG], st[_IURE], half.real,
+                            half.imag)
+    flag = st[_F_FLAG] != 0.0
+    an, ap = _cget(st, _F_AN), _cget(st, _F_AP)
+    xi = _cget(st, _F_X) if flag else an + ap
+    amp_n, amp_p, lower, upper, forced = curvature.bounds_of(
+        _cget(st, _K0_RE) * y_n, _cget(st, _K1_RE) * y_p, an, ap, xi, flag)
+    out[_O_LOWER] = lower
+    out[_O_UPPER] = upper
+    out[_O_AN] = amp_n
+    out[_O_AP] = amp_p
+    out[_O_FORCED] = forced
+    out[_O_FLAG] = 1.0 if flag else 0.0
+
+
+@K.jitable
+def _forced_recursion(st, first, ds, h, V, sg, cg, rho, cna, cd, D, M, T, G, pg, F, dF,
+                      u, re_p, osc, delta, mass_props):
+    """
+    Advance the forced response (theory/curvature.py) from the previous sample to this one.
+
+    The forcing at the sample (kernels.curvature_forcing, Omega' of the coast from
+    kernels.coast_turn_rate_ds, no differenced samples), then one exact step of a_n, a_p
+    on the modes (kernels.forced_step), or curvature.numerical_step where the modes fail
+    at either end; zero at the first sample.
+    """
+    omega = K.path_turn_rate(K.gravity_turn(h, V, cg), h, cg)
+    drag = mass_props[0] / (2.0 * mass_props[2])
+    domega = K.coast_turn_rate_ds(h, V, sg, cg, K.coast_speed_log_rate(rho, cd, drag, pg))
+    lift = K.eq4_lift(cna, cd, mass_props)
+    fi, g, r_n, r_p, P, Q, flag = curvature.forced_terms_at(
+        omega, domega, re_p, rho, lift, D, M, T, G, pg, F, dF, u, osc, delta)
+    half = _half(st)
+    an = ap = x = dx = 0j
+    if not first:
+        an, ap, x, dx = (_cget(st, _F_AN), _cget(st, _F_AP), _cget(st, _F_X),
+                         _cget(st, _F_DX))
+        flag0 = st[_F_FLAG] != 0.0
+        g0 = _cget(st, _F_G)
+        if not flag0 and not flag:
+            dln, dlp = curvature.mode_log_step(
+                st[_F_LN_N], st[_LOG_N], st[_F_LN_P], st[_LOG_P], st[_F_IG], st[_IG],
+                st[_F_IV], st[_IURE], _cget(st, _F_HALF), half)
+            an = K.forced_step(an, dln, g0, g, ds)
+            ap = K.forced_step(ap, dlp, -g0, -g, ds)
+        else:
+            an, ap, x, dx = curvature.numerical_step(
+                ds, an, ap, x, dx, flag0, flag, _cget(st, _F_RN), r_n, _cget(st, _F_RP), r_p,
+                _cget(st, _F_P), P, _cget(st, _F_Q), Q, _cget(st, _F_F), fi)
+    _cset(st, _F_AN, an)
+    _cset(st, _F_AP, ap)
+    _cset(st, _F_X, x)
+    _cset(st, _F_DX, dx)
+    st[_F_LN_N], st[_F_LN_P], st[_F_IG], st[_F_IV] = st[_LOG_N], st[_LOG_P], st[_IG], st[_IURE]
+    _cset(st, _F_HALF, half)
+    _cset(st, _F_G, g)
+    _cset(st, _F_RN, r_n)
+    _cset(st, _F_RP, r_p)
+    _cset(st, _F_P, P)
+    _cset(st, _F_Q, Q)
+    _cset(st, _F_F, fi)
+    st[_F_FLAG] = 1.0 if flag else 0.0
 
 
 @K.jitable
@@ -189,6 +288,7 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     sign = st[_SIGN]
     v, w = K.modal_root(re, im, sign)
     re_p = K.damping_re_p(rho, D, pg)
+    ds = 0.0
     if not first:
         ds = 0.5 * (st[_V] + V) * (t - st[_T])
         st[_S] += ds
@@ -227,6 +327,9 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     st[_DELTA] = d
     if d > st[_DELTA_MAX]:
         st[_DELTA_MAX] = d
+    if st[_FORCED] != 0.0:
+        _forced_recursion(st, first, ds, h, V, sg, cg, rho, cna, cd, D, M, T, G, pg, F, dF,
+                          complex(v, w), re_p, st[_OSC] != 0.0, st[_DELTA_MAX], mass_props)
 
     _bounds(st, out)
     out[_O_S], out[_O_V], out[_O_GAMMA], out[_O_RHO], out[_O_K] = s, V, math.asin(sg), rho, k
@@ -327,6 +430,8 @@ class Estimate(NamedTuple):
     damping_ratio: Optional[float]      # rho D / (2 sqrt(-rho M))
     resonance_margin: Optional[float]   # |p| / pitch_frequency
     fit_source: str           # 'initial' or 'measured'
+    forced: float = 0.0       # the path-curvature share of upper, rad (0: not carried)
+    forced_flag: bool = False  # the modes fail here: the forced response is numerical
 
     @property
     def finite(self):
@@ -347,12 +452,15 @@ class StreamingPredictor:
     longer a useful variable there). printed: the paper's k D instead of k D / 2.
     gravity_damping: add gravity's share of the damping, pg = -g sin(gamma)/V^2, to
     rho D (wkb.py; theory.gravity_damping), its derivative from the knots like dD/dS;
-    False is the paper's Eq. 3.
+    False is the paper's Eq. 3. path_curvature: with gravity_damping, the forced
+    response to the path's curvature is carried sample by sample (theory/curvature.py),
+    and the bounds are those of the full motion, as predict()'s.
     """
 
     def __init__(self, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                  initial_yaw_rate=0j, nutation_fraction=None, derivative_spacing=50.0,
-                 min_speed=K.MIN_SPEED, printed=False, gravity_damping=False):
+                 min_speed=K.MIN_SPEED, printed=False, gravity_damping=False,
+                 path_curvature=False):
         if not derivative_spacing > 0:
             raise ValueError('derivative_spacing must be positive')
         compile_step()
@@ -361,9 +469,11 @@ class StreamingPredictor:
         self.derivative_spacing = float(derivative_spacing)
         self.min_speed, self.printed = float(min_speed), bool(printed)
         self.gravity_damping = bool(gravity_damping)
+        self.path_curvature = bool(path_curvature)
         st = self._st = np.zeros(STATE_SIZE)
         st[_MIN_SPEED], st[_C] = self.min_speed, K.kd_factor(self.printed)
         st[_GRAVITY], st[_SPACING] = float(self.gravity_damping), self.derivative_spacing
+        st[_FORCED] = float(self.forced)
         self._out = np.zeros(OUT_SIZE)
         self.samples = 0
         self.rejected = Counter()
@@ -380,6 +490,11 @@ class StreamingPredictor:
     # -- configuration -------------------------------------------------------------
 
     @property
+    def forced(self):
+        """Tell whether the forced response to the path's curvature is carried."""
+        return self.gravity_damping and self.path_curvature
+
+    @property
     def K0(self):
         """Return the nutation mode's amplitude (complex, rad)."""
         return self._k0
@@ -388,6 +503,7 @@ class StreamingPredictor:
     def K0(self, value):
         self._k0 = complex(value)
         self._st[_AK0] = abs(self._k0)
+        _cset(self._st, _K0_RE, self._k0)
 
     @property
     def K1(self):
@@ -398,6 +514,7 @@ class StreamingPredictor:
     def K1(self, value):
         self._k1 = complex(value)
         self._st[_AK1] = abs(self._k1)
+        _cset(self._st, _K1_RE, self._k1)
 
     def set_initial_disturbance(self, yaw, yaw_rate=0j, nutation_fraction=None):
         """
@@ -439,7 +556,7 @@ class StreamingPredictor:
         self.fit_source = 'initial'
 
     def rebuilt(self, vehicle=None, atmosphere=None, derivative_spacing=None,
-                gravity_damping=None):
+                gravity_damping=None, path_curvature=None):
         """
         Return a new predictor with another vehicle/atmosphere, replayed over the path.
 
@@ -452,7 +569,8 @@ class StreamingPredictor:
             vehicle or self.vehicle, atmosphere or self.atmosphere, self.initial_yaw,
             self.initial_yaw_rate, self.nutation_fraction,
             derivative_spacing or self.derivative_spacing, self.min_speed, self.printed,
-            self.gravity_damping if gravity_damping is None else gravity_damping)
+            self.gravity_damping if gravity_damping is None else gravity_damping,
+            self.path_curvature if path_curvature is None else path_curvature)
         raws = list(self.history)
         if self._last_raw is not None and (not raws or raws[-1] is not self._last_raw):
             raws.append(self._last_raw)
@@ -492,7 +610,7 @@ class StreamingPredictor:
         self.samples += 1
         (s, speed, gamma, rho, k, mach, lower, upper, amp_n, amp_p, nut, prec, delta,
          delta_max, regime, osc, growth, rho_cr, pitch, zeta, margin,
-         has_pitch) = out.tolist()
+         has_pitch, forced, flag) = out.tolist()
         self._last_raw = raw
         if self.samples == 1 or s - self._hist_s >= HISTORY_SPACING_M:
             self.history.append(raw)
@@ -503,7 +621,7 @@ class StreamingPredictor:
             t, s, altitude, speed, gamma, roll_rate, rho, k, mach, lower, upper, amp_n,
             amp_p, nut, prec, delta, delta_max, REGIME_NAMES[int(regime)], osc != 0.0,
             growth, rho_cr if rho_cr == rho_cr else None, pitch, zeta, margin,
-            self.fit_source)
+            self.fit_source, forced, flag != 0.0)
         return est
 
     def _refused(self, code, t, vx, vy, vz):
@@ -537,18 +655,49 @@ class StreamingPredictor:
 
     # -- the current modes, for forecasts and fits --------------------------------------
 
+    def forced_response(self):
+        """
+        Return (a_n, a_p, xi_f, dxi_f/dS, flag) of the forced response now (rad, rad/m).
+
+        Zeros when it is not carried. flag: the modes fail here, xi_f is the numerical
+        solution (a_n = xi_f, a_p = 0).
+        """
+        st = self._st
+        if not self.forced or self.samples == 0:
+            return 0j, 0j, 0j, 0j, False
+        an, ap = _cget(st, _F_AN), _cget(st, _F_AP)
+        if st[_F_FLAG] != 0.0:
+            return an, ap, _cget(st, _F_X), _cget(st, _F_DX), True
+        r_n, r_p = self._r
+        # a_n' = r_n a_n + g, a_p' = r_p a_p - g: the sources cancel in xi_f'.
+        return an, ap, an + ap, an * r_n + ap * r_p, False
+
+    def _forced_at(self, step):
+        """Return xi_f continued `step` metres of path from the newest sample (complex)."""
+        an, ap, x, dx, flag = self.forced_response()
+        if flag:
+            return x + dx * step
+        r_n, r_p = self._r
+        return an * _capped_exp(r_n * step) + ap * _capped_exp(r_p * step)
+
     def arms(self):
         """
         Return ((m_n, dm_n/dS), (m_p, dm_p/dS)): the two mode arms now (rad, rad/m).
 
         xi = m_n + m_p and dxi/dS = m_n r_n + m_p r_p continue the current motion;
-        `wkb.evaluate` from them on a forecast path recovers the same arms.
+        `wkb.evaluate` from them on a forecast path recovers the same arms. With the
+        forced response carried, the arms are those of the full motion (the forced
+        share a_n, a_p on each mode, or xi_f on the nutation arm where flagged).
         """
         if self.samples == 0:
             raise ValueError('no sample yet')
         xn, xp = self._modes()
         r_n, r_p = self._r
         m_n, m_p = self.K0 * xn, self.K1 * xp
+        an, ap, x, dx, flag = self.forced_response()
+        if flag:
+            return (m_n + x, m_n * r_n + dx), (m_p, m_p * r_p)
+        m_n, m_p = m_n + an, m_p + ap
         return (m_n, m_n * r_n), (m_p, m_p * r_p)
 
     def state(self):
@@ -594,8 +743,9 @@ class StreamingPredictor:
         xn, xp = self._modes()
         r_n, r_p = self._r
         step = float(self._st[_V]) * dt
-        m.append((t, xn * _capped_exp(r_n * step), xp * _capped_exp(r_p * step),
-                  complex(beta, alpha)))
+        # The free modes carry what the forced response does not (as replay's fit).
+        y = complex(beta, alpha) - self._forced_at(step)
+        m.append((t, xn * _capped_exp(r_n * step), xp * _capped_exp(r_p * step), y))
         while m and m[0][0] < t - window:
             m.popleft()
         if not refit:

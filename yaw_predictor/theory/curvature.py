@@ -64,47 +64,53 @@ class ForcedResponse:
 # --- the recursion, shared by every engine --------------------------------------------
 
 @K.jitable
-def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
+def numerical_step(h, an, ap, x, dx, flag0, flag1, rn0, rn1, rp0, rp1, P0, P1, Q0, Q1, f0,
+                   f1):
     """
-    Step j -> j + 1 where the modes fail at either end: (a_n, a_p, xi_f, xi_f') after it.
+    One step of length h where the modes fail at either end: (a_n, a_p, xi_f, xi_f') after it.
 
-    From the modes' a_n, a_p at j if they hold there, else from x, dx; RK4 substeps of
-    the forced Eq. 3 with P, Q, f linear over the step; back onto the modes at j + 1 if
-    they hold there, else a_n = xi_f, a_p = 0.
+    From the modes' a_n, a_p at the start if they hold there (flag0 false), else from
+    x, dx; RK4 substeps of the forced Eq. 3 with P, Q, f linear over the step; back onto
+    the modes at the end if they hold there (flag1 false: r_n, r_p their log-derivatives),
+    else a_n = xi_f, a_p = 0. Every engine's numerical step (batch and streaming).
     """
-    if not flag[j]:
+    if not flag0:
         x = an + ap
-        dx = an * r_n[j] + ap * r_p[j]
-    rate = max(K.modulus(P[j]), K.modulus(P[j + 1]), np.sqrt(K.modulus(Q[j])),
-               np.sqrt(K.modulus(Q[j + 1])))
+        dx = an * rn0 + ap * rp0
+    rate = max(K.modulus(P0), K.modulus(P1), np.sqrt(K.modulus(Q0)), np.sqrt(K.modulus(Q1)))
     m = int(min(max(np.ceil(abs(h) * rate / RK4_STEP), 1.0), RK4_MAX_SUBSTEPS))
     d = h / m
     for i in range(m):
         t0 = i / m
         th = (i + 0.5) / m
         t1 = (i + 1.0) / m
-        p0, q0, f0 = (P[j] + t0 * (P[j + 1] - P[j]), Q[j] + t0 * (Q[j + 1] - Q[j]),
-                      f[j] + t0 * (f[j + 1] - f[j]))
-        ph, qh, fh = (P[j] + th * (P[j + 1] - P[j]), Q[j] + th * (Q[j + 1] - Q[j]),
-                      f[j] + th * (f[j + 1] - f[j]))
-        p1, q1, f1 = (P[j] + t1 * (P[j + 1] - P[j]), Q[j] + t1 * (Q[j + 1] - Q[j]),
-                      f[j] + t1 * (f[j + 1] - f[j]))
-        k1x, k1v = dx, K.eq3_acceleration(x, dx, p0, q0, f0)
+        p0, q0, g0 = P0 + t0 * (P1 - P0), Q0 + t0 * (Q1 - Q0), f0 + t0 * (f1 - f0)
+        ph, qh, gh = P0 + th * (P1 - P0), Q0 + th * (Q1 - Q0), f0 + th * (f1 - f0)
+        p1, q1, g1 = P0 + t1 * (P1 - P0), Q0 + t1 * (Q1 - Q0), f0 + t1 * (f1 - f0)
+        k1x, k1v = dx, K.eq3_acceleration(x, dx, p0, q0, g0)
         k2x = dx + 0.5 * d * k1v
-        k2v = K.eq3_acceleration(x + 0.5 * d * k1x, k2x, ph, qh, fh)
+        k2v = K.eq3_acceleration(x + 0.5 * d * k1x, k2x, ph, qh, gh)
         k3x = dx + 0.5 * d * k2v
-        k3v = K.eq3_acceleration(x + 0.5 * d * k2x, k3x, ph, qh, fh)
+        k3v = K.eq3_acceleration(x + 0.5 * d * k2x, k3x, ph, qh, gh)
         k4x = dx + d * k3v
-        k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, f1)
+        k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, g1)
         x = x + d / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
         dx = dx + d / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
-    if flag[j + 1]:
+    if flag1:
         an, ap = x, 0j
     else:
         # Back onto the modes: a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f'.
-        an = (dx - r_p[j + 1] * x) / (r_n[j + 1] - r_p[j + 1])
+        an = (dx - rp1 * x) / (rn1 - rp1)
         ap = x - an
     return an, ap, x, dx
+
+
+@K.jitable
+def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
+    """`numerical_step` from sample j to j + 1 of the path's arrays."""
+    return numerical_step(h, an, ap, x, dx, flag[j], flag[j + 1], r_n[j], r_n[j + 1],
+                          r_p[j], r_p[j + 1], P[j], P[j + 1], Q[j], Q[j + 1], f[j],
+                          f[j + 1])
 
 
 def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
@@ -192,12 +198,14 @@ def forcing_numpy(c, vehicle, dgamma_ds=None):
                                lift, c.G)
 
 
-def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False):
+def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max0=0.0):
     """
     Return the forced response along PathCoefficients c, WKBResult r (numpy engine).
 
     r: wkb.evaluate(c, ...) (its integrals and u); f: the forcing (default
-    `forcing_numpy`); printed: the paper's k D (as wkb.evaluate). Returns a
+    `forcing_numpy`); printed: the paper's k D (as wkb.evaluate); delta_max0: Eq. 28's
+    running max before the path's first sample (a forecast from a flight under way):
+    above TRUST_LIMIT the modes are failed from the start (`carried_flags`). Returns a
     ForcedResponse, zero at the first sample.
     """
     s = np.asarray(c.s, float)
@@ -212,7 +220,8 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False):
     dF = np.gradient(F, s, edge_order=2)
     r_n, r_p = K.mode_log_derivatives(re_p, c.G, F, dF, u)
     P, Q = K.eq3_pq(c.density, c.D, c.M, c.T, c.G, pg)
-    flag = ~np.asarray(K.oscillatory(re, c.G, c.M)) | (np.abs(r.delta) > K.TRUST_LIMIT)
+    flag = carried_flags(np.abs(r.delta), ~np.asarray(K.oscillatory(re, c.G, c.M))
+                         | (np.abs(r.delta) > K.TRUST_LIMIT) | (delta_max0 > K.TRUST_LIMIT))
     g = K.forced_source(f, u)
     n = len(s)
     out = [np.empty(n, complex) for _ in range(3)]
@@ -236,7 +245,8 @@ def free_modes_numpy(c, r, printed=False):
 
 # --- from path states (the forecast; predict with method exact on the numba engine) ---
 
-def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False):
+def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False,
+                delta_max0=0.0):
     """
     Return (ForcedResponse, m_n, m_p) along a path of states (PathState-like `state`).
 
@@ -256,7 +266,7 @@ def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, print
                                 state.roll_rate, with_gravity=gravity)
     with np.errstate(all='ignore'):
         r = wkb.evaluate(c, complex(xi0), complex(dxi0), motion=False, printed=printed)
-    fr = forced_numpy(c, r, vehicle, printed=printed)
+    fr = forced_numpy(c, r, vehicle, printed=printed, delta_max0=delta_max0)
     m_n, m_p = free_modes_numpy(c, r, printed=printed)
     return fr, m_n, m_p
 
@@ -307,7 +317,8 @@ def forced_terms_at(omega, domega_ds, re_p, rho, lift, D, M, T, G, pg, F, dF, u,
     One sample's forced terms: (f, g, r_n, r_p, P, Q, flag) (complex but the flag).
 
     The forcing f, its source g = f / (2 i u), the modes' log-derivatives, Eq. 3's P, Q
-    and the flag (the modes fail: not oscillatory, or |delta| > TRUST_LIMIT). Stage 1 of
+    and the flag (the modes fail: not oscillatory, or |delta| > TRUST_LIMIT; delta may be
+    Eq. 28's running max, as the streaming engine passes, see `carried_flags`). Stage 1 of
     the compiled engine's forced response, inside its bounds stage
     (wkb_compiled._bounds), which holds the free modes and delta already.
     """
@@ -316,6 +327,20 @@ def forced_terms_at(omega, domega_ds, re_p, rho, lift, D, M, T, G, pg, F, dF, u,
     P, Q = K.eq3_pq(rho, D, M, T, G, pg)
     flag = (not is_oscillatory) or delta > K.TRUST_LIMIT
     return fi, K.forced_source(fi, u), r_n, r_p, P, Q, flag
+
+
+def carried_flags(delta, flag):
+    """
+    Flag, in place, every sample from the first where |delta| passes TRUST_LIMIT on.
+
+    The WKB error is carried forward (physics.md: once |delta| has been large the modes
+    stay off), so the forced response is the numerical one from there on, in every
+    engine (the streaming one flags on its running max). delta: |Eq. 28| along the path.
+    """
+    above = np.flatnonzero(np.asarray(delta) > K.TRUST_LIMIT)
+    if len(above):
+        flag[above[0]:] = True
+    return flag
 
 
 def _forced_steps(lo, hi, s, scratch, fscratch, flag):

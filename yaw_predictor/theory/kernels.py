@@ -723,6 +723,28 @@ def path_turn_rate(dgamma_ds, h, cos_gamma):
 
 
 @jitable
+def coast_turn_rate_ds(h, speed, sin_gamma, cos_gamma, dln_v_ds):
+    """
+    dOmega/dS (1/m^2) of the point-mass coast's Omega = g cos(gamma) / V^2.
+
+    Differentiated along the coast: g' = -2 g sin(gamma) / (R + h) (inverse square),
+    (cos gamma)' = -sin(gamma) dgamma/dS (`gravity_turn`), V' / V = dln_v_ds (drag and
+    gravity: -rho (A/2m) CD + pg). No samples are differenced, so sensor noise in V does
+    not reach the forcing's i Omega' term.
+    """
+    g_v2 = gravity(h) / (speed * speed)
+    dgam = gravity_turn(h, speed, cos_gamma)
+    return g_v2 * (-2.0 * sin_gamma * cos_gamma / (EARTH_RADIUS + h) - sin_gamma * dgam
+                   - 2.0 * cos_gamma * dln_v_ds)
+
+
+@jitable
+def coast_speed_log_rate(rho, cd, drag, pg):
+    """V'/V = d ln V / dS of the coast (1/m): -rho (A/2m) CD plus gravity's share pg."""
+    return -rho * drag * cd + pg
+
+
+@jitable
 def eq4_lift(cna, cd, mass_props):
     """Lift slope per density, (A/2m)(CN_alpha - CD) (m^2/kg): the velocity's turn by the yaw."""
     return mass_props[0] / (2.0 * mass_props[2]) * (cna - cd)

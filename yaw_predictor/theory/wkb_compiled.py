@@ -352,6 +352,9 @@ def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi
            bool(forced), out, scratch, cscratch, fscratch, dom, flag)
     cols = {name: out[i] for i, name in enumerate(ROWS)}
     if forced:
+        # The modes fail from where Eq. 28's running max first passes the limit, not only
+        # where |delta| is large (the error is carried forward: curvature.carried_flags).
+        curvature.carried_flags(out[11], flag)
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
         carry = np.zeros(4, dtype=complex)
         if two:
