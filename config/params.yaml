@@ -40,6 +40,7 @@ yaw_predictor_node:
     gate_slack: 0.5             # s added to dt in those rate limits (noise, stamp jitter)
     yaw_limit_deg: 0.0          # ERROR when the forecast peak exceeds this; 0 = off
     gravity_damping: true       # -g sin(gamma)/V^2 in Eq. 3's damping (false: the paper's)
+    path_curvature: true        # the forced response to the path's curvature (false: free motion)
     bound_confidence: 0.95      # p of ~/yaw_bounds_confidence (docs/confidence.md)
     model_error: 0.005          # the model's relative 1-sigma against 6-DOF coasts
     delta_warn: 0.1             # WARN above this max WKB error |delta|

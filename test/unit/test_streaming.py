@@ -425,3 +425,38 @@ def test_extreme_inputs_stay_finite_and_do_not_raise(default_case):
         sp.measure(e.t - 0.05 + 0.001 * i, 1e3, -1e3)
         assert all(math.isfinite(abs(x)) for arm in sp.arms() for x in arm)
     assert sp.estimate.finite
+
+
+def test_streaming_forced_bounds_are_predicts_on_the_default_coast(make_flight):
+    """
+    With gravity's damping and the path's curvature, the node's bounds are predict()'s.
+
+    The embedded coast to apogee at 100 Hz against the compiled batch engine's full
+    bounds (forced response included): 6e-4 of the bound measured for the upper bound
+    and the forced share, 2.6e-3 for the lower (where it is small), outside a second
+    about the edge where the modes start to fail (Eq. 28's running max passes 0.1 at
+    62 s; the streaming engine's local form of Eq. 28 crosses it a few samples sooner).
+    The forced share is most of the bound near apogee, so this could not pass with the
+    free motion alone.
+    """
+    from yaw_predictor.flight.case import load_case
+    case = load_case(default_case_path())
+    assert case.gravity_damping
+    cols, _ = predict(case)
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            initial_yaw_rate=case.xi_rate0, gravity_damping=True,
+                            path_curvature=True)
+    est = run(sp, make_flight(case.path, 100.0))
+    t = column(est, 't')
+    edge = cols['time_s'][np.argmax(cols['forced_flag'])]
+    away = np.abs(t - edge) > 1.0
+    for name, col in (('upper', 'yaw_upper_rad'), ('lower', 'yaw_lower_rad'),
+                      ('forced', 'yaw_forced_rad')):
+        ref = np.interp(t, cols['time_s'], cols[col])
+        scale = np.interp(t, cols['time_s'], cols['yaw_upper_rad'])
+        err = np.abs(column(est, name) - ref)[away] / scale[away]
+        assert err.max() < (5e-3 if name == 'lower' else 2e-3), (name, err.max())
+    share = column(est, 'forced') / column(est, 'upper')
+    assert share[-1] > 0.9
+    flag = np.array([e.forced_flag for e in est])
+    assert flag[t > edge + 1.0].all() and not flag[t < edge - 1.0].any()

@@ -77,7 +77,8 @@ def test_updates_are_those_of_the_predictor_fed_directly(default_case, flight):
                              initial_yaw=complex(0.0, math.radians(DEFAULTS['initial_yaw_deg'])),
                              derivative_spacing=DEFAULTS['derivative_spacing'],
                              min_speed=DEFAULTS['min_speed'],
-                             gravity_damping=DEFAULTS['gravity_damping'])
+                             gravity_damping=DEFAULTS['gravity_damping'],
+                             path_curvature=DEFAULTS['path_curvature'])
     for i in range(100):
         t, h, vx, vy, vz, p = flight.sample(i)
         ns = ns_of(t)

@@ -204,7 +204,8 @@ def streaming_spread(sp, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
             initial_yaw=sp.initial_yaw, initial_yaw_rate=sp.initial_yaw_rate,
             nutation_fraction=sp.nutation_fraction,
             derivative_spacing=sp.derivative_spacing, min_speed=sp.min_speed,
-            printed=sp.printed, gravity_damping=sp.gravity_damping))
+            printed=sp.printed, gravity_damping=sp.gravity_damping,
+            path_curvature=sp.path_curvature))
     return StreamSpread(p=float(p), model_error=float(model_error),
                         delta_max=float(est.delta_max), upper=float(est.upper),
                         fit_variance=var, rebuild=rebuild)

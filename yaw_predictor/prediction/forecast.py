@@ -389,7 +389,7 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
              until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
              branch_sign=None, gravity_damping=False, roll_decay_time=None,
-             path_curvature=True):
+             path_curvature=True, delta_max=0.0):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
@@ -404,6 +404,8 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
     path_curvature: with gravity_damping, the path's curvature as a forcing
     (docs/curvature.md; Forecast.forced); False: the free motion alone.
+    delta_max: Eq. 28's running max of the flight so far (StreamingPredictor's):
+    above TRUST_LIMIT the forced response ahead is the numerical one throughout.
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)
@@ -431,7 +433,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
         (m_n, dm_n), (m_p, dm_p) = arms
         fr, y_n, y_p = curvature.forced_path(path, atmosphere, vehicle, True,
                                              complex(m_n + m_p), complex(dm_n + dm_p),
-                                             printed=printed)
+                                             printed=printed, delta_max0=float(delta_max))
         _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
         forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
     crossing = None

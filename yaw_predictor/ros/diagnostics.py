@@ -30,6 +30,7 @@ import numpy as np
 
 from yaw_predictor.prediction import confidence
 from yaw_predictor.ros.supervisor import INPUTS
+from yaw_predictor.theory import kernels as K
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 STATUS_NAME = 'yaw_predictor: stability'
@@ -87,7 +88,7 @@ def peak_ahead(est, fc, t_now):
 def level_key(est, fc, delta_warn):
     """Return what decides the level from an estimate: a change is reported at once."""
     return (est.regime, fc is not None and fc.crossing is not None,
-            est.delta_max > delta_warn)
+            est.delta_max > delta_warn, est.forced_flag)
 
 
 class DiagnosticsBuilder:
@@ -232,6 +233,9 @@ class DiagnosticsBuilder:
         if est.delta_max > c['delta_warn']:
             add(WARN, f'WKB accuracy degrading: max |delta| {est.delta_max:.3g} > '
                 f'{c["delta_warn"]:g}')
+        if est.forced_flag:
+            add(WARN, 'beyond the linear theory: the modes fail, the forced response is '
+                'the numerical one and the bounds are indicative')
         m = est.resonance_margin
         if m is not None and abs(m - 1.0) < c['resonance_band']:
             add(WARN, f'roll rate near the pitch frequency (margin {m:.3f})')
@@ -245,6 +249,8 @@ class DiagnosticsBuilder:
 
         values = [
             ('node', node_name),
+            ('gravity_damping', str(bool(c['gravity_damping'])).lower()),
+            ('path_curvature', str(bool(c['path_curvature'])).lower()),
             ('regime', g('regime') or 'none'),
             ('density [kg/m^3]', fmt(g('density'))),
             ('critical density [kg/m^3]', fmt(g('critical_density'))),
@@ -258,6 +264,10 @@ class DiagnosticsBuilder:
             ('roll-resonance margin', fmt(g('resonance_margin'))),
             ('yaw lower [rad]', fmt(g('lower'))),
             ('yaw upper [rad]', fmt(g('upper'))),
+            ('yaw forced share [rad]', fmt(g('forced'))),
+            ('beyond linear theory', 'yes' if est is not None and (
+                est.forced_flag or est.delta_max > K.TRUST_LIMIT) else 'no'),
+            ('beyond linear theory from [m]', fmt(sup.beyond_theory_altitude, '.1f')),
             ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
             *_confidence_values(est, fc, c),
             ('predicted peak ahead [rad]', fmt(peak[0])),

@@ -25,7 +25,8 @@ class ForecastJob:
     which holds its own, built from atmosphere_mapping); state, arms, rho_max,
     branch_sign: StreamingPredictor.state(), .arms(), .rho_max, .branch_sign;
     spin, roll_decay_time, until_altitude (m), step (m of altitude per RK4 step),
-    gravity_damping: the forecast parameters in force.
+    gravity_damping, path_curvature: the forecast parameters in force; delta_max: Eq.
+    28's running max so far (the modes stay failed ahead once it has passed 0.1).
     """
 
     stamp_ns: int
@@ -40,6 +41,8 @@ class ForecastJob:
     until_altitude: float
     step: float
     gravity_damping: bool = False
+    path_curvature: bool = False
+    delta_max: float = 0.0
     roll_decay_time: Optional[float] = None
     confidence: Any = None   # predict.confidence.StreamSpread: the bounds at p too; None: not
 
@@ -49,7 +52,8 @@ class ForecastJob:
                       self.spin, self.until_altitude, self.step, pause=pause,
                       branch_sign=self.branch_sign,
                       gravity_damping=self.gravity_damping,
-                      roll_decay_time=self.roll_decay_time)
+                      roll_decay_time=self.roll_decay_time,
+                      path_curvature=self.path_curvature, delta_max=self.delta_max)
         if self.confidence is not None:
             fc.lower_conf, fc.upper_conf = forecast_bounds(self, fc)
         return fc

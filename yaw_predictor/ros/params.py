@@ -122,6 +122,10 @@ SPECS = (
          'damping of Eq. 3 (the paper neglects it: false is its Eq. 3; against a 6-DOF '
          'simulator it is the largest error above ~30 km). Changing it re-builds the '
          'prediction.'),
+    Spec('path_curvature', True, "With gravity_damping, the forced response to the path's "
+         'curvature, Omega = g cos(gamma) / V^2 (docs/curvature.md), in ~/yaw_bounds, '
+         '~/yaw_bounds_confidence and the forecast: the full motion; false: the free '
+         'motion alone. Changing it re-builds the prediction.'),
     Spec('bound_confidence', confidence.DEFAULT_CONFIDENCE, 'Confidence p of '
          '~/yaw_bounds_confidence: fit covariance, WKB error, the uncertainty block of '
          'the vehicle file and the model error (docs/confidence.md).', (0.5, 0.9999)),

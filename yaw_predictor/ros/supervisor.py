@@ -32,6 +32,7 @@ from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
 from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.ros.job import ForecastJob
+from yaw_predictor.theory import kernels as K
 
 INPUTS = ('altitude', 'velocity', 'roll_rate')
 TOPICS = INPUTS + ('yaw_measured',)
@@ -40,7 +41,7 @@ TOPICS = INPUTS + ('yaw_measured',)
 TIME_JUMP_BACK_NS = 1_000_000_000
 # Changes of these parameters re-build the predictor over the flown path.
 REBUILD_KEYS = ('vehicle_file', 'atmosphere', 'rho0', 'scale_height', 'speed_of_sound',
-                'derivative_spacing', 'min_speed', 'gravity_damping')
+                'derivative_spacing', 'min_speed', 'gravity_damping', 'path_curvature')
 GATE_KEYS = tuple(Gates._fields)
 
 
@@ -168,6 +169,7 @@ class Supervisor:
         self.stale_inputs = []
         self.complete_since_ns = None   # newest input stamp when all inputs first came
         self.input_wall_ns = None       # monotonic time of the last accepted input
+        self.beyond_theory_altitude = None   # m, where the linear theory first stopped
 
     def new_predictor(self):
         """Return a StreamingPredictor of the config, vehicle and atmosphere in force."""
@@ -178,7 +180,8 @@ class Supervisor:
                                   nutation_fraction=None if f < 0 else f,
                                   derivative_spacing=c['derivative_spacing'],
                                   min_speed=c['min_speed'],
-                                  gravity_damping=c['gravity_damping'])
+                                  gravity_damping=c['gravity_damping'],
+                                  path_curvature=c['path_curvature'])
 
     # -- inputs --------------------------------------------------------------------------
 
@@ -299,6 +302,9 @@ class Supervisor:
     def mark_published(self, est, ns):
         """Record that the outputs of est (stamped ns) went out."""
         self.published += 1
+        if self.beyond_theory_altitude is None and (
+                est.forced_flag or est.delta_max > K.TRUST_LIMIT):
+            self.beyond_theory_altitude = est.altitude
         self.last_estimate = est
         self.last_stamp_ns = ns
 
@@ -315,7 +321,8 @@ class Supervisor:
             atmosphere_mapping=atmosphere_mapping(c), state=p.state(), arms=p.arms(),
             rho_max=p.rho_max, branch_sign=p.branch_sign, spin=c['forecast_spin'],
             until_altitude=c['forecast_until_altitude'], step=c['forecast_step'],
-            gravity_damping=p.gravity_damping, roll_decay_time=c['forecast_roll_decay_time'],
+            gravity_damping=p.gravity_damping, path_curvature=p.path_curvature,
+            delta_max=p.estimate.delta_max, roll_decay_time=c['forecast_roll_decay_time'],
             confidence=confidence.streaming_spread(p, c['bound_confidence'], c['model_error']))
 
     def forecast_done(self, ns, fc):
@@ -366,7 +373,8 @@ class Supervisor:
             old.min_speed = c['min_speed']
             # Built aside and swapped in one assignment.
             self.predictor = old.rebuilt(self.vehicle, self.atmosphere,
-                                         c['derivative_spacing'], c['gravity_damping'])
+                                         c['derivative_spacing'], c['gravity_damping'],
+                                         c['path_curvature'])
             self.forecast_result = None
             self.notify('info', f'prediction re-built over {old.samples} samples with '
                         f'vehicle {self.vehicle.name!r}, atmosphere {self.atmosphere.name}')
