@@ -48,7 +48,7 @@ MEDIAN_RTOL = 5e-3
 P99_RTOL = 1e-2
 RATE = 4.0
 # The same theory on both sides (the node's default differs); the node's live bounds
-# are the free motion's (no path-curvature forcing, docs/curvature.md).
+# and the offline replay's carry the forced response (docs/curvature.md), both by default.
 GRAVITY_DAMPING = True
 
 
@@ -156,7 +156,7 @@ def test_live_replay_matches_offline(tmp_path):
         start[key] = TopicSeries(ser.time[i:], ser.values[i:])
     offline = predict_flight(start, load_vehicle(default_vehicle_path()), us76(),
                              initial_yaw=complex(0.0, math.radians(2.0)),
-                             gravity_damping=GRAVITY_DAMPING, path_curvature=False)
+                             gravity_damping=GRAVITY_DAMPING, path_curvature=True)
     assert abs(offline.time[0] - t[0]) < 1e-6
     upper = np.array([m.vector.y for m in got])
     lower = np.array([m.vector.x for m in got])

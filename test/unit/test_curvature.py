@@ -212,7 +212,8 @@ def test_replay_with_path_curvature_is_predict_on_the_flown_path():
                         initial_yaw_rate=case.xi_rate0, bound_confidence=None,
                         path_curvature=True)
     off = predict_flight(series, case.vehicle, case.atmosphere, initial_yaw=case.xi0,
-                         initial_yaw_rate=case.xi_rate0, bound_confidence=None)
+                         initial_yaw_rate=case.xi_rate0, bound_confidence=None,
+                         path_curvature=False)
     assert on.fit['path_curvature']['peak_forced_rad'] == pytest.approx(
         summary['peak_forced_rad'], rel=0.02)
     late = on.time > 20.0

@@ -3,7 +3,8 @@
 """
 Coefficients from flights: identify() on flights of the reference simulator.
 
-The truth is Eq. 3 integrated numerically (yaw_predictor.flight.simulation) for a vehicle
+The truth is Eq. 3 integrated numerically (yaw_predictor.flight.simulation, `truth:
+free`: identify fits the free motion, not the path-curvature forcing) for a vehicle
 whose static moment, damping and Magnus moment differ from the prior's; the fit must
 recover them within its stated uncertainty, over several noise draws, and refuse a
 flight with no usable oscillation.
@@ -44,7 +45,7 @@ def _case(vehicle, alpha_deg=2.0, until=45000.0, noise=NOISE):
     data['initial_yaw'] = {'alpha_deg': alpha_deg}
     data['output'] = {'until_altitude': until, 'points': 2000}
     data['simulation'] = {'rates_hz': {'yaw_measured': 100.0},
-                          'noise': {'yaw_measured': noise}, 'seed': 1}
+                          'noise': {'yaw_measured': noise}, 'seed': 1, 'truth': 'free'}
     case = case_from_mapping(data, default_case_path().parent)
     return case, simulate(case, simulation_config_from_mapping(data['simulation']))
 

@@ -523,9 +523,10 @@ def _add_simulate_replay(sub):
                     default=True,
                     help="gravity's share of V'/V in Eq. 3's damping (default on, as "
                     "theory.gravity_damping; --no-gravity-damping: the paper's Eq. 3)")
-    rp.add_argument('--path-curvature', action='store_true',
+    rp.add_argument('--path-curvature', action=argparse.BooleanOptionalAction, default=True,
                     help="with gravity's damping, the path's curvature as a forcing of "
-                    'Eq. 3 (docs/curvature.md; off: the free motion, as the node shows)')
+                    'Eq. 3 (docs/curvature.md; default on, as the node; '
+                    '--no-path-curvature: the free motion alone)')
     rp.add_argument('--bound-confidence', type=_probability, default=0.95, metavar='P',
                     help='confidence of the bounds beside the nominal ones (default: '
                     '%(default)s; docs/confidence.md)')

@@ -5,9 +5,12 @@ Reference flight simulator: a case flown as sensor samples, with the true yaw.
 
 The coast is the case's trajectory (a ballistic point-mass coast over the case's
 atmosphere, CD over Mach, spin held at constant p/V, constant or decaying). The truth
-`yaw_measured` is the linear yaw equation (Eq. 3) integrated numerically along that
-path (reference.solve_numerical, DOP853, coefficients evaluated at every step), not the
-WKB theory under test. Each topic is sampled at its own rate, with optional Gaussian
+`yaw_measured` is the linear yaw equation integrated numerically along that path
+(reference.solve_numerical, DOP853, coefficients evaluated at every step), not the WKB
+theory under test: by default (`truth: forced`) Eq. 3 with gravity's damping, forced
+by the path's curvature on a coast (curvature.forcing_function, docs/curvature.md), the
+whole linear physics of a real coast; `truth: free` is Eq. 3 alone, with the case's
+theory.gravity_damping. Each topic is sampled at its own rate, with optional Gaussian
 noise, a constant bias and random dropouts, deterministically for a given seed.
 
 Topics and units (the node's inputs): altitude (m MSL), velocity (ENU m/s: x east,
@@ -21,11 +24,14 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
-from yaw_predictor.theory.coefficients import coefficient_function
+from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity
+from yaw_predictor.theory.curvature import forcing_function
 from yaw_predictor.theory.reference import solve_numerical
 
 TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
-SIM_KEYS = ('rates_hz', 'noise', 'bias', 'dropout', 'seed', 'heading_deg', 'start_stamp_s')
+SIM_KEYS = ('rates_hz', 'noise', 'bias', 'dropout', 'seed', 'heading_deg', 'start_stamp_s',
+            'truth')
+TRUTHS = ('forced', 'free')
 DEFAULT_RATES_HZ = {'altitude': 20.0, 'velocity': 100.0, 'roll_rate': 1000.0,
                     'yaw_measured': 100.0}
 
@@ -41,6 +47,7 @@ class SimulationConfig:
     seed: int = 0
     heading_deg: float = 0.0
     start_stamp_s: float = 1000.0   # stamp of t = 0: sim time well clear of 0
+    truth: str = 'forced'           # TRUTHS: the equation the true yaw is integrated from
 
 
 @dataclass
@@ -95,6 +102,13 @@ def simulation_config_from_mapping(data):
             setattr(cfg, key, float(v))
     if cfg.start_stamp_s < 0:
         raise InputError('simulation.start_stamp_s: must be >= 0')
+    cfg.truth = data.get('truth', cfg.truth)
+    if cfg.truth not in TRUTHS:
+        hint = (' (a 6-DOF truth is not built from a case here: fly RocketPy and write its '
+                'flight, as validation/validate_6dof.py does)' if cfg.truth == 'rocketpy'
+                else '')
+        raise InputError(f'simulation.truth: expected one of {", ".join(TRUTHS)}, got '
+                         f'{cfg.truth!r}{hint}')
     return cfg
 
 
@@ -107,6 +121,26 @@ class SimulatedFlight:
     duration_s: float
     truth_time: np.ndarray   # s, the yaw truth before noise and dropouts
     truth_xi: np.ndarray     # complex beta + i alpha, rad
+
+
+def true_yaw(case, s, truth='forced'):
+    """
+    Return the true yaw xi (complex, rad) at distances s along the case's path.
+
+    truth 'forced': Eq. 3 with gravity's damping and, on a path with gravity, the
+    forcing of its curvature; 'free': Eq. 3 with the case's gravity_damping, unforced.
+    From the case's initial yaw and yaw rate at s = 0.
+    """
+    path = case.path
+    forced = truth == 'forced' and path_has_gravity(path)
+    gravity = forced or case.gravity_damping
+    at = coefficient_function(path, case.vehicle, case.atmosphere, with_gravity=gravity)
+    fa = forcing_function(path, case.vehicle, case.atmosphere) if forced else None
+    scale = None
+    if forced:   # atol relative to the larger of the start yaw and the forced response
+        scale = max(abs(case.xi0), abs(case.dxi0_ds) * 100.0, math.radians(0.01))
+    xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds, forcing_at=fa, scale=scale)
+    return xi
 
 
 def simulate(case, config=None, progress=None):
@@ -142,10 +176,9 @@ def simulate(case, config=None, progress=None):
             vals = p.roll_rate[:, None]
         else:
             if progress:
-                progress(0.0, f'integrating Eq. 3 over {duration:.0f} s of flight')
-            at = coefficient_function(path, case.vehicle, case.atmosphere,
-                                      with_gravity=case.gravity_damping)
-            xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds)
+                progress(0.0, f'integrating Eq. 3 ({cfg.truth}) over {duration:.0f} s '
+                         'of flight')
+            xi = true_yaw(case, s, cfg.truth)
             truth_t, truth_xi = t, xi
             vals = np.stack([xi.real, xi.imag], axis=1)
         vals = vals + cfg.bias.get(topic, 0.0)

@@ -207,7 +207,7 @@ def unit_modes(c, r):
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                    initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True,
                    bound_confidence=confidence.DEFAULT_CONFIDENCE,
-                   model_error=confidence.MODEL_ERROR, path_curvature=False):
+                   model_error=confidence.MODEL_ERROR, path_curvature=True):
     """
     Re-predict a flight from its sample series (see the module docstring).
 
@@ -216,8 +216,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
 
     gravity_damping: add gravity's share of the damping (wkb.py; theory.gravity_damping);
     False is the paper's Eq. 3. path_curvature: with it, the path's curvature as a
-    forcing (docs/curvature.md); False (for now the default, as the streaming node's
-    live bounds and the reference simulator's truth): the free motion alone.
+    forcing (docs/curvature.md), the default, as the node's live bounds; False: the
+    free motion alone.
     """
     missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
     if missing:

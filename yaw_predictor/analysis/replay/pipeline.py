@@ -138,7 +138,7 @@ def write_predictions(pred, path):
 def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=2.0,
            initial_yaw=complex(0.0, math.radians(2.0)), quiet=False, gravity_damping=True,
            bound_confidence=confidence.DEFAULT_CONFIDENCE, model_error=confidence.MODEL_ERROR,
-           path_curvature=False):
+           path_curvature=True):
     """
     Run the whole offline replay; returns a ReplayResult (gravity_damping: wkb.py).
 
