@@ -126,3 +126,40 @@ def test_forecasts_of_two_vehicles_from_several_threads(decaying_case, decaying_
         got = list(pool.map(run, range(40)))
     for i, up in enumerate(got):
         np.testing.assert_array_equal(up, alone[i % 2])
+
+
+def test_consecutive_forecasts_hold_their_peak_near_apogee():
+    """
+    Forecasts 4 s apart on a smooth coast, nothing new in the inputs: the same peak.
+
+    The embedded coast with the full model, fed to the streaming engine at 100 Hz; a
+    forecast from each snapshot continues its free arms and forced response. The points
+    follow the forcing (forecast.TURN_STEP, LNV_STEP), so the response that rises in the
+    last seconds before apogee is sampled the same way from every start: successive
+    peaks ahead within 5 % of each other (3 % measured over 20-132 s; equal steps of
+    altitude put them 2.4-68 deg apart), and the forecast peak is where the streaming
+    engine's own bound ends up at apogee (within 5 %).
+    """
+    from yaw_predictor.flight.case import load_case
+    case = load_case(default_case_path())
+    st = case.path.state(np.linspace(0.0, case.path.s_end, 20000))
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            gravity_damping=True, path_curvature=True)
+    t = np.arange(0.0, st.time[-1], 0.01)
+    p = case.path.state(np.interp(t, st.time, st.s))
+    marks = set(range(2000, len(t) - 400, 400))   # every 4 s, up to 4 s before apogee
+    peaks = []
+    for i in range(len(t)):
+        e = sp.update(t[i], p.altitude[i], 0.0, p.speed[i] * np.cos(p.gamma[i]),
+                      p.speed[i] * np.sin(p.gamma[i]), p.roll_rate[i])
+        if i in marks:
+            fc = F.forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max,
+                            branch_sign=sp.branch_sign, gravity_damping=True,
+                            path_curvature=True, delta_max=e.delta_max,
+                            forced0=sp.forced_response()[:4])
+            peaks.append(fc.peak_upper)
+            assert fc.peak_altitude > 0.99 * np.max(p.altitude)   # the peak: at apogee
+    peaks = np.array(peaks)
+    assert len(peaks) > 20
+    assert np.max(np.abs(np.diff(peaks)) / peaks[1:]) < 0.05
+    assert peaks[-1] == pytest.approx(e.upper, rel=0.05)

@@ -54,7 +54,8 @@ def test_a_job_runs_the_forecast_of_its_snapshot(jobs, default_case):
     ref = forecast(default_case.vehicle, default_case.atmosphere, job.state, job.arms,
                    job.rho_max, job.spin, job.until_altitude, job.step,
                    branch_sign=job.branch_sign, gravity_damping=job.gravity_damping,
-                   roll_decay_time=job.roll_decay_time)
+                   roll_decay_time=job.roll_decay_time, path_curvature=job.path_curvature,
+                   delta_max=job.delta_max, forced0=job.forced0)
     np.testing.assert_array_equal(fc.upper, ref.upper)
     np.testing.assert_array_equal(fc.path.altitude, ref.path.altitude)
     # What a child process is sent: no models, a small pickle; the child adds its own.

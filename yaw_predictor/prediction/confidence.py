@@ -212,13 +212,13 @@ def streaming_spread(sp, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
 
 
 def _rebuilt_arms(vehicle, atmosphere, rebuild):
-    """Return the mode arms now of a prediction with another vehicle on the same path."""
+    """Return (arms, forced response) now of a prediction with another vehicle, same path."""
     from yaw_predictor.prediction.streaming import StreamingPredictor
     samples, kwargs = rebuild
     sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
     for raw in samples:
         sp.update(*raw)
-    return sp.arms()
+    return sp.arms(), sp.forced_response()[:4]
 
 
 def forecast_bounds(job, fc):
@@ -236,9 +236,9 @@ def forecast_bounds(job, fc):
         runs = []
         for n in (1.0, -1.0):
             v = job.vehicle.shifted(key, n)
-            arms = job.arms if spread.rebuild is None else _rebuilt_arms(
-                v, job.atmosphere, spread.rebuild)
-            f = replace(job, vehicle=v, arms=arms, confidence=None).run()
+            arms, forced0 = (job.arms, job.forced0) if spread.rebuild is None else \
+                _rebuilt_arms(v, job.atmosphere, spread.rebuild)
+            f = replace(job, vehicle=v, arms=arms, forced0=forced0, confidence=None).run()
             runs.append((np.interp(fc.path.time, f.path.time, f.upper),
                          np.interp(fc.path.time, f.path.time, f.lower)))
         shifted.append((runs[0][0], runs[0][1], runs[1][0], runs[1][1]))

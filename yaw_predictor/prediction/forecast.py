@@ -102,6 +102,27 @@ def _event(code, h, v, gam, until):
     return v - K.MIN_SPEED
 
 
+# The forced response rises steeply before apogee (Omega = g cos(gamma) / V^2 grows as
+# V falls, the restoring rate falls with rho V^2): besides `dh` of altitude, a step
+# turns the velocity by at most TURN_STEP rad and changes ln V by at most LNV_STEP, the
+# variables in which the forcing is smooth, so the points follow it.
+TURN_STEP = 0.01
+LNV_STEP = 0.02
+
+
+@_stage
+def _step_length(h, v, gam, dh, ds_max, table, knots, values, counts, drag):
+    """Return the S-step from (h, V, gamma): dh of altitude, TURN_STEP, LNV_STEP, ds_max."""
+    _, _, dv, dgam = _rhs(h, v, gam, table, knots, values, counts, drag)
+    ds = min(ds_max, dh / max(abs(np.sin(gam)), 0.05))
+    turn = abs(K.path_turn_rate(dgam, h, np.cos(gam)))
+    if turn * ds > TURN_STEP:
+        ds = TURN_STEP / turn
+    if abs(dv) * ds > LNV_STEP * v:
+        ds = LNV_STEP * v / abs(dv)
+    return ds
+
+
 @_compiled
 def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots, values,
                counts, drag):
@@ -117,7 +138,7 @@ def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots
     if climbing and h0 >= until:
         return n, _UNTIL, s_out, y_out
     for _ in range(max_points):
-        ds = min(ds_max, dh / max(abs(np.sin(gam)), 0.05))
+        ds = _step_length(h, v, gam, dh, ds_max, table, knots, values, counts, drag)
         t1, h1, v1, g1 = _rk4(t, h, v, gam, ds, table, knots, values, counts, drag)
         hit = -1
         for code in (first, second, _MIN_SPEED):
@@ -389,7 +410,7 @@ def _regime_beyond(regime, s, s_cross, distance=REGIME_BEYOND_M):
 def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_over_v',
              until_altitude=120000.0, dh=1000.0, printed=False, pause=None,
              branch_sign=None, gravity_damping=False, roll_decay_time=None,
-             path_curvature=True, delta_max=0.0):
+             path_curvature=True, delta_max=0.0, forced0=None):
     """
     Forecast the rest of the coast from `state` continuing the mode `arms`.
 
@@ -406,6 +427,9 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     (docs/curvature.md; Forecast.forced); False: the free motion alone.
     delta_max: Eq. 28's running max of the flight so far (StreamingPredictor's):
     above TRUST_LIMIT the forced response ahead is the numerical one throughout.
+    forced0: the forced response now, (a_n, a_p, xi_f, xi_f') (complex;
+    StreamingPredictor.forced_response()[:4]), continued beside the free arms; None:
+    from rest now.
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)
@@ -433,7 +457,8 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
         (m_n, dm_n), (m_p, dm_p) = arms
         fr, y_n, y_p = curvature.forced_path(path, atmosphere, vehicle, True,
                                              complex(m_n + m_p), complex(dm_n + dm_p),
-                                             printed=printed, delta_max0=float(delta_max))
+                                             printed=printed, delta_max0=float(delta_max),
+                                             start=forced0)
         _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
         forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
     crossing = None

@@ -685,19 +685,14 @@ class StreamingPredictor:
         Return ((m_n, dm_n/dS), (m_p, dm_p/dS)): the two mode arms now (rad, rad/m).
 
         xi = m_n + m_p and dxi/dS = m_n r_n + m_p r_p continue the current motion;
-        `wkb.evaluate` from them on a forecast path recovers the same arms. With the
-        forced response carried, the arms are those of the full motion (the forced
-        share a_n, a_p on each mode, or xi_f on the nutation arm where flagged).
+        `wkb.evaluate` from them on a forecast path recovers the same arms. The free
+        motion's: the forced response carried beside it is `forced_response`.
         """
         if self.samples == 0:
             raise ValueError('no sample yet')
         xn, xp = self._modes()
         r_n, r_p = self._r
         m_n, m_p = self.K0 * xn, self.K1 * xp
-        an, ap, x, dx, flag = self.forced_response()
-        if flag:
-            return (m_n + x, m_n * r_n + dx), (m_p, m_p * r_p)
-        m_n, m_p = m_n + an, m_p + ap
         return (m_n, m_n * r_n), (m_p, m_p * r_p)
 
     def state(self):

@@ -43,6 +43,7 @@ class ForecastJob:
     gravity_damping: bool = False
     path_curvature: bool = False
     delta_max: float = 0.0
+    forced0: Optional[Tuple] = None   # StreamingPredictor.forced_response()[:4]
     roll_decay_time: Optional[float] = None
     confidence: Any = None   # predict.confidence.StreamSpread: the bounds at p too; None: not
 
@@ -53,7 +54,8 @@ class ForecastJob:
                       branch_sign=self.branch_sign,
                       gravity_damping=self.gravity_damping,
                       roll_decay_time=self.roll_decay_time,
-                      path_curvature=self.path_curvature, delta_max=self.delta_max)
+                      path_curvature=self.path_curvature, delta_max=self.delta_max,
+                      forced0=self.forced0)
         if self.confidence is not None:
             fc.lower_conf, fc.upper_conf = forecast_bounds(self, fc)
         return fc

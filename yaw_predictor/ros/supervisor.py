@@ -322,7 +322,8 @@ class Supervisor:
             rho_max=p.rho_max, branch_sign=p.branch_sign, spin=c['forecast_spin'],
             until_altitude=c['forecast_until_altitude'], step=c['forecast_step'],
             gravity_damping=p.gravity_damping, path_curvature=p.path_curvature,
-            delta_max=p.estimate.delta_max, roll_decay_time=c['forecast_roll_decay_time'],
+            delta_max=p.estimate.delta_max, forced0=p.forced_response()[:4],
+            roll_decay_time=c['forecast_roll_decay_time'],
             confidence=confidence.streaming_spread(p, c['bound_confidence'], c['model_error']))
 
     def forecast_done(self, ns, fc):

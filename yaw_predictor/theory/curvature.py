@@ -113,22 +113,21 @@ def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
                           f[j + 1])
 
 
-def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf):
+def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf, start):
     """
-    Step a_n, a_p (zero at s[0]) along the path; fill a_n, a_p, xf = a_n + a_p.
+    Step a_n, a_p (start's at s[0]) along the path; fill a_n, a_p, xf = a_n + a_p.
+
+    start: (a_n, a_p, xi_f, xi_f') at s[0], complex (zeros: from rest).
 
     dln, dlp: the steps of the modes' complex logs (n - 1 of them); g: the source
     f / (2 i u); r_n, r_p: the modes' log-derivatives; P, Q, f: the forced Eq. 3;
     flag: samples where the modes fail (numerical solution across their steps).
     """
     n = s.shape[0]
-    an = 0j
-    ap = 0j
-    x = 0j
-    dx = 0j
+    an, ap, x, dx = start[0], start[1], start[2], start[3]
     a_n[0] = an
     a_p[0] = ap
-    xf[0] = x
+    xf[0] = x if flag[0] else an + ap
     for j in range(n - 1):
         h = s[j + 1] - s[j]
         if not flag[j] and not flag[j + 1]:
@@ -198,15 +197,17 @@ def forcing_numpy(c, vehicle, dgamma_ds=None):
                                lift, c.G)
 
 
-def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max0=0.0):
+def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max0=0.0,
+                 start=None):
     """
     Return the forced response along PathCoefficients c, WKBResult r (numpy engine).
 
     r: wkb.evaluate(c, ...) (its integrals and u); f: the forcing (default
     `forcing_numpy`); printed: the paper's k D (as wkb.evaluate); delta_max0: Eq. 28's
     running max before the path's first sample (a forecast from a flight under way):
-    above TRUST_LIMIT the modes are failed from the start (`carried_flags`). Returns a
-    ForcedResponse, zero at the first sample.
+    above TRUST_LIMIT the modes are failed from the start (`carried_flags`); start:
+    (a_n, a_p, xi_f, xi_f') at the first sample (a forecast continuing the streaming
+    engine's forced response), default zero. Returns a ForcedResponse.
     """
     s = np.asarray(c.s, float)
     if f is None:
@@ -230,7 +231,8 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max
         _recurse(s, dln.astype(complex), dlp.astype(complex), b(g, (n,)).astype(complex),
                  b(r_n, (n,)).astype(complex), b(r_p, (n,)).astype(complex),
                  b(P, (n,)).astype(complex), b(Q, (n,)).astype(complex),
-                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out)
+                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out,
+                 np.zeros(4, complex) if start is None else np.asarray(start, complex))
         repose = K.repose_yaw(f, c.density, c.M, c.T, c.G)
     return ForcedResponse(a_n=out[0], a_p=out[1], xi=out[2], flag=flag, forcing=f,
                           repose=repose)
@@ -246,7 +248,7 @@ def free_modes_numpy(c, r, printed=False):
 # --- from path states (the forecast; predict with method exact on the numba engine) ---
 
 def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False,
-                delta_max0=0.0):
+                delta_max0=0.0, start=None):
     """
     Return (ForcedResponse, m_n, m_p) along a path of states (PathState-like `state`).
 
@@ -266,7 +268,7 @@ def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, print
                                 state.roll_rate, with_gravity=gravity)
     with np.errstate(all='ignore'):
         r = wkb.evaluate(c, complex(xi0), complex(dxi0), motion=False, printed=printed)
-    fr = forced_numpy(c, r, vehicle, printed=printed, delta_max0=delta_max0)
+    fr = forced_numpy(c, r, vehicle, printed=printed, delta_max0=delta_max0, start=start)
     m_n, m_p = free_modes_numpy(c, r, printed=printed)
     return fr, m_n, m_p
 
