@@ -136,10 +136,12 @@ def test_matrix_pencil_recovers_two_damped_modes():
 
 @pytest.fixture(scope='module')
 def reference_flight():
-    """Fly a short case in the project's reference simulator (Eq. 3 integrated)."""
+    """Fly a short case in the project's reference simulator (Eq. 3 alone, integrated)."""
     data = load_yaml(default_case_path())
     data['output'] = {'until_altitude': 25000.0, 'points': 2000}
-    data['simulation'] = {'rates_hz': {'yaw_measured': 200.0, 'altitude': 20.0}}
+    # The comparison's own fit is of the free Eq. 3: the truth it must find again.
+    data['simulation'] = {'rates_hz': {'yaw_measured': 200.0, 'altitude': 20.0},
+                          'truth': 'free'}
     data['theory'] = {'gravity_damping': False}   # Eq. 3 as compare.path_coefficients has it
     case = case_from_mapping(data, default_case_path().parent)
     from yaw_predictor.flight.simulation import simulation_config_from_mapping

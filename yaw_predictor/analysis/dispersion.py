@@ -657,6 +657,7 @@ def summarise(job, d, cols, limit_deg=None):
         # The bounds are the free motion's (the maps' engine): predict's path-curvature
         # forcing (prediction/forced.py) is not in them.
         'path_curvature_forcing': False,
+        'path_curvature': False,
         'block': BLOCK,
     })
     return s

@@ -256,6 +256,7 @@ def cmd_map(args):
     outputs = Outputs(args.force)
     out = outputs.directory(args.output, '-o', names)
     outputs.clear()
+    _free_motion_only('map', case, args.quiet)   # the input is valid: say it once
     progress = None if args.quiet else maps.stderr_progress()
     result = maps.evaluate_grid(case, sweeps, progress=progress, engine=args.engine)
     out.mkdir(parents=True, exist_ok=True)
@@ -616,6 +617,7 @@ def cmd_dispersion(args):
     out = outputs.directory(args.output, '-o', names)
     job, draws = disp.make_job(case, args.samples, args.seed)
     outputs.clear()
+    _free_motion_only('dispersion', case, args.quiet)   # the input is valid: say it once
     progress = None if args.quiet else stderr_progress('yaw-predictor dispersion')
     res = disp.run_job(job, draws, scheduler=args.scheduler, limit_deg=args.limit_deg,
                        progress=progress)
@@ -626,6 +628,14 @@ def cmd_dispersion(args):
             print(line)
         print('wrote ' + ', '.join(str(p) for p in written))
     return 0
+
+
+def _free_motion_only(command, case, quiet):
+    """Say in one line that this engine carries the free motion, not the forcing."""
+    if case.model.forced and not quiet:
+        print(f'yaw-predictor {command}: path_curvature is not honoured here: the peaks are '
+              "the free motion's, without the forced response to the path's curvature "
+              '(predict, replay and the node carry it)', file=sys.stderr)
 
 
 def _one_line(text):

@@ -220,6 +220,14 @@ def run_demo(out_dir='out/demo', rate=5.0, short=False, quiet=False):
         f'{fmt(m.get("coverage_trusted"))}), upper/peak median '
         f'{fmt(m.get("upper_bound_ratio_median"))}, critical altitude '
         f'{"none" if crit is None else f"{crit / 1000:.1f} km"}')
+    beyond = m.get('beyond_theory_from_altitude_m')
+    say(f'at confidence {m.get("bound_confidence", 0.95):g}: coverage '
+        f'{fmt(m.get("coverage_confidence"))}, upper/peak median '
+        f'{fmt(m.get("upper_bound_ratio_median_confidence"))}; model: gravity_damping '
+        f'{m.get("gravity_damping")}, path_curvature {m.get("path_curvature")}; beyond '
+        'the linear theory from '
+        + ('nowhere' if beyond is None else f'{beyond / 1000:.1f} km '
+           f'({m["beyond_theory_from_time_s"]:.1f} s)'))
     say('inputs the node received: ' + ', '.join(
         f'{k} {st["received"]}/{st["expected"]} (gap {st["largest_gap_s"] or 0:.3f} s)'
         for k, st in m.get('topics', {}).items()))

@@ -10,13 +10,14 @@ import numpy as np
 
 from yaw_predictor.environment.atmosphere import atmosphere_from_mapping
 from yaw_predictor.errors import InputError
+from yaw_predictor.flight.model import (DEFAULT_CONFIDENCE, Model, MODEL_ERROR,
+                                        model_from_case_mapping)
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
-from yaw_predictor.prediction import confidence
 
 CASE_KEYS = ('vehicle', 'atmosphere', 'trajectory', 'initial_yaw', 'output', 'name',
              'simulation', 'theory', 'dispersion')
-THEORY_KEYS = ('gravity_damping', 'model_error')
+THEORY_KEYS = ('gravity_damping', 'path_curvature', 'model_error')
 STRAIGHT_KEYS = ('model', 'altitude0', 'speed', 'gamma_deg', 'roll_rate')
 BALLISTIC_KEYS = ('model', 'altitude0', 'speed0', 'gamma0_deg', 'roll_rate0', 'spin',
                   'roll_decay_time_s')
@@ -41,9 +42,20 @@ class Case:
     simulation: dict = None   # the raw `simulation:` section, validated by simulation.py
     # theory.gravity_damping: P = rho D + pg (wkb.py); false is the paper's Eq. 3.
     gravity_damping: bool = True
-    bound_confidence: float = confidence.DEFAULT_CONFIDENCE   # output.bound_confidence
-    model_error: float = confidence.MODEL_ERROR   # theory.model_error (docs/confidence.md)
+    bound_confidence: float = DEFAULT_CONFIDENCE   # output.bound_confidence
+    model_error: float = MODEL_ERROR   # theory.model_error (docs/confidence.md)
     dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion.py)
+    # theory.path_curvature: with gravity_damping, the forced response (docs/curvature.md).
+    path_curvature: bool = True
+
+    @property
+    def model(self):
+        """Return the physics Model of the case (flight/model.py)."""
+        return Model(gravity_damping=self.gravity_damping,
+                     path_curvature=self.path_curvature,
+                     atmosphere=getattr(self.atmosphere, 'name', 'us76'),
+                     spin=getattr(self.path, 'spin', 'constant_p_over_v'),
+                     model_error=self.model_error, bound_confidence=self.bound_confidence)
 
     @property
     def dxi0_ds(self):
@@ -169,13 +181,7 @@ def case_from_mapping(data, base_dir, name='case'):
 
     theory = data.get('theory', {}) or {}
     _check_keys('theory', theory, THEORY_KEYS)
-    gravity = theory.get('gravity_damping', True)
-    if not isinstance(gravity, bool):
-        raise InputError(f'theory.gravity_damping: expected true or false, got {gravity!r}')
-    model_error = confidence.check_model_error(
-        theory.get('model_error', confidence.MODEL_ERROR), 'theory.model_error')
-    p = confidence.check_confidence(out.get('bound_confidence', confidence.DEFAULT_CONFIDENCE),
-                                    'output.bound_confidence')
+    model = model_from_case_mapping(theory, out)
 
     yaw = data.get('initial_yaw', {}) or {}
     _check_keys('initial_yaw', yaw, YAW_KEYS)
@@ -186,8 +192,9 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError('initial_yaw: all zero, so the predicted motion is identically zero')
     return Case(name=str(data.get('name', name)), vehicle=vehicle, atmosphere=atmosphere,
                 path=path, xi0=xi0, xi_rate0=rate0, until_altitude=until, points=points,
-                simulation=data.get('simulation'), gravity_damping=gravity,
-                bound_confidence=p, model_error=model_error,
+                simulation=data.get('simulation'), gravity_damping=model.gravity_damping,
+                path_curvature=model.path_curvature,
+                bound_confidence=model.bound_confidence, model_error=model.model_error,
                 dispersion=_dispersion_section(data.get('dispersion')))
 
 

@@ -68,7 +68,7 @@ def _compiled_columns(case, s):
             else case.dxi0_ds)
     engine_out, _, _ = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle,
                                                   K.KD_CORRECTED, gravity, case.xi0, dxi0,
-                                                  forced=gravity)
+                                                  forced=forced.applies(case))
     out = {**engine_out, **engine_out.get('free', {})}
     speed = np.asarray(st.speed, float)
     cols = {
@@ -134,6 +134,8 @@ def predict(case, method='wkb', engine=None, with_confidence=True):
         'method': method,
         'engine': 'numpy' if method == 'exact' else engine,
         'gravity_damping': bool(gravity),
+        'path_curvature': forced.applies(case),
+        'model': case.model.record(),
         'end_reason': case.path.end_reason,
         'peak_upper_rad': float(np.max(upper)),
         'peak_upper_altitude_m': float(alt[np.argmax(upper)]),

@@ -25,36 +25,19 @@ with z the one-sided normal quantile of p. The four sources:
 """
 
 from dataclasses import dataclass, replace
-import math
 from statistics import NormalDist
 
 import numpy as np
 
-from yaw_predictor.errors import InputError
+from yaw_predictor.flight.model import (check_confidence, check_model_error,  # noqa: F401
+                                        DEFAULT_CONFIDENCE, MODEL_ERROR)
 
-DEFAULT_CONFIDENCE = 0.95
-# (d) The model's relative 1-sigma against 6-DOF coasts (docs/confidence.md): the rms of
-# ln(peak / upper) over the RocketPy peaks after the fit window, pooled over the four cases
-# of docs/validation_6dof.md in the default configuration (187 peaks: 0.0049), rounded up.
-MODEL_ERROR = 0.005
-# (b) Relative amplitude error per unit of Eq. 28's running max |delta| (docs/confidence.md:
-# 0.72 measured on the default coast against the numerical solution, 1.8 in physics.md's run).
+# (d) MODEL_ERROR: the model's relative 1-sigma against 6-DOF coasts (docs/confidence.md:
+# the rms of ln(peak / upper) over the RocketPy peaks after the fit window, pooled over
+# the four cases of docs/validation_6dof.md, 187 peaks: 0.0049, rounded up); it and the
+# default confidence are the model's (flight/model.py).
+# (b) Relative amplitude error per unit of Eq. 28's running max |delta| (docs/confidence.md).
 WKB_ERROR_FACTOR = 2.0
-
-
-def check_confidence(p, name='bound_confidence'):
-    """Return p as a float if 0.5 <= p < 1, else raise InputError naming `name`."""
-    if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.5 <= p < 1.0:
-        raise InputError(f'{name}: expected a probability in [0.5, 1), got {p!r}')
-    return float(p)
-
-
-def check_model_error(m, name='model_error'):
-    """Return m as a float if it is a finite relative 1-sigma >= 0, else InputError."""
-    if isinstance(m, bool) or not isinstance(m, (int, float)) or not math.isfinite(m) \
-            or not 0.0 <= m < 1.0:
-        raise InputError(f'{name}: expected a relative 1-sigma in [0, 1), got {m!r}')
-    return float(m)
 
 
 def z_value(p):

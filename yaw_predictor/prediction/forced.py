@@ -26,7 +26,7 @@ COLUMNS = ('yaw_forced_rad', 'forced_flag', 'yaw_lower_free_rad', 'yaw_upper_fre
 
 def applies(case):
     """Tell whether the case's prediction carries the path-curvature forcing."""
-    return bool(case.gravity_damping and path_has_gravity(case.path))
+    return bool(case.gravity_damping and case.path_curvature and path_has_gravity(case.path))
 
 
 def _numerical(case, s, scale):

@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 from yaw_predictor.analysis.replay.offline import TopicCounter
+from yaw_predictor.flight.model import model_from_config
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
 from yaw_predictor.prediction.streaming import StreamingPredictor
@@ -175,13 +176,14 @@ class Supervisor:
         """Return a StreamingPredictor of the config, vehicle and atmosphere in force."""
         c = self.config
         f = c['initial_nutation_fraction']
+        model = model_from_config(c)
         return StreamingPredictor(self.vehicle, self.atmosphere,
                                   initial_yaw=complex(0.0, math.radians(c['initial_yaw_deg'])),
                                   nutation_fraction=None if f < 0 else f,
                                   derivative_spacing=c['derivative_spacing'],
                                   min_speed=c['min_speed'],
-                                  gravity_damping=c['gravity_damping'],
-                                  path_curvature=c['path_curvature'])
+                                  gravity_damping=model.gravity_damping,
+                                  path_curvature=model.path_curvature)
 
     # -- inputs --------------------------------------------------------------------------
 

@@ -410,6 +410,12 @@ def flight_metrics(series, pred):
         })
     dmax = np.interp(ty, pred.time, pred.result.delta_max)
     trusted = m & (dmax <= TRUSTED_DELTA)
+    # Where the linear theory stops: Eq. 28's running max passes the limit (the forced
+    # response is the numerical one from there, curvature.carried_flags).
+    beyond = np.flatnonzero(pred.result.delta_max > TRUSTED_DELTA)
+    out['beyond_theory_from_time_s'] = float(pred.time[beyond[0]]) if len(beyond) else None
+    out['beyond_theory_from_altitude_m'] = (
+        float(pred.coefficients.altitude[beyond[0]]) if len(beyond) else None)
     out.update({
         'samples': int(np.count_nonzero(m)),
         'coverage': float(np.mean(inside[m])),

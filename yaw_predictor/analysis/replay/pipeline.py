@@ -13,6 +13,7 @@ import numpy as np
 
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight, TRUSTED_DELTA
 from yaw_predictor.analysis.replay.report import write_report
+from yaw_predictor.flight.model import Model
 from yaw_predictor.io import flight_io
 from yaw_predictor.prediction import confidence
 
@@ -154,9 +155,13 @@ def replay(flight_path, report_dir, vehicle, atmosphere, remap=None, fit_window=
                           bound_confidence=bound_confidence, model_error=model_error,
                           path_curvature=path_curvature)
     metrics = flight_metrics(series, pred)
-    metrics['gravity_damping'] = bool(gravity_damping)
-    metrics['path_curvature'] = bool(path_curvature and gravity_damping)
+    model = Model(gravity_damping=bool(gravity_damping), path_curvature=bool(path_curvature),
+                  atmosphere=getattr(atmosphere, 'name', str(atmosphere)),
+                  model_error=model_error, bound_confidence=bound_confidence)
+    metrics['gravity_damping'] = model.gravity_damping
+    metrics['path_curvature'] = model.forced
     metrics['model_error'] = model_error
+    metrics['model'] = model.record()
     metrics['recording'] = {'path': str(flight_path), 'complete': report.complete,
                             'read': report.message}
     out = Path(report_dir)
