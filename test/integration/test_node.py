@@ -484,7 +484,10 @@ def test_parameters_accepted_refused_and_applied(rig, flight25, tmp_path):
     (res,) = _set(rig, client, initial_nutation_fraction=1.0)
     assert res.successful
     rig.send('altitude', h, t_ns + 1_000_000)
-    assert node.supervisor.last_estimate.precession_amp == 0.0
+    # No free precession arm: the precession amplitude is the forced response's share.
+    assert node.supervisor.predictor.K1 == 0.0
+    a_p = node.supervisor.predictor.forced_response()[1]
+    assert node.supervisor.last_estimate.precession_amp == pytest.approx(abs(a_p), rel=1e-12)
     # Accepted: gravity's share of the damping, the prediction re-built with it.
     (res,) = _set(rig, client, gravity_damping='yes')
     assert not res.successful and 'BOOL' in res.reason   # rclpy's own type check

@@ -617,10 +617,10 @@ def cmd_dispersion(args):
     out = outputs.directory(args.output, '-o', names)
     job, draws = disp.make_job(case, args.samples, args.seed)
     outputs.clear()
-    _free_motion_only('dispersion', case, args.quiet)   # the input is valid: say it once
     progress = None if args.quiet else stderr_progress('yaw-predictor dispersion')
     res = disp.run_job(job, draws, scheduler=args.scheduler, limit_deg=args.limit_deg,
                        progress=progress)
+    _free_motion_only('dispersion', case, args.quiet)   # it ran: say it once
     out.mkdir(parents=True, exist_ok=True)
     written = disp.write_outputs(res, out, plots=not args.no_plots)
     if not args.quiet:

@@ -141,7 +141,7 @@ def _bounds(st, out):
 
 @K.jitable
 def _forced_bounds(st, out):
-    """The bounds of the forced motion (m_n + a_n) + (m_p + a_p) (curvature.bounds_of)."""
+    """Write the bounds of the forced motion (m_n + a_n) + (m_p + a_p) (curvature.bounds_of)."""
     half = _half(st)
     y_n, y_p = K.unit_modes(st[_LOG_N], st[_LOG_P], st[_IG], st[_IURE], half.real,
                             half.imag)
