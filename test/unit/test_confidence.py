@@ -184,10 +184,31 @@ def test_identify_block_round_trips_through_the_vehicle_file():
 def test_a_zero_bound_stays_finite_at_any_confidence():
     # A bound of exactly 0 (no disturbance, no forcing) with and without variance: the
     # bounds at p are finite (the node must never publish NaN), 0 where nothing spreads.
-    from yaw_predictor.prediction import confidence as C
+    C = confidence
     upper = np.array([0.0, 0.0, 1e-3])
     lower = np.zeros(3)
     for var in (0.0, np.array([0.0, 1e-10, 1e-10])):
         lo, up = C.combine(upper, lower, np.zeros(3), 0.95, var_upper=var, var_lower=var)
         assert np.all(np.isfinite(lo)) and np.all(np.isfinite(up))
         assert up[0] == 0.0 and up[2] > 1e-3
+
+
+def test_forecast_band_widens_with_the_time_ahead_by_the_forced_share():
+    """(e): the forced share's drift, 0 now, FORECAST_DRIFT per second ahead (1-sigma)."""
+    from types import SimpleNamespace
+
+    C = confidence
+    ttg = np.array([0.0, 10.0, 20.0, 40.0])
+    upper, lower = np.full(4, 0.01), np.full(4, 0.004)
+    forced = np.array([0.0, 0.005, 0.01, 0.01])
+    up_p, up_m = C._drift(SimpleNamespace(upper=upper, lower=lower, forced=forced,
+                                          time_to_go=ttg))[0::2]
+    lo_c, up_c = C.combine(upper, lower, np.zeros(4), 0.95, shifted=[
+        C._drift(SimpleNamespace(upper=upper, lower=lower, forced=forced, time_to_go=ttg))],
+        model_error=0.0)
+    z = C.z_value(0.95)
+    sigma = C.FORECAST_DRIFT * ttg * forced
+    assert up_c == pytest.approx(upper * np.exp(z * sigma / upper), rel=1e-12)
+    assert lo_c == pytest.approx(np.maximum(lower - z * sigma, 0.0), rel=1e-12, abs=1e-15)
+    assert up_c[0] == upper[0] and np.all(np.diff(up_c) >= 0.0)
+    assert np.all(up_p >= upper) and np.all(up_m <= upper)

@@ -38,6 +38,11 @@ from yaw_predictor.flight.model import (check_confidence, check_model_error,  # 
 # default confidence are the model's (flight/model.py).
 # (b) Relative amplitude error per unit of Eq. 28's running max |delta| (docs/confidence.md).
 WKB_ERROR_FACTOR = 2.0
+# (e) The forecast's own drift: its point-mass coast departs from the flight's speed as
+# it looks further ahead, and the forced response goes as 1 / V^2. Relative 1-sigma of
+# the forced share per second ahead, from the RocketPy coast over apogee whose yaw is
+# almost all forced (fast_spin_4in_apogee: the forecast 1-4 % low 20 s ahead).
+FORECAST_DRIFT = 6e-4
 
 
 def z_value(p):
@@ -211,7 +216,8 @@ def forecast_bounds(job, fc):
     Each +-1 sigma vehicle is forecast from the same state (its own trajectory,
     compared at the same times) continuing the same arms, or, for amplitudes from the
     initial disturbance, the arms that vehicle gives along the path flown so far. The
-    fit's relative variance now is carried along in proportion to the bound.
+    fit's relative variance now is carried along in proportion to the bound, and the
+    forced share's drift (e) with the time ahead.
     """
     spread = job.confidence
     shifted = []
@@ -225,10 +231,20 @@ def forecast_bounds(job, fc):
             runs.append((np.interp(fc.path.time, f.path.time, f.upper),
                          np.interp(fc.path.time, f.path.time, f.lower)))
         shifted.append((runs[0][0], runs[0][1], runs[1][0], runs[1][1]))
+    if fc.forced is not None:
+        shifted.append(_drift(fc))
     scale = (np.asarray(fc.upper) / max(spread.upper, np.finfo(float).tiny)) ** 2
     var_u, var_l = spread.fit_variance
     return combine(fc.upper, fc.lower, spread.delta_max, spread.p, var_u * scale,
                    var_l * scale, shifted, spread.model_error)
+
+
+def _drift(fc):
+    """(e) as a `combine` source: the bounds with the forced share at +-1 sigma of drift."""
+    upper, lower = np.asarray(fc.upper, float), np.asarray(fc.lower, float)
+    sigma = FORECAST_DRIFT * np.maximum(fc.time_to_go, 0.0) * np.asarray(fc.forced, float)
+    rel = sigma / np.maximum(upper, np.finfo(float).tiny)
+    return upper * np.exp(rel), lower - sigma, upper * np.exp(-rel), lower + sigma
 
 
 def bounds_now(est, fc, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
