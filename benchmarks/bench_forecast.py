@@ -3,7 +3,12 @@
 """
 Benchmark: the node's forecast (physics/forecast.py) from mid-flight of the default case.
 
-Run:  .venv/bin/python benchmarks/bench_forecast.py [--repeat 200]
+Run:  .venv/bin/python benchmarks/bench_forecast.py [--repeat 200] [--at 5] [--model full]
+
+--model full (the node's default: gravity's damping and the path-curvature forcing, the
+forecast continuing the predictor's forced response) or free (Eq. 3's free motion).
+Arguments the forecast of an older tree does not take are left out, so the same script
+measures a tree before and after a change (PYTHONPATH=that tree).
 
 The state and mode arms come from a StreamingPredictor fed the embedded default coast
 at 100 Hz for `--at` seconds (5 s: 14 km, below the critical crossing, so the forecast
@@ -13,6 +18,7 @@ worker thread holds the interpreter only for the rest).
 """
 
 import argparse
+import inspect
 import math
 import time
 
@@ -24,7 +30,13 @@ from yaw_predictor.prediction import forecast as fc_mod
 from yaw_predictor.prediction.streaming import StreamingPredictor
 
 
-def state_at(case, seconds, rate=100.0):
+def _accepted(fn, **kwargs):
+    """Return the keyword arguments among kwargs that fn takes."""
+    names = inspect.signature(fn).parameters
+    return {k: v for k, v in kwargs.items() if k in names}
+
+
+def state_at(case, seconds, rate=100.0, full=True):
     """Return a StreamingPredictor fed the case's coast for `seconds` at `rate` Hz."""
     path = case.path
     s = np.linspace(0.0, path.s_end, 200001)
@@ -32,7 +44,8 @@ def state_at(case, seconds, rate=100.0):
     t = np.arange(0.0, seconds, 1.0 / rate)
     ss = path.state(np.interp(t, st.time, s))
     horiz = ss.speed * np.cos(ss.gamma)
-    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0)
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0, **_accepted(
+        StreamingPredictor, gravity_damping=full, path_curvature=full))
     for i in range(len(t)):
         sp.update(float(t[i]), float(ss.altitude[i]), float(horiz[i]), 0.0,
                   float(ss.speed[i] * math.sin(ss.gamma[i])), float(ss.roll_rate[i]))
@@ -64,16 +77,24 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--repeat', type=int, default=200)
     ap.add_argument('--at', type=float, default=5.0, help='forecast start (s of flight)')
+    ap.add_argument('--model', choices=('full', 'free'), default='full')
     args = ap.parse_args()
+    full = args.model == 'full'
     case = load_case(default_case_path())
-    sp = state_at(case, args.at)
+    sp = state_at(case, args.at, full=full)
     veh, atm = case.vehicle, case.atmosphere
-    t0 = time.perf_counter()
-    first = fc_mod.forecast(veh, atm, sp.state(), sp.arms(), sp.rho_max)
-    t_first = time.perf_counter() - t0
+    extra = {'gravity_damping': full, 'path_curvature': full,
+             'branch_sign': sp.branch_sign}
+    if full and hasattr(sp, 'forced_response'):
+        extra.update(delta_max=sp.estimate.delta_max, forced0=sp.forced_response()[:4])
+    extra = _accepted(fc_mod.forecast, **extra)
 
     def one():
-        return fc_mod.forecast(veh, atm, sp.state(), sp.arms(), sp.rho_max)
+        return fc_mod.forecast(veh, atm, sp.state(), sp.arms(), sp.rho_max, **extra)
+
+    t0 = time.perf_counter()
+    first = one()
+    t_first = time.perf_counter() - t0
 
     def prop():
         t, s, h, v, g, p = sp.state()
@@ -82,7 +103,7 @@ def main():
     t_fc = median_time(one, args.repeat, warmup=3)
     t_prop = median_time(prop, args.repeat, warmup=3)
     t_nogil = nogil_share(fc_mod, veh, atm, sp, args.repeat)
-    print(f'forecast from t = {args.at:g} s: {len(first.path.s)} points, '
+    print(f'forecast ({args.model} model) from t = {args.at:g} s: {len(first.path.s)} points, '
           f'end {first.path.end_reason}, crossing '
           f'{"none" if first.crossing is None else f"{first.crossing.altitude:.0f} m"}')
     print(f'first call (compile or cache load included): {t_first * 1e3:.1f} ms')

@@ -75,6 +75,10 @@ def test_a_flight_reports_its_state_and_every_key(default_case, flight):
         assert v[f'expected {t} (from the stamps)'] == '40'
         assert float(v[f'largest gap {t} [s]']) == pytest.approx(0.04, rel=1e-3)
     assert v['age velocity [s]'] == '0.0000' and v['age yaw_measured [s]'] == 'none'
+    # The model in force, the forcing's share and where the linear theory stops.
+    assert (v['gravity_damping'], v['path_curvature']) == ('true', 'true')
+    assert float(v['yaw forced share [rad]']) == pytest.approx(est.forced, rel=1e-5)
+    assert v['beyond linear theory'] == 'no' and v['beyond linear theory from [m]'] == 'none'
     sup.config['resonance_band'] = 0.2
     r = build(b, sup, mono)
     assert r.level == D.WARN
