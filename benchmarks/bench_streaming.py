@@ -3,7 +3,7 @@
 """
 Benchmark: the streaming update's cost per input sample (the node's hot path).
 
-Run:  .venv/bin/python benchmarks/bench_streaming.py [--rate 1000] [--repeat 5]
+Run:  .venv/bin/python benchmarks/bench_streaming.py [--rate 1000] [--repeat 5] [--model full]
 
 The embedded default case (ballistic coast to apogee, US76, Mach tables) sampled in
 time at `--rate` Hz like a recorded flight (test/conftest.py's Flight), fed sample by
@@ -22,6 +22,7 @@ Goal (issue 13): at most 20 us per sample here; first-run compile at most 20 s.
 
 import argparse
 import datetime
+import inspect
 import math
 import os
 import resource
@@ -54,10 +55,16 @@ def flight_samples(path, rate_hz):
     return list(zip(*(c.tolist() for c in cols)))
 
 
+MODEL = {'gravity_damping': True, 'path_curvature': True}   # --model full (the node's)
+
+
 def predictor(case):
     """Return a StreamingPredictor of the case's vehicle, atmosphere and disturbance."""
+    # The model's options this tree's predictor takes (an older tree: fewer).
+    names = inspect.signature(StreamingPredictor).parameters
     return StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
-                              initial_yaw_rate=case.xi_rate0)
+                              initial_yaw_rate=case.xi_rate0,
+                              **{k: v for k, v in MODEL.items() if k in names})
 
 
 def run_update(case, samples):
@@ -123,7 +130,12 @@ def main():
     ap.add_argument('--repeat', type=int, default=5, help='whole-flight runs')
     ap.add_argument('--plain', type=int, default=3000,
                     help='samples for the plain-Python step')
+    ap.add_argument('--model', choices=('full', 'free'), default='full',
+                    help="full: gravity's damping and the forced response (the node's "
+                    "default); free: Eq. 3's free motion")
     args = ap.parse_args()
+    if args.model == 'free':
+        MODEL.update(gravity_damping=False, path_curvature=False)
     print(f'command: {" ".join([os.path.basename(sys.executable)] + sys.argv)}')
     print(f'date: {datetime.datetime.now().astimezone().isoformat(timespec="seconds")}')
     print(f'numba: {jit.numba.__version__ if jit.AVAILABLE else "absent"}; '
