@@ -159,6 +159,15 @@ def test_consecutive_forecasts_hold_their_peak_near_apogee():
                             forced0=sp.forced_response()[:4])
             peaks.append(fc.peak_upper)
             assert fc.peak_altitude > 0.99 * np.max(p.altitude)   # the peak: at apogee
+            # ... beyond the linear theory, which stops where Eq. 28's running max passes
+            # 0.1: 72 km on this coast in predict (forced_flag_from_altitude_m), up to
+            # 81 km in forecasts whose own, coarser path Eq. 28 is evaluated on.
+            assert fc.peak_beyond_theory
+            stop_t, stop_h = fc.theory_stops()
+            if e.delta_max < 0.1:
+                assert stop_t > t[i] and 70e3 < stop_h < 85e3
+            else:
+                assert stop_t == pytest.approx(t[i])
     peaks = np.array(peaks)
     assert len(peaks) > 20
     assert np.max(np.abs(np.diff(peaks)) / peaks[1:]) < 0.05

@@ -123,6 +123,13 @@ class LiveView:
             crit = [c for c in self.diag.message.split('; ') if c.startswith('critical')]
             if crit:
                 diag += f' ({crit[0]})'
+            kv = {v.key: v.value for v in self.diag.values}
+            if kv.get('beyond linear theory') == 'yes':
+                diag += ' beyond the linear theory'
+            elif kv.get('predicted peak beyond linear theory') == 'yes':
+                stop = kv.get('linear theory stops ahead at [m]', 'none')
+                diag += (' peak beyond the linear theory' + (
+                    f' (from {float(stop) / 1000:.1f} km)' if stop != 'none' else ''))
         return (f'{wall:5.1f} s  sim {t:8.2f} s  {alt}yaw [{b.x * DEG:7.4f}, '
                 f'{b.y * DEG:7.4f}] deg  peak ahead {b.z * DEG:7.4f} deg  {freq}{diag}')
 

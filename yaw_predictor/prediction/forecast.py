@@ -359,6 +359,9 @@ class Forecast:
     peak_time: float
     peak_altitude: float
     forced: Optional[np.ndarray] = None   # rad, the path-curvature share of upper (or None)
+    # Where the bound lies beyond the linear theory: the modes fail (forced_flag) or the
+    # motion is not oscillatory.
+    beyond_theory: Optional[np.ndarray] = None
     lower_conf: Optional[np.ndarray] = None   # rad, bounds at a confidence (predict.confidence)
     upper_conf: Optional[np.ndarray] = None
 
@@ -369,6 +372,20 @@ class Forecast:
     @property
     def time_to_go(self):
         return self.path.time - self.t0
+
+    @property
+    def peak_beyond_theory(self):
+        """Tell whether the forecast's peak lies beyond the linear theory."""
+        if self.beyond_theory is None or not len(self.upper):
+            return False
+        return bool(self.beyond_theory[int(np.argmax(self.upper))])
+
+    def theory_stops(self):
+        """Return (time, altitude) of the first forecast point beyond the theory, or None."""
+        if self.beyond_theory is None or not self.beyond_theory.any():
+            return None
+        i = int(np.argmax(self.beyond_theory))
+        return float(self.path.time[i]), float(self.path.altitude[i])
 
     def peak_after(self, t):
         """Return the largest forecast upper bound at times >= t (the last one beyond)."""
@@ -451,6 +468,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
             0.0 if branch_sign is None else float(branch_sign))
     regime = np.asarray(K.REGIME_NAMES)[codes]
     forced = None
+    flag = np.zeros(len(path.s), dtype=bool)
     if gravity_damping and path_curvature and len(path.s) >= 3:
         # The path's curvature forces the yaw (docs/curvature.md): the arms continued as
         # complex modes plus the forced response from now, bounded as predict() does.
@@ -461,6 +479,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
                                              start=forced0)
         _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
         forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
+        flag = fr.flag
     crossing = None
     found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
     if found is not None:
@@ -478,7 +497,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
                     critical_density=rho_cr,
                     crossing=crossing, peak_upper=float(upper[j]),
                     peak_time=float(path.time[j]), peak_altitude=float(path.altitude[j]),
-                    forced=forced)
+                    forced=forced, beyond_theory=flag | (regime == K.REGIME_NAMES[2]))
 
 
 def warm_up(vehicle, atmosphere):

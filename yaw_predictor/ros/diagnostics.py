@@ -271,6 +271,10 @@ class DiagnosticsBuilder:
             ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
             *_confidence_values(est, fc, c),
             ('predicted peak ahead [rad]', fmt(peak[0])),
+            ('predicted peak beyond linear theory', 'yes' if fc is not None and peak[1] is not None
+             and fc.peak_beyond_theory else 'no'),
+            ('linear theory stops ahead at [m]', fmt(
+                fc.theory_stops()[1] if fc is not None and fc.theory_stops() else None, '.1f')),
             ('predicted peak altitude [m]', fmt(peak[1], '.1f')),
             ('time to predicted peak [s]', fmt(peak[2], '.3f')),
             ('yaw limit [rad]', fmt(math.radians(c['yaw_limit_deg'])
