@@ -176,12 +176,12 @@ class OutputWatch:
     """A subscription to the node's ~/yaw_bounds: the newest output stamp, spun apart."""
 
     def __init__(self):
+        """Subscribe in a new context and start spinning it in a daemon thread."""
+        from geometry_msgs.msg import Vector3Stamped
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-        from geometry_msgs.msg import Vector3Stamped
 
         self._rclpy = rclpy
         self.context = Context()
@@ -280,7 +280,7 @@ def play_live(fl, out_dir, rate, watch, env):
             m = re.search(r'published (\d+) messages', replay_log.read_text(errors='replace'))
             published = int(m.group(1)) if m else None
             print(f'  replay done: published {published} messages, {play_s:.1f} s from the '
-                  f'node\'s start', flush=True)
+                  f"node's start", flush=True)
             # The node answers once an input batch: wait for the answer to the last sample.
             end = time.monotonic() + DRAIN_TIMEOUT_S
             last = fl['last_velocity_stamp'] - 1e-6

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from yaw_predictor.plotting import pyplot
+from yaw_predictor.theory.kernels import TRUST_LIMIT
 
 DEG = 180.0 / math.pi
 
@@ -70,6 +71,10 @@ def plot_bounds(series, pred, path):
         if pred.critical_altitude_m is not None and a is ax[1]:
             a.axvline(pred.critical_altitude_m / 1000.0, color='k', ls='--', lw=0.8,
                       label='critical altitude')
+        beyond = np.flatnonzero(pred.result.delta_max > TRUST_LIMIT)
+        if len(beyond):   # Eq. 28's running max past the limit: the bounds are indicative
+            a.axvspan(x_pred[beyond[0]], x_pred[-1], color='0.5', alpha=0.08, lw=0,
+                      label='beyond the linear theory')
         a.set_yscale('log')
         a.set_xlabel(label)
         a.set_ylabel('total yaw (deg)')

@@ -46,6 +46,13 @@ def write_report(out_dir, series, pred, metrics, source='', notes=()):
         f'({metrics.get("fit", {}).get("method", "")}) |',
         f'| rejected input samples | {metrics.get("rejected_samples")} |',
         f'| damping term of Eq. 3 | {damping} |',
+        "| forced response to the path's curvature | "
+        + ('carried (--no-path-curvature: the free motion) |' if metrics.get('path_curvature')
+           else 'not carried: the free motion |'),
+        "| beyond the linear theory from (Eq. 28's running max > 0.1) | "
+        + ('nowhere |' if metrics.get('beyond_theory_from_altitude_m') is None else
+           f'{metrics["beyond_theory_from_altitude_m"] / 1000:.1f} km, '
+           f'{metrics["beyond_theory_from_time_s"]:.1f} s: the bounds are indicative above |'),
         '',
         '## Input samples', '',
         'Expected: the span of the stamps over the period they show; a gap is the '
