@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # DDS stays on this machine in every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv run demo predict test test-fast lint bench clean validate-6dof
+.PHONY: venv run demo predict test test-fast lint bench clean validate-6dof validate-node-live
 
 $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,12 @@ bench: venv
 validate-6dof: venv
 	$(BIN)/pip install --quiet -r requirements-rocketpy.txt
 	$(BIN)/python validation/validate_6dof.py
+
+# Optional: the installed node against the RocketPy coasts played live, scored from its
+# own recordings (installs the extra; out/validation_live/).
+validate-node-live: venv
+	$(BIN)/pip install --quiet -r requirements-rocketpy.txt
+	$(BIN)/python validation/validate_node_live.py
 
 clean:
 	rm -rf $(VENV) build install log out *.egg-info

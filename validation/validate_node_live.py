@@ -10,12 +10,15 @@ sensor_msgs/Imu roll rate, Vector3Stamped velocity and yaw_measured; rocketpy_io
 io.flight_io.STAMPED_TYPE_OF), and write both into --out. Then start the installed node
 (yaw_predictor_node next to this interpreter) with use_sim_time, that vehicle file, the
 stamped input types and its recording on, and play the flight into it with
-`yaw-predictor replay FLIGHT --live --rate R`, started at once: the player waits until
-the node has subscribed to every input and /clock, so a node still starting (or
-compiling its kernels on a machine's first run) is waited for, not slept for. Once the
-player is done and the node has answered the flight's last velocity sample (watched on
-~/yaw_bounds by this script), the node is stopped with SIGINT, which closes its MCAP
-recording, and the case is scored from that recording alone.
+`yaw-predictor replay FLIGHT --live --rate R` once the node is up: its ~/yaw_bounds
+publisher and its subscriptions to every input and /clock are in this script's view of
+the ROS graph (a node still starting, or compiling its kernels on a machine's first
+run, is waited for, not slept for; the player then waits for its own matches). Started
+together instead, the player's first publications can go out before the node's
+subscriptions have matched the player and be lost. Once the player is done and the
+node has answered the flight's last velocity sample (watched on ~/yaw_bounds by this
+script), the node is stopped with SIGINT, which closes its MCAP recording, and the case
+is scored from that recording alone.
 
 The truth is RocketPy's noiseless total yaw xi at the yaw_measured samples (the node
 is fed the same yaw, with no noise, as yaw_measured). Scoring starts STATIONARY_S after
@@ -200,6 +203,11 @@ class OutputWatch:
         self.latest = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self.count += 1
 
+    def node_up(self):
+        """Return True once the node's ~/yaw_bounds and its subscriptions are in view."""
+        return (self.sub.get_publisher_count() > 0
+                and all(self.node.count_subscribers(t) > 0 for t in INPUTS + ('/clock',)))
+
     def reset(self):
         """Forget the outputs seen so far (before a new node starts)."""
         self.latest, self.count = None, 0
@@ -239,8 +247,9 @@ def play_live(fl, out_dir, rate, watch, env):
     """
     Start the node, play the flight into it live, stop it; return what happened.
 
-    The player is started right after the node and waits for the node's subscriptions
-    (replay --live); both processes are watched, and whichever fails ends the case.
+    The player is started once the node is up (OutputWatch.node_up) and waits for its
+    own matches (replay --live); both processes are watched, and whichever fails ends
+    the case.
     """
     bin_dir = Path(sys.executable).parent
     name = fl['name']
@@ -261,26 +270,38 @@ def play_live(fl, out_dir, rate, watch, env):
         with open(node_log, 'w') as nlog, open(replay_log, 'w') as rlog:
             t0 = time.monotonic()
             node = subprocess.Popen(node_cmd, env=env, stdout=nlog, stderr=subprocess.STDOUT)
+            print(f'  node started (pid {node.pid}), waiting for its subscriptions',
+                  flush=True)
+            while not watch.node_up():
+                if node.poll() is not None:
+                    raise CaseError(f'the node exited ({node.returncode}) while starting: '
+                                    f'{log_tail(node_log)}')
+                if time.monotonic() > t0 + START_TIMEOUT_S:
+                    raise CaseError(f'the node was not up within {START_TIMEOUT_S:g} s: '
+                                    f'{log_tail(node_log)}')
+                time.sleep(0.02)
+            up_s = time.monotonic() - t0
             replay = subprocess.Popen(replay_cmd, env=env, stdout=rlog,
                                       stderr=subprocess.STDOUT)
-            print(f'  node started (pid {node.pid}), replay --live --rate {rate:g} started '
-                  f'(pid {replay.pid}; it waits for the node to subscribe)', flush=True)
-            limit = t0 + START_TIMEOUT_S + 3.0 * fl['flight']['coast_s'] / rate
+            print(f'  node up after {up_s:.1f} s; replay --live --rate {rate:g} started '
+                  f'(pid {replay.pid})', flush=True)
+            t1 = time.monotonic()
+            limit = t1 + START_TIMEOUT_S + 3.0 * fl['flight']['coast_s'] / rate
             while replay.poll() is None:
                 if node.poll() is not None:
                     raise CaseError(f'the node exited ({node.returncode}) during the replay: '
                                     f'{log_tail(node_log)}')
                 if time.monotonic() > limit:
-                    raise CaseError(f'the replay did not end within {limit - t0:.0f} s: '
+                    raise CaseError(f'the replay did not end within {limit - t1:.0f} s: '
                                     f'{log_tail(replay_log)}')
                 time.sleep(0.1)
-            play_s = time.monotonic() - t0
+            play_s = time.monotonic() - t1
             if replay.returncode != 0:
                 raise CaseError(f'replay exited {replay.returncode}: {log_tail(replay_log)}')
             m = re.search(r'published (\d+) messages', replay_log.read_text(errors='replace'))
             published = int(m.group(1)) if m else None
-            print(f'  replay done: published {published} messages, {play_s:.1f} s from the '
-                  f"node's start", flush=True)
+            print(f'  replay done: published {published} messages in {play_s:.1f} s',
+                  flush=True)
             # The node answers once an input batch: wait for the answer to the last sample.
             end = time.monotonic() + DRAIN_TIMEOUT_S
             last = fl['last_velocity_stamp'] - 1e-6
@@ -313,7 +334,7 @@ def play_live(fl, out_dir, rate, watch, env):
     warnings = [ln for ln in node_log.read_text(errors='replace').splitlines()
                 if '[WARN]' in ln or '[ERROR]' in ln]
     return {'recording': path, 'published': published, 'answered_last_input': answered,
-            'play_s': play_s, 'node_warnings': warnings}
+            'up_s': up_s, 'play_s': play_s, 'node_warnings': warnings}
 
 
 # --- scoring --------------------------------------------------------------------
@@ -487,7 +508,8 @@ def run_one(path, out_dir, rate, watch, env):
     return {'flight': f, 'files': {k: str(fl[k]) for k in ('flight_path', 'vehicle_path')}
             | {'recording': str(live['recording'])},
             'sent': fl['sent'], 'published': live['published'],
-            'answered_last_input': live['answered_last_input'], 'play_s': live['play_s'],
+            'answered_last_input': live['answered_last_input'], 'node_up_s': live['up_s'],
+            'play_s': live['play_s'],
             'node_warnings': live['node_warnings'], **res}
 
 
