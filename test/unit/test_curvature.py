@@ -133,6 +133,36 @@ def test_curvature_forcing_on_the_coast_is_g_cos_gamma_over_v2():
     assert omega == pytest.approx(K.gravity(h) * cg / v ** 2, rel=1e-12)
 
 
+def test_closed_form_omega_rate_is_the_derivative_along_the_flown_coast():
+    """
+    kernels.coast_turn_rate_ds (the streaming engine's Omega') against differences.
+
+    The reference: Omega = g cos(gamma) / V^2 along the coast that BallisticCoast
+    integrates (solve_ivp, drag with CD over Mach, inverse-square gravity), differenced
+    by np.gradient on a fine grid in S; the closed form uses only the local state and
+    V'/V = -rho (A/2m) CD + pg, so a sign or a factor of 2 in any of its three terms
+    shows here.
+    """
+    case = _case()
+    s = np.linspace(0.0, case.path.s_end, 20001)
+    st = case.path.state(s)
+    cg, sg = np.cos(st.gamma), np.sin(st.gamma)
+    omega = K.path_turn_rate(K.gravity_turn(st.altitude, st.speed, cg), st.altitude, cg)
+    ref = np.gradient(omega, s, edge_order=2)
+    mass_props, aero = case.vehicle.pack()
+    rho, _, _, sound = case.atmosphere.at(st.altitude)
+    cd = K.aero_at(st.speed / sound, aero)[1]
+    drag = mass_props[0] / (2.0 * mass_props[2])
+    dlnv = K.coast_speed_log_rate(rho, cd, drag, K.gravity_damping(st.altitude, st.speed, sg))
+    got = K.coast_turn_rate_ds(st.altitude, st.speed, sg, cg, dlnv)
+    inner = slice(10, -10)
+    err = np.abs(got - ref)[inner] / np.max(np.abs(ref))
+    assert err.max() < 1e-4, err.max()
+    # V'/V of the coast itself, differenced, is the closed form's too.
+    dv = np.gradient(np.log(st.speed), s, edge_order=2)
+    assert np.max(np.abs(dlnv - dv)[inner]) < 1e-4 * np.max(np.abs(dv))
+
+
 def test_batch_engines_agree_and_no_forcing_without_gravity():
     case = _case()
     a, sa = predict(case, engine='numba')
