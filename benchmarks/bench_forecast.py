@@ -86,7 +86,7 @@ def main():
     extra = {'gravity_damping': full, 'path_curvature': full,
              'branch_sign': sp.branch_sign}
     if full and hasattr(sp, 'forced_response'):
-        extra.update(delta_max=sp.estimate.delta_max, forced0=sp.forced_response()[:4])
+        extra.update(delta_max=sp.estimate.delta_max, forced0=sp.forced_state())
     extra = _accepted(fc_mod.forecast, **extra)
 
     def one():

@@ -156,7 +156,7 @@ def test_consecutive_forecasts_hold_their_peak_near_apogee():
             fc = F.forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max,
                             branch_sign=sp.branch_sign, gravity_damping=True,
                             path_curvature=True, delta_max=e.delta_max,
-                            forced0=sp.forced_response()[:4])
+                            forced0=sp.forced_state())
             peaks.append(fc.peak_upper)
             assert fc.peak_altitude > 0.99 * np.max(p.altitude)   # the peak: at apogee
             # ... beyond the linear theory, which stops where Eq. 28's running max passes
@@ -172,3 +172,35 @@ def test_consecutive_forecasts_hold_their_peak_near_apogee():
     assert len(peaks) > 20
     assert np.max(np.abs(np.diff(peaks)) / peaks[1:]) < 0.05
     assert peaks[-1] == pytest.approx(e.upper, rel=0.05)
+
+
+@pytest.mark.parametrize('first_p', [-1.0, 0.0])
+def test_forecast_continues_the_forced_response_whatever_the_mode_labels(first_p):
+    """
+    A flight spinning negative after a first sample at p = 0: the streaming engine labels
+    its modes by the first sample's G (branch sign +1), the forecast by its own first
+    point's (-1). The forced state is handed over as (xi_f, xi_f') and split on the
+    forecast's own modes, so the forecast continues the node's bounds either way (with
+    a_n, a_p handed over as they were, 22 % off at p = 0 here).
+    """
+    from yaw_predictor.flight.case import load_case
+    case = load_case(default_case_path())
+    st = case.path.state(np.linspace(0.0, case.path.s_end, 20000))
+    t = np.arange(0.0, 60.0, 0.01)
+    p = case.path.state(np.interp(t, st.time, st.s))
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
+                            gravity_damping=True, path_curvature=True)
+    upper, fc = [], None
+    for i in range(len(t)):
+        roll = -p.roll_rate[i] if i else first_p * p.roll_rate[i]
+        e = sp.update(t[i], p.altitude[i], 0.0, p.speed[i] * np.cos(p.gamma[i]),
+                      p.speed[i] * np.sin(p.gamma[i]), roll)
+        upper.append(e.upper)
+        if i == 4000:
+            fc = F.forecast(case.vehicle, case.atmosphere, sp.state(), sp.arms(), sp.rho_max,
+                            branch_sign=sp.branch_sign, gravity_damping=True,
+                            path_curvature=True, delta_max=e.delta_max,
+                            forced0=sp.forced_state())
+    ahead = (fc.path.time > 41.0) & (fc.path.time < 59.0)
+    ref = np.interp(fc.path.time, t, upper)[ahead]
+    assert np.max(np.abs(fc.upper[ahead] - ref) / ref) < 0.01

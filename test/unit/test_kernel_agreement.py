@@ -212,6 +212,13 @@ def test_streaming_carries_the_forced_response_of_predict(data, start):
         err = np.abs(np.asarray(got) - ref[want])[both] / scale[both]
         assert err.size == 0 or err.max() < FORCED_RTOL, (want, err.max())
     assert np.all(np.isfinite(share))
-    # The flags agree but for a sample or two about the edge, or the whole flagged tail
-    # where one engine's Eq. 28 passes the limit and the other's stays just under it.
-    assert np.count_nonzero(flag != (ref['forced_flag'] == 1)) <= max(3, 0.5 * case.points)
+    # Where the modes start to fail: the streaming engine's Eq. 28 is the local form (k, k'
+    # of the atmosphere model), the batch's differences F'' on the path, so the running
+    # maxima pass 0.1 at nearby, not equal, samples: 0-60 of 400 apart over 60 random
+    # coasts, or one of them only in the last 7 % of the path.
+    first = [np.flatnonzero(f) for f in (flag, ref['forced_flag'] == 1)]
+    n = case.points
+    if len(first[0]) and len(first[1]):
+        assert abs(int(first[0][0]) - int(first[1][0])) <= 0.2 * n
+    else:
+        assert all(int(f[0]) >= 0.9 * n for f in first if len(f))

@@ -460,3 +460,33 @@ def test_streaming_forced_bounds_are_predicts_on_the_default_coast(make_flight):
     assert share[-1] > 0.9
     flag = np.array([e.forced_flag for e in est])
     assert flag[t > edge + 1.0].all() and not flag[t < edge - 1.0].any()
+
+
+def test_measured_yaw_fit_takes_the_forced_response_off(make_flight):
+    """
+    Fitted to a forced truth, the free modes plus the carried forced response are it.
+
+    The truth: the forced Eq. 3 integrated numerically (simulation.true_yaw), fed as
+    yaw_measured over 30-32 s (the forced share about as large as the yaw); the node's
+    motion 8 s later, m_n + m_p + xi_f, is compared with the truth there: 1.5e-6 rad
+    measured (0.25 % of the yaw); without taking xi_f off the measurements the free modes
+    absorb it and the motion is off by 1.7e-4.
+    """
+    from yaw_predictor.flight.case import load_case
+    from yaw_predictor.flight.simulation import true_yaw
+    case = load_case(default_case_path())
+    flight = make_flight(case.path, 100.0, t_end=40.0)
+    st = case.path.state(np.linspace(0.0, case.path.s_end, 20000))
+    sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=0.5 * case.xi0,
+                            gravity_damping=True, path_curvature=True)
+    s_at = np.interp(flight.t, st.time, st.s)
+    truth = true_yaw(case, s_at, 'forced')
+    for i in range(len(flight)):
+        sp.update(*flight.sample(i))
+        if 30.0 <= flight.t[i] <= 32.0:
+            sp.measure(flight.t[i], truth[i].real, truth[i].imag, window=2.0)
+    assert sp.fit_source == 'measured'
+    (m_n, _), (m_p, _) = sp.arms()
+    motion = m_n + m_p + sp.forced_state()[0]
+    assert abs(sp.forced_state()[0]) > 1e-4   # the forced share is there to be taken off
+    assert abs(motion - truth[-1]) < 2e-5, abs(motion - truth[-1])

@@ -137,7 +137,7 @@ def true_yaw(case, s, truth='forced'):
     at = coefficient_function(path, case.vehicle, case.atmosphere, with_gravity=gravity)
     fa = forcing_function(path, case.vehicle, case.atmosphere) if forced else None
     scale = None
-    if forced:   # atol relative to the larger of the start yaw and the forced response
+    if forced:   # atol floored at 0.01 deg: the forced response grows from 0 to degrees
         scale = max(abs(case.xi0), abs(case.dxi0_ds) * 100.0, math.radians(0.01))
     xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds, forcing_at=fa, scale=scale)
     return xi

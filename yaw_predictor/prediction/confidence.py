@@ -206,7 +206,7 @@ def _rebuilt_arms(vehicle, atmosphere, rebuild):
     sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
     for raw in samples:
         sp.update(*raw)
-    return sp.arms(), sp.forced_response()[:4]
+    return sp.arms(), sp.forced_state()
 
 
 def forecast_bounds(job, fc):

@@ -376,9 +376,14 @@ class Forecast:
     @property
     def peak_beyond_theory(self):
         """Tell whether the forecast's peak lies beyond the linear theory."""
+        return self.peak_beyond_after(-math.inf)
+
+    def peak_beyond_after(self, t):
+        """Tell whether the largest upper bound at times >= t lies beyond the theory."""
         if self.beyond_theory is None or not len(self.upper):
             return False
-        return bool(self.beyond_theory[int(np.argmax(self.upper))])
+        i = min(bisect.bisect_left(self._times, t), len(self.upper) - 1)
+        return bool(self.beyond_theory[i + int(np.argmax(self.upper[i:]))])
 
     def theory_stops(self):
         """Return (time, altitude) of the first forecast point beyond the theory, or None."""
@@ -444,9 +449,9 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     (docs/curvature.md; Forecast.forced); False: the free motion alone.
     delta_max: Eq. 28's running max of the flight so far (StreamingPredictor's):
     above TRUST_LIMIT the forced response ahead is the numerical one throughout.
-    forced0: the forced response now, (a_n, a_p, xi_f, xi_f') (complex;
-    StreamingPredictor.forced_response()[:4]), continued beside the free arms; None:
-    from rest now.
+    forced0: the forced response now, (xi_f, xi_f') (rad, rad/m;
+    StreamingPredictor.forced_state()), continued beside the free arms on the forecast
+    path's own modes; None: from rest now.
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)

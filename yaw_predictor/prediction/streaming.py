@@ -24,7 +24,9 @@ runs as plain Python. Per sample, with V = |v| and gamma = asin(v_up / V):
   precession labels never swap).
 - The running integrals Int Re P dS, Int G dS, Int u dS by the trapezoid rule.
 - The two unit modes xi_n, xi_p from those integrals (`mode_log_amplitudes`); the
-  bounds | |K0 xi_n| -+ |K1 xi_p| | (`scaled_amplitude`).
+  bounds | |K0 xi_n| -+ |K1 xi_p| | (`scaled_amplitude`), or with path_curvature those
+  of the full motion | |K0 xi_n + a_n| -+ |K1 xi_p + a_p| |: the forced response a_n,
+  a_p stepped each sample (`_forced_recursion`, theory/curvature.py).
 - dF/dS, for the regime and the mode log-derivatives, by the chain rule through
   rho (rho' = -k rho) and the coefficients, their S-derivatives from the knots
   (`normal_form_u2_rate`): no differencing of the newest, noisiest samples.
@@ -414,8 +416,8 @@ class Estimate(NamedTuple):
     density: float
     k: float                  # -d ln rho / dS, 1/m
     mach: float
-    lower: float              # | |K0 xi_n| - |K1 xi_p| |, rad
-    upper: float              # |K0 xi_n| + |K1 xi_p|, rad
+    lower: float              # | |K0 xi_n (+ a_n)| - |K1 xi_p (+ a_p)| |, rad
+    upper: float              # |K0 xi_n (+ a_n)| + |K1 xi_p (+ a_p)|, rad
     nutation_amp: float
     precession_amp: float
     nutation_rate: float      # rad/s
@@ -432,6 +434,11 @@ class Estimate(NamedTuple):
     fit_source: str           # 'initial' or 'measured'
     forced: float = 0.0       # the path-curvature share of upper, rad (0: not carried)
     forced_flag: bool = False  # the modes fail here: the forced response is numerical
+
+    @property
+    def beyond_theory(self):
+        """Tell whether the bound lies beyond the linear theory here (physics.md)."""
+        return self.forced_flag or self.delta_max > K.TRUST_LIMIT
 
     @property
     def finite(self):
@@ -672,12 +679,22 @@ class StreamingPredictor:
         # a_n' = r_n a_n + g, a_p' = r_p a_p - g: the sources cancel in xi_f'.
         return an, ap, an + ap, an * r_n + ap * r_p, False
 
+    def forced_state(self):
+        """Return (xi_f, dxi_f/dS) now (rad, rad/m): what a forecast continues."""
+        return self.forced_response()[2:4]
+
     def _forced_at(self, step):
         """Return xi_f continued `step` metres of path from the newest sample (complex)."""
         an, ap, x, dx, flag = self.forced_response()
-        if flag:
+        if flag or step == 0.0:
             return x + dx * step
         r_n, r_p = self._r
+        g = _cget(self._st, _F_G)   # a' = r a + g: the source over the step too
+        with np.errstate(all='ignore'):   # the array form evaluates both of its branches
+            xi = complex(K.forced_step(an, r_n * step, g, g, step)
+                         + K.forced_step(ap, r_p * step, -g, -g, step))
+        if cmath.isfinite(xi):
+            return xi
         return an * _capped_exp(r_n * step) + ap * _capped_exp(r_p * step)
 
     def arms(self):
@@ -716,10 +733,11 @@ class StreamingPredictor:
         """
         Add a measured yaw (rad, non-rolling frame) at time t; re-fit K0, K1 over it.
 
-        The fit is the least-squares K0, K1 of K0 xi_n + K1 xi_p to the measurements
-        of the last `window` seconds (at least two, far enough apart for the modes
-        to be distinguishable). The unit modes at t come from the newest sample,
-        continued by their log-derivatives (|t - t_newest| <= MAX_MEASURE_OFFSET_S).
+        The fit is the least-squares K0, K1 of K0 xi_n + K1 xi_p to the measurements of
+        the last `window` seconds less the forced response carried at their instants
+        (at least two, far enough apart for the modes to be distinguishable). The unit
+        modes at t come from the newest sample, continued by their log-derivatives
+        (|t - t_newest| <= MAX_MEASURE_OFFSET_S).
         Returns None when the fit was made, else the reason why not.
         """
         if not (math.isfinite(t) and math.isfinite(beta) and math.isfinite(alpha)):

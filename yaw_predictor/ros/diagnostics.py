@@ -30,7 +30,6 @@ import numpy as np
 
 from yaw_predictor.prediction import confidence
 from yaw_predictor.ros.supervisor import INPUTS
-from yaw_predictor.theory import kernels as K
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 STATUS_NAME = 'yaw_predictor: stability'
@@ -265,14 +264,13 @@ class DiagnosticsBuilder:
             ('yaw lower [rad]', fmt(g('lower'))),
             ('yaw upper [rad]', fmt(g('upper'))),
             ('yaw forced share [rad]', fmt(g('forced'))),
-            ('beyond linear theory', 'yes' if est is not None and (
-                est.forced_flag or est.delta_max > K.TRUST_LIMIT) else 'no'),
+            ('beyond linear theory', 'yes' if est is not None and est.beyond_theory else 'no'),
             ('beyond linear theory from [m]', fmt(sup.beyond_theory_altitude, '.1f')),
             ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
             *_confidence_values(est, fc, c),
             ('predicted peak ahead [rad]', fmt(peak[0])),
             ('predicted peak beyond linear theory', 'yes' if fc is not None and peak[1] is not None
-             and fc.peak_beyond_theory else 'no'),
+             and fc.peak_beyond_after(est.t) else 'no'),
             ('linear theory stops ahead at [m]', fmt(
                 fc.theory_stops()[1] if fc is not None and fc.theory_stops() else None, '.1f')),
             ('predicted peak altitude [m]', fmt(peak[1], '.1f')),

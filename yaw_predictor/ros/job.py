@@ -43,7 +43,7 @@ class ForecastJob:
     gravity_damping: bool = False
     path_curvature: bool = False
     delta_max: float = 0.0
-    forced0: Optional[Tuple] = None   # StreamingPredictor.forced_response()[:4]
+    forced0: Optional[Tuple] = None   # StreamingPredictor.forced_state(): xi_f, xi_f'
     roll_decay_time: Optional[float] = None
     confidence: Any = None   # predict.confidence.StreamSpread: the bounds at p too; None: not
 

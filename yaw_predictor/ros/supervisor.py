@@ -33,7 +33,6 @@ from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
 from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.ros.job import ForecastJob
-from yaw_predictor.theory import kernels as K
 
 INPUTS = ('altitude', 'velocity', 'roll_rate')
 TOPICS = INPUTS + ('yaw_measured',)
@@ -304,8 +303,7 @@ class Supervisor:
     def mark_published(self, est, ns):
         """Record that the outputs of est (stamped ns) went out."""
         self.published += 1
-        if self.beyond_theory_altitude is None and (
-                est.forced_flag or est.delta_max > K.TRUST_LIMIT):
+        if self.beyond_theory_altitude is None and est.beyond_theory:
             self.beyond_theory_altitude = est.altitude
         self.last_estimate = est
         self.last_stamp_ns = ns
@@ -324,7 +322,7 @@ class Supervisor:
             rho_max=p.rho_max, branch_sign=p.branch_sign, spin=c['forecast_spin'],
             until_altitude=c['forecast_until_altitude'], step=c['forecast_step'],
             gravity_damping=p.gravity_damping, path_curvature=p.path_curvature,
-            delta_max=p.estimate.delta_max, forced0=p.forced_response()[:4],
+            delta_max=p.estimate.delta_max, forced0=p.forced_state(),
             roll_decay_time=c['forecast_roll_decay_time'],
             confidence=confidence.streaming_spread(p, c['bound_confidence'], c['model_error']))
 

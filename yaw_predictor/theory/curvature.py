@@ -96,13 +96,21 @@ def numerical_step(h, an, ap, x, dx, flag0, flag1, rn0, rn1, rp0, rp1, P0, P1, Q
         k4v = K.eq3_acceleration(x + d * k3x, k4x, p1, q1, g1)
         x = x + d / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
         dx = dx + d / 6.0 * (k1v + 2.0 * (k2v + k3v) + k4v)
-    if flag1:
-        an, ap = x, 0j
-    else:
-        # Back onto the modes: a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f'.
-        an = (dx - rp1 * x) / (rn1 - rp1)
-        ap = x - an
-    return an, ap, x, dx
+    return split_onto_modes(x, dx, flag1, rn1, rp1)
+
+
+@K.jitable
+def split_onto_modes(x, dx, flag, r_n, r_p):
+    """
+    Return (a_n, a_p, xi_f, xi_f') of a forced state xi_f, xi_f' on the modes at a sample.
+
+    a_n + a_p = xi_f, a_n r_n + a_p r_p = xi_f' (r: the modes' log-derivatives there);
+    where the modes fail (flag) the state stays numerical: a_n = xi_f, a_p = 0.
+    """
+    if flag:
+        return x, 0j, x, dx
+    an = (dx - r_p * x) / (r_n - r_p)
+    return an, x - an, x, dx
 
 
 @K.jitable
@@ -206,8 +214,10 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max
     `forcing_numpy`); printed: the paper's k D (as wkb.evaluate); delta_max0: Eq. 28's
     running max before the path's first sample (a forecast from a flight under way):
     above TRUST_LIMIT the modes are failed from the start (`carried_flags`); start:
-    (a_n, a_p, xi_f, xi_f') at the first sample (a forecast continuing the streaming
-    engine's forced response), default zero. Returns a ForcedResponse.
+    (xi_f, xi_f') at the first sample (rad, rad/m: a forecast continuing the streaming
+    engine's forced response), default zero, split onto this path's own modes there
+    (`split_onto_modes`), so the labels of another engine's modes do not matter.
+    Returns a ForcedResponse.
     """
     s = np.asarray(c.s, float)
     if f is None:
@@ -228,11 +238,13 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max
     out = [np.empty(n, complex) for _ in range(3)]
     b = np.broadcast_to
     with np.errstate(all='ignore'):
+        state0 = np.zeros(4, complex) if start is None else np.array(split_onto_modes(
+            complex(start[0]), complex(start[1]), bool(flag[0]),
+            complex(b(r_n, (n,))[0]), complex(b(r_p, (n,))[0])), complex)
         _recurse(s, dln.astype(complex), dlp.astype(complex), b(g, (n,)).astype(complex),
                  b(r_n, (n,)).astype(complex), b(r_p, (n,)).astype(complex),
                  b(P, (n,)).astype(complex), b(Q, (n,)).astype(complex),
-                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out,
-                 np.zeros(4, complex) if start is None else np.asarray(start, complex))
+                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out, state0)
         repose = K.repose_yaw(f, c.density, c.M, c.T, c.G)
     return ForcedResponse(a_n=out[0], a_p=out[1], xi=out[2], flag=flag, forcing=f,
                           repose=repose)
