@@ -152,7 +152,7 @@ def test_closed_form_omega_rate_is_the_derivative_along_the_flown_coast():
     mass_props, aero = case.vehicle.pack()
     rho, _, _, sound = case.atmosphere.at(st.altitude)
     cd = K.aero_at(st.speed / sound, aero)[1]
-    drag = mass_props[0] / (2.0 * mass_props[2])
+    drag = K.half_area_per_mass(mass_props)
     dlnv = K.coast_speed_log_rate(rho, cd, drag, K.gravity_damping(st.altitude, st.speed, sg))
     got = K.coast_turn_rate_ds(st.altitude, st.speed, sg, cg, dlnv)
     inner = slice(10, -10)

@@ -172,7 +172,7 @@ def _forced_recursion(st, first, ds, h, V, sg, cg, rho, cna, cd, D, M, T, G, pg,
     at either end; zero at the first sample.
     """
     omega = K.path_turn_rate(K.gravity_turn(h, V, cg), h, cg)
-    drag = mass_props[0] / (2.0 * mass_props[2])
+    drag = K.half_area_per_mass(mass_props)
     domega = K.coast_turn_rate_ds(h, V, sg, cg, K.coast_speed_log_rate(rho, cd, drag, pg))
     lift = K.eq4_lift(cna, cd, mass_props)
     fi, g, r_n, r_p, P, Q, flag = curvature.forced_terms_at(

@@ -739,6 +739,12 @@ def coast_turn_rate_ds(h, speed, sin_gamma, cos_gamma, dln_v_ds):
 
 
 @jitable
+def half_area_per_mass(mass_props):
+    """A / (2 m) (m^2/kg): the factor of every aerodynamic force per unit of rho V^2 C."""
+    return mass_props[0] / (2.0 * mass_props[2])
+
+
+@jitable
 def coast_speed_log_rate(rho, cd, drag, pg):
     """V'/V = d ln V / dS of the coast (1/m): -rho (A/2m) CD plus gravity's share pg."""
     return -rho * drag * cd + pg
@@ -747,7 +753,7 @@ def coast_speed_log_rate(rho, cd, drag, pg):
 @jitable
 def eq4_lift(cna, cd, mass_props):
     """Lift slope per density, (A/2m)(CN_alpha - CD) (m^2/kg): the velocity's turn by the yaw."""
-    return mass_props[0] / (2.0 * mass_props[2]) * (cna - cd)
+    return half_area_per_mass(mass_props) * (cna - cd)
 
 
 @jitable

@@ -348,7 +348,7 @@ def coast_drag(vehicle):
     """Return A / 2m and (knots, values, count) of CD, for coast_rhs and mach_table."""
     mass_props, (knots, values, counts) = vehicle.pack()
     j = AERO_KEYS.index('CD')
-    return (float(mass_props[0] / (2.0 * mass_props[2])),
+    return (float(K.half_area_per_mass(mass_props)),
             (knots[j].copy(), values[j].copy(), int(counts[j])))
 
 
