@@ -177,6 +177,8 @@ def test_consecutive_forecasts_hold_their_peak_near_apogee():
 @pytest.mark.parametrize('first_p', [-1.0, 0.0])
 def test_forecast_continues_the_forced_response_whatever_the_mode_labels(first_p):
     """
+    Continue the node's forced response on the forecast's own modes, whatever their labels.
+
     A flight spinning negative after a first sample at p = 0: the streaming engine labels
     its modes by the first sample's G (branch sign +1), the forecast by its own first
     point's (-1). The forced state is handed over as (xi_f, xi_f') and split on the

@@ -740,7 +740,7 @@ def coast_turn_rate_ds(h, speed, sin_gamma, cos_gamma, dln_v_ds):
 
 @jitable
 def half_area_per_mass(mass_props):
-    """A / (2 m) (m^2/kg): the factor of every aerodynamic force per unit of rho V^2 C."""
+    """Return A / (2 m) (m^2/kg), the factor of every aerodynamic force per rho V^2 C."""
     return mass_props[0] / (2.0 * mass_props[2])
 
 
