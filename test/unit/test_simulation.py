@@ -61,10 +61,16 @@ def test_simulated_yaw_measured_is_the_forced_truth(case):
                        atol=1e-6 * np.max(np.abs(ref)))
 
 
-@pytest.mark.parametrize('truth', ['rocketpy', 'exact', 3])
+@pytest.mark.parametrize('truth', ['exact', 3])
 def test_unknown_truth_is_refused_by_name(truth):
     with pytest.raises(InputError, match='simulation.truth'):
         simulation_config_from_mapping({'truth': truth})
+
+
+def test_the_6dof_truth_is_not_flown_by_this_simulator(case):
+    cfg = simulation_config_from_mapping({'truth': 'rocketpy'})
+    with pytest.raises(InputError, match='--truth rocketpy'):
+        simulate(case, cfg)
 
 
 def test_truth_free_keeps_eq3_alone(case):

@@ -31,7 +31,7 @@ from yaw_predictor.theory.reference import solve_numerical
 TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
 SIM_KEYS = ('rates_hz', 'noise', 'bias', 'dropout', 'seed', 'heading_deg', 'start_stamp_s',
             'truth')
-TRUTHS = ('forced', 'free')
+TRUTHS = ('forced', 'free', 'rocketpy')
 DEFAULT_RATES_HZ = {'altitude': 20.0, 'velocity': 100.0, 'roll_rate': 1000.0,
                     'yaw_measured': 100.0}
 
@@ -104,11 +104,8 @@ def simulation_config_from_mapping(data):
         raise InputError('simulation.start_stamp_s: must be >= 0')
     cfg.truth = data.get('truth', cfg.truth)
     if cfg.truth not in TRUTHS:
-        hint = (' (a 6-DOF truth is not built from a case here: fly RocketPy and write its '
-                'flight, as validation/validate_6dof.py does)' if cfg.truth == 'rocketpy'
-                else '')
         raise InputError(f'simulation.truth: expected one of {", ".join(TRUTHS)}, got '
-                         f'{cfg.truth!r}{hint}')
+                         f'{cfg.truth!r}')
     return cfg
 
 
@@ -150,6 +147,9 @@ def simulate(case, config=None, progress=None):
     progress(fraction, text) is called on long steps when given.
     """
     cfg = config or SimulationConfig()
+    if cfg.truth == 'rocketpy':
+        raise InputError('simulation.truth: rocketpy is a 6-DOF flight, not this simulator: '
+                         'yaw-predictor simulate --truth rocketpy (analysis.sixdof.from_vehicle)')
     path = case.path
     # Fine map between time and S, to sample topics at their own times.
     s_fine = np.linspace(0.0, path.s_end, max(4000, case.points))

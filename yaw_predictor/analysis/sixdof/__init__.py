@@ -8,6 +8,8 @@ Validation against an independent 6-DOF simulator (RocketPy, an optional extra).
   SimulatedFlight with the node's input topics (takes RocketPy objects, imports none).
 - cases: RocketPy coast cases from YAML (imports RocketPy inside its functions).
 - compare: Stone's WKB theory fitted to and scored against any flown yaw history.
+- from_vehicle: a RocketPy coast of a case built from its vehicle file (the truth of
+  `yaw-predictor simulate --truth rocketpy`; imports RocketPy inside its functions).
 
 Importing this package never imports RocketPy.
 """
