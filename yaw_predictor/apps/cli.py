@@ -9,6 +9,7 @@ checked before the work starts; an existing output is refused unless --force.
 """
 
 import argparse
+import importlib.util
 import math
 import os
 from pathlib import Path
@@ -295,10 +296,21 @@ def cmd_simulate(args):
     cfg = simulation_config_from_mapping(case.simulation)
     if args.seed is not None:
         cfg.seed = args.seed
+    if args.truth is not None:
+        cfg.truth = args.truth
+    if cfg.truth == 'rocketpy' and importlib.util.find_spec('rocketpy') is None:
+        raise InputError('--truth rocketpy: RocketPy is not installed (pip install -r '
+                         'requirements-rocketpy.txt, or make validate-6dof)')
     outputs = Outputs(args.force)
     out = outputs.file(args.output, '-o')
     outputs.clear()
-    flight = simulate(case, cfg)
+    if cfg.truth == 'rocketpy':   # the 6-DOF lives above flight/: the app picks it
+        from yaw_predictor.analysis.sixdof.from_vehicle import coast_flight, rocketpy_coast
+        if not args.quiet:
+            print('flying the case in RocketPy (6-DOF) ...', file=sys.stderr)
+        flight = coast_flight(rocketpy_coast(case), cfg)
+    else:
+        flight = simulate(case, cfg)
     out.parent.mkdir(parents=True, exist_ok=True)
     prog = Progress('writing', quiet=args.quiet)
     path = write_flight(flight, out, progress=prog)
@@ -338,11 +350,10 @@ def cmd_replay(args):
     if not args.report:
         raise InputError('replay: give --report DIR (offline) or --live')
     from yaw_predictor.analysis.replay.pipeline import replay
+    from yaw_predictor.io.recordings import locate
 
     vehicle, atm = _vehicle_and_atmosphere(args)
-    if not Path(args.flight).is_file():
-        raise InputError(f'{args.flight}: no such file' if not Path(args.flight).exists()
-                         else f'{args.flight}: not a file')
+    locate(args.flight)   # a file or bag directory that cannot be a flight: refused here
     outputs = Outputs(args.force)
     outputs.directory(args.report, '--report', REPORT_FILES)
     outputs.clear()
@@ -416,6 +427,7 @@ def build_parser():
     mp.set_defaults(func=cmd_map)
     _add_simulate_replay(sub)
     _add_dispersion(sub)
+    _add_info(sub)
     return p
 
 
@@ -433,8 +445,10 @@ def cmd_identify(args):
     from yaw_predictor.flight.simulation import SimulatedFlight
     from yaw_predictor.io.flight_io import read_flight
     from yaw_predictor.io.mcap.reader import RecordingOpenError
+    from yaw_predictor.io.recordings import locate
     from yaw_predictor.plotting.identify import plot_identify
 
+    flight = locate(args.flight)   # before any work, as replay does
     vehicle = _load_vehicle(args.vehicle)
     window = None
     if args.window:
@@ -454,7 +468,7 @@ def cmd_identify(args):
     out = outputs.directory(args.output, '-o', IDENTIFY_FILES)
     outputs.clear()
     try:
-        series, report = read_flight(args.flight, remap=args.remap)
+        series, report = read_flight(flight, remap=args.remap)
     except RecordingOpenError as e:
         raise InputError(str(e)) from None
     t_first = min(ser.time[0] for ser in series.values()) if series else 0.0
@@ -484,6 +498,23 @@ def cmd_identify(args):
     return 0
 
 
+def cmd_info(args):
+    from yaw_predictor.io.info import format_info, recording_info
+    from yaw_predictor.io.recordings import locate
+
+    print(format_info(recording_info(locate(args.flight), remap=args.remap)))
+    return 0
+
+
+def _add_info(sub):
+    inf = sub.add_parser('info', help="a recording's summary (what `ros2 bag info` prints) "
+                         'and the topics the predictor would take, with their gaps')
+    inf.add_argument('flight', help='a .mcap or .db3 file or a rosbag2 bag directory')
+    inf.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO',
+                     help='topic remaps, as replay takes them')
+    inf.set_defaults(func=cmd_info)
+
+
 def cmd_demo(args):
     from yaw_predictor.apps.demo import run_demo
     outputs = Outputs(args.force)
@@ -503,6 +534,10 @@ def _add_simulate_replay(sub):
     sm.add_argument('-o', '--output', default='out/flight.mcap', help='MCAP to write '
                     '(default: %(default)s)')
     sm.add_argument('--seed', type=_seed, help='override the random seed (>= 0)')
+    sm.add_argument('--truth', choices=('forced', 'free', 'rocketpy'),
+                    help="the true yaw (default: the case's simulation.truth, else forced): "
+                    'the forced Eq. 3 integrated numerically, Eq. 3 alone, or a RocketPy '
+                    '6-DOF of the case built from its vehicle file (the RocketPy extra)')
     sm.add_argument('-q', '--quiet', action='store_true')
     _add_force(sm)
     sm.set_defaults(func=cmd_simulate)

@@ -1,7 +1,7 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Flights as MCAP files: write a sample series as the node's input topics, read one back.
+Flights as recordings: write a sample series as the node's input topics, read one back.
 
 Reading decodes the input message types of io/messages.py's table (TOPICS, TYPES):
 the same fields and validity rule as the node's subscriptions, in bulk with numpy
@@ -74,57 +74,37 @@ def _decode_group(type_name, raw, log_ns, width):
 
 def read_flight(path, remap=None, progress=None):
     """
-    Read a flight MCAP into {topic key: TopicSeries}; returns (series, read report).
+    Read a recorded flight into {topic key: TopicSeries}; returns (series, read report).
 
-    Topics are matched by name after `remap` ({from: to} or ['from:=to']): '/altitude'
-    (or 'altitude') etc. A truncated or damaged file is read up to the damage; the
-    report says what happened. The reader hands over each chunk's messages as arrays
-    (FlightReader.message_blocks); they are grouped by topic and size and decoded in
-    bulk (numpy); a group that does not share one layout is decoded message by message.
+    path: a bare .mcap or .db3 file, or a rosbag2 bag directory (recordings.py says
+    which forms, and refuses the rest with a RecordingOpenError). Topics are matched
+    by name after `remap` ({from: to} or ['from:=to']): '/altitude' (or 'altitude')
+    etc. A truncated or damaged recording is read up to the damage; the report says
+    what happened. The messages come grouped by topic and size (recordings.scan: an
+    MCAP file's chunks as arrays, a bag's messages through rosbags) and are decoded
+    in bulk (numpy); a group that does not share one layout is decoded message by
+    message.
     """
-    from yaw_predictor.io.mcap.reader import FlightReader
+    from yaw_predictor.io import recordings
 
-    by_name = {}
-    for key, name in TOPIC_NAMES.items():
-        by_name[name] = key
-        by_name[name.lstrip('/')] = key
-    groups = {}   # (key, type name, size) -> [(rows, log ns)]
-    with FlightReader(path, remap=remap) as reader:
-        total = reader.report.messages_in_summary or 0
-        keys = {}   # channel id -> (key, type name), or None: not an input topic
-        for block in reader.message_blocks():
-            if progress is not None:
-                progress(reader.report.messages_read, total)
-            if not len(block.channel):
-                continue
-            for channel_id in np.unique(block.channel).tolist():
-                kt = keys.get(channel_id, 0)
-                if kt == 0:
-                    ch = reader.channels[channel_id]
-                    key = by_name.get(ch.topic)
-                    if key is not None and ch.type_name not in TOPICS[key].types:
-                        raise InputError(f'{ch.topic}: message type {ch.type_name} is not '
-                                         f'supported for {key} (supported: '
-                                         f'{", ".join(TOPICS[key].types)})')
-                    kt = keys[channel_id] = None if key is None else (key, ch.type_name)
-                if kt is None:
-                    continue
-                on = block.channel == channel_id
-                start, length = block.start[on], block.length[on]
-                log_ns = block.log_time[on]
-                for size in np.unique(length).tolist():
-                    same = length == size
-                    rows = block.records[start[same, None] + np.arange(size)]
-                    groups.setdefault(kt + (size,), []).append((rows, log_ns[same]))
-        report = reader.report
+    found = recordings.scan(path, remap=remap, progress=progress)
+    return series_of(found), found.report
+
+
+def series_of(found):
+    """Return {topic key: TopicSeries} of a recordings.Scan (its samples in time order)."""
     times = {k: [] for k in TOPIC_NAMES}
     values = {k: [] for k in TOPIC_NAMES}
-    for (key, type_name, _), parts in groups.items():
+    for (key, type_name, _), parts in found.groups.items():
         raw = np.concatenate([p[0] for p in parts])
         log_ns = np.concatenate([p[1] for p in parts])
         t, v = _decode_group(type_name, raw, log_ns, TOPICS[key].width)
         times[key].append(t)
         values[key].append(v)
+    for key, parts in found.decoded.items():
+        for t, v in parts:
+            times[key].append(t)
+            values[key].append(v)
     series = {}
     for k in TOPIC_NAMES:
         if not times[k]:
@@ -133,7 +113,7 @@ def read_flight(path, remap=None, progress=None):
         v = np.concatenate(values[k])
         order = np.argsort(t, kind='stable')
         series[k] = TopicSeries(time=t[order], values=v[order])
-    return series, report
+    return series
 
 
 def encode_float64(value):

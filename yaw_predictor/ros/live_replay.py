@@ -1,7 +1,10 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-`yaw-predictor replay FLIGHT.mcap --live [--rate R]`: play recorded inputs with /clock.
+`yaw-predictor replay FLIGHT --live [--rate R]`: play recorded inputs with /clock.
+
+FLIGHT is any recording io/recordings.py reads: a bare .mcap or .db3 file, or a rosbag2
+bag directory (split, MCAP or sqlite3, compressed or not).
 
 Like `ros2 bag play --clock`: the recorded input topics (after --remap) are published
 as they were recorded (the CDR bytes unchanged) at their recorded pace divided by R,
@@ -141,14 +144,17 @@ def run_live(args):
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from yaw_predictor.io.mcap.reader import FlightReader
+    from yaw_predictor.io.recordings import locate, playback
 
+    # Any form of recording (a bare .mcap or .db3, a bag directory): refused before ROS
+    # starts when it cannot be one.
+    flight = locate(args.flight)
     rclpy.init()
     node = rclpy.create_node('yaw_predictor_player')
     n = 0
     try:
-        with FlightReader(args.flight, remap=args.remap) as reader:
-            types = recorded_types(reader)
+        with playback(flight, remap=args.remap, topics=INPUT_TOPICS) as source:
+            types = source.types
             if not types:
                 print('yaw-predictor: error: no input topics in the recording (expected '
                       f'{", ".join(INPUT_TOPICS)})', file=sys.stderr)
@@ -160,10 +166,9 @@ def run_live(args):
                 print(f'waiting: {e} (a node with use_sim_time:=true subscribes to /clock)',
                       file=sys.stderr)
                 player.wait_for_subscribers(timeout=0)
-            msgs = ((m.topic, m.data, m.log_time_ns) for m in reader.messages())
-            n = player.play(msgs, rate=args.rate)
+            n = player.play(source.messages(), rate=args.rate)
             if not args.quiet:
-                print(f'published {n} messages; {reader.report.message}')
+                print(f'published {n} messages; {source.report.message}')
     except (KeyboardInterrupt, ExternalShutdownException):
         print(f'interrupted after {n} messages', file=sys.stderr)
     finally:
