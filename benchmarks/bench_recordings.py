@@ -19,34 +19,17 @@ import argparse
 import datetime
 import os
 from pathlib import Path
-import statistics
 import sys
 import tempfile
-import time
 
+from bench_replay import simulated_flight
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import get_typestore, Stores
-
+from timing import median_time
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
 from yaw_predictor.environment.atmosphere import us76
-from yaw_predictor.flight.case import case_from_mapping, default_case_path
-from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
 from yaw_predictor.io import flight_io, recordings
-
-
-def flight_of(seconds):
-    """Return (case, SimulatedFlight) of a straight climb lasting `seconds`."""
-    case = case_from_mapping({
-        'vehicle': 'sounding_rocket_9in.yaml', 'atmosphere': {'model': 'us76'},
-        'trajectory': {'model': 'straight', 'altitude0': 5000.0, 'speed': 1000.0,
-                       'gamma_deg': 10.0, 'roll_rate': 18.85},
-        'initial_yaw': {'alpha_deg': 2.0},
-        'output': {'until_altitude': 5000.0 + 1000.0 * seconds * 0.17365 + 1.0,
-                   'points': 4000}}, default_case_path().parent)
-    cfg = simulation_config_from_mapping({'rates_hz': {
-        'altitude': 20, 'velocity': 100, 'roll_rate': 1000, 'yaw_measured': 100}})
-    return case, simulate(case, cfg)
 
 
 def write_bag(flight, path, plugin, mode=CompressionMode.NONE):
@@ -64,16 +47,6 @@ def write_bag(flight, path, plugin, mode=CompressionMode.NONE):
     return path
 
 
-def median_time(fn, repeat):
-    """Return the median wall time (s) of fn() over `repeat` calls."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main():
     """Write the flight in each form, time reading and replaying it, print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -82,7 +55,7 @@ def main():
     args = ap.parse_args()
     print(f'command: {" ".join([os.path.basename(sys.executable)] + sys.argv)}')
     print(f'date: {datetime.datetime.now().astimezone().isoformat(timespec="seconds")}')
-    case, flight = flight_of(args.seconds)
+    case, flight = simulated_flight(args.seconds)
     n = sum(len(s.time) for s in flight.series.values())
     print(f'{args.seconds:g} s flight, {n} messages')
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,8 +81,8 @@ def main():
                 series = read()
                 return flight_metrics(series, predict_flight(series, case.vehicle, us76()))
 
-            t_read = median_time(read, args.repeat)
-            t_core = median_time(core, args.repeat)
+            t_read = median_time(read, args.repeat, warmup=0)
+            t_core = median_time(core, args.repeat, warmup=0)
             metrics = core()
             same = '' if ref is None else ('same metrics' if metrics == ref
                                            else 'METRICS DIFFER')

@@ -27,7 +27,8 @@ from yaw_predictor.flight.simulation import simulate, simulation_config_from_map
 from yaw_predictor.io.flight_io import read_flight, write_flight
 
 
-def make_flight(seconds, path):
+def simulated_flight(seconds):
+    """Return (case, SimulatedFlight) of a straight 10 deg climb lasting `seconds`."""
     case = case_from_mapping({
         'vehicle': 'sounding_rocket_9in.yaml', 'atmosphere': {'model': 'us76'},
         'trajectory': {'model': 'straight', 'altitude0': 5000.0, 'speed': 1000.0,
@@ -38,7 +39,12 @@ def make_flight(seconds, path):
     cfg = simulation_config_from_mapping({'rates_hz': {'altitude': 20, 'velocity': 100,
                                                        'roll_rate': 1000,
                                                        'yaw_measured': 100}})
-    flight = simulate(case, cfg)
+    return case, simulate(case, cfg)
+
+
+def make_flight(seconds, path):
+    """Return (case, path) of that flight written as one MCAP file at `path`."""
+    case, flight = simulated_flight(seconds)
     return case, write_flight(flight, path)
 
 
