@@ -17,6 +17,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+from cli_checks import assert_refused
 import pytest
 import yaml
 
@@ -61,11 +62,6 @@ def tree(tmp_path, monkeypatch):
         Path(d).mkdir()
         (Path(d) / name).write_text('old\n')
     return tmp_path
-
-
-def _snapshot(root):
-    return {str(p.relative_to(root)): (p.is_dir(), p.read_bytes() if p.is_file() else None)
-            for p in sorted(Path(root).rglob('*'))}
 
 
 BAD = [
@@ -148,16 +144,7 @@ BAD = [
 
 @pytest.mark.parametrize('argv, words', BAD, ids=[' '.join(a) or 'nothing' for a, _ in BAD])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tree, capsys, argv, words):
-    before = _snapshot(tree)
-    status = cli.main(argv)
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert status == 2, err
-    assert len(lines) == 1, err
-    assert lines[0].startswith('yaw-predictor: error: '), err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    assert _snapshot(tree) == before
+    assert_refused(argv, capsys, tree, words)
     assert not Path(UNWRITABLE).exists()
 
 

@@ -12,13 +12,12 @@ given bare or that do not decompress.
 
 from pathlib import Path
 
+from cli_checks import assert_refused
 import pytest
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import get_typestore, Stores
 import yaml
-
-from yaw_predictor.apps import cli
 
 
 def _meta(**info):
@@ -76,11 +75,6 @@ def tree(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _snapshot(root):
-    return {str(p.relative_to(root)): (p.is_dir(), p.read_bytes() if p.is_file() else None)
-            for p in sorted(Path(root).rglob('*'))}
-
-
 BAD = [
     ('empty', ['empty', 'not a file', 'no metadata.yaml', '.mcap or .db3']),
     ('only_text', ['only_text', 'no metadata.yaml']),
@@ -109,13 +103,4 @@ COMMANDS = {'replay': ['replay', '{p}', '--report', 'rep'],
 @pytest.mark.parametrize('command', COMMANDS)
 @pytest.mark.parametrize('path, words', BAD, ids=[p for p, _ in BAD])
 def test_bad_recording_exits_2_with_one_line(tree, capsys, command, path, words):
-    before = _snapshot(tree)
-    status = cli.main([a.format(p=path) for a in COMMANDS[command]])
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert status == 2, err
-    assert len(lines) == 1, err
-    assert lines[0].startswith('yaw-predictor: error: '), err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    assert _snapshot(tree) == before
+    assert_refused([a.format(p=path) for a in COMMANDS[command]], capsys, tree, words)
