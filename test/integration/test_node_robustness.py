@@ -135,9 +135,12 @@ def test_one_outlier_is_refused_named_and_leaves_the_bounds(
         node, rig = run.node, run.rig
         for i in range(OUTLIER_TICK):
             t_ns = run.tick(flight, i)
-        nd = len(rig.diags)
         bad_ns = t_ns + 20_000_000   # between two ticks
         run.send(topic, value, bad_ns)
+        # The diagnostics timer may fire before the node has taken the outlier: wait for
+        # the refusal, then for the next status, which must name it.
+        rig.spin_until(lambda: sum(node.supervisor.fusion.rejected.values()) > 0)
+        nd = len(rig.diags)
         rig.spin_until(lambda: len(rig.diags) > nd)
         st = rig.status()
         assert _level(st) == DiagnosticStatus.ERROR[0], st.message
