@@ -23,9 +23,8 @@ reader; sqlite3 storage through rosbags (``rosbags.rosbag2.Reader``). Both hand 
 the input messages grouped by topic and size, so that flight_io decodes them with the
 same code: the same flight gives the same series, bit for bit, from any of them
 (test_recordings.py also reads each MCAP bag through rosbags). The MCAP reader is kept
-because it is measurably faster: a 600 s flight's replay core at 1300-2450x real time
-against 125-235x through rosbags (docs/recordings.md); ``scan(..., reader='rosbags')``
-takes the rosbags path anyway.
+because it is several times faster with the same result (benchmarks/RESULTS.md);
+``scan(..., reader='rosbags')`` takes the rosbags path anyway.
 
 Message definitions: the input types are decoded by the layouts of io/messages.py,
 which are the installed (Jazzy) ones, where the bag's type is the installed one by its

@@ -202,7 +202,7 @@ def mach_table(mach, knots, values, count):
     Return a coefficient over Mach: linear between its `count` knots, held outside them.
 
     By `table_cell` and `lerp` rather than np.interp: one search and no slice of values,
-    2-3x cheaper per point in compiled code; the same values as np.interp to rounding.
+    cheaper per point in compiled code; the same values as np.interp to rounding.
     """
     if count == 1:
         return values[0] + 0.0 * mach

@@ -260,8 +260,8 @@ def _scratch(n):
     """
     Work rows for n points, kept per thread and reused.
 
-    Fresh multi-megabyte blocks come from mmap and page-fault on first touch: that
-    doubled the engine's time on 10,000 points (measured, default glibc malloc).
+    Fresh multi-megabyte blocks come from mmap and page-fault on first touch, a cost
+    the size of the engine's own work (benchmarks/RESULTS.md).
     """
     held = getattr(_LOCAL, 'blocks', None)
     if held is None or held[0].size < SCRATCH_ROWS * n:

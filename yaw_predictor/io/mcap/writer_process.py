@@ -514,7 +514,7 @@ def serve(config: Dict) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         # Only idle CPU: a waking node thread preempts it at once. At nice +10 its
-        # bursts (a batch every 20 ms, ~0.5 ms of CPU) still delayed the node's tail.
+        # bursts (a batch every 20 ms) still delayed the node's tail (benchmarks/RESULTS.md).
         if not config.get('idle', True):
             raise OSError('not asked for')
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
