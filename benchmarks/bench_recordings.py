@@ -30,6 +30,7 @@ from timing import median_time
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.io import flight_io, recordings
+from yaw_predictor.io.messages import TOPIC_NAMES
 
 
 def write_bag(flight, path, plugin, mode=CompressionMode.NONE):
@@ -39,7 +40,7 @@ def write_bag(flight, path, plugin, mode=CompressionMode.NONE):
     if mode != CompressionMode.NONE:
         writer.set_compression(mode, CompressionFormat.ZSTD)
     writer.open()
-    conns = {k: writer.add_connection(flight_io.TOPIC_NAMES[k], flight_io.TYPE_OF[k],
+    conns = {k: writer.add_connection(TOPIC_NAMES[k], flight_io.TYPE_OF[k],
                                       typestore=store) for k in flight.series}
     for ns, key, data in flight_io.flight_records(flight):
         writer.write(conns[key], ns, data)

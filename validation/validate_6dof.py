@@ -263,7 +263,8 @@ def identify_case(sim, mapping, vehicle, atm, gravity):
     second or two) is kept as a row with its reason, not a crash.
     """
     from yaw_predictor.analysis.identify import identify, IdentifyError
-    from yaw_predictor.flight.simulation import SimulatedFlight, TopicSeries
+    from yaw_predictor.flight.simulation import SimulatedFlight
+    from yaw_predictor.io.series import TopicSeries
 
     y = sim.series['yaw_measured']
     rng = np.random.default_rng(6)

@@ -141,7 +141,8 @@ def fly(case_path, out_dir):
     from yaw_predictor.analysis.sixdof.rocketpy_io import (
         flight_from_rocketpy, vehicle_mapping_from_rocket)
     from yaw_predictor.flight.vehicle import vehicle_from_mapping
-    from yaw_predictor.io.flight_io import TOPIC_NAMES, write_flight
+    from yaw_predictor.io.flight_io import write_flight
+    from yaw_predictor.io.messages import TOPIC_NAMES
 
     case = load_sixdof_case(case_path)
     t0 = time.perf_counter()

@@ -10,9 +10,10 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Float64
 
-from yaw_predictor.flight.simulation import SimulatedFlight, SimulationConfig, TopicSeries
+from yaw_predictor.flight.simulation import SimulatedFlight, SimulationConfig
 from yaw_predictor.io import flight_io
 from yaw_predictor.io.messages import TYPES
+from yaw_predictor.io.series import TopicSeries
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 frame = st.text(alphabet='abcdefghijklmnopqrstuvwxyz_/', max_size=13)

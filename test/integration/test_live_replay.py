@@ -32,11 +32,12 @@ from ros_wait import wait_for_matched
 from yaw_predictor.analysis.replay.offline import predict_flight
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
-from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping, TopicSeries
+from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_vehicle
 from yaw_predictor.io import flight_io
 from yaw_predictor.io.flight_io import read_flight, write_flight
 from yaw_predictor.io.mcap.reader import FlightReader
+from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.ros.live_replay import CLOCK_PERIOD_S, Player, recorded_types
 from yaw_predictor.ros.predictor_node import PredictorNode
 

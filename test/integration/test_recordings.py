@@ -36,6 +36,7 @@ from yaw_predictor.flight.simulation import simulate, SimulationConfig
 from yaw_predictor.io import flight_io, recordings
 from yaw_predictor.io.info import format_info, recording_info
 from yaw_predictor.io.mcap.writer import McapRecorder
+from yaw_predictor.io.messages import TOPIC_NAMES
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 V3S = 'geometry_msgs/msg/Vector3Stamped'
@@ -122,7 +123,7 @@ def _write(path, records, storage, mode, version=9, custom=False):
     w.open()
     store = _custom_store() if custom else None
     conns = {}
-    for key, name in flight_io.TOPIC_NAMES.items():
+    for key, name in TOPIC_NAMES.items():
         type_name = flight_io.TYPE_OF[key]
         if custom and type_name == V3S:
             msgdef, _ = store.generate_msgdef(V3S, ros_version=2)
@@ -220,10 +221,10 @@ def _node_parts(fl, path):
 
     path.parent.mkdir()
     rec = McapRecorder(path, chunk_size=8 << 10, split_bytes=32 << 10)
-    for key, name in flight_io.TOPIC_NAMES.items():
+    for key, name in TOPIC_NAMES.items():
         rec.register_topic(name, flight_io.TYPE_OF[key], qos=qos_profile_sensor_data)
     for ns, key, data in flight_io.flight_records(fl):
-        rec.write(flight_io.TOPIC_NAMES[key], flight_io.TYPE_OF[key], data, ns, ns)
+        rec.write(TOPIC_NAMES[key], flight_io.TYPE_OF[key], data, ns, ns)
     status = rec.close()
     assert status.ok and len(status.paths) >= 2, status
     return path

@@ -20,8 +20,9 @@ from yaw_predictor.analysis.identify import identify, IdentifyError
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.flight.simulation import (
-    simulate, SimulatedFlight, simulation_config_from_mapping, TopicSeries)
+    simulate, SimulatedFlight, simulation_config_from_mapping)
 from yaw_predictor.flight.vehicle import load_yaml, vehicle_from_mapping
+from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.plotting.identify import plot_identify
 
 NOISE = 5e-4   # rad, 1-sigma per axis (0.03 deg)

@@ -16,7 +16,8 @@ from yaw_predictor.analysis.replay import offline
 from yaw_predictor.analysis.replay.offline import flight_metrics, predict_flight
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import default_case_path, load_case
-from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping, TopicSeries
+from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
+from yaw_predictor.io.series import topic_statistics, TopicCounter, TopicSeries
 
 
 @pytest.fixture(scope='module')
@@ -189,10 +190,10 @@ def test_topic_counter_agrees_with_topic_statistics():
     rng = np.random.default_rng(3)
     t = np.arange(0.0, 20.0, 0.01) + rng.normal(0.0, 2e-4, 2000)
     kept = np.concatenate([t[:700], t[711:1500:2], t[1500:]])   # a gap, then half lost
-    counter = offline.TopicCounter()
+    counter = TopicCounter()
     for x in kept:
         counter.add(float(x))
-    got, ref = counter.summary(), offline.topic_statistics(kept)
+    got, ref = counter.summary(), topic_statistics(kept)
     assert got['received'] == ref['received'] == len(kept)
     assert got['expected'] == pytest.approx(2000, abs=2)
     assert ref['expected'] == pytest.approx(2000, abs=2)

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
+from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity
 from yaw_predictor.theory.curvature import forcing_function
 from yaw_predictor.theory.reference import solve_numerical
@@ -48,14 +49,6 @@ class SimulationConfig:
     heading_deg: float = 0.0
     start_stamp_s: float = 1000.0   # stamp of t = 0: sim time well clear of 0
     truth: str = 'forced'           # TRUTHS: the equation the true yaw is integrated from
-
-
-@dataclass
-class TopicSeries:
-    """Samples of one topic: time since burnout (s) and values (n, width)."""
-
-    time: np.ndarray
-    values: np.ndarray
 
 
 def _per_topic(section, data, lo, hi):
@@ -111,7 +104,11 @@ def simulation_config_from_mapping(data):
 
 @dataclass
 class SimulatedFlight:
-    """Everything a simulated flight produced; `series` holds the sensor topics."""
+    """
+    Everything a simulated flight produced; `series` holds the sensor topics.
+
+    series: {topic: io.series.TopicSeries}, times in s since burnout.
+    """
 
     series: dict
     config: SimulationConfig

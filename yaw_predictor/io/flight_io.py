@@ -22,43 +22,32 @@ import struct
 import numpy as np
 
 from yaw_predictor.errors import InputError
-from yaw_predictor.flight.simulation import TopicSeries
 from yaw_predictor.io.mcap.cdr import ENCAPSULATION, vector3_stamped_packer
-from yaw_predictor.io.messages import TOPICS, TYPES
+from yaw_predictor.io.messages import (IMU_READING, IMU_TYPE, IMU_WIDTH, imu_values, ns_to_s,
+                                       TOPIC_NAMES, TOPICS, TYPES)
+from yaw_predictor.io.series import TopicSeries
 
-TOPIC_NAMES = {'altitude': '/altitude', 'velocity': '/velocity', 'roll_rate': '/roll_rate',
-               'yaw_measured': '/yaw_measured'}
 _D = struct.Struct('<d')
 
 
-def _ns_to_s(ns):
-    """
-    Nanoseconds to seconds as a header stamp is converted (sec + nanosec * 1e-9).
-
-    The same rounding as stamped messages, so that equal instants compare equal
-    (1e12 * 1e-9 is not 1000.0 in floating point).
-    """
-    ns = np.asarray(ns, dtype=np.int64)
-    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
-
-
-def _decode_group(type_name, raw, log_ns, width):
+def _decode_group(type_name, raw, log_ns, width, kind=None):
     """
     Return (times s, values) of one group of same-size messages (rows of raw).
 
     The samples the node would refuse are left out: the validity rule's (NaN), other
-    non-finite values, bytes too short for the type.
+    non-finite values, bytes too short for the type. kind: a MessageType other than
+    the type's own (IMU_READING: the whole Imu reading).
     """
-    kind = TYPES[type_name]
+    kind = kind or TYPES[type_name]
     little = (raw[:, 0] == ENCAPSULATION[0]) & (raw[:, 1] == ENCAPSULATION[1]) \
         if raw.shape[1] >= 2 else np.zeros(len(raw), bool)
     out = kind.decode_rows(raw, width) if little.all() else None
     if out is not None:
         stamps, values = out
-        times = _ns_to_s(log_ns) if stamps is None else stamps
+        times = ns_to_s(log_ns) if stamps is None else stamps
         if stamps is not None:
             zero = stamps == 0
-            times[zero] = _ns_to_s(log_ns[zero])
+            times[zero] = ns_to_s(log_ns[zero])
     else:   # one by one: mixed layouts, big-endian CDR (rclpy), short messages
         times, values = np.empty(len(raw)), np.full((len(raw), width), np.nan)
         for i, row in enumerate(raw):
@@ -66,7 +55,7 @@ def _decode_group(type_name, raw, log_ns, width):
                 ns, v = kind.decode(row.tobytes(), width)
             except ValueError:
                 continue   # malformed: refused, as the node does
-            times[i] = _ns_to_s(ns if ns else log_ns[i])
+            times[i] = ns_to_s(ns if ns else log_ns[i])
             values[i] = v
     keep = np.isfinite(values).all(axis=1)
     return times[keep], values[keep]
@@ -95,12 +84,16 @@ def series_of(found):
     """Return {topic key: TopicSeries} of a recordings.Scan (its samples in time order)."""
     times = {k: [] for k in TOPIC_NAMES}
     values = {k: [] for k in TOPIC_NAMES}
+    imu = []
     for (key, type_name, _), parts in found.groups.items():
         raw = np.concatenate([p[0] for p in parts])
         log_ns = np.concatenate([p[1] for p in parts])
         t, v = _decode_group(type_name, raw, log_ns, TOPICS[key].width)
         times[key].append(t)
         values[key].append(v)
+        if key == 'roll_rate' and type_name == IMU_TYPE:   # the IMU fit's readings too
+            t, v = _decode_group(type_name, raw, log_ns, IMU_WIDTH, IMU_READING)
+            imu.append((t, imu_values(v)))
     for key, parts in found.decoded.items():
         for t, v in parts:
             times[key].append(t)
@@ -113,6 +106,11 @@ def series_of(found):
         v = np.concatenate(values[k])
         order = np.argsort(t, kind='stable')
         series[k] = TopicSeries(time=t[order], values=v[order])
+    if imu:   # 'imu': (omega x, y, z, f x, y, z), NaN where the Imu does not give them
+        t = np.concatenate([p[0] for p in imu])
+        v = np.concatenate([p[1] for p in imu])
+        order = np.argsort(t, kind='stable')
+        series['imu'] = TopicSeries(time=t[order], values=v[order])
     return series
 
 
@@ -143,6 +141,18 @@ def _imu_struct(frame_id):
 # Imu fields after angular_velocity.x: the other two rates (unknown, 0), their
 # covariance (0: unknown), linear_acceleration (0) with covariance[0] = -1 (not given).
 _IMU_TAIL = (0.0, 0.0) + (0.0,) * 9 + (0.0, 0.0, 0.0, -1.0) + (0.0,) * 8
+
+
+def encode_imu(stamp_ns, frame_id, omega, accel):
+    """
+    CDR bytes of sensor_msgs/msg/Imu with angular_velocity `omega` and linear_acceleration
+    `accel` (x, y, z each, body axes), their covariances 0 (unknown), no orientation
+    (its covariance[0] -1).
+    """
+    packer, fid, n = _imu_struct(frame_id)
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return packer.pack(ENCAPSULATION, sec, nsec, n, fid, 0.0, 0.0, 0.0, 1.0,
+                       -1.0, *((0.0,) * 8), *omega, *((0.0,) * 9), *accel, *((0.0,) * 9))
 
 
 def encode_imu_roll_rate(stamp_ns, frame_id, roll_rate):
@@ -180,10 +190,31 @@ def _encoder(key, type_name):
         return lambda t, v: encode_float64(v[0])
     if type_name == 'geometry_msgs/msg/PointStamped':
         return lambda t, v: encode_point_stamped(t, frame, 0.0, 0.0, v[0])
-    if type_name == 'sensor_msgs/msg/Imu':
-        return lambda t, v: encode_imu_roll_rate(t, frame, v[0])
+    if type_name == 'sensor_msgs/msg/Imu':   # the whole reading where the flight has one
+        return lambda t, v: (encode_imu(t, frame, v[:3], v[3:6]) if len(v) >= 6
+                             else encode_imu_roll_rate(t, frame, v[0]))
     return lambda t, v: encode_vector3_stamped(t, frame, v[0], v[1],
                                                v[2] if len(v) > 2 else 0.0)
+
+
+def written_series(flight, types=None):
+    """
+    Return ({topic key: TopicSeries}, {topic key: type}) as a flight is written.
+
+    A flight with an `imu` series (the simulator's Imu readings) writes them as the
+    sensor_msgs/Imu of roll_rate, its type unless `types` says otherwise (a roll_rate
+    of another type then drops them).
+    """
+    given = types or {}
+    series = dict(flight.series)
+    imu = series.pop('imu', None)
+    types = dict(TYPE_OF, **given)
+    if imu is not None:
+        if 'roll_rate' not in given:
+            types['roll_rate'] = IMU_TYPE
+        if types['roll_rate'] == IMU_TYPE:
+            series['roll_rate'] = imu
+    return series, types
 
 
 def flight_records(flight, start_stamp_s=None, types=None):
@@ -193,9 +224,9 @@ def flight_records(flight, start_stamp_s=None, types=None):
     types: {topic key: type name}, TYPE_OF where not given (STAMPED_TYPE_OF: stamped).
     """
     t0 = flight.config.start_stamp_s if start_stamp_s is None else start_stamp_s
-    types = dict(TYPE_OF, **(types or {}))
+    series, types = written_series(flight, types)
     streams = []
-    for key, ser in flight.series.items():
+    for key, ser in series.items():
         streams.append((key, np.round((ser.time + t0) * 1e9).astype(np.int64), ser.values))
     order = np.argsort(np.concatenate([st[1] for st in streams]), kind='stable')
     which = np.concatenate([np.full(len(st[1]), i) for i, st in enumerate(streams)])
@@ -219,11 +250,11 @@ def write_flight(flight, path, progress=None, types=None):
 
     from yaw_predictor.io.mcap.writer import McapRecorder
 
-    total = sum(len(st.time) for st in flight.series.values())
+    series, types = written_series(flight, types)
+    total = sum(len(st.time) for st in series.values())
     # Chunks of 128 KiB: a damaged file loses little more than the chunk it was cut in.
     rec = McapRecorder(path, chunk_size=128 << 10)
-    types = dict(TYPE_OF, **(types or {}))
-    for key in flight.series:
+    for key in series:
         rec.register_topic(TOPIC_NAMES[key], types[key], qos=qos_profile_sensor_data)
     for i, (t, key, data) in enumerate(flight_records(flight, types=types)):
         rec.write(TOPIC_NAMES[key], types[key], data, t, t)

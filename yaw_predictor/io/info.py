@@ -19,7 +19,8 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from yaw_predictor.io import flight_io, recordings
-from yaw_predictor.io.messages import TOPICS
+from yaw_predictor.io.messages import TOPIC_NAMES, TOPICS
+from yaw_predictor.io.series import topic_statistics
 
 # What replay does without each input (analysis/replay/offline.py).
 _WITHOUT = {'altitude': 'replay needs it', 'velocity': 'replay needs it',
@@ -80,14 +81,12 @@ class RecordingInfo:
 
 def recording_info(path, remap=None) -> RecordingInfo:
     """Return the RecordingInfo of a recording (any form recordings.locate takes)."""
-    from yaw_predictor.analysis.replay.offline import topic_statistics
-
     found = recordings.scan(path, remap=remap, every_topic=True, strict=False)
     series = flight_io.series_of(found)
     info = RecordingInfo(found.recording, found.report,
                          sorted(found.topics.values(), key=lambda t: t.topic),
                          found.ros_distro)
-    for key in flight_io.TOPIC_NAMES:
+    for key in TOPIC_NAMES:
         item = info.inputs[key] = InputInfo(key)
         if key in found.inputs:
             item.topic, item.type_name = found.inputs[key]
@@ -133,7 +132,7 @@ def _rate(count, first_ns, last_ns):
 def _input_line(item):
     name = f'{item.key:<12s} '
     if item.topic is None:
-        return f'{name}no topic {flight_io.TOPIC_NAMES[item.key]}: {_WITHOUT[item.key]}'
+        return f'{name}no topic {TOPIC_NAMES[item.key]}: {_WITHOUT[item.key]}'
     head = f'{name}{item.topic} ({item.type_name})'
     if not item.supported:
         return (f'{head}: type not supported (supported: '
@@ -174,7 +173,7 @@ def format_info(info: RecordingInfo) -> str:
                      + f'Topic: {t.topic} | Type: {t.type_name} | Count: {t.count} | '
                      f'Rate: {_rate(t.count, t.first_ns, t.last_ns)} | '
                      f'Serialization Format: {t.encoding}')
-    for i, key in enumerate(flight_io.TOPIC_NAMES):
+    for i, key in enumerate(TOPIC_NAMES):
         lines.append(('Predictor inputs:  ' if i == 0 else pad)
                      + _input_line(info.inputs[key]))
     lines.append(f'Status:            {info.report.message}')

@@ -70,6 +70,13 @@ def _imu_roll_field(flen):
     return (align8(after_header(flen)) + 32 + 72,)   # quaternion + covariance[9]
 
 
+def _imu_reading_fields(flen):
+    # angular_velocity x, y, z, its covariance[0], then (after the rest of that
+    # covariance) linear_acceleration x, y, z and its covariance[0].
+    o = _imu_roll_field(flen)[0]
+    return (o, o + 8, o + 16, o + 24, o + 96, o + 104, o + 112, o + 120)
+
+
 # -- validity rules, on a message object and on little-endian CDR bytes ------------------
 
 def _has_fix(msg):
@@ -163,6 +170,17 @@ def stamp_ns(msg):
     return st.sec * 1_000_000_000 + st.nanosec
 
 
+def ns_to_s(ns):
+    """
+    Nanoseconds to seconds as a header stamp is converted (sec + nanosec * 1e-9).
+
+    The same rounding as stamped messages, so that equal instants compare equal
+    (1e12 * 1e-9 is not 1000.0 in floating point).
+    """
+    ns = np.asarray(ns, dtype=np.int64)
+    return (ns // 1_000_000_000).astype(float) + (ns % 1_000_000_000) * 1e-9
+
+
 def _type(cls, offsets, fields, **rule):
     name = cls.__module__.split('.')[0] + '/msg/' + cls.__name__
     return name, MessageType(name, cls, offsets is not None, offsets, fields, **rule)
@@ -201,6 +219,30 @@ TOPICS = {
                           'geometry_msgs/msg/Vector3Stamped', 2),
 }
 DEFAULT_TYPES = {topic: t.default for topic, t in TOPICS.items()}
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+# The whole reading of an Imu on the roll_rate topic, for the IMU fit (prediction/imu.py):
+# decode(data, IMU_WIDTH) and decode_rows(raw, IMU_WIDTH) give the 8 fields of
+# _imu_reading_fields; imu_values makes them the fit's 6.
+IMU_READING = MessageType(IMU_TYPE, Imu, True, _imu_reading_fields, lambda m: (
+    m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z,
+    m.angular_velocity_covariance[0], m.linear_acceleration.x, m.linear_acceleration.y,
+    m.linear_acceleration.z, m.linear_acceleration_covariance[0]))
+IMU_WIDTH = 8
+
+
+def imu_values(fields):
+    """
+    Return (omega x, y, z, f x, y, z) of IMU_READING fields (a row or an n x 8 array).
+
+    A part whose covariance[0] is -1 (the message's "not provided") is NaN; the roll
+    rate is kept (the roll_rate topic's own value).
+    """
+    f = np.asarray(fields, dtype=float)
+    out = f[..., [0, 1, 2, 4, 5, 6]].copy()
+    out[..., 1:3] = np.where((f[..., 3] == -1.0)[..., None], np.nan, out[..., 1:3])
+    out[..., 3:6] = np.where((f[..., 7] == -1.0)[..., None], np.nan, out[..., 3:6])
+    return out
+TOPIC_NAMES = {topic: '/' + topic for topic in TOPICS}   # the node's input topics
 
 
 class Adapter(NamedTuple):
@@ -234,3 +276,14 @@ def adapter(topic, type_name):
         raise ValueError(f'{topic}_msg_type: {type_name!r} is not supported (expected one '
                          f'of {", ".join(table)})')
     return table[type_name]
+
+
+def imu_sample(fields):
+    """Return ((omega x, y, z), (f x, y, z)) of one IMU_READING's fields: imu_values, scalar."""
+    wx, wy, wz, wc, fx, fy, fz, fc = fields
+    nan = float('nan')
+    if wc == -1.0:
+        wy = wz = nan
+    if fc == -1.0:
+        fx = fy = fz = nan
+    return (wx, wy, wz), (fx, fy, fz)

@@ -51,9 +51,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from yaw_predictor.io.flight_io import TOPIC_NAMES
 from yaw_predictor.io.mcap.reader import parse_remap, RecordingOpenError
-from yaw_predictor.io.messages import TOPICS, TYPES
+from yaw_predictor.io.messages import ns_to_s, TOPIC_NAMES, TOPICS, TYPES
 
 SQLITE_MAGIC = b'SQLite format 3\x00'
 ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
@@ -740,8 +739,6 @@ def _decode_objects(store, key, type_name, datas, log_ns):
     taken by name from rosbags' message objects (io/messages.py's field rule), and
     messages rosbags cannot decode are refused, as the node refuses malformed bytes.
     """
-    from yaw_predictor.io.flight_io import _ns_to_s
-
     kind, width = TYPES[type_name], TOPICS[key].width
     times, values = [], []
     for data, ns in zip(datas, log_ns.tolist()):
@@ -752,7 +749,7 @@ def _decode_objects(store, key, type_name, datas, log_ns):
             continue
         times.append(stamp if stamp else ns)
         values.append(v)
-    t = _ns_to_s(np.array(times, dtype=np.int64))
+    t = ns_to_s(np.array(times, dtype=np.int64))
     v = np.array(values, dtype=float).reshape(len(values), width)
     keep = np.isfinite(v).all(axis=1)
     return t[keep], v[keep]

@@ -36,6 +36,7 @@ from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import default_case_path, load_case
 from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
 from yaw_predictor.io import flight_io
+from yaw_predictor.io.messages import TOPIC_NAMES
 from yaw_predictor.ros.live_replay import MatchTimeout, Player
 from yaw_predictor.ros.params import inputs_node_name
 
@@ -88,7 +89,7 @@ class FlightSimulatorNode(Node):
             cfg.seed = seed
         self.flight = simulate(self.case, cfg)
         # Every publisher now, before anything waits for subscribers to match them.
-        self.player = Player(self, {flight_io.TOPIC_NAMES[k]: self.types[k]
+        self.player = Player(self, {TOPIC_NAMES[k]: self.types[k]
                                     for k in self.flight.series})
         self.get_logger().info(
             f'flying {self.case.name}: {self.flight.duration_s:.1f} s of coast at '
@@ -120,7 +121,7 @@ class FlightSimulatorNode(Node):
         timeout = self.get_parameter('match_timeout').value
         start = time.monotonic()
         with_clock = False
-        topics = {flight_io.TOPIC_NAMES[k]: k for k in self.flight.series}
+        topics = {TOPIC_NAMES[k]: k for k in self.flight.series}
         if fqn:
             if not fqn.startswith('/'):
                 fqn = '/' + fqn
@@ -164,7 +165,7 @@ class FlightSimulatorNode(Node):
         """Wait for the subscribers, then publish the whole flight; returns the count."""
         self.wait_for_subscribers()
         time.sleep(self.get_parameter('start_delay').value)
-        msgs = ((flight_io.TOPIC_NAMES[key], data, t)
+        msgs = ((TOPIC_NAMES[key], data, t)
                 for t, key, data in flight_io.flight_records(self.flight, types=self.types))
         return self.player.play(msgs, rate=self.get_parameter('rate').value)
 

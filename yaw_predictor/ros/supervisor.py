@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from yaw_predictor.analysis.replay.offline import TopicCounter
 from yaw_predictor.flight.model import model_from_config
+from yaw_predictor.io.series import TopicCounter
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
 from yaw_predictor.prediction.streaming import StreamingPredictor

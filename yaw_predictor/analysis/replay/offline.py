@@ -28,7 +28,6 @@ initial disturbance at the first sample. Invalid samples (NaN, inf, non-positive
 speed, time going backwards) are dropped and counted.
 """
 
-from collections import deque
 from dataclasses import dataclass, field, fields
 import math
 
@@ -36,6 +35,7 @@ import numpy as np
 
 from yaw_predictor.analysis import flown_path
 from yaw_predictor.errors import InputError
+from yaw_predictor.io.series import nominal_period, topic_statistics
 from yaw_predictor.prediction import confidence
 from yaw_predictor.theory import critical, curvature, wkb
 from yaw_predictor.theory import kernels as K
@@ -83,81 +83,6 @@ def _clean(topic, t, vals, rejected):
         t, vals = t[keep], vals[keep]
     rejected[topic] = int(len(ok) - len(t))
     return t, vals
-
-
-def nominal_period(t):
-    """
-    Return a topic's sample period estimated from its stamps (s), or None.
-
-    The median of the intervals no longer than 1.5 times their 10th percentile: the
-    sensor's own spacing, unaffected by lost samples (longer intervals).
-    """
-    return period_of_intervals(np.diff(np.asarray(t, dtype=float)))
-
-
-def period_of_intervals(d):
-    """`nominal_period` from the intervals between successive stamps (s), or None."""
-    d = np.asarray(d, dtype=float)
-    d = d[d > 0]
-    if len(d) == 0:
-        return None
-    short = d[d <= 1.5 * np.percentile(d, 10)]
-    return float(np.median(short))
-
-
-class TopicCounter:
-    """
-    `topic_statistics` kept up to date one stamp at a time (the node's /diagnostics).
-
-    The period comes from the last RECENT intervals (`period_of_intervals`), the
-    expected count from the span of the stamps and that period.
-    """
-
-    RECENT = 256
-
-    def __init__(self):
-        self.received = 0
-        self.first = self.last = None
-        self.largest_gap = 0.0
-        self._recent = deque(maxlen=self.RECENT)
-
-    def add(self, t):
-        """Count a sample stamped t (s)."""
-        self.received += 1
-        if self.last is None:
-            self.first = self.last = t
-            return
-        d = t - self.last
-        if d > 0:
-            self._recent.append(d)
-            if d > self.largest_gap:
-                self.largest_gap = d
-            self.last = t
-
-    def summary(self):
-        """Return {'received', 'expected', 'largest_gap_s', 'period_s'} so far."""
-        period = period_of_intervals(self._recent) if self._recent else None
-        out = {'received': self.received, 'expected': self.received,
-               'largest_gap_s': None, 'period_s': period}
-        if period is not None:
-            out.update(expected=int(round((self.last - self.first) / period)) + 1,
-                       largest_gap_s=self.largest_gap)
-        return out
-
-
-def topic_statistics(t):
-    """Return {'received', 'expected', 'largest_gap_s', 'period_s'} of sample times t."""
-    t = np.asarray(t, dtype=float)
-    t = t[np.isfinite(t)]
-    out = {'received': int(len(t)), 'expected': int(len(t)), 'largest_gap_s': None,
-           'period_s': None}
-    period = nominal_period(t) if len(t) > 1 else None
-    if period is None:
-        return out
-    span = float(t.max() - t.min())
-    out.update(expected=int(round(span / period)) + 1,
-               largest_gap_s=float(np.max(np.diff(np.sort(t)))), period_s=period)
-    return out
 
 
 GAP_FACTOR = 1.5   # an interval this many periods long has lost a sample at least

@@ -52,8 +52,8 @@ from scipy.interpolate import CubicSpline
 from yaw_predictor.analysis.sixdof.frames import (
     nonrolling_yaw, normalise_quaternions, total_angle_of_attack)
 from yaw_predictor.environment.atmosphere import smoothed_log_density, TabulatedAtmosphere
-from yaw_predictor.flight.simulation import (
-    DEFAULT_RATES_HZ, SimulatedFlight, SimulationConfig, TopicSeries)
+from yaw_predictor.flight.simulation import DEFAULT_RATES_HZ, SimulatedFlight, SimulationConfig
+from yaw_predictor.io.series import TopicSeries
 
 # Mach grid of the converted tables: RocketPy's fin slope has kinks at 0.8 and 1.1
 # (its Prandtl-Glauert factor) and curvature above; 0.1 steps keep the linear
