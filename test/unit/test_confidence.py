@@ -201,10 +201,10 @@ def test_forecast_band_widens_with_the_time_ahead_by_the_forced_share():
     ttg = np.array([0.0, 10.0, 20.0, 40.0])
     upper, lower = np.full(4, 0.01), np.full(4, 0.004)
     forced = np.array([0.0, 0.005, 0.01, 0.01])
-    up_p, up_m = C._drift(SimpleNamespace(upper=upper, lower=lower, forced=forced,
-                                          time_to_go=ttg))[0::2]
+    up_p, up_m = C.forced_drift(SimpleNamespace(upper=upper, lower=lower, forced=forced,
+                                                time_to_go=ttg))[0::2]
     lo_c, up_c = C.combine(upper, lower, np.zeros(4), 0.95, shifted=[
-        C._drift(SimpleNamespace(upper=upper, lower=lower, forced=forced, time_to_go=ttg))],
+        C.forced_drift(SimpleNamespace(upper=upper, lower=lower, forced=forced, time_to_go=ttg))],
         model_error=0.0)
     z = C.z_value(0.95)
     sigma = C.FORECAST_DRIFT * ttg * forced

@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from yaw_predictor.prediction.fusion import Gates
+from yaw_predictor.prediction.job import ForecastJob
 from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.ros import supervisor as S
-from yaw_predictor.ros.job import ForecastJob
 
 EPOCH_NS = 1_000_000_000   # stamps are flight time + 1 s
 # The node's defaults without rclpy (params.py declares them; test_node checks that

@@ -199,47 +199,7 @@ def streaming_spread(sp, p=DEFAULT_CONFIDENCE, model_error=MODEL_ERROR):
                         fit_variance=var, rebuild=rebuild)
 
 
-def _rebuilt_arms(vehicle, atmosphere, rebuild):
-    """Return (arms, forced response) now of a prediction with another vehicle, same path."""
-    from yaw_predictor.prediction.streaming import StreamingPredictor
-    samples, kwargs = rebuild
-    sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
-    for raw in samples:
-        sp.update(*raw)
-    return sp.arms(), sp.forced_state()
-
-
-def forecast_bounds(job, fc):
-    """
-    Return (lower_p, upper_p) along a forecast `fc` of a job (ros.job.ForecastJob).
-
-    Each +-1 sigma vehicle is forecast from the same state (its own trajectory,
-    compared at the same times) continuing the same arms, or, for amplitudes from the
-    initial disturbance, the arms that vehicle gives along the path flown so far. The
-    fit's relative variance now is carried along in proportion to the bound, and the
-    forced share's drift (e) with the time ahead.
-    """
-    spread = job.confidence
-    shifted = []
-    for key in uncertain_keys(job.vehicle):
-        runs = []
-        for n in (1.0, -1.0):
-            v = job.vehicle.shifted(key, n)
-            arms, forced0 = (job.arms, job.forced0) if spread.rebuild is None else \
-                _rebuilt_arms(v, job.atmosphere, spread.rebuild)
-            f = replace(job, vehicle=v, arms=arms, forced0=forced0, confidence=None).run()
-            runs.append((np.interp(fc.path.time, f.path.time, f.upper),
-                         np.interp(fc.path.time, f.path.time, f.lower)))
-        shifted.append((runs[0][0], runs[0][1], runs[1][0], runs[1][1]))
-    if fc.forced is not None:
-        shifted.append(_drift(fc))
-    scale = (np.asarray(fc.upper) / max(spread.upper, np.finfo(float).tiny)) ** 2
-    var_u, var_l = spread.fit_variance
-    return combine(fc.upper, fc.lower, spread.delta_max, spread.p, var_u * scale,
-                   var_l * scale, shifted, spread.model_error)
-
-
-def _drift(fc):
+def forced_drift(fc):
     """(e) as a `combine` source: the bounds with the forced share at +-1 sigma of drift."""
     upper, lower = np.asarray(fc.upper, float), np.asarray(fc.lower, float)
     sigma = FORECAST_DRIFT * np.maximum(fc.time_to_go, 0.0) * np.asarray(fc.forced, float)

@@ -10,6 +10,7 @@ Which modules import rclpy (directly, or through io/messages.py):
 - rclpy-free, each tested without ROS in test/unit: supervisor.py (fusion, the
   time-jump restart, bookkeeping, the per-update outputs), diagnostics.py (the
   /diagnostics rules as plain data), forecast_runner.py (thread, process and inline
-  runners of one interface), job.py (ForecastJob), forecast_worker.py (the forecast
-  process's side). They import nothing of this list's first group.
+  runners of one interface; they run prediction/job.py's ForecastJob),
+  forecast_worker.py (the forecast process's side). They import nothing of this list's
+  first group.
 """

@@ -3,10 +3,10 @@
 """
 Where the forecast runs: one interface, three implementations (parameter forecast_worker).
 
-No rclpy here. A runner takes ForecastJobs (job.py) with `submit(job)` and reports each
-outcome with the job's stamp: on_result(stamp_ns, Forecast) or on_error(stamp_ns, text).
-The forecast is refreshed, not queued: a job submitted while one is being computed
-replaces any job still waiting.
+No rclpy here. A runner takes ForecastJobs (prediction/job.py) with `submit(job)` and
+reports each outcome with the job's stamp: on_result(stamp_ns, Forecast) or
+on_error(stamp_ns, text). The forecast is refreshed, not queued: a job submitted while
+one is being computed replaces any job still waiting.
 
 - InlineRunner ('inline'): in the caller (the node's forecast timer), holding up the
   inputs behind it; only ValueError and ArithmeticError are reported as on_error,

@@ -31,8 +31,8 @@ from yaw_predictor.flight.model import model_from_config
 from yaw_predictor.io.series import TopicCounter
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
+from yaw_predictor.prediction.job import ForecastJob
 from yaw_predictor.prediction.streaming import StreamingPredictor
-from yaw_predictor.ros.job import ForecastJob
 
 INPUTS = ('altitude', 'velocity', 'roll_rate')
 TOPICS = INPUTS + ('yaw_measured',)

@@ -3,16 +3,22 @@
 """
 A forecast job: a snapshot of the prediction, what every forecast runner runs.
 
-No rclpy here. The supervisor takes the snapshot (Supervisor.forecast_job); a runner
-(forecast_runner.py) runs it in the timer callback, on a worker thread or in a child
-process, and hands the Forecast back with the job's stamp.
+The node's supervisor takes the snapshot (ros/supervisor.py, Supervisor.forecast_job);
+a runner (ros/forecast_runner.py) runs it in the timer callback, on a worker thread or
+in a child process, and hands the Forecast back with the job's stamp. With a
+confidence, the job also gives the forecast's bounds at p (`forecast_bounds`): it runs
+again with each vehicle coefficient at +-1 sigma and confidence.combine takes the
+spread.
 """
 
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Tuple
 
-from yaw_predictor.prediction.confidence import forecast_bounds
+import numpy as np
+
+from yaw_predictor.prediction.confidence import combine, forced_drift, uncertain_keys
 from yaw_predictor.prediction.forecast import forecast
+from yaw_predictor.prediction.streaming import StreamingPredictor
 
 
 @dataclass(frozen=True)
@@ -45,7 +51,7 @@ class ForecastJob:
     delta_max: float = 0.0
     forced0: Optional[Tuple] = None   # StreamingPredictor.forced_state(): xi_f, xi_f'
     roll_decay_time: Optional[float] = None
-    confidence: Any = None   # predict.confidence.StreamSpread: the bounds at p too; None: not
+    confidence: Any = None   # confidence.StreamSpread: the bounds at p too; None: not
 
     def run(self, pause=None):
         """Compute the forecast; return the Forecast (raises ValueError, ArithmeticError)."""
@@ -67,3 +73,42 @@ class ForecastJob:
     def with_models(self, vehicle, atmosphere):
         """Return the job with these vehicle and atmosphere."""
         return replace(self, vehicle=vehicle, atmosphere=atmosphere)
+
+
+def _rebuilt_arms(vehicle, atmosphere, rebuild):
+    """Return (arms, forced response) now of a prediction with another vehicle, same path."""
+    samples, kwargs = rebuild
+    sp = StreamingPredictor(vehicle, atmosphere, **kwargs)
+    for raw in samples:
+        sp.update(*raw)
+    return sp.arms(), sp.forced_state()
+
+
+def forecast_bounds(job, fc):
+    """
+    Return (lower_p, upper_p) along a forecast `fc` of a ForecastJob.
+
+    Each +-1 sigma vehicle is forecast from the same state (its own trajectory,
+    compared at the same times) continuing the same arms, or, for amplitudes from the
+    initial disturbance, the arms that vehicle gives along the path flown so far. The
+    fit's relative variance now is carried along in proportion to the bound, and the
+    forced share's drift (e) with the time ahead.
+    """
+    spread = job.confidence
+    shifted = []
+    for key in uncertain_keys(job.vehicle):
+        runs = []
+        for n in (1.0, -1.0):
+            v = job.vehicle.shifted(key, n)
+            arms, forced0 = (job.arms, job.forced0) if spread.rebuild is None else \
+                _rebuilt_arms(v, job.atmosphere, spread.rebuild)
+            f = replace(job, vehicle=v, arms=arms, forced0=forced0, confidence=None).run()
+            runs.append((np.interp(fc.path.time, f.path.time, f.upper),
+                         np.interp(fc.path.time, f.path.time, f.lower)))
+        shifted.append((runs[0][0], runs[0][1], runs[1][0], runs[1][1]))
+    if fc.forced is not None:
+        shifted.append(forced_drift(fc))
+    scale = (np.asarray(fc.upper) / max(spread.upper, np.finfo(float).tiny)) ** 2
+    var_u, var_l = spread.fit_variance
+    return combine(fc.upper, fc.lower, spread.delta_max, spread.p, var_u * scale,
+                   var_l * scale, shifted, spread.model_error)
