@@ -6,12 +6,16 @@ import math
 
 import numpy as np
 
-from yaw_predictor.analysis.identify import UNITS
 from yaw_predictor.plotting import pyplot
 
 
 def plot_identify(result, path):
-    """Write a PNG: measured yaw against the fitted and the prior WKB motion, residual."""
+    """
+    Write a PNG: measured yaw against the fitted and the prior WKB motion, residual.
+
+    result: an analysis.identify.IdentifyResult (read through its attributes and
+    summary(), so this layer imports nothing of analysis).
+    """
     plt = pyplot()
 
     t = result.time
@@ -25,7 +29,8 @@ def plot_identify(result, path):
                    label='identified')
         ax[k].set_ylabel(f'{lab} (deg)')
     ax[0].legend(fontsize=7, loc='upper right')
-    txt = ', '.join(f'{n} = {result.values[n]:.4g} +- {result.sigma[n]:.2g} {UNITS[n]}'
+    units = result.summary()['units']
+    txt = ', '.join(f'{n} = {result.values[n]:.4g} +- {result.sigma[n]:.2g} {units[n]}'
                     for n in result.names)
     ax[0].set_title(f'identify at Mach {result.reference_mach:.2f}: {txt}', fontsize=8)
     ax[2].plot(t, np.degrees(np.abs(result.measured - result.fitted)), lw=0.6,
