@@ -21,6 +21,8 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- Compiles the engines (theory/jit.py); without it they run as plain Python, slower. -->
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-mpmath</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

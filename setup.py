@@ -19,8 +19,10 @@ setup(
     ],
     # ROS dependencies (rclpy, message packages) live in package.xml and, for a
     # virtual environment, in requirements.txt: forcing pip-only ROS wheels here
-    # would break a colcon build on a real ROS 2 install.
-    install_requires=['setuptools'],
+    # would break a colcon build on a real ROS 2 install. numba is declared here and
+    # in package.xml (python3-numba): the engines run without it, but as plain Python,
+    # far slower. The lower bound is the series requirements.txt pins and tests.
+    install_requires=['setuptools', 'numba>=0.68'],
     zip_safe=True,
     maintainer='yaw_predictor maintainers',
     maintainer_email='yaw-predictor@example.com',
