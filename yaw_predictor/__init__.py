@@ -17,6 +17,24 @@ imported on first use, so `import yaw_predictor` stays cheap for the node.
 
 __all__ = ('default_case', 'load_case', 'predict', 'Prediction')
 
+# The layers of the package, lowest first: a module imports its own layer or lower ones,
+# never a higher one, and no two modules import each other, even inside a function
+# (test/unit/test_import_layers.py reads this tuple and the sources). Every module and
+# subpackage directly under yaw_predictor/ is one layer; this file, the public API,
+# stands above them all.
+LAYERS = (
+    'errors',        # the exceptions every layer raises
+    'theory',        # Stone's formulas: kernels, WKB, coefficients, curvature, quadrature
+    'environment',   # atmospheres
+    'io',            # sample series, message types, recordings (MCAP, rosbag2)
+    'flight',        # vehicle, case, trajectory, the model's settings, the simulator
+    'prediction',    # batch, streaming, fusion, forecast, confidence, maps
+    'plotting',      # figures of the products (matplotlib)
+    'analysis',      # replay, identify, dispersion, 6-DOF comparison
+    'ros',           # the nodes and their rclpy-free parts
+    'apps',          # the command line and the demo
+)
+
 
 def __getattr__(name):
     if name == 'load_case':
