@@ -18,7 +18,7 @@ Uncertainty: the covariance s^2 (J^T J)^-1 of the scale factors from the Jacobia
 of the projected residual at the optimum, with s^2 = RSS / (N - p) (N real residuals:
 2 per sample; p = fitted scales + 4 real amplitude parameters). It assumes white
 measurement noise and a correct model shape; the WKB model's own error (about 1 % of
-the motion where |delta| stays small, see physics.md) biases the fit when the noise
+the motion where |delta| stays small, docs/theory.md) biases the fit when the noise
 is far below it.
 
 Refusals (IdentifyError, an InputError): no yaw_measured, a yaw amplitude not

@@ -7,7 +7,7 @@ The WKB prediction kept up to date sample by sample along the flown path.
 one fused sample and returns an `Estimate` (bounds, modal rates, WKB error, regime,
 critical density, pitch frequency); it is the incremental form of `wkb.evaluate`
 and reproduces it on the same flight (test/unit/test_streaming.py). No rclpy here: the
-node (yaw_predictor.node) and replay tools feed it.
+node (yaw_predictor.ros.predictor_node) and replay tools feed it.
 
 One step per sample (`_step`) calls the physics kernel (yaw_predictor.theory.kernels)
 on scalars and keeps its whole state in one float64 array; with numba it is compiled
@@ -37,7 +37,7 @@ at least `derivative_spacing` metres of path: first order between two knots, the
 second order (uneven steps) over the last three. The WKB error of Eq. 28 is its local
 form (`local_f_terms`, `eq28_delta`, as the offline replay uses): rho' and rho'' from
 k and dk/dS of the atmosphere model and the coast's gravity turn, so no sample is
-differenced; its running maximum is reported (physics.md: the error is carried forward).
+differenced; its running maximum is reported (docs/theory.md: the error is carried forward).
 
 Mode amplitudes. K0, K1 come from the configured initial disturbance at the first
 sample (as `wkb.evaluate` with fit_index 0), either as a yaw angle and yaw rate or
@@ -437,7 +437,7 @@ class Estimate(NamedTuple):
 
     @property
     def beyond_theory(self):
-        """Tell whether the bound lies beyond the linear theory here (physics.md)."""
+        """Tell whether the bound lies beyond the linear theory here (docs/curvature.md)."""
         return self.forced_flag or self.delta_max > K.TRUST_LIMIT
 
     @property

@@ -42,7 +42,7 @@ class Spec(NamedTuple):
 ATMOSPHERES = ('us76', 'exponential')
 
 SPECS = (
-    Spec('vehicle_file', '', 'Vehicle YAML file (spec.md format); empty: the embedded '
+    Spec('vehicle_file', '', 'Vehicle YAML file (docs/cli.md format); empty: the embedded '
          'representative 9-inch sounding rocket. Loaded and checked when set; applied '
          'live (the flown path is re-evaluated with it).'),
     Spec('atmosphere', 'us76', 'Atmosphere model: us76 (US Standard 1976, extended) or '

@@ -371,7 +371,7 @@ class PredictorNode(Node):
                          reliability=qos_profile_sensor_data.reliability,
                          durability=qos_profile_sensor_data.durability)
         events = SubscriptionEventCallbacks(use_default_callbacks=False)
-        # Raw: the adapter reads the few fields used from the CDR bytes (adapters.py).
+        # Raw: the adapter reads the few fields used from the CDR bytes (io/messages.py).
         if self.config['input_period'] > 0:
             # The name resolved (remapped) by this node, taken as is by the other.
             self._subs[topic] = self._inputs_node.create_subscription(

@@ -347,7 +347,7 @@ def carried_flags(delta, flag):
     """
     Flag, in place, every sample from the first where |delta| passes TRUST_LIMIT on.
 
-    The WKB error is carried forward (physics.md: once |delta| has been large the modes
+    The WKB error is carried forward (docs/theory.md: once |delta| has been large the modes
     stay off), so the forced response is the numerical one from there on, in every
     engine (the streaming one flags on its running max). delta: |Eq. 28| along the path.
     """

@@ -18,7 +18,8 @@ compiled scalars); a Python `if` appears only on a model switch that is one scal
 for a whole call. Units: SI and radians; S is the distance flown along the path (m)
 and ' = d/dS.
 
-Equations (Stone, the seed paper; derivations in docs/physics.md and the docstrings):
+Equations (Stone, the seed paper; derivations in docs/theory.md, docs/curvature.md and
+the docstrings):
 - Eq. 4: D, M, T, G (`eq4_dmt`, `eq4_g`); Eq. 3's P = rho D + pg - i G, Q = -rho (M + i G T).
 - Gravity's share of Re P, pg = -g sin(gamma)/V^2 (`gravity_damping`), g(h) inverse-square.
 - Eq. 23-26, the normal form u^2 = Q - P^2/4 - P'/2 with the corrected k D/2 (`normal_form_u2`).
@@ -56,11 +57,11 @@ F_FLOOR = 1e-100          # floor of |F| (1/m^2) where F^3 divides (`safe_f`)
 LOG_CAP = 690.0           # exp(690) ~ 1e300: amplitudes are capped below overflow
 REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = 0, 1, 2
 REGIME_NAMES = ('convergent', 'divergent', 'non-oscillatory')
-TRUST_LIMIT = 0.1         # |delta| above this: the approximation is not trusted (physics.md)
+TRUST_LIMIT = 0.1         # |delta| above this: the approximation is not trusted (docs/theory.md)
 # Spin models (trajectory.SPIN_MODELS): p/V held, p held, p decaying in time.
 SPIN_CONSTANT_P_OVER_V, SPIN_CONSTANT_P, SPIN_DECAYING = 0, 1, 2
 SPIN_MODELS = ('constant_p_over_v', 'constant_p', 'decaying')
-KD_CORRECTED, KD_PRINTED = 0.5, 1.0   # the factor c of c k D (physics.md: Eq. 24)
+KD_CORRECTED, KD_PRINTED = 0.5, 1.0   # the factor c of c k D (docs/theory.md: Eq. 23-26)
 
 
 def select(cond, a, b):
