@@ -1,7 +1,7 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Benchmark: a 100 x 100 stability map of ascents, both engines, against case by case.
+Benchmark: a 100 x 100 stability map of ascents: full and free model, against case by case.
 
 Usage: .venv/bin/python benchmarks/bench_maps.py [--repeat 5] [--loop-cases 200]
        [--no-cold]
@@ -9,7 +9,10 @@ Usage: .venv/bin/python benchmarks/bench_maps.py [--repeat 5] [--loop-cases 200]
 In one run, on the embedded default case (ballistic coast, 2,000 points a case):
 - the grid: `maps.evaluate_grid` over gamma_deg x speed0 (10,000 distinct coasts,
   integrated together) and over roll_rate x CM_alpha (one shared coast), with the
-  numba engine and with the numpy engine (the baseline), two threads and one;
+  full model (the forced response to the path's curvature, the default) and the free
+  motion (theory.path_curvature false: the baseline, what maps computed before the
+  forcing), two threads and one; the numpy test oracle (test/maps_oracle.py) of the
+  free motion on the shared coast, for the compiled engine's gain;
 - the numba kernels' cold compile: the first map in a fresh process with an empty
   numba cache, against the same with the cache filled (--no-cold skips it);
 - the same grid case by case through the batch API: for each case its own
@@ -21,7 +24,9 @@ Prints medians (wall and CPU seconds of this process, all its threads) and ratio
 """
 
 import argparse
+from dataclasses import replace
 import os
+from pathlib import Path
 import statistics
 import subprocess
 import sys
@@ -33,6 +38,7 @@ import numpy as np
 from yaw_predictor.flight.case import default_case_path, load_case
 from yaw_predictor.prediction.batch import predict
 from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.maps.sweep import build_grid, case_at, parse_sweep
 from yaw_predictor.theory import critical, wkb
 from yaw_predictor.theory.coefficients import sample_path
 
@@ -64,11 +70,12 @@ _COLD = """
 import time
 t0 = time.perf_counter()
 from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.maps.sweep import parse_sweep
 from yaw_predictor.flight.case import default_case_path, load_case
 case = load_case(default_case_path())
 case.points = 50
 t1 = time.perf_counter()
-maps.evaluate_grid(case, [maps.parse_sweep('gamma_deg=60:88:2')], engine='numba')
+maps.evaluate_grid(case, [parse_sweep('gamma_deg=60:88:2')])
 print(t1 - t0, time.perf_counter() - t1)
 """
 
@@ -90,35 +97,37 @@ def main():
     args = ap.parse_args()
 
     case = load_case(default_case_path())
-    ascents = [maps.parse_sweep(t) for t in ASCENTS]
-    shared = [maps.parse_sweep(t) for t in SHARED]
-    for engine in maps.ENGINES:   # warm up: tables, the numba kernels (cache or compile)
-        maps.evaluate_grid(case, [maps.parse_sweep('gamma_deg=60:88:3')], engine=engine)
-        maps.evaluate_grid(case, [maps.parse_sweep('roll_rate=5:40:3')], engine=engine)
-    n = maps.build_grid(case, ascents).size
+    free = replace(case, path_curvature=False)
+    models = {'full': case, 'free': free}
+    ascents = [parse_sweep(t) for t in ASCENTS]
+    shared = [parse_sweep(t) for t in SHARED]
+    for c in models.values():   # warm up: tables, the numba kernels (cache or compile)
+        maps.evaluate_grid(c, [parse_sweep('gamma_deg=60:88:3')])
+        maps.evaluate_grid(c, [parse_sweep('roll_rate=5:40:3')])
+    n = build_grid(case, ascents).size
     print(f'grid {n} cases x {case.points} points, default case ({case.vehicle.name}); '
           f'{os.cpu_count()} CPUs, numba threading layer: {_layer()}')
 
     timing = {}
-    for engine in maps.ENGINES:
-        timing[engine] = (
-            _median_time(lambda: maps.evaluate_grid(case, ascents, engine=engine),
-                         args.repeat),
-            _median_time(lambda: maps.evaluate_grid(case, ascents, workers=1, engine=engine),
-                         args.repeat),
-            _median_time(lambda: maps.evaluate_grid(case, shared, engine=engine),
-                         args.repeat))
-    result = maps.evaluate_grid(case, ascents)
-    grid = result.grid
-    base = maps.evaluate_grid(case, ascents, engine='numpy').columns
-    agree = max(float(np.max(np.abs(result.columns[k] / base[k] - 1.0)))
-                for k in ('peak_amplification', 'final_amplification'))
+    for name, c in models.items():
+        timing[name] = (
+            _median_time(lambda: maps.evaluate_grid(c, ascents), args.repeat),
+            _median_time(lambda: maps.evaluate_grid(c, ascents, workers=1), args.repeat),
+            _median_time(lambda: maps.evaluate_grid(c, shared), args.repeat))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+    import maps_oracle
+    oracle = _median_time(lambda: maps_oracle.evaluate(free, shared), 1)
+    result = maps.evaluate_grid(free, shared)
+    base = maps_oracle.evaluate(free, shared)
+    agree = float(np.max(np.abs(result.columns['peak_upper_rad'] / base['peak_upper_rad']
+                                - 1.0)))
+    grid = maps.evaluate_grid(case, ascents).grid
 
     pick = np.linspace(0, n - 1, args.loop_cases).round().astype(int)
     cases = []
     t0 = time.perf_counter()
     for f in pick:
-        cases.append(maps.case_at(case, grid, f))   # BallisticCoast (DOP853) per case
+        cases.append(case_at(free, grid, f))   # BallisticCoast (DOP853) per case
     t_paths = time.perf_counter() - t0
     per_eval = []
     for ci in cases:
@@ -131,7 +140,7 @@ def main():
     epick = np.linspace(0, n - 1, args.exact_cases).round().astype(int)
     per_exact = []
     for f in epick:
-        ci = maps.case_at(case, grid, f)
+        ci = case_at(case, grid, f)
         t1 = time.perf_counter()
         predict(ci, method='exact')
         per_exact.append(time.perf_counter() - t1)
@@ -139,21 +148,23 @@ def main():
 
     print(f'median of {args.repeat}; wall and CPU seconds (CPU: all threads of this process; '
           'the machine may be shared)')
-    print(f'{"map":44s} {"engine":>6s} {"wall":>7s} {"CPU":>7s} {"numpy/numba":>12s}')
+    print(f'{"map":44s} {"model":>6s} {"wall":>7s} {"CPU":>7s} {"full/free":>10s}')
     names = ('gamma_deg x speed0, 2 threads', 'gamma_deg x speed0, 1 thread',
              'roll_rate x CM_alpha (shared coast), 2 thr.')
-    for k, name in enumerate(names):
-        for engine in maps.ENGINES:
-            wall, cpu = timing[engine][k]
-            ratio = wall / timing['numba'][k][0]
-            print(f'{name:44s} {engine:>6s} {wall:7.2f} {cpu:7.2f} '
-                  + (f'{ratio:11.1f}x' if engine == 'numpy' else ''))
+    for k, label in enumerate(names):
+        for name in models:
+            wall, cpu = timing[name][k]
+            ratio = wall / timing['free'][k][0]
+            print(f'{label:44s} {name:>6s} {wall:7.2f} {cpu:7.2f} '
+                  + (f'{ratio:9.2f}x' if name == 'full' else ''))
     points = n * case.points
     print('ns per point (wall, 2 threads | 1 thread | shared coast, 2 threads):')
-    for engine in maps.ENGINES:
-        print(f'  {engine:6s} ' + ' | '.join(f'{1e9 * timing[engine][k][0] / points:7.1f}'
-                                             for k in range(3)))
-    print(f'numba vs numpy on the grid: amplifications within {agree:.1e} relative')
+    for name in models:
+        print(f'  {name:6s} ' + ' | '.join(f'{1e9 * timing[name][k][0] / points:7.1f}'
+                                           for k in range(3)))
+    print(f'numpy oracle, free motion, shared coast: {oracle[0]:.2f} s wall, '
+          f'{oracle[0] / timing["free"][2][0]:.1f}x the compiled engine; peaks within '
+          f'{agree:.1e} relative')
     if not args.no_cold:
         with tempfile.TemporaryDirectory() as d:
             imp, cold = _first_map_seconds(d)
@@ -161,14 +172,14 @@ def main():
         print(f'numba kernels: first map in a fresh process {cold:.1f} s with an empty '
               f'cache (the compile), {warm:.2f} s with it filled; import {imp:.2f} s')
 
-    t_grid = timing['numba'][0][0]
+    t_grid = timing['full'][0][0]
     print(f'{"method":58s} {"seconds":>10s} {"vs grid":>9s}')
     rows = [
-        ('map grid gamma_deg x speed0, numba, 2 threads', t_grid),
-        ('  same, numpy engine', timing['numpy'][0][0]),
+        ('map grid gamma_deg x speed0, full model, 2 threads', t_grid),
+        ('  same, free motion', timing['free'][0][0]),
         (f'loop per case, coast+sample+evaluate (x{n / len(pick):.0f} from {len(pick)})',
          t_loop),
-        ('  of which sample_path+wkb.evaluate+critical only', t_loop_eval),
+        ('  of which sample_path+wkb.evaluate+critical only (free motion)', t_loop_eval),
         (f'exact method, 10 points ({sum(per_exact):.1f} s measured)', sum(per_exact)),
         (f'exact method, whole grid (median {t_exact_med:.2f} s a case x {n})',
          t_exact_med * n),
@@ -178,7 +189,7 @@ def main():
     print(f'per case: grid {1e3 * t_grid / n:.3f} ms, loop {1e3 * t_loop / n:.2f} ms, '
           f'exact {t_exact_med:.2f} s; goal: whole grid < 2 s: '
           f'{"met" if t_grid < 2.0 else "missed"} ({t_grid:.2f} s wall, '
-          f'{timing["numba"][0][1]:.2f} s CPU)')
+          f'{timing["full"][0][1]:.2f} s CPU)')
 
 
 def _layer():

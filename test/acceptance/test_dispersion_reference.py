@@ -55,20 +55,35 @@ def test_agrees_with_brute_force_predict(straight):
     n = 200
     res = D.run_dispersion(case, n, seed=5)
     cols = res.columns
-    ref = {k: np.empty(n) for k in ('peak', 'final', 'crit', 'delta', 'at', 'peak_delta')}
+    ref = {k: np.empty(n) for k in ('peak', 'peak_all', 'free', 'final', 'crit', 'delta', 'at',
+                                    'peak_delta', 'beyond')}
     for i in range(n):
         ci = D.sample_case(case, res.job, res.draws, i)
         c, s = predict(ci, with_confidence=False)
-        # The free motion's bounds: the maps' and the dispersion's (no path-curvature
-        # forcing, which predict adds to yaw_upper_rad on a coast with gravity).
-        ref['peak'][i] = s['peak_upper_free_rad']
-        ref['final'][i] = s['final_upper_free_rad']
+        # The full motion's bounds (the forced response where the model carries it, on
+        # the coasts), where the linear theory holds and over the whole path; the free
+        # motion's beside them.
+        up = c['yaw_upper_rad']
+        flag = c['forced_flag'].astype(bool)
+        ref['peak'][i] = up[~flag].max() if (~flag).any() else np.nan
+        ref['peak_all'][i] = up.max()
+        ref['free'][i] = s['peak_upper_free_rad']
+        ref['final'][i] = up[-1]
         ref['crit'][i] = np.nan if s['critical_altitude_m'] is None else s['critical_altitude_m']
         ref['delta'][i] = s['wkb_delta_max']
-        ref['at'][i] = np.interp(40000.0, c['altitude_m'], c['yaw_upper_free_rad'])
-        ref['peak_delta'][i] = c['wkb_delta_max'][np.argmax(c['yaw_upper_free_rad'])]
+        ref['at'][i] = np.interp(40000.0, c['altitude_m'], up)
+        ref['peak_delta'][i] = c['wkb_delta_max'][np.argmax(up)]
+        ref['beyond'][i] = (np.nan if not flag.any()
+                            else c['altitude_m'][np.argmax(flag)])
     rtol = 1e-9 if straight else 1e-4
     np.testing.assert_allclose(cols['peak_yaw_rad'], ref['peak'], rtol=rtol)
+    np.testing.assert_allclose(cols['peak_yaw_all_rad'], ref['peak_all'], rtol=rtol)
+    np.testing.assert_allclose(cols['peak_free_rad'], ref['free'], rtol=rtol)
+    assert (np.all(cols['peak_forced_rad'] == 0) if straight
+            else np.all(cols['peak_forced_rad'] > 0))
+    # Where the theory stops: within two samples of predict's (the paths' sampling).
+    np.testing.assert_allclose(cols['beyond_theory_altitude_m'], ref['beyond'],
+                               atol=2 * 120000.0 / case.points)
     np.testing.assert_allclose(cols['final_yaw_rad'], ref['final'], rtol=rtol)
     np.testing.assert_allclose(cols['wkb_delta_max'], ref['delta'], rtol=0.05)
     # The running error at the peak decides `trusted` (the peak's own error).
@@ -79,6 +94,10 @@ def test_agrees_with_brute_force_predict(straight):
     np.testing.assert_allclose(cols['upper_at'][:, 1], ref['at'], rtol=rtol)
     for k, q in D.quantiles(ref['peak']).items():
         assert res.summary['peak_yaw_rad'][k] == pytest.approx(q, rel=rtol)
+    for k, q in D.quantiles(ref['peak_all']).items():
+        assert res.summary['peak_yaw_all_rad'][k] == pytest.approx(q, rel=rtol)
+    assert res.summary['path_curvature'] is (not straight)
+    assert res.summary['model'] == case.model.record()
     for k, q in D.quantiles(ref['crit']).items():
         assert res.summary['critical_altitude_m'][k] == pytest.approx(q, abs=0.05)
 
@@ -92,8 +111,9 @@ def test_documented_example_runs_from_the_embedded_case(tmp_path, capsys):
     printed = capsys.readouterr()
     assert 'P(peak > 2.5 deg)' in printed.out and '3000/3000' in printed.err
     s = json.loads((out / 'summary.json').read_text())
-    for key in ('samples', 'seed', 'peak_yaw_rad', 'critical_altitude_m', 'p_exceed',
-                'p_exceed_ci', 'untrusted_fraction', 'sensitivity'):
+    for key in ('samples', 'seed', 'peak_yaw_rad', 'peak_yaw_all_rad', 'beyond_theory_fraction',
+                'critical_altitude_m', 'p_exceed', 'p_exceed_ci', 'p_exceed_all',
+                'p_exceed_all_ci', 'untrusted_fraction', 'sensitivity', 'model'):
         assert key in s
     assert s['samples'] == 3000 and s['seed'] == 1
     q = s['peak_yaw_rad']

@@ -23,7 +23,7 @@ import yaml
 
 from yaw_predictor.apps import cli
 from yaw_predictor.flight.case import default_case_path
-from yaw_predictor.prediction.maps.grid import MAX_CASES
+from yaw_predictor.prediction.maps.sweep import MAX_CASES
 
 VEHICLE = str(default_case_path().parent / 'sounding_rocket_9in.yaml')
 # /sys refuses new files even to root (which passes os.access and chmod checks).

@@ -4,8 +4,10 @@
 Stability maps: the vectorised grid against independent per-case evaluations.
 
 References: predict() per grid point (a scalar case through sample_path, the
-trajectory classes and wkb.evaluate), trajectory.BallisticCoast (DOP853) for the
-vectorised RK4 coasts, and the numerical solution of Eq. 3 for the spot checks.
+trajectory classes and wkb.evaluate; the forced response by its own compiled stages),
+trajectory.BallisticCoast (DOP853) for the RK4 coasts, and the numerical solution of
+Eq. 3 for the spot checks. The numpy oracle of the engine (test/maps_oracle.py) against
+wkb.evaluate and the quadrature.
 """
 
 import csv
@@ -13,6 +15,7 @@ import os
 from pathlib import Path
 import subprocess
 
+import maps_oracle
 import numpy as np
 import pytest
 
@@ -23,7 +26,9 @@ from yaw_predictor.flight.trajectory import BallisticCoast
 from yaw_predictor.flight.vehicle import default_vehicle_path
 from yaw_predictor.plotting import maps as map_plots
 from yaw_predictor.prediction.batch import predict
+from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.maps.sweep import build_grid, case_arrays, case_at, parse_sweep
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.coefficients import PathCoefficients
 
@@ -48,8 +53,8 @@ def _ballistic(spin='constant_p_over_v', until=80000.0, atmosphere=None, **traj)
     t = {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0, 'gamma0_deg': 82.0,
          'roll_rate0': 18.85, 'spin': spin}
     t.update(traj)
-    # The paper's Eq. 3 unless a test sets gravity_damping: with it predict() adds the
-    # path-curvature forcing, which the maps do not carry (the gravity tests below).
+    # The paper's Eq. 3 unless a test sets gravity_damping: with it the forced response
+    # to the path's curvature comes in (theory.path_curvature, on by default).
     return case_from_mapping({
         'vehicle': str(default_vehicle_path()), 'atmosphere': atmosphere or {'model': 'us76'},
         'trajectory': t, 'initial_yaw': {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
@@ -58,16 +63,16 @@ def _ballistic(spin='constant_p_over_v', until=80000.0, atmosphere=None, **traj)
 
 
 def _sweeps(*texts):
-    return [maps.parse_sweep(t) for t in texts]
+    return [parse_sweep(t) for t in texts]
 
 
 # --- parsing and validation ---------------------------------------------------------
 
 def test_parse_sweep_values():
-    sw = maps.parse_sweep('CM_alpha=-30:-10:5')
+    sw = parse_sweep('CM_alpha=-30:-10:5')
     assert sw.name == 'CM_alpha'
     np.testing.assert_allclose(sw.values, [-30, -25, -20, -15, -10])
-    assert list(maps.parse_sweep('roll_rate=7:7:1').values) == [7.0]
+    assert list(parse_sweep('roll_rate=7:7:1').values) == [7.0]
 
 
 @pytest.mark.parametrize('text, words', [
@@ -84,7 +89,7 @@ def test_parse_sweep_values():
 ])
 def test_parse_sweep_errors(text, words):
     with pytest.raises(InputError) as e:
-        maps.parse_sweep(text)
+        parse_sweep(text)
     for w in words:
         assert w in str(e.value)
 
@@ -99,21 +104,19 @@ def test_parse_sweep_errors(text, words):
 ])
 def test_grid_rejects_bad_sweeps(sweeps, word):
     with pytest.raises(InputError, match=word):
-        maps.build_grid(_straight(), _sweeps(*sweeps))
+        build_grid(_straight(), _sweeps(*sweeps))
 
 
 # --- the grid against per-case predictions --------------------------------------------
 
 def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_alt=1e-6):
-    # Both engines (numba, the default, and numpy) against the same predict() runs.
-    results = [maps.evaluate_grid(case, sweeps, engine=e) for e in maps.ENGINES]
-    r = results[0]
+    r = maps.evaluate_grid(case, sweeps)
     assert r.grid.size == int(np.prod([len(s.values) for s in sweeps]))
+    assert r.model == case.model.record()
     for f in range(r.grid.size):
-        ci = maps.case_at(case, r.grid, f)
+        ci = case_at(case, r.grid, f)
         cols, s = predict(ci)
-        for res in results:
-            _check_case(res.columns, f, ci, cols, s, rtol_final, rtol_delta, atol_alt)
+        _check_case(r.columns, f, ci, cols, s, rtol_final, rtol_delta, atol_alt)
     return r
 
 
@@ -121,14 +124,26 @@ def _check_case(c, f, ci, cols, s, rtol_final, rtol_delta, atol_alt):
     """
     Check grid point f of columns c against predict()'s rows and summary.
 
-    The maps give the free motion (amplifications of the initial yaw): predict's free
-    bounds, without the path-curvature forced response (which does not scale with it).
+    The maps' bounds are the full motion's, as predict()'s yaw_upper_rad (the forced
+    response included where the model carries it), and their free columns predict's
+    free bounds.
     """
     ref = abs(ci.xi0)
-    assert c['peak_amplification'][f] == pytest.approx(s['peak_upper_free_rad'] / ref,
-                                                       rel=rtol_final)
-    assert c['final_amplification'][f] == pytest.approx(s['final_upper_free_rad'] / ref,
+    up = cols['yaw_upper_rad']
+    assert c['peak_amplification'][f] == pytest.approx(up.max() / ref, rel=rtol_final)
+    assert c['final_amplification'][f] == pytest.approx(up[-1] / ref, rel=rtol_final)
+    assert c['peak_upper_free_rad'][f] == pytest.approx(s['peak_upper_free_rad'],
                                                         rel=rtol_final)
+    flag = cols['forced_flag'].astype(bool)
+    forced = s['path_curvature']   # the forcing applied (a coast with the full model)
+    assert c['peak_forced_rad'][f] > 0 if forced else c['peak_forced_rad'][f] == 0
+    if forced and flag.any():
+        # Where the linear theory stops: within a sample of predict's first flagged one.
+        step = np.max(np.abs(np.diff(cols['altitude_m'])))
+        assert c['beyond_theory_altitude_m'][f] == pytest.approx(
+            s['forced_flag_from_altitude_m'], abs=1.01 * step)
+    if forced and (~flag).any():
+        assert c['peak_yaw_rad'][f] == pytest.approx(up[~flag].max(), rel=rtol_final)
     assert c['wkb_delta_max'][f] == pytest.approx(s['wkb_delta_max'], rel=rtol_delta)
     if s['critical_altitude_m'] is None:
         assert np.isnan(c['critical_altitude_m'][f])
@@ -167,11 +182,12 @@ def test_per_case_coasts_match_predict():
 
 
 def test_gravity_damping_maps_match_predict():
-    # theory.gravity_damping: both engines carry pg = -g sin(gamma)/V^2 as predict()
+    # theory.gravity_damping: the map carries pg = -g sin(gamma)/V^2 as predict()
     # does (normal form, envelope, fit, the cubic's critical density), shared and
-    # per-case coasts; and it changes the map.
+    # per-case coasts; and it changes the map. The forcing off here (its own test).
     case = _ballistic()
     case.gravity_damping = True
+    case.path_curvature = False
     r = _compare_with_predict(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-10:3'))
     # (At 85 deg and 1000 m/s the coast's apogee comes at 47 km, where |pg| outgrows G:
     # u^2 < 0, delta_max ~1e4 and the end of the bound depends on the last samples' pg
@@ -182,6 +198,26 @@ def test_gravity_damping_maps_match_predict():
     plain = maps.evaluate_grid(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-10:3'))
     assert np.all(r.columns['final_amplification'] > plain.columns['final_amplification'])
     assert np.all(r.columns['critical_altitude_m'] < plain.columns['critical_altitude_m'])
+
+
+def test_forced_maps_match_predict():
+    # The full model (gravity's damping and the forced response to the path's
+    # curvature) over apogee: the map's full, free and trusted peaks and where the theory
+    # stops, against predict() case by case; shared and per-case coasts. The two differ
+    # by the forcing's discretisation (Omega' in closed form here, differenced in the
+    # batch engine), second order in the step: measured on the shared coast, the full
+    # peak 2.2e-4 apart at 400 points, 1.3e-5 at 1600, 8e-7 at 6400 (both converging to
+    # the same value); hence 1600 points here.
+    case = _ballistic(until=120000.0)
+    case.gravity_damping = True
+    case.points = 1600
+    assert case.model.forced
+    r = _compare_with_predict(case, _sweeps('roll_rate=10:30:3', 'CM_alpha=-30:-10:2'),
+                              rtol_final=5e-5, rtol_delta=0.05, atol_alt=0.05)
+    assert np.all(r.columns['peak_forced_rad'] > 0)
+    assert r.columns['beyond_theory'].any()
+    _compare_with_predict(case, _sweeps('gamma_deg=70:84:3', 'speed0=1300:1600:2'),
+                          rtol_final=1e-4, rtol_delta=0.05, atol_alt=0.05)
 
 
 # --- one-point maps against predict: every model of the case schema ---------------------
@@ -224,8 +260,10 @@ def test_decaying_spin_per_case_coasts_match_predict():
 @pytest.mark.parametrize('gravity', [False, True])
 @pytest.mark.parametrize('atmosphere', [None, EXPONENTIAL])
 def test_one_point_maps_equal_predict_gravity_and_atmospheres(gravity, atmosphere):
+    # To rounding: the forcing off (its discretisation: test_forced_maps_match_predict).
     for case in (_ballistic(atmosphere=atmosphere), _straight(atmosphere=atmosphere)):
         case.gravity_damping = gravity
+        case.path_curvature = False
         _compare_with_predict(case, _sweeps('roll_rate=18.85:18.85:1'))
 
 
@@ -242,14 +280,14 @@ def test_grid_metrics_equal_wkb_evaluate():
     # grid_metrics re-evaluates the WKB solution with real arithmetic; compare it with
     # wkb.evaluate on the same coefficients (a Magnus-driven, partly unstable set).
     case = _straight()
-    grid = maps.build_grid(case, _sweeps('CM_alpha=-25:5:4', 'CMp_alpha=-40:40:3'))
-    arr = maps._case_arrays(case, grid)
+    grid = build_grid(case, _sweeps('CM_alpha=-25:5:4', 'CMp_alpha=-40:40:3'))
+    arr = case_arrays(case, grid)
     n = case.points
     s = (45000.0 / np.sin(case.path.gamma0)) * np.linspace(0.0, 1.0, n)[None]
-    table = maps.AtmosphereTable(case.atmosphere, 0.0, 60000.0)
-    c = maps._coefficients(case.vehicle, table, s, s[:, 1:2] - s[:, :1],
-                           15000.0 + s * np.sin(case.path.gamma0), 1200.0,
-                           case.path.gamma0, 18.85, aero=arr.aero)
+    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 60000.0)
+    c = maps_oracle._coefficients(case.vehicle, table, s, s[:, 1:2] - s[:, :1],
+                                  15000.0 + s * np.sin(case.path.gamma0), 1200.0,
+                                  case.path.gamma0, 18.85, aero=arr.aero)
     m = grid.size
     b = {k: np.broadcast_to(getattr(c, k), (m, n)) for k in
          ('s', 'altitude', 'density', 'k', 'D', 'M', 'T', 'G', 'dD_ds', 'dG_ds')}
@@ -258,7 +296,7 @@ def test_grid_metrics_equal_wkb_evaluate():
                           mach=zeros, **b)
     dxi = np.full(m, case.dxi0_ds)
     ref = wkb.evaluate(pc, case.xi0, dxi, motion=False)
-    got = maps.grid_metrics(c, case.xi0, dxi)
+    got = maps_oracle.grid_metrics(c, case.xi0, dxi)
     np.testing.assert_allclose(got['peak_upper_rad'], ref.upper.max(axis=-1), rtol=1e-11)
     np.testing.assert_allclose(got['final_upper_rad'], ref.upper[:, -1], rtol=1e-11)
     np.testing.assert_allclose(got['wkb_delta_max'], ref.delta_max[:, -1], rtol=1e-9)
@@ -278,9 +316,10 @@ def test_coast_integrator_against_ballistic_coast():
     h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0])
     v0 = np.array([1500.0, 900.0, 300.0, 2500.0])
     g0 = np.radians([82.0, 60.0, 45.0, 89.9])
-    table = maps.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
-    nodes = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
-    s, t, h, v, gam = nodes.sample(np.arange(len(h0)), 1000, with_time=True)
+    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    nodes = coasts.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
+    s, t, h, v, gam = maps_oracle.sample_nodes(nodes, np.arange(len(h0)), 1000,
+                                               with_time=True)
     for i in range(len(h0)):
         bc = BallisticCoast(case.vehicle, case.atmosphere, h0[i], v0[i], g0[i], 0.0,
                             until_altitude=120000.0)
@@ -298,7 +337,7 @@ def test_coast_integrator_against_ballistic_coast():
 @pytest.mark.parametrize('atm', [us76(), ExponentialAtmosphere(1.225, 6700.0, 300.0)])
 def test_atmosphere_table_reproduces_the_atmosphere(atm):
     h = np.random.default_rng(1).uniform(-100.0, 150000.0, 5000)
-    rho, slope, curv, a = maps.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
+    rho, slope, curv, a = coasts.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
     np.testing.assert_allclose(rho, atm.density(h), rtol=1e-12)
     np.testing.assert_allclose(slope, atm.log_density_slope(h), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(curv, atm.log_density_curvature(h), rtol=1e-9, atol=1e-18)
@@ -370,6 +409,12 @@ def test_cli_map_writes_csv_and_plots(tmp_path):
     for r in rows:
         assert r['trusted'] in ('0', '1')
         assert float(r['peak_amplification']) >= 1.0
+        # The embedded case is the full model over apogee: the forced response is in
+        # the peak, which lies beyond the linear theory (where the theory holds, smaller).
+        assert float(r['peak_forced_rad']) > 0 and r['beyond_theory'] == '1'
+        assert float(r['peak_yaw_rad']) < float(r['peak_yaw_all_rad'])
+        assert float(r['beyond_theory_altitude_m']) > 0
+    assert 'forced response on' in p.stdout
     for name in map_plots.PLOTS + ('overview',):
         png = out / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
@@ -416,7 +461,7 @@ def test_uniform_cumulative_equals_quadrature():
     from yaw_predictor.theory.quadrature import cumulative_integral
     s = np.linspace(0.0, 3.0e4, 500)
     f = np.stack([np.exp(-s / 7000.0), np.sin(s / 900.0) + 0.1 * (s / 1e4) ** 3])
-    got = maps._uniform_cumulative(f, np.array([[s[1] - s[0]]]))
+    got = maps_oracle._uniform_cumulative(f, np.array([[s[1] - s[0]]]))
     np.testing.assert_allclose(got, cumulative_integral(f, s), rtol=1e-12, atol=1e-9)
 
 

@@ -79,11 +79,19 @@ def test_distributions_and_correlations():
 
 
 def test_initial_yaw_alone_scales_the_peak_quantiles_exactly():
-    # Linear theory: the bound is |K0| e^.. + |K1| e^.., K0 and K1 linear in xi0, so with
-    # beta = 0 and no rates the peak of every sample is |alpha| times one number.
+    # Linear theory: the free bound is |K0| e^.. + |K1| e^.., K0 and K1 linear in xi0, so
+    # with beta = 0 and no rates the peak of every sample is |alpha| times one number. The
+    # forced response (from rest at burnout) does not depend on xi0 at all.
     case = _case({'initial_yaw.alpha_deg': {'normal': 0.5}, 'altitudes_m': [30000.0]})
+    full = D.run_dispersion(case, 2000, seed=11)
+    alpha = np.radians(np.abs(full.draws[:, 0]))
+    free_ratio = full.columns['peak_free_rad'] / alpha
+    np.testing.assert_allclose(free_ratio, free_ratio[0], rtol=1e-12)
+    forced = full.columns['peak_forced_rad']
+    assert forced[0] > 0
+    np.testing.assert_allclose(forced, forced[0], rtol=1e-12)
+    case.path_curvature = False
     res = D.run_dispersion(case, 2000, seed=11)
-    alpha = np.radians(np.abs(res.draws[:, 0]))
     peak = res.columns['peak_yaw_rad']
     ratio = peak / alpha
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)

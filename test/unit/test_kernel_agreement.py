@@ -31,11 +31,16 @@ import pytest
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.prediction.batch import COLUMNS, predict
 from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.maps.sweep import parse_sweep
 from yaw_predictor.prediction.streaming import StreamingPredictor
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import path_has_gravity
 
 RTOL = 1e-9
+# The forced response of the maps against the batch engine: Omega' in closed form against
+# Omega differenced on the 120-400 samples, second order in the step (test_maps.py: 2.2e-4
+# at 400 points over apogee, 1.3e-5 at 1600); the drawn cases stay within this.
+FORCED_RTOL = 1e-3
 TABLE_CD = {'mach': [0.8, 1.2, 3.0, 5.0], 'value': [0.4, 0.62, 0.45, 0.35]}
 TABLE_CNA = {'mach': [0.8, 2.0, 5.0], 'value': [11.0, 11.0, 8.8]}
 
@@ -113,19 +118,21 @@ def test_engines_agree_on_the_same_case(data):
 
     # One-point maps share the case's own path: the same samples as predict.
     p0 = data['trajectory'].get('roll_rate', data['trajectory'].get('roll_rate0'))
-    sweep = [maps.parse_sweep(f'roll_rate={p0!r}:{p0!r}:1')]
-    amp = abs(case.xi0)
-    for engine in maps.ENGINES:
-        c = maps.evaluate_grid(case, sweep, engine=engine).columns
-        # Amplifications of the initial yaw: the free motion (no path-curvature forcing).
-        _relative(c['peak_amplification'][0] * amp, s_ref['peak_upper_free_rad'], 'peak')
-        _relative(c['final_amplification'][0] * amp, s_ref['final_upper_free_rad'], 'final')
-        _relative(c['wkb_delta_max'][0], s_ref['wkb_delta_max'], 'delta_max')
-        _relative(c['critical_altitude_m'][0], s_ref['critical_altitude_m'], 'critical')
-        assert maps.REGIMES[c['regime_start'][0]] == ref['regime'][0]
-        assert maps.REGIMES[c['regime_end'][0]] == ref['regime'][-1]
-        assert c['non_oscillatory_fraction'][0] == pytest.approx(
-            s_ref['non_oscillatory_rows'] / case.points, abs=1e-12)
+    sweep = [parse_sweep(f'roll_rate={p0!r}:{p0!r}:1')]
+    c = maps.evaluate_grid(case, sweep).columns
+    # The free motion to rounding; the full motion (the forced response where the model
+    # carries it) to the forcing's discretisation: the maps take Omega' in closed form
+    # (curvature.coast_forced_terms), the batch engine differences Omega on its samples.
+    _relative(c['peak_upper_free_rad'][0], s_ref['peak_upper_free_rad'], 'peak')
+    assert c['peak_upper_rad'][0] == pytest.approx(s_fast['peak_upper_rad'], rel=FORCED_RTOL)
+    assert c['final_upper_rad'][0] == pytest.approx(s_fast['final_upper_rad'],
+                                                    rel=FORCED_RTOL)
+    _relative(c['wkb_delta_max'][0], s_ref['wkb_delta_max'], 'delta_max')
+    _relative(c['critical_altitude_m'][0], s_ref['critical_altitude_m'], 'critical')
+    assert maps.REGIMES[c['regime_start'][0]] == ref['regime'][0]
+    assert maps.REGIMES[c['regime_end'][0]] == ref['regime'][-1]
+    assert c['non_oscillatory_fraction'][0] == pytest.approx(
+        s_ref['non_oscillatory_rows'] / case.points, abs=1e-12)
 
     # Streaming, fed the same samples (a time series as a sensor would give it); gravity's
     # damping as the batch has it (a straight path prescribes its speed: no gravity term).

@@ -1,43 +1,45 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The numba map engine against the numpy engine (the reference).
+The map engine (compiled) against its numpy oracle (test/maps_oracle.py).
 
-(test_maps.py checks both engines against predict() case by case, and the default
-engine, numba, against the numerical solution in its spot checks; the engines in
-processes of their own, without numba and through the CLI: test_maps_engines_process.py.)
-
-Both engines call the same kernels (theory/kernels.py) in the same order; only exp,
-sin, cos, sqrt and complex division may round differently (the C library and numba's
-complex arithmetic here, numpy's loops there). Measured on the 100 x 100 benchmark grid
-(benchmarks/bench_maps.py): amplifications within 1.2e-15 relative. The tolerances below
-(1e-12 on bounds, 1e-10 on wkb_delta_max, a micrometre on altitudes, regimes equal)
-leave room for another C library, and are far inside the 1e-9 the engines must meet.
+Both call the same kernels (theory/kernels.py) in the same order; only exp, sin, cos,
+sqrt and complex division round differently (the C library and numba's complex
+arithmetic). The oracle carries the free motion: these cases run with
+theory.path_curvature off, and with it on the compiled engine's free columns must still
+equal the oracle's while its full bounds carry the forced response (test_maps.py holds
+those to predict()). The tolerances leave room for another C library, and are far inside
+the 1e-9 the engines must meet.
 """
 
 import sys
 
+import maps_oracle
 import numpy as np
 import pytest
 
+from yaw_predictor.apps.progress import stderr_progress
 from yaw_predictor.environment.atmosphere import us76
+from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
+from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import grid as maps
+from yaw_predictor.prediction.maps.sweep import parse_sweep
 
-FLOATS = ('peak_amplification', 'final_amplification', 'start_upper_rad', 'peak_upper_rad',
-          'final_upper_rad')
-EXACT = ('regime_start', 'regime_end', 'regime_changes', 'regime_overall', 'trusted',
-         'non_oscillatory', 'non_oscillatory_fraction')
+FLOATS = ('start_upper_rad', 'peak_upper_rad', 'final_upper_rad')
+EXACT = ('regime_start', 'regime_end', 'regime_changes', 'non_oscillatory_fraction')
 
 
 def _case(trajectory, until=80000.0, points=300, vehicle=None, initial=None,
           atmosphere=None):
-    return case_from_mapping({
+    case = case_from_mapping({
         'vehicle': vehicle or str(default_vehicle_path()),
         'atmosphere': atmosphere or {'model': 'us76'}, 'trajectory': trajectory,
         'initial_yaw': initial or {'alpha_deg': 2.0, 'beta_rate_deg_s': 5.0},
         'output': {'until_altitude': until, 'points': points}}, '/')
+    case.path_curvature = False   # the oracle's free motion
+    return case
 
 
 BALLISTIC = {'model': 'ballistic', 'altitude0': 8000.0, 'speed0': 1500.0,
@@ -56,14 +58,17 @@ def _tabled_vehicle():
 
 
 def _sweeps(*texts):
-    return [maps.parse_sweep(t) for t in texts]
+    return [parse_sweep(t) for t in texts]
 
 
 def _assert_engines_agree(case, sweeps, **kw):
-    a = maps.evaluate_grid(case, sweeps, engine='numba', **kw).columns
-    b = maps.evaluate_grid(case, sweeps, engine='numpy', **kw).columns
-    assert set(a) == set(b)
-    for k in FLOATS:
+    a = maps.evaluate_grid(case, sweeps, **kw).columns
+    b = maps_oracle.evaluate(case, sweeps)
+    if not case.model.forced:
+        np.testing.assert_array_equal(a['peak_upper_rad'], a['peak_upper_free_rad'])
+        assert not np.any(a['peak_forced_rad'])
+    np.testing.assert_allclose(a['peak_upper_free_rad'], b['peak_upper_rad'], rtol=1e-12)
+    for k in FLOATS if not case.model.forced else ():
         np.testing.assert_allclose(a[k], b[k], rtol=1e-12, err_msg=k)
     np.testing.assert_allclose(a['wkb_delta_max'], b['wkb_delta_max'], rtol=1e-10)
     for k in ('critical_altitude_m', 'non_oscillatory_altitude_m', 'end_altitude_m'):
@@ -121,29 +126,43 @@ def test_pure_rate_disturbance_and_chunking():
 
 def test_coast_nodes_identical():
     case = _case(BALLISTIC, until=120000.0)
-    table = maps.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
     h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0, 500.0])
     v0 = np.array([1500.0, 900.0, 300.0, 2500.0, 60.0])
     g0 = np.radians([82.0, 60.0, 45.0, 89.9, 90.0])
-    a = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0, engine='numba')
-    b = maps.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0, engine='numpy')
+    a = coasts.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
+    b = maps_oracle.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
     assert list(a.end_reason) == list(b.end_reason)
     assert set(a.end_reason) == {'apogee', 'until_altitude', 'min_speed'}
     for k in ('length', 'y', 'dy', 's_end'):
         np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=1e-13, atol=0)
-    s, h, v, gam = a.sample(np.arange(len(h0)), 50)
-    s2, h2, v2, gam2 = b.sample(np.arange(len(h0)), 50)
-    np.testing.assert_allclose(h, h2, rtol=1e-13)
 
 
-def test_engine_selection():
-    assert maps.default_engine() == 'numba'
-    with pytest.raises(maps.InputError, match='unknown engine'):
-        maps.evaluate_grid(_case(STRAIGHT), _sweeps('roll_rate=5:40:2'), engine='fortran')
+def test_one_engine_refuses_what_it_cannot_evaluate():
+    with pytest.raises(TypeError):
+        maps.evaluate_grid(_case(STRAIGHT), _sweeps('roll_rate=5:40:2'), engine='numpy')
+    with pytest.raises(InputError, match='swept twice'):
+        maps.evaluate_grid(_case(STRAIGHT), _sweeps('roll_rate=5:40:2', 'roll_rate=1:2:2'))
+
+
+def test_forced_response_on_coasts_keeps_the_free_columns():
+    # With the forcing on, the free columns still equal the oracle's; the full bounds
+    # carry the forced response (never below the free ones at the peak on these coasts).
+    case = _case(BALLISTIC, until=120000.0)
+    case.path_curvature = True
+    for sweeps in (_sweeps('gamma_deg=60:88:4', 'speed0=900:1600:3'),
+                   _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3')):
+        a = _assert_engines_agree(case, sweeps)
+        assert np.all(a['peak_forced_rad'] > 0)
+        assert np.all(a['peak_upper_rad'] >= a['peak_upper_free_rad'])
+        # Over apogee the modes fail near the top: flagged from an altitude on each coast.
+        assert np.isfinite(a['beyond_theory_altitude_m']).any()
+        ok = np.isfinite(a['peak_yaw_rad'])
+        assert np.all(a['peak_yaw_rad'][ok] <= a['peak_yaw_all_rad'][ok])
 
 
 def test_progress_note_is_one_prefixed_line(capsys):
-    progress = maps.stderr_progress(stream=sys.stderr)
+    progress = stderr_progress(stream=sys.stderr)
     progress.note('compiling map kernels (first run only)...')
     assert capsys.readouterr().err == ('yaw-predictor map: compiling map kernels '
                                        '(first run only)...\n')
@@ -152,7 +171,7 @@ def test_progress_note_is_one_prefixed_line(capsys):
 def test_us76_table_kernel_lookup_matches_numpy():
     # The kernel's table lookup against AtmosphereTable.lookup, at and between nodes.
     from yaw_predictor.prediction.maps import compiled as maps_numba
-    table = maps.AtmosphereTable(us76(), 0.0, 150000.0)
+    table = coasts.AtmosphereTable(us76(), 0.0, 150000.0)
     h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
     for g, r in zip(maps_numba.lookup(table, h), table.lookup(h)):
         np.testing.assert_allclose(g, r, rtol=1e-15)
@@ -182,11 +201,11 @@ def test_gravity_damping_engines_agree():
     b = _assert_engines_agree(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3'))
     case.gravity_damping = False
     plain = maps.evaluate_grid(case, _sweeps('roll_rate=5:40:3', 'CM_alpha=-30:-5:3'))
-    assert not np.allclose(b['final_amplification'], plain.columns['final_amplification'])
+    assert not np.allclose(b['final_upper_rad'], plain.columns['final_upper_rad'])
     assert a['non_oscillatory'].any()
     straight = _case(STRAIGHT, until=60000.0)
     straight.gravity_damping = True
     s = _assert_engines_agree(straight, _sweeps('CM_alpha=-25:5:3'))
     straight.gravity_damping = False
-    s0 = maps.evaluate_grid(straight, _sweeps('CM_alpha=-25:5:3'), engine='numba').columns
-    np.testing.assert_array_equal(s['final_amplification'], s0['final_amplification'])
+    s0 = maps.evaluate_grid(straight, _sweeps('CM_alpha=-25:5:3')).columns
+    np.testing.assert_array_equal(s['final_upper_rad'], s0['final_upper_rad'])

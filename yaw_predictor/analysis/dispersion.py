@@ -60,10 +60,14 @@ TRAJECTORY_KEYS = {
 PATH_FIELDS = ('altitude0', 'speed0', 'gamma_deg', 'vehicle.mass', 'vehicle.reference_area',
                'vehicle.aero.CD')
 # Per-sample outputs (the table's columns after the drawn values; docs/dispersion.md).
-OUTPUT_COLUMNS = ('peak_yaw_rad', 'peak_altitude_m', 'final_yaw_rad', 'critical_altitude_m',
+# peak_yaw_rad: the full motion's peak bound where the linear theory holds;
+# peak_yaw_all_rad: over the whole coast, beyond the theory included (the maps' engine,
+# compiled.FLOAT_KEYS); peak_beyond_theory: the latter lies beyond it.
+OUTPUT_COLUMNS = ('peak_yaw_rad', 'peak_yaw_all_rad', 'peak_free_rad', 'peak_forced_rad',
+                  'peak_altitude_m', 'final_yaw_rad', 'critical_altitude_m',
                   'critical_time_s', 'wkb_delta_max', 'peak_wkb_delta_max', 'trusted',
-                  'regime_end',
-                  'non_oscillatory_fraction', 'end_altitude_m')
+                  'peak_beyond_theory', 'beyond_theory_altitude_m', 'beyond_theory_time_s',
+                  'regime_end', 'non_oscillatory_fraction', 'end_altitude_m')
 
 
 @dataclass(frozen=True)
@@ -275,16 +279,18 @@ class Job:
     samples: int
     model: str
     vehicle: object
-    table: object          # maps.AtmosphereTable, fixed for the run
-    spin: object           # maps.SpinModel
-    gravity: bool
+    table: object          # coasts.AtmosphereTable, fixed for the run
+    spin: object           # coasts.SpinModel
+    gravity: bool          # gravity's share of the damping (a coast, the model's option)
+    forced: bool           # the forced response to the path's curvature (Model.forced)
+    physics: dict          # the Model it runs (Model.record)
     until_altitude: float
     points: int
     start: dict            # nominal altitude0, speed0, gamma_deg, roll_rate0
     xi0: complex
     xi_rate0: complex
     coasts: bool           # a coast per sample (else the case's path is shared)
-    shared: tuple = None   # (rows h, V, sin gamma, t; step) of the shared path
+    shared: tuple = None   # (rows h, V, sin gamma, cos gamma, t; step) of the shared path
     workers: int = None    # numba threads per chunk (None: the maps' default)
     chunk: int = field(default=BLOCK * CHUNK_BLOCKS)
 
@@ -377,14 +383,15 @@ def run_chunk(job, k):
     Also 'seconds': wall seconds of its draws, coasts and grid kernel (benchmarks).
     """
     from yaw_predictor.prediction.maps import compiled as C
-    from yaw_predictor.prediction.maps import grid as maps
+    from yaw_predictor.prediction.maps.coasts import integrate_coasts
     first = k * job.chunk
     m = min(job.samples, first + job.chunk) - first
     t0 = time.perf_counter()
     v = sample_values(job, draws(job.spec, job.seed, first, first + m))
+    workers = C.default_workers(job.workers)
     ev = C.GridEvaluator.for_cases(
-        job.vehicle, job.gravity, job.until_altitude, job.table, job.spin, job.points,
-        maps._default_workers(job.workers), v['props'], v['aero_scale'], v['aero_offset'],
+        job.vehicle, job.gravity, job.forced, job.until_altitude, job.table, job.spin,
+        job.points, workers, v['props'], v['aero_scale'], v['aero_offset'],
         v['xi0'], v['xi_rate0'] / v['speed0'], v['altitude0'], v['speed0'], v['gamma0'],
         v['roll_rate0'], job.spec.altitudes)
     cases = np.arange(m)
@@ -392,10 +399,9 @@ def run_chunk(job, k):
     if job.model == 'straight':
         ev.run(C.MODE_STRAIGHT, cases)
     elif job.coasts:
-        nodes = maps.integrate_coasts(job.vehicle, job.table, v['altitude0'], v['speed0'],
-                                      v['gamma0'], job.until_altitude, engine='numba',
-                                      workers=maps._default_workers(job.workers),
-                                      drags=v['drags'])
+        nodes = integrate_coasts(job.vehicle, job.table, v['altitude0'], v['speed0'],
+                                 v['gamma0'], job.until_altitude, workers=workers,
+                                 drags=v['drags'])
         t2 = time.perf_counter()
         ev.run(C.MODE_COAST, cases, cases, nodes=nodes)
     else:
@@ -404,7 +410,11 @@ def run_chunk(job, k):
     t3 = time.perf_counter()
     out = {'first': first, 'count': m,
            'seconds': {'draws': t1 - t0, 'coasts': t2 - t1, 'grid': t3 - t2},
-           'peak_yaw_rad': r['peak_upper_rad'], 'peak_altitude_m': r['peak_altitude_m'],
+           'peak_yaw_rad': r['peak_upper_trusted_rad'], 'peak_yaw_all_rad': r['peak_upper_rad'],
+           'peak_free_rad': r['peak_upper_free_rad'], 'peak_forced_rad': r['peak_forced_rad'],
+           'beyond_theory_altitude_m': r['beyond_theory_altitude_m'],
+           'beyond_theory_time_s': r['beyond_theory_time_s'],
+           'peak_altitude_m': r['peak_altitude_m'],
            'final_yaw_rad': r['final_upper_rad'],
            'critical_altitude_m': r['critical_altitude_m'],
            'critical_time_s': r['critical_time_s'], 'wkb_delta_max': r['wkb_delta_max'],
@@ -418,7 +428,7 @@ def run_chunk(job, k):
 
 def make_job(case, samples, seed, workers=None):
     """Check the case's dispersion and the draws; return the Job and all draws (N, params)."""
-    from yaw_predictor.prediction.maps import grid as maps
+    from yaw_predictor.prediction.maps.coasts import AtmosphereTable, spin_model
     spec = parse_spec(case)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or \
             not 1 <= samples <= MAX_SAMPLES:
@@ -427,11 +437,13 @@ def make_job(case, samples, seed, workers=None):
         raise InputError(f'--seed: expected an integer >= 0, got {seed!r}')
     model = _model(case)
     p = case.path
+    coast = bool(getattr(p, 'has_gravity', False))
     fields = {q.field for q in spec.parameters}
     coasts = model == 'ballistic' and bool(fields & set(PATH_FIELDS))
     job = Job(spec=spec, seed=int(seed), samples=int(samples), model=model,
-              vehicle=case.vehicle, table=None, spin=maps.spin_model(case),
-              gravity=bool(case.gravity_damping) and bool(getattr(p, 'has_gravity', False)),
+              vehicle=case.vehicle, table=None, spin=spin_model(case),
+              gravity=case.model.gravity_damping and coast, forced=case.model.forced and coast,
+              physics=case.model.record(),
               until_altitude=float(case.until_altitude), points=int(case.points),
               start={'altitude0': p.altitude0, 'speed0': p.speed0,
                      'gamma_deg': math.degrees(p.gamma0), 'roll_rate0': p.roll_rate0},
@@ -449,12 +461,12 @@ def make_job(case, samples, seed, workers=None):
         h_min = min(h_min, float(v['altitude0'].min()))
     # One atmosphere table for the run: its nodes (and so every lookup) must not depend
     # on a chunk's own altitude range.
-    job.table = maps.AtmosphereTable(case.atmosphere, h_min, case.until_altitude)
+    job.table = AtmosphereTable(case.atmosphere, h_min, case.until_altitude)
     if model == 'ballistic' and not coasts:
         s = np.linspace(0.0, p.s_end, case.points)
         st = p.state(s)
-        job.shared = (np.ascontiguousarray(np.concatenate(
-            [st.altitude[None], st.speed[None], np.sin(st.gamma)[None], st.time[None]])),
+        job.shared = (np.ascontiguousarray(np.stack(
+            [st.altitude, st.speed, np.sin(st.gamma), np.cos(st.gamma), st.time])),
             float(s[1] - s[0]))
     return job, d
 
@@ -464,7 +476,7 @@ def make_job(case, samples, seed, workers=None):
 def _collect(job, results_iter, progress, timing=None):
     n = job.samples
     cols = {k: np.empty(n, dtype=np.int8 if k == 'regime_end' else float)
-            for k in OUTPUT_COLUMNS if k != 'trusted'}
+            for k in OUTPUT_COLUMNS if k not in ('trusted', 'peak_beyond_theory')}
     cols['upper_at'] = np.empty((n, len(job.spec.altitudes)))
     done = 0
     for r in results_iter:
@@ -480,6 +492,8 @@ def _collect(job, results_iter, progress, timing=None):
     # Trusted: the peak itself lies where the approximation holds (a coast to apogee
     # always ends untrusted; what the peak quantiles need is the peak's own error).
     cols['trusted'] = cols['peak_wkb_delta_max'] <= TRUST_LIMIT
+    # Equal floats where the whole coast's peak is one of the trusted samples.
+    cols['peak_beyond_theory'] = ~(cols['peak_yaw_all_rad'] <= cols['peak_yaw_rad'])
     return cols
 
 
@@ -623,6 +637,8 @@ def summarise(job, d, cols, limit_deg=None):
         'samples': n,
         'seed': job.seed,
         'peak_yaw_rad': quantiles(peak),
+        'peak_yaw_all_rad': quantiles(cols['peak_yaw_all_rad']),
+        'beyond_theory_fraction': float(np.mean(cols['peak_beyond_theory'])),
         'critical_altitude_m': quantiles(cols['critical_altitude_m']),
         'untrusted_fraction': float(np.mean(~cols['trusted'])),
         'untrusted_anywhere_fraction': float(np.mean(~(cols['wkb_delta_max'] <= TRUST_LIMIT))),
@@ -635,6 +651,10 @@ def summarise(job, d, cols, limit_deg=None):
         s['p_exceed'] = k / n
         s['p_exceed_ci'] = list(wilson_interval(k, n))
         s['p_exceed_ci_method'] = f'Wilson score, {100 * CONFIDENCE:g} %'
+        # The whole coast's peak, beyond the theory included: the conservative figure.
+        k_all = int(np.count_nonzero(cols['peak_yaw_all_rad'] > limit))
+        s['p_exceed_all'] = k_all / n
+        s['p_exceed_all_ci'] = list(wilson_interval(k_all, n))
     s.update({
         'peak_yaw_deg': {q: (None if v is None else math.degrees(v))
                          for q, v in s['peak_yaw_rad'].items()},
@@ -654,10 +674,14 @@ def summarise(job, d, cols, limit_deg=None):
         'path': 'coast per sample' if job.coasts else (
             'straight per sample' if job.model == 'straight' else 'shared coast'),
         'gravity_damping': job.gravity,
-        # The bounds are the free motion's (the maps' engine): predict's path-curvature
-        # forcing (prediction/forced.py) is not in them.
-        'path_curvature_forcing': False,
-        'path_curvature': False,
+        # The bounds are the full motion's: the forced response to the path's curvature
+        # is in them where the model carries it (on a coast), as in predict().
+        'path_curvature_forcing': job.forced,
+        'path_curvature': job.forced,
+        'model': job.physics,
+        'peak_yaw_free_rad': quantiles(cols['peak_free_rad']),
+        'peak_forced_rad': quantiles(cols['peak_forced_rad']),
+        'beyond_theory_altitude_m': quantiles(cols['beyond_theory_altitude_m']),
         'block': BLOCK,
     })
     return s
@@ -804,7 +828,7 @@ def report_lines(res):
     lines = [f'yaw-predictor dispersion: {n} samples x {res.job.points} points '
              f'({s["path"]}) in {res.seconds:.2f} s ({1e9 * res.seconds / pts:.0f} ns a '
              'point)',
-             'peak yaw upper bound, deg: ' + ', '.join(
+             'peak yaw upper bound where the theory holds, deg: ' + ', '.join(
                  f'{k} {v:.4g}' for k, v in q.items() if v is not None)]
     c = s['critical_altitude_m']
     if c['p50'] is not None:
@@ -814,7 +838,13 @@ def report_lines(res):
     if 'p_exceed' in s:
         lo, hi = s['p_exceed_ci']
         lines.append(f'P(peak > {s["limit_deg"]:g} deg) = {s["p_exceed"]:.4g} '
-                     f'(95 % interval {lo:.4g} to {hi:.4g})')
+                     f'(95 % interval {lo:.4g} to {hi:.4g}); over the whole coast, beyond '
+                     f'the theory included: {s["p_exceed_all"]:.4g}')
+    b = s['beyond_theory_altitude_m']
+    lines.append(f'the peak lies beyond the linear theory in '
+                 f'{100 * s["beyond_theory_fraction"]:.1f} % of the samples'
+                 + (f'; the theory stops from {b["p50"] / 1e3:.1f} km (median)'
+                    if b['p50'] is not None else ''))
     lines.append(f'approximation not trusted (wkb_delta_max > {TRUST_LIMIT:g}) at the peak '
                  f'in {100 * s["untrusted_fraction"]:.1f} % of the samples (somewhere on the '
                  f'path in {100 * s["untrusted_anywhere_fraction"]:.1f} %)')

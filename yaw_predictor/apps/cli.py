@@ -234,21 +234,35 @@ def _print_forced(cols, summary):
           f'{math.degrees(summary["peak_upper_free_rad"]):.3f} deg')
 
 
+def _parse_index(text, ndim):
+    """Parse '--exact I,J' (or 'I' for a 1-D grid) into a tuple of ints."""
+    try:
+        index = tuple(int(x) for x in str(text).split(','))
+    except ValueError:
+        raise InputError(f'--exact {text!r}: expected grid indices like 3,4') from None
+    if len(index) != ndim:
+        raise InputError(f'--exact {text!r}: expected {ndim} index(es) for this grid')
+    return index
+
+
 def cmd_map(args):
     import numpy as np
 
+    from yaw_predictor.apps.progress import stderr_progress
     from yaw_predictor.flight.case import default_case_path, load_case
+    from yaw_predictor.io import map_files
     from yaw_predictor.plotting import maps as map_plots
     from yaw_predictor.prediction.maps import grid as maps
+    from yaw_predictor.prediction.maps.sweep import build_grid, parse_sweep
 
-    sweeps = [maps.parse_sweep(s) for s in args.sweep]
+    sweeps = [parse_sweep(s) for s in args.sweep]
     case = load_case(Path(args.case) if args.case else default_case_path())
     if args.points is not None:
         if not 3 <= args.points <= 10**6:
             raise InputError(f'--points: expected 3 to 1000000, got {args.points}')
         case.points = args.points
-    grid = maps.build_grid(case, sweeps)
-    spots = [maps.parse_index(e, len(grid.shape)) for e in args.exact or []]
+    grid = build_grid(case, sweeps)
+    spots = [_parse_index(e, len(grid.shape)) for e in args.exact or []]
     for index in spots:
         grid.flat(index)
     names = ['map.csv'] + (['exact.csv'] if spots else [])
@@ -257,15 +271,14 @@ def cmd_map(args):
     outputs = Outputs(args.force)
     out = outputs.directory(args.output, '-o', names)
     outputs.clear()
-    _free_motion_only('map', case, args.quiet)   # the input is valid: say it once
-    progress = None if args.quiet else maps.stderr_progress()
-    result = maps.evaluate_grid(case, sweeps, progress=progress, engine=args.engine)
+    progress = None if args.quiet else stderr_progress()
+    result = maps.evaluate_grid(case, sweeps, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
-    maps.write_map_csv(out / 'map.csv', result)
+    map_files.write_map_csv(out / 'map.csv', result)
     written = [out / 'map.csv']
     if spots:
         rows = maps.exact_spot_checks(case, result, spots)
-        maps.write_rows_csv(out / 'exact.csv', rows)
+        map_files.write_rows_csv(out / 'exact.csv', rows)
         written.append(out / 'exact.csv')
     if not args.no_plots:
         written += map_plots.plot_maps(result, str(out))
@@ -275,7 +288,9 @@ def cmd_map(args):
               f'points in {result.seconds:.2f} s; trusted (wkb_delta_max <= '
               f'{maps.TRUST_LIMIT:g}) at {int(c["trusted"].sum())}; critical altitude at '
               f'{int(np.isfinite(c["critical_altitude_m"]).sum())}; non-oscillatory '
-              f'somewhere at {int(c["non_oscillatory"].sum())}')
+              f'somewhere at {int(c["non_oscillatory"].sum())}; beyond the linear theory '
+              f'somewhere at {int(c["beyond_theory"].sum())}; forced response '
+              f'{"on" if result.model["path_curvature"] else "off"}')
         for r in rows if spots else []:
             idx = ','.join(str(r[k]) for k in ('i', 'j') if k in r)
             print(f'  exact at [{idx}]: peak amplification wkb '
@@ -420,8 +435,6 @@ def build_parser():
     mp.add_argument('--points', type=int, help='points per case (default: output.points '
                     'of the case)')
     mp.add_argument('--no-plots', action='store_true', help='write map.csv only')
-    mp.add_argument('--engine', choices=('numba', 'numpy'), help='numba: compiled kernels '
-                    '(default when numba is installed); numpy: the reference array code')
     mp.add_argument('-q', '--quiet', action='store_true', help='no progress or summary')
     _add_force(mp)
     mp.set_defaults(func=cmd_map)
@@ -643,7 +656,7 @@ def _add_dispersion(sub):
 def cmd_dispersion(args):
     from yaw_predictor.analysis import dispersion as disp
     from yaw_predictor.flight.case import default_case_path, load_case
-    from yaw_predictor.prediction.maps.grid import stderr_progress
+    from yaw_predictor.apps.progress import stderr_progress
 
     case = load_case(Path(args.case) if args.case else default_case_path())
     disp.parse_spec(case)
@@ -655,7 +668,6 @@ def cmd_dispersion(args):
     progress = None if args.quiet else stderr_progress('yaw-predictor dispersion')
     res = disp.run_job(job, draws, scheduler=args.scheduler, limit_deg=args.limit_deg,
                        progress=progress)
-    _free_motion_only('dispersion', case, args.quiet)   # it ran: say it once
     out.mkdir(parents=True, exist_ok=True)
     written = disp.write_outputs(res, out, plots=not args.no_plots)
     if not args.quiet:
@@ -663,14 +675,6 @@ def cmd_dispersion(args):
             print(line)
         print('wrote ' + ', '.join(str(p) for p in written))
     return 0
-
-
-def _free_motion_only(command, case, quiet):
-    """Say in one line that this engine carries the free motion, not the forcing."""
-    if case.model.forced and not quiet:
-        print(f'yaw-predictor {command}: path_curvature is not honoured here: the peaks are '
-              "the free motion's, without the forced response to the path's curvature "
-              '(predict, replay and the node carry it)', file=sys.stderr)
 
 
 def _one_line(text):

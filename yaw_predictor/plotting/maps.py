@@ -6,7 +6,7 @@
 import numpy as np
 
 from yaw_predictor.plotting import pyplot
-from yaw_predictor.prediction.maps.grid import PARAMETERS
+from yaw_predictor.prediction.maps.sweep import PARAMETERS
 from yaw_predictor.theory.kernels import TRUST_LIMIT
 
 _REGIME_COLOURS = {

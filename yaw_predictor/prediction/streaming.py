@@ -166,34 +166,21 @@ def _forced_recursion(st, first, ds, h, V, sg, cg, rho, cna, cd, D, M, T, G, pg,
     """
     Advance the forced response (theory/curvature.py) from the previous sample to this one.
 
-    The forcing at the sample (kernels.curvature_forcing, Omega' of the coast from
-    kernels.coast_turn_rate_ds, no differenced samples), then one exact step of a_n, a_p
-    on the modes (kernels.forced_step), or curvature.numerical_step where the modes fail
-    at either end; zero at the first sample.
+    The forcing at the sample (curvature.coast_forced_terms), then one step of a_n, a_p
+    (curvature.forced_advance: exact on the modes, numerical where they fail at either
+    end); zero at the first sample.
     """
-    omega = K.path_turn_rate(K.gravity_turn(h, V, cg), h, cg)
-    drag = K.half_area_per_mass(mass_props)
-    domega = K.coast_turn_rate_ds(h, V, sg, cg, K.coast_speed_log_rate(rho, cd, drag, pg))
-    lift = K.eq4_lift(cna, cd, mass_props)
-    fi, g, r_n, r_p, P, Q, flag = curvature.forced_terms_at(
-        omega, domega, re_p, rho, lift, D, M, T, G, pg, F, dF, u, osc, delta)
+    fi, g, r_n, r_p, P, Q, flag = curvature.coast_forced_terms(
+        h, V, sg, cg, rho, cna, cd, D, M, T, G, pg, F, dF, u, re_p, osc, delta, mass_props)
     half = _half(st)
     an = ap = x = dx = 0j
     if not first:
-        an, ap, x, dx = (_cget(st, _F_AN), _cget(st, _F_AP), _cget(st, _F_X),
-                         _cget(st, _F_DX))
-        flag0 = st[_F_FLAG] != 0.0
-        g0 = _cget(st, _F_G)
-        if not flag0 and not flag:
-            dln, dlp = curvature.mode_log_step(
-                st[_F_LN_N], st[_LOG_N], st[_F_LN_P], st[_LOG_P], st[_F_IG], st[_IG],
-                st[_F_IV], st[_IURE], _cget(st, _F_HALF), half)
-            an = K.forced_step(an, dln, g0, g, ds)
-            ap = K.forced_step(ap, dlp, -g0, -g, ds)
-        else:
-            an, ap, x, dx = curvature.numerical_step(
-                ds, an, ap, x, dx, flag0, flag, _cget(st, _F_RN), r_n, _cget(st, _F_RP), r_p,
-                _cget(st, _F_P), P, _cget(st, _F_Q), Q, _cget(st, _F_F), fi)
+        an, ap, x, dx = curvature.forced_advance(
+            ds, _cget(st, _F_AN), _cget(st, _F_AP), _cget(st, _F_X), _cget(st, _F_DX),
+            st[_F_FLAG] != 0.0, flag, st[_F_LN_N], st[_LOG_N], st[_F_LN_P], st[_LOG_P],
+            st[_F_IG], st[_IG], st[_F_IV], st[_IURE], _cget(st, _F_HALF), half,
+            _cget(st, _F_G), g, _cget(st, _F_RN), r_n, _cget(st, _F_RP), r_p,
+            _cget(st, _F_P), P, _cget(st, _F_Q), Q, _cget(st, _F_F), fi)
     _cset(st, _F_AN, an)
     _cset(st, _F_AP, ap)
     _cset(st, _F_X, x)

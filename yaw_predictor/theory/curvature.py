@@ -343,6 +343,44 @@ def forced_terms_at(omega, domega_ds, re_p, rho, lift, D, M, T, G, pg, F, dF, u,
     return fi, K.forced_source(fi, u), r_n, r_p, P, Q, flag
 
 
+@K.jitable
+def coast_forced_terms(h, speed, sin_gamma, cos_gamma, rho, cna, cd, D, M, T, G, pg, F, dF,
+                       u, re_p, is_oscillatory, delta, mass_props):
+    """
+    `forced_terms_at` on a point-mass coast, from its state: (f, g, r_n, r_p, P, Q, flag).
+
+    Omega and Omega' of the coast in closed form (kernels.path_turn_rate,
+    kernels.coast_turn_rate_ds: no samples differenced, so noise in V does not reach
+    the i Omega' term); cna, cd at the sample's Mach number. The streaming engine and
+    the maps, which step sample by sample.
+    """
+    omega = K.path_turn_rate(K.gravity_turn(h, speed, cos_gamma), h, cos_gamma)
+    drag = K.half_area_per_mass(mass_props)
+    domega = K.coast_turn_rate_ds(h, speed, sin_gamma, cos_gamma,
+                                  K.coast_speed_log_rate(rho, cd, drag, pg))
+    lift = K.eq4_lift(cna, cd, mass_props)
+    return forced_terms_at(omega, domega, re_p, rho, lift, D, M, T, G, pg, F, dF, u,
+                           is_oscillatory, delta)
+
+
+@K.jitable
+def forced_advance(h, an, ap, x, dx, flag0, flag1, ln_n0, ln_n1, ln_p0, ln_p1, int_g0,
+                   int_g1, int_v0, int_v1, half0, half1, g0, g1, rn0, rn1, rp0, rp1, P0, P1,
+                   Q0, Q1, f0, f1):
+    """
+    One step of length h of the forced state (a_n, a_p, xi_f, xi_f') to the next sample.
+
+    Exact on the modes where they hold at both ends (`mode_log_step`,
+    kernels.forced_step); else `numerical_step`. Values at the step's two ends: 0, 1.
+    """
+    if not flag0 and not flag1:
+        dln, dlp = mode_log_step(ln_n0, ln_n1, ln_p0, ln_p1, int_g0, int_g1, int_v0,
+                                 int_v1, half0, half1)
+        return K.forced_step(an, dln, g0, g1, h), K.forced_step(ap, dlp, -g0, -g1, h), x, dx
+    return numerical_step(h, an, ap, x, dx, flag0, flag1, rn0, rn1, rp0, rp1, P0, P1, Q0, Q1,
+                          f0, f1)
+
+
 def carried_flags(delta, flag):
     """
     Flag, in place, every sample from the first where |delta| passes TRUST_LIMIT on.

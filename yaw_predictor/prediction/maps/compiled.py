@@ -1,28 +1,27 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The numba map engine (`maps.evaluate_grid(engine='numba')`): the kernels compiled.
+The map engine: the kernels of theory/kernels.py compiled over a grid of cases.
 
-Every formula of the theory is a call of yaw_predictor/theory/kernels.py, compiled
-into these loops (the kernels are `register_jitable`); what is written here is the
-numerical machinery the numpy engine (maps.py) also has, once: the finite differences,
-the end-corrected quadrature, the cubic Hermite sampling of the coast nodes, the RK4
-steps and the bisection of the coast's end.
+Every formula of the theory is a call of yaw_predictor/theory/kernels.py or
+theory/curvature.py (the forced response), compiled into these loops (the kernels are
+`register_jitable`); what is written here is numerical machinery: the finite
+differences, the end-corrected quadrature, the cubic Hermite sampling of the coast
+nodes, the RK4 steps and the bisection of the coast's end.
 
-Why compiled: the numpy engine makes some sixty passes over (cases, points)
-temporaries. Here each case is a few passes over its own points in a per-thread
+Why compiled: on arrays of (cases, points) the same solution makes some sixty passes
+over temporaries. Here each case is a few passes over its own points in a per-thread
 scratch block that stays in cache, with `numba.prange` over blocks of cases, and the
-coast RK4 is a scalar integrator per coast. The same kernels, differences and
-quadrature in the same order as maps.py, so the two engines agree to rounding (only
-exp, sin, cos, sqrt and complex division round differently here: the C library and
-numba's complex arithmetic rather than numpy's loops); test/unit/test_maps_numba.py
-compares the engines, test/integration/test_maps.py both with predict().
+coast RK4 is a scalar integrator per coast. Its test oracle is the same solution on
+numpy arrays (test/maps_oracle.py, compared in test/unit/test_maps_numba.py);
+test/integration/test_maps.py checks the maps against predict() case by case.
 
 Compiled code is cached next to this file (`cache=True`), so the compile happens once
 per installation; `needs_compile()` tells whether the next run will compile, for the
 progress message.
 """
 
+import os
 import threading
 
 import numba
@@ -30,7 +29,7 @@ from numba import njit, prange
 import numpy as np
 
 from yaw_predictor.flight.vehicle import AERO_KEYS
-from yaw_predictor.theory import jit, kernels as K
+from yaw_predictor.theory import curvature, jit, kernels as K
 
 _OPTS = dict(cache=True, error_model='numpy')
 # The per-case and per-coast code runs without numba's reference counting: it only
@@ -47,23 +46,35 @@ MODE_COAST, MODE_SHARED, MODE_STRAIGHT = 0, 1, 2
 # Float and integer outputs per case (rows of `fout`, `iout`).
 FLOAT_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
               'non_oscillatory_fraction', 'non_oscillatory_altitude_m', 'wkb_delta_max',
-              'end_altitude_m')
+              'end_altitude_m', 'peak_upper_free_rad', 'peak_forced_rad',
+              'peak_upper_trusted_rad', 'beyond_theory_altitude_m')
+# The upper bounds (start, peak, final, at `alts`) are the full motion's where the
+# forced response is on; peak_upper_free_rad is the free motion's, peak_forced_rad the
+# forced share's largest value, peak_upper_trusted_rad the peak over the samples where
+# the linear theory holds (the modes' flag of theory/curvature.py off), and
+# beyond_theory_* where the first flagged sample is (NaN: none).
 # Rows after FLOAT_KEYS (dispersions): time of the critical crossing from the start of
-# the path, the altitude of the peak bound and the running max of |delta| there (is the
-# peak itself where the approximation is trusted).
-EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m', 'peak_wkb_delta_max')
+# the path, the altitude of the peak bound, the running max of |delta| there (is the
+# peak itself where the approximation is trusted), the time beyond the theory.
+EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m', 'peak_wkb_delta_max',
+              'beyond_theory_time_s')
 _ALTS = len(FLOAT_KEYS) + len(EXTRA_KEYS)   # first fout row of the altitudes
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
 COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
-_ROWS = 23   # scratch rows of a case (one block of n points each; named views in _case)
+# The scratch rows of a case, one block of n points each (their views in _case).
+CASE_ROWS = ('altitude', 'time', 'speed', 'sin_gamma', 'cos_gamma', 'density', 'k', 'D', 'M',
+             'T', 'G', 'pg', 're_p', 'dD', 'dG', 'dpg', 'u2_re', 'u2_im', 'v', 'w',
+             'critical_density', 'du2_re', 'du2_im', 'int_w', 'int_re_p', 'int_G', 'int_v',
+             'CN_alpha', 'CD')
+_ROWS = len(CASE_ROWS)
 _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice at once
 
 
-# --- numerical machinery (maps.py has the same, on arrays) ---------------------------
+# --- numerical machinery (test/maps_oracle.py has the same, on arrays) -----------------
 
 @njit(**_INLINE)
 def _fd(y, i, n, inv):
-    """maps._uniform_derivative at sample i: central inside, second-order one-sided ends."""
+    """d/dS at sample i of an even grid: central inside, second-order one-sided ends."""
     if i == 0:
         return (-3.0 * y[0] + 4.0 * y[1] - y[2]) * inv
     if i == n - 1:
@@ -73,7 +84,7 @@ def _fd(y, i, n, inv):
 
 @njit(**_INLINE)
 def _hermite(y0, y1, d0, d1, t, dt):
-    """maps._hermite: the cubic Hermite interpolant at t in [0, 1] of a step dt."""
+    """Return the cubic Hermite interpolant at t in [0, 1] of a step dt."""
     t2, t3 = t * t, t * t * t
     return ((1 - 3 * t2 + 2 * t3) * y0 + (3 * t2 - 2 * t3) * y1
             + (t3 - 2 * t2 + t) * dt * d0 + (t3 - t2) * dt * d1)
@@ -115,7 +126,7 @@ def _modulus(re, im):
 
 @njit(**_INLINE)
 def _lookup(h, tab, tabp):
-    """maps.AtmosphereTable.lookup at one altitude (kernels.uniform_cell, atmosphere_in_cell)."""
+    """coasts.AtmosphereTable.lookup at one altitude (kernels.uniform_cell, atmosphere_in_cell)."""
     i, f = K.uniform_cell(h, tabp[0], tabp[1], int(tabp[2]))
     return K.atmosphere_in_cell(tab, i, f)
 
@@ -130,27 +141,31 @@ def _critical_density(i, a_k, a_d, a_m, a_tt, a_g, a_pg, rho_max):
 # --- the grid kernel ----------------------------------------------------------------
 
 @njit(**_NO_RC)
-def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dys, clen,
-          cend, spin, tau, gravity, tab, tabp, props_all, knots, values, counts, aero_scale,
-          aero_offset, xi0s, dxi0, alts, sc, fout, iout):
+def _case(c, jc, mode, forced, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dys,
+          clen, cend, spin, tau, gravity, tab, tabp, props_all, knots, values, counts,
+          aero_scale, aero_offset, xi0s, dxi0, alts, sc, fout, iout):
     """
     Evaluate case c (coast jc in MODE_COAST) into fout[:, c], iout[:, c]; sc: scratch.
 
     Per-case inputs with a leading (or, for aero_scale/aero_offset, trailing) length of
     1 are shared by every case: props_all (P, 5), aero_scale (5, P), xi0s (P,). fout
     rows: FLOAT_KEYS, EXTRA_KEYS, then the upper bound at each of `alts` (ascending, m;
-    NaN where the path does not reach it).
+    NaN where the path does not reach it). forced: add the forced response to the
+    path's curvature (theory/curvature.py, from rest at the first sample), stepped
+    sample by sample as the streaming engine does; the bounds are then the full motion's.
+    One function for the whole case: numba inlines the passes, and split into calls it
+    passed every row as seven scalars.
     """
     n = lin.shape[0]
     props = props_all[c if props_all.shape[0] > 1 else 0]
     pa = c if aero_scale.shape[1] > 1 else 0
     xi0 = xi0s[c if xi0s.shape[0] > 1 else 0]
-    # Row views taken once per case: a view per access costs reference counting.
-    (a_h, a_t, a_v, a_sg, a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg, a_rp, a_dd, a_dg, a_dpg,
-     a_re, a_im, a_w, a_rcr, a_dre, a_dim, a_iw, a_irp) = (
-        sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10], sc[11],
-        sc[12], sc[13], sc[14], sc[15], sc[16], sc[17], sc[18], sc[19], sc[20], sc[21],
-        sc[22])
+    # Row views taken once per case (CASE_ROWS): a view per access costs reference counting.
+    (a_h, a_t, a_v, a_sg, a_cg, a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg, a_rp, a_dd, a_dg,
+     a_dpg, a_re, a_im, a_vv, a_w, a_rcr, a_dre, a_dim, a_iw, a_irp, a_ig, a_iv, a_cna,
+     a_cd) = (sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10],
+              sc[11], sc[12], sc[13], sc[14], sc[15], sc[16], sc[17], sc[18], sc[19],
+              sc[20], sc[21], sc[22], sc[23], sc[24], sc[25], sc[26], sc[27], sc[28])
     roll0, v0 = roll0s[c], v0s[c]
     se = kl = invk = sl = sgs = h0 = 0.0
     kk = 1
@@ -175,8 +190,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     k_cmq, n_cmq, s_cmq, o_cmq = _coef_setup(3, pa, counts, values, aero_scale, aero_offset)
     k_cmp, n_cmp, s_cmp, o_cmp = _coef_setup(4, pa, counts, values, aero_scale, aero_offset)
 
-    # Pass 0: the path (time, altitude, speed, sin(gamma)), the only part that depends
-    # on the kind of path.
+    # Pass 0: the path (time, altitude, speed, sin and cos of gamma), the only part that
+    # depends on the kind of path.
     for i in range(n):
         if mode == MODE_COAST:
             pos = (se * lin[i]) * kl
@@ -188,14 +203,17 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
                               t, invk)
             a_v[i] = _hermite(ys[jc, j, 2], ys[jc, j + 1, 2], dys[jc, j, 2], dys[jc, j + 1, 2],
                               t, invk)
-            a_sg[i] = np.sin(_hermite(ys[jc, j, 3], ys[jc, j + 1, 3], dys[jc, j, 3],
-                                      dys[jc, j + 1, 3], t, invk))
+            gam = _hermite(ys[jc, j, 3], ys[jc, j + 1, 3], dys[jc, j, 3], dys[jc, j + 1, 3],
+                           t, invk)
+            a_sg[i] = np.sin(gam)
+            a_cg[i] = np.cos(gam)
         elif mode == MODE_SHARED:
-            a_h[i], a_v[i], a_sg[i], a_t[i] = sh[0, i], sh[1, i], sh[2, i], sh[3, i]
+            a_h[i], a_v[i], a_sg[i], a_cg[i], a_t[i] = (sh[0, i], sh[1, i], sh[2, i],
+                                                        sh[3, i], sh[4, i])
         else:
             s = sl * lin[i]
-            # StraightPath.state: constant speed, time s / V.
-            a_h[i], a_v[i], a_sg[i], a_t[i] = h0 + s * sgs, v0, sgs, s / v0
+            # StraightPath.state: constant speed, time s / V (no gravity: never forced).
+            a_h[i], a_v[i], a_sg[i], a_cg[i], a_t[i] = h0 + s * sgs, v0, sgs, 0.0, s / v0
 
     # Pass 1: the atmosphere, Eq. 4, the spin model and gravity's share at each point.
     rho_max = -np.inf
@@ -203,8 +221,9 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         h, v, sg = a_h[i], a_v[i], a_sg[i]
         rho, slope, _, a = _lookup(h, tab, tabp)
         mach = v / a
-        D, M, T = K.eq4_dmt(_coef(0, mach, k_cna, n_cna, s_cna, o_cna, knots, values),
-                            _coef(1, mach, k_cd, n_cd, s_cd, o_cd, knots, values),
+        cna = _coef(0, mach, k_cna, n_cna, s_cna, o_cna, knots, values)
+        cd = _coef(1, mach, k_cd, n_cd, s_cd, o_cd, knots, values)
+        D, M, T = K.eq4_dmt(cna, cd,
                             _coef(2, mach, k_cma, n_cma, s_cma, o_cma, knots, values),
                             _coef(3, mach, k_cmq, n_cmq, s_cmq, o_cmq, knots, values),
                             _coef(4, mach, k_cmp, n_cmp, s_cmp, o_cmp, knots, values), props)
@@ -212,6 +231,7 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         pg = K.gravity_damping(h, v, sg) if gravity else 0.0
         a_rho[i], a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i] = (
             rho, K.density_gradient(slope, sg), D, M, T, G, pg)
+        a_cna[i], a_cd[i] = cna, cd
         a_rp[i] = K.damping_re_p(rho, D, pg)
         if rho > rho_max or rho != rho:    # np.max: a NaN stays
             rho_max = rho
@@ -222,23 +242,22 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
 
     # Pass 2: normal form, modal root, critical density.
     sign = K.branch_sign(a_g[0])   # the rule of every engine: G at the start
-    v00 = 0.0
     for i in range(n):
         k, D, M, T, G, pg = a_k[i], a_d[i], a_m[i], a_tt[i], a_g[i], a_pg[i]
         re, im = K.normal_form_u2(a_rho[i], k, D, M, T, G, a_dd[i], a_dg[i], C_KD, pg,
                                   a_dpg[i])
         vv, ww = K.modal_root(re, im, sign)
-        if i == 0:
-            v00 = vv
-        a_re[i], a_im[i], a_w[i] = re, im, ww
+        a_re[i], a_im[i], a_vv[i], a_w[i] = re, im, vv, ww
 
-    # Pass 3: F' and the end-corrected cumulative integrals of w and Re P
-    # (maps._uniform_cumulative: h (C_j - (f_0 + f_j)/2) - h^2 (f'_j - f'_0)/12).
-    cw = 0.0
-    crp = 0.0
-    w0, rp0 = a_w[0], a_rp[0]
+    # Pass 3: F' and the end-corrected cumulative integrals of w and Re P (and of G and
+    # v, the modes' phases, for the forced response): h (C_j - (f_0 + f_j)/2)
+    # - h^2 (f'_j - f'_0)/12, the closed form of the end-corrected trapezoid rule.
+    cw = crp = cg_ = cv = 0.0
+    w0, rp0, g0_, v0_ = a_w[0], a_rp[0], a_g[0], a_vv[0]
     dw0 = _fd(a_w, 0, n, inv)
     drp0 = _fd(a_rp, 0, n, inv)
+    dg0 = _fd(a_g, 0, n, inv)
+    dv0 = _fd(a_vv, 0, n, inv)
     for i in range(n):
         a_dre[i] = _fd(a_re, i, n, inv)
         a_dim[i] = _fd(a_im, i, n, inv)
@@ -248,18 +267,31 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         a_iw[i] = (cw - 0.5 * (w + w0)) * step - (_fd(a_w, i, n, inv) - dw0) * hh12
         a_irp[i] = ((crp - 0.5 * (rp + rp0)) * step
                     - (_fd(a_rp, i, n, inv) - drp0) * hh12)
+        if forced:
+            gi, vi = a_g[i], a_vv[i]
+            cg_ += gi
+            cv += vi
+            a_ig[i] = (cg_ - 0.5 * (gi + g0_)) * step - (_fd(a_g, i, n, inv) - dg0) * hh12
+            a_iv[i] = (cv - 0.5 * (vi + v0_)) * step - (_fd(a_vv, i, n, inv) - dv0) * hh12
 
-    # Fit K0, K1 at the first sample (as grid_metrics).
+    # Fit K0, K1 at the first sample, where the integrals vanish: both unit modes are
+    # |F|^(-1/4) there times the half phase (as wkb_compiled._fit), whose common factor
+    # only rotates K0, K1: the free bounds need their moduli alone, the forced ones the
+    # phases as well.
     F0 = complex(a_re[0], a_im[0])
     r_n, r_p = K.mode_log_derivatives(a_rp[0], a_g[0], F0, complex(a_dre[0], a_dim[0]),
-                                      complex(v00, a_w[0]))
+                                      complex(a_vv[0], a_w[0]))
     ln0, _ = K.mode_log_amplitudes(a_irp[0], abs(F0), a_iw[0])
-    mode0 = np.exp(ln0)
-    k0, k1 = K.fit_two_modes(xi0, dxi0[c], mode0 + 0j, mode0 + 0j, r_n, r_p)
+    mode0 = np.exp(ln0) + 0j
+    if forced:
+        pc0, ps0 = K.half_phase(a_vv[0], a_w[0], sign)
+        mode0 = K.mode_values(np.exp(ln0), np.exp(ln0), 0.0, 0.0, pc0, ps0)[0]
+    k0, k1 = K.fit_two_modes(xi0, dxi0[c], mode0, mode0, r_n, r_p)
     k0a, k1a = abs(k0), abs(k1)
 
-    # Pass 4: envelope, Eq. 28, growth rate and regime, crossings and reductions.
-    peak = -np.inf
+    # Pass 4: envelope, Eq. 28, growth rate and regime, the forced response, crossings
+    # and reductions.
+    peak = peak_free = peak_forced = peak_trusted = -np.inf
     dmax = -np.inf
     start = 0.0
     upper = 0.0
@@ -269,12 +301,18 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
     non_count = 0
     first_non = np.nan
     crit = crit_t = np.nan
+    beyond_h = beyond_t = np.nan
     crossed = False
     peak_h = np.nan
     peak_d = np.nan
     na = alts.shape[0]
     ka = 0
     u_prev = 0.0
+    # The forced state (a_n, a_p, xi_f, xi_f') and the previous sample's terms.
+    an = ap = x = dx = 0j
+    p_fl = False
+    p_ln = p_lp = p_ig = p_iv = 0.0
+    p_half = p_g = p_rn = p_rp = p_P = p_Q = p_f = 0j
     for i in range(n):
         re, im, w = a_re[i], a_im[i], a_w[i]
         F = complex(re, im)
@@ -282,13 +320,49 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
         ln, lp = K.mode_log_amplitudes(a_irp[i], _modulus(re, im), a_iw[i])
         amp_n = K.scaled_amplitude(k0a, ln)
         amp_p = K.scaled_amplitude(k1a, lp)
-        upper = amp_n + amp_p
+        free = amp_n + amp_p
+        dz = K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv)))
+        d = _modulus(dz.real, dz.imag)
+        if d > dmax or d != d:
+            dmax = d
+        osc = K.oscillatory(re, a_g[i], a_m[i])
+        if forced:
+            pc, ps = K.half_phase(a_vv[i], w, sign)
+            mn, mp = K.modal_motion(K.scaled_amplitude(1.0, ln), K.scaled_amplitude(1.0, lp),
+                                    k0, k1, a_ig[i], a_iv[i], pc, ps)
+            fi, g, rn, rp, P, Q, fl = curvature.coast_forced_terms(
+                a_h[i], a_v[i], a_sg[i], a_cg[i], a_rho[i], a_cna[i], a_cd[i], a_d[i],
+                a_m[i], a_tt[i], a_g[i], a_pg[i], F, dF, complex(a_vv[i], w), a_rp[i], osc,
+                dmax, props)
+            half = complex(pc, ps)
+            if i > 0:
+                an, ap, x, dx = curvature.forced_advance(
+                    step, an, ap, x, dx, p_fl, fl, p_ln, ln, p_lp, lp, p_ig, a_ig[i], p_iv,
+                    a_iv[i], p_half, half, p_g, g, p_rn, rn, p_rp, rp, p_P, P, p_Q, Q, p_f, fi)
+            xf = x if fl else an + ap
+            _, _, _, upper, share = curvature.bounds_of(mn, mp, an, ap, xf, fl)
+            if share > peak_forced or share != share:
+                peak_forced = share
+            p_fl, p_ln, p_lp, p_ig, p_iv = fl, ln, lp, a_ig[i], a_iv[i]
+            p_half, p_g, p_rn, p_rp, p_P, p_Q, p_f = half, g, rn, rp, P, Q, fi
+        else:
+            # The flag of every engine (curvature.forced_terms_at, carried_flags).
+            fl = (not osc) or dmax > K.TRUST_LIMIT
+            upper = free
         if i == 0:
             start = upper
+        if free > peak_free or free != free:
+            peak_free = free
+        if fl:
+            if beyond_h != beyond_h:
+                beyond_h, beyond_t = a_h[i], a_t[i]
+        elif upper > peak_trusted or upper != upper:
+            peak_trusted = upper
         at_peak = upper > peak or upper != upper
         if at_peak:
             peak = upper
             peak_h = a_h[i]
+            peak_d = dmax
         # The bound where the path first reaches each altitude of alts (ascending).
         while ka < na and i > 0 and a_h[i - 1] <= alts[ka] <= a_h[i]:
             dh = a_h[i] - a_h[i - 1]
@@ -299,14 +373,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
             fout[_ALTS + ka, c] = np.nan
             ka += 1
         u_prev = upper
-        dz = K.eq28_delta(F, dF, complex(_fd(a_dre, i, n, inv), _fd(a_dim, i, n, inv)))
-        d = _modulus(dz.real, dz.imag)
-        if d > dmax or d != d:
-            dmax = d
-        if at_peak:
-            peak_d = dmax
         growth = K.growth_rate(amp_n, amp_p, a_rp[i], K.log_rate(F, dF), w)
-        reg = K.regime(K.oscillatory(re, a_g[i], a_m[i]), growth)
+        reg = K.regime(osc, growth)
         if reg == K.REGIME_NON_OSCILLATORY:
             if non_count == 0:
                 first_non = a_h[i]
@@ -332,17 +400,14 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
                     crit = a_h[i] + f * (a_h[i + 1] - a_h[i])
                     crit_t = a_t[i] + f * (a_t[i + 1] - a_t[i])
                     crossed = True
-    fout[0, c] = crit
-    fout[1, c] = start
-    fout[2, c] = peak
-    fout[3, c] = upper
-    fout[4, c] = non_count / n
-    fout[5, c] = first_non
-    fout[6, c] = dmax
-    fout[7, c] = a_h[n - 1]
-    fout[_ALTS - 3, c] = crit_t
-    fout[_ALTS - 2, c] = peak_h
-    fout[_ALTS - 1, c] = peak_d
+    if not forced:
+        peak_forced = 0.0
+    if peak_trusted == -np.inf:
+        peak_trusted = np.nan   # flagged from the first sample: nothing trusted
+    for r, value in enumerate((crit, start, peak, upper, non_count / n, first_non, dmax,
+                               a_h[n - 1], peak_free, peak_forced, peak_trusted, beyond_h,
+                               crit_t, peak_h, peak_d, beyond_t)):
+        fout[r, c] = value
     for r in range(ka, na):
         fout[_ALTS + r, c] = np.nan
     iout[0, c] = reg0
@@ -351,8 +416,8 @@ def _case(c, jc, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step, ys, dy
 
 
 @njit(parallel=True, **_OPTS)
-def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
-                sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
+def grid_kernel(cases, coasts, nblocks, mode, forced, lin, s_len, sin_g0, h0s, v0s, roll0s,
+                sh, sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
                 values, counts, aero_scale, aero_offset, xi0s, dxi0, alts, fout, iout):
     """Evaluate cases `cases` (coast `coasts[i]` each in MODE_COAST), blocks in parallel."""
     m = cases.shape[0]
@@ -360,7 +425,7 @@ def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll
     for b in prange(nblocks):
         sc = np.empty((_ROWS, n))    # per block: reused by its cases, stays in cache
         for i in range(b * m // nblocks, (b + 1) * m // nblocks):
-            _case(cases[i], coasts[i], mode, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
+            _case(cases[i], coasts[i], mode, forced, lin, s_len, sin_g0, h0s, v0s, roll0s, sh,
                   sh_step, ys, dys, clen, cend, spin, tau, gravity, tab, tabp, props, knots,
                   values, counts, aero_scale, aero_offset, xi0s, dxi0, alts, sc, fout, iout)
 
@@ -369,7 +434,7 @@ def grid_kernel(cases, coasts, nblocks, mode, lin, s_len, sin_g0, h0s, v0s, roll
 
 @njit(**_INLINE)
 def _coast_rhs(y, length, drag, cd_scale, cd_offset, cd_knots, cd_values, cd_n, tab, tabp):
-    """maps._coast_rhs for one coast: d(t, h, V, gamma)/dsigma (kernels.coast_rhs)."""
+    """d(t, h, V, gamma)/dsigma of one coast (kernels.coast_rhs times its length)."""
     rho, _, _, a = _lookup(y[1], tab, tabp)
     cd = cd_scale * K.mach_table(y[2] / a, cd_knots, cd_values, cd_n) + cd_offset
     r = K.coast_rhs(y[1], y[2], y[3], rho, cd, drag)
@@ -479,7 +544,7 @@ def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, t
 @njit(parallel=True, **_OPTS)
 def coast_kernel(h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab, tabp,
                  ys, dys, end_sigma, reason):
-    """maps._integrate_once, one scalar RK4 per coast (same steps and event location)."""
+    """Integrate coasts (coasts.integrate_once): one scalar RK4 per coast, its end bisected."""
     for c in prange(h0.shape[0]):
         _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab,
                    tabp, ys, dys, end_sigma, reason)
@@ -487,7 +552,7 @@ def coast_kernel(h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, ta
 
 @njit(**_OPTS)
 def lookup_kernel(h, tab, tabp, out):
-    """maps.AtmosphereTable.lookup compiled, into out (4, len(h)) (for the tests)."""
+    """coasts.AtmosphereTable.lookup compiled, into out (4, len(h)) (for the tests)."""
     for i in range(h.shape[0]):
         out[0, i], out[1, i], out[2, i], out[3, i] = _lookup(h[i], tab, tabp)
 
@@ -506,51 +571,33 @@ def _threads(workers):
     return max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
 
 
-def table_arrays(table):
-    """Return the table of a maps.AtmosphereTable and (h0, 1/step, last), for the kernels."""
-    return table.table, np.array([table.h0, table.inv_step, float(table.last)])
+def default_workers(workers=None):
+    """Return the threads of a kernel launch: `workers`, or min(2, CPUs) for None."""
+    return min(2, os.cpu_count() or 1) if workers is None else workers
 
 
-def lookup(table, h):
-    """maps.AtmosphereTable.lookup by the compiled kernels: (rho, slope, curvature, a)."""
-    h = np.ascontiguousarray(h, dtype=float)
-    out = np.empty((4, len(h)))
-    lookup_kernel(h, *table_arrays(table), out)
-    return tuple(out)
-
-
-def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers, drags=None):
-    """
-    Drop-in for maps._integrate_once: (ys, dys, end_sigma, reason names).
-
-    drags: None (the vehicle's A / 2m and CD) or (3, m) per coast: A / 2m, a scale and an
-    offset of the vehicle's CD (dispersions).
-    """
-    from yaw_predictor.prediction.maps.grid import coast_drag
-    drag, (cd_knots, cd_values, cd_n) = coast_drag(vehicle)
-    drags = (np.array([[drag], [1.0], [0.0]]) if drags is None
-             else np.ascontiguousarray(drags, dtype=float))
-    m = len(h0)
-    # One coast's nodes contiguous (coast, node, component); returned as the numpy
-    # engine's (node, component, coast) view. Strided by coast, every node read by the
-    # grid kernel was a cache and TLB miss (35 ns a point, measured).
-    ys = np.empty((m, steps + 1, 4))
-    dys = np.empty((m, steps + 1, 4))
-    end_sigma = np.empty(m)
-    reason = np.empty(m, dtype=np.int64)
-    tab, tabp = table_arrays(table)
-    f = np.ascontiguousarray
+def launch(kernel, workers, *args):
+    """Run a parallel kernel on `workers` threads (numba's workqueue: one launch at a time)."""
     with _LAUNCH:
         old = numba.get_num_threads()
         numba.set_num_threads(_threads(workers))
         try:
-            coast_kernel(f(h0, float), f(v0, float), f(g0, float), float(until),
-                         f(length, float), drags, cd_knots, cd_values, cd_n, tab, tabp, ys,
-                         dys, end_sigma, reason)
+            kernel(*args)
         finally:
             numba.set_num_threads(old)
-    names = np.asarray(COAST_REASONS, dtype=object)[reason]
-    return ys.transpose(1, 2, 0), dys.transpose(1, 2, 0), end_sigma, names
+
+
+def table_arrays(table):
+    """Return the table of a coasts.AtmosphereTable and (h0, 1/step, last), for the kernels."""
+    return table.table, np.array([table.h0, table.inv_step, float(table.last)])
+
+
+def lookup(table, h):
+    """coasts.AtmosphereTable.lookup by the compiled kernels: (rho, slope, curvature, a)."""
+    h = np.ascontiguousarray(h, dtype=float)
+    out = np.empty((4, len(h)))
+    lookup_kernel(h, *table_arrays(table), out)
+    return tuple(out)
 
 
 class GridEvaluator:
@@ -573,37 +620,43 @@ class GridEvaluator:
                     scale[j] = 0.0
                     offset[j] = arr.aero[key]
         g0 = np.asarray(arr.gamma0, float)
-        # Gravity's share of the damping: coasts only (as predict()).
-        gravity = bool(case.gravity_damping) and bool(getattr(case.path, 'has_gravity', False))
-        self._setup(packed, gravity, case.until_altitude, table, spin, n, workers, total,
-                    props[None], scale, offset, case.xi0, dxi0, arr.altitude0, arr.speed0, g0,
-                    arr.roll_rate0, ())
+        # Gravity's share of the damping and the forcing: coasts only (as predict()).
+        coast = bool(getattr(case.path, 'has_gravity', False))
+        model = case.model
+        self._setup(packed, model.gravity_damping and coast, model.forced and coast,
+                    case.until_altitude, table, spin, n, workers, total, props[None], scale,
+                    offset, case.xi0, dxi0, arr.altitude0, arr.speed0, g0, arr.roll_rate0, ())
 
     @classmethod
-    def for_cases(cls, vehicle, gravity, until_altitude, table, spin, n, workers, props,
-                  aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0, roll_rate0,
-                  altitudes=()):
+    def for_cases(cls, vehicle, gravity, forced, until_altitude, table, spin, n, workers,
+                  props, aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0,
+                  roll_rate0, altitudes=()):
         """
         Build an evaluator of len(altitude0) cases of `vehicle` with per-case values.
 
         gravity: gravity's share in the damping (the case's theory.gravity_damping, on a
-        coast); props (m, 5) or (1, 5): mass properties (Vehicle.mass_props order);
-        aero_scale, aero_offset (5, m) or (5, 1): each case's coefficient is scale times
-        the vehicle's (constant or Mach table) plus offset; xi0, dxi0 (rad, rad/m) per
-        case or scalars; start states per case; altitudes (m, ascending): the upper
-        bound there goes to `outputs()`'s 'upper_at_altitude_rad' (cases, altitudes).
+        coast); forced: the forced response to the path's curvature (Model.forced, on a
+        coast: gravity must be on); props (m, 5) or (1, 5): mass properties
+        (Vehicle.mass_props order); aero_scale, aero_offset (5, m) or (5, 1): each case's
+        coefficient is scale times the vehicle's (constant or Mach table) plus offset; xi0,
+        dxi0 (rad, rad/m) per case or scalars; start states per case; altitudes (m,
+        ascending): the upper bound there goes to `outputs()`'s 'upper_at_altitude_rad'
+        (cases, altitudes).
         """
         self = cls.__new__(cls)
         total = len(altitude0)
         _, packed = vehicle.pack()
-        self._setup(packed, gravity, until_altitude, table, spin, n, workers, total, props,
-                    aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0, roll_rate0,
-                    altitudes)
+        self._setup(packed, gravity, forced, until_altitude, table, spin, n, workers, total,
+                    props, aero_scale, aero_offset, xi0, dxi0, altitude0, speed0, gamma0,
+                    roll_rate0, altitudes)
         return self
 
-    def _setup(self, packed, gravity, until, table, spin, n, workers, total, props, scale,
-               offset, xi0, dxi0, h0, v0, g0, roll0, altitudes):
+    def _setup(self, packed, gravity, forced, until, table, spin, n, workers, total, props,
+               scale, offset, xi0, dxi0, h0, v0, g0, roll0, altitudes):
+        if forced and not gravity:
+            raise ValueError("the forced response needs gravity's share of the damping")
         f = np.ascontiguousarray
+        self.forced = bool(forced)
         self.props = f(np.atleast_2d(props), dtype=float)
         self.knots, self.values, self.counts = packed
         self.aero_scale, self.aero_offset = f(scale, dtype=float), f(offset, dtype=float)
@@ -621,12 +674,11 @@ class GridEvaluator:
         self.iout = np.empty((len(INT_KEYS), total), dtype=np.int64)
         self.threads = _threads(workers)
         self.total = total
-        # Straight paths: the path length and sin(gamma) per case, as the numpy engine
-        # computes them (maps._straight_or_shared).
+        # Straight paths: the path length and sin(gamma) per case.
         g0 = np.broadcast_to(np.asarray(g0, float), (total,))
         self.s_len = f((until - self.h0) / np.sin(g0))
         self.sin_g0 = f(np.sin(g0))
-        self._none2 = np.zeros((4, 1))
+        self._none2 = np.zeros((5, 1))
         self._none3 = np.zeros((1, 2, 4))
         self._none1 = np.zeros(1)
 
@@ -646,22 +698,15 @@ class GridEvaluator:
         elif mode == MODE_SHARED:
             sh, sh_step = shared
         nblocks = max(1, min(len(cases), 4 * self.threads))
-        with _LAUNCH:
-            old = numba.get_num_threads()
-            numba.set_num_threads(self.threads)
-            try:
-                grid_kernel(cases, coasts, nblocks, mode, self.lin, self.s_len, self.sin_g0,
-                            self.h0, self.v0, self.roll0, sh, float(sh_step), ys, dys,
-                            np.ascontiguousarray(clen, float), np.ascontiguousarray(cend, float),
-                            self.spin, self.tau, self.gravity, self.tab, self.tabp,
-                            self.props, self.knots, self.values, self.counts,
-                            self.aero_scale, self.aero_offset, self.xi0, self.dxi0,
-                            self.alts, self.fout, self.iout)
-            finally:
-                numba.set_num_threads(old)
+        launch(grid_kernel, self.threads, cases, coasts, nblocks, mode, self.forced, self.lin,
+               self.s_len, self.sin_g0, self.h0, self.v0, self.roll0, sh, float(sh_step), ys,
+               dys, np.ascontiguousarray(clen, float), np.ascontiguousarray(cend, float),
+               self.spin, self.tau, self.gravity, self.tab, self.tabp, self.props, self.knots,
+               self.values, self.counts, self.aero_scale, self.aero_offset, self.xi0,
+               self.dxi0, self.alts, self.fout, self.iout)
 
     def columns(self):
-        """Return the metric columns over the whole grid (dtypes as the numpy engine's)."""
+        """Return the metric columns over the whole grid (FLOAT_KEYS, INT_KEYS)."""
         cols = {k: self.fout[i].copy() for i, k in enumerate(FLOAT_KEYS)}
         cols['regime_start'] = self.iout[0].astype(np.int8)
         cols['regime_end'] = self.iout[1].astype(np.int8)
