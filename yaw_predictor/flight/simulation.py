@@ -15,7 +15,10 @@ noise, a constant bias and random dropouts, deterministically for a given seed.
 
 Topics and units (the node's inputs): altitude (m MSL), velocity (ENU m/s: x east,
 y north, z up; the path's plane is at `heading_deg` from north towards east),
-roll_rate (rad/s), yaw_measured (beta, alpha in rad, non-rolling frame).
+roll_rate (rad/s), yaw_measured (beta, alpha in rad, non-rolling frame; optional:
+rates_hz.yaw_measured 0 leaves it out, the truth is kept). With `imu:` (flight/imu_sensor.py)
+the topic `imu` holds sensor_msgs/Imu readings of the true motion (body rates and
+specific forces, REP 103 body axes), and roll_rate is its x rate at its stamps.
 """
 
 from dataclasses import dataclass, field
@@ -24,6 +27,7 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
+from yaw_predictor.flight.imu_sensor import imu_config_from_mapping, imu_readings
 from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity
 from yaw_predictor.theory.curvature import forcing_function
@@ -31,7 +35,7 @@ from yaw_predictor.theory.reference import solve_numerical
 
 TOPICS = ('altitude', 'velocity', 'roll_rate', 'yaw_measured')
 SIM_KEYS = ('rates_hz', 'noise', 'bias', 'dropout', 'seed', 'heading_deg', 'start_stamp_s',
-            'truth')
+            'truth', 'imu')
 TRUTHS = ('forced', 'free', 'rocketpy')
 DEFAULT_RATES_HZ = {'altitude': 20.0, 'velocity': 100.0, 'roll_rate': 1000.0,
                     'yaw_measured': 100.0}
@@ -49,6 +53,7 @@ class SimulationConfig:
     heading_deg: float = 0.0
     start_stamp_s: float = 1000.0   # stamp of t = 0: sim time well clear of 0
     truth: str = 'forced'           # TRUTHS: the equation the true yaw is integrated from
+    imu: object = None              # imu_sensor.ImuSensorConfig, None: no Imu
 
 
 def _per_topic(section, data, lo, hi):
@@ -95,6 +100,7 @@ def simulation_config_from_mapping(data):
             setattr(cfg, key, float(v))
     if cfg.start_stamp_s < 0:
         raise InputError('simulation.start_stamp_s: must be >= 0')
+    cfg.imu = imu_config_from_mapping(data.get('imu'))
     cfg.truth = data.get('truth', cfg.truth)
     if cfg.truth not in TRUTHS:
         raise InputError(f'simulation.truth: expected one of {", ".join(TRUTHS)}, got '
@@ -117,13 +123,13 @@ class SimulatedFlight:
     truth_xi: np.ndarray     # complex beta + i alpha, rad
 
 
-def true_yaw(case, s, truth='forced'):
+def true_yaw(case, s, truth='forced', with_rate=False):
     """
     Return the true yaw xi (complex, rad) at distances s along the case's path.
 
     truth 'forced': Eq. 3 with gravity's damping and, on a path with gravity, the
     forcing of its curvature; 'free': Eq. 3 with the case's gravity_damping, unforced.
-    From the case's initial yaw and yaw rate at s = 0.
+    From the case's initial yaw and yaw rate at s = 0. with_rate: (xi, dxi/dS).
     """
     path = case.path
     forced = truth == 'forced' and path_has_gravity(path)
@@ -133,8 +139,8 @@ def true_yaw(case, s, truth='forced'):
     scale = None
     if forced:   # atol floored at 0.01 deg: the forced response grows from 0 to degrees
         scale = max(abs(case.xi0), abs(case.dxi0_ds) * 100.0, math.radians(0.01))
-    xi, _ = solve_numerical(s, at, case.xi0, case.dxi0_ds, forcing_at=fa, scale=scale)
-    return xi
+    xi, dxi = solve_numerical(s, at, case.xi0, case.dxi0_ds, forcing_at=fa, scale=scale)
+    return (xi, dxi) if with_rate else xi
 
 
 def simulate(case, config=None, progress=None):
@@ -156,8 +162,13 @@ def simulate(case, config=None, progress=None):
     series = {}
     heading = math.radians(cfg.heading_deg)
     truth_t = truth_xi = None
+    imu = cfg.imu if cfg.imu is not None and cfg.imu.rate_hz > 0 else None
     for topic in TOPICS:
         rate = cfg.rates_hz.get(topic, 0.0)
+        if rate <= 0 and topic == 'yaw_measured' and imu is not None:
+            # No yaw_measured: the truth still, at its default rate, for the scores.
+            t = np.arange(0.0, duration, 1.0 / DEFAULT_RATES_HZ[topic])
+            truth_t, truth_xi = t, true_yaw(case, np.interp(t, st.time, s_fine), cfg.truth)
         if rate <= 0:
             continue
         t = np.arange(0.0, duration, 1.0 / rate)
@@ -185,6 +196,13 @@ def simulate(case, config=None, progress=None):
             vals = vals + sigma * noise
         keep = rng.random(len(t)) >= cfg.dropout.get(topic, 0.0)
         series[topic] = TopicSeries(time=t[keep], values=vals[keep])
+    if imu is not None:
+        t = np.arange(0.0, duration, 1.0 / imu.rate_hz)
+        s = np.interp(t, st.time, s_fine)
+        xi, dxi = true_yaw(case, s, cfg.truth, with_rate=True)
+        vals, _ = imu_readings(case, t, s, xi, dxi, imu, np.random.default_rng(cfg.seed + 1))
+        series['imu'] = TopicSeries(time=t, values=vals)
+        series['roll_rate'] = TopicSeries(time=t, values=vals[:, :1].copy())
     if progress:
         progress(1.0, 'flight simulated')
     return SimulatedFlight(series=series, config=cfg, duration_s=duration,

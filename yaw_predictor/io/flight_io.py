@@ -23,7 +23,7 @@ import numpy as np
 
 from yaw_predictor.errors import InputError
 from yaw_predictor.io.mcap.cdr import ENCAPSULATION, vector3_stamped_packer
-from yaw_predictor.io.messages import (IMU_READING, IMU_TYPE, IMU_WIDTH, imu_values, ns_to_s,
+from yaw_predictor.io.messages import (IMU_READING, IMU_TYPE, imu_values, IMU_WIDTH, ns_to_s,
                                        TOPIC_NAMES, TOPICS, TYPES)
 from yaw_predictor.io.series import TopicSeries
 
@@ -145,9 +145,10 @@ _IMU_TAIL = (0.0, 0.0) + (0.0,) * 9 + (0.0, 0.0, 0.0, -1.0) + (0.0,) * 8
 
 def encode_imu(stamp_ns, frame_id, omega, accel):
     """
-    CDR bytes of sensor_msgs/msg/Imu with angular_velocity `omega` and linear_acceleration
-    `accel` (x, y, z each, body axes), their covariances 0 (unknown), no orientation
-    (its covariance[0] -1).
+    CDR bytes of sensor_msgs/msg/Imu: angular_velocity omega, linear_acceleration accel.
+
+    x, y, z each, body axes; their covariances 0 (unknown), no orientation (its
+    covariance[0] -1).
     """
     packer, fid, n = _imu_struct(frame_id)
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
