@@ -96,8 +96,10 @@ STATE_SIZE = _F_DX + 2
 # Slots of the output array of one step.
 (_O_S, _O_V, _O_GAMMA, _O_RHO, _O_K, _O_MACH, _O_LOWER, _O_UPPER, _O_AN, _O_AP, _O_NUT,
  _O_PREC, _O_DELTA, _O_DMAX, _O_REGIME, _O_OSC, _O_GROWTH, _O_RHO_CR, _O_PITCH, _O_ZETA,
- _O_MARGIN, _O_HAS_PITCH, _O_FORCED, _O_FLAG) = range(24)
-OUT_SIZE = 24
+ _O_MARGIN, _O_HAS_PITCH, _O_FORCED, _O_FLAG, _O_RHO_LIFT, _O_KAPPA, _O_OMEGA, _O_YN_RE,
+ _O_YN_IM, _O_YP_RE, _O_YP_IM) = range(31)
+OUT_SIZE = 31
+_ESTIMATE_SLOTS = 24          # the outputs an Estimate holds; the rest: the IMU fit's terms
 # Return codes of a step.
 OK, NON_FINITE, TOO_SLOW, OUT_OF_ORDER = 0, 1, 2, 3
 
@@ -333,6 +335,15 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     out[_O_PITCH] = pitch
     out[_O_ZETA] = K.damping_ratio(rho, D, M)
     out[_O_MARGIN] = abs(p) / pitch if pitch > 0.0 else 0.0
+    # The IMU fit's terms (prediction/imu.py): rho L, kappa = rho V^2 (A/2m) CN_alpha and
+    # the path's turn rate Omega, which the gyros see whatever the model carries.
+    out[_O_RHO_LIFT] = rho * K.eq4_lift(cna, cd, mass_props)
+    out[_O_KAPPA] = rho * V * V * K.half_area_per_mass(mass_props) * cna
+    out[_O_OMEGA] = K.path_turn_rate(K.gravity_turn(h, V, cg), h, cg)
+    half = _half(st)
+    y_n, y_p = K.unit_modes(st[_LOG_N], st[_LOG_P], st[_IG], st[_IURE], half.real, half.imag)
+    out[_O_YN_RE], out[_O_YN_IM], out[_O_YP_RE], out[_O_YP_IM] = (y_n.real, y_n.imag,
+                                                                  y_p.real, y_p.imag)
     return OK
 
 
@@ -382,6 +393,14 @@ def _capped_exp(z):
     x = z.real if z.real < K.LOG_CAP else K.LOG_CAP
     y = z.imag if math.isfinite(z.imag) else 0.0
     return cmath.exp(complex(x, y)) if x == x else 0j
+
+
+def _relative_sigma(sol, e_n, e_p):
+    """Return the 1-sigma of an IMU fit's upper bound over the bound, with modes e_n, e_p."""
+    from yaw_predictor.prediction.confidence import fit_variance
+    var_u, _ = fit_variance(sol.covariance, sol.K0, sol.K1, e_n, e_p)
+    upper = abs(sol.K0) * e_n + abs(sol.K1) * e_p
+    return math.sqrt(float(var_u)) / upper if upper > 0 else math.inf
 
 
 def physical_root_scalar(k, D, M, G=0.0, T=0.0, rho_max=math.inf, printed=False, pg=0.0):
@@ -479,6 +498,8 @@ class StreamingPredictor:
         self._k0 = self._k1 = 0j
         self._mode0 = None
         self.estimate = None
+        self.imu = None            # an ImuFit once enable_imu is called
+        self._imu_terms = (0.0,) * (OUT_SIZE - _ESTIMATE_SLOTS)
         self.set_initial_disturbance(initial_yaw, initial_yaw_rate, nutation_fraction)
 
     # -- configuration -------------------------------------------------------------
@@ -572,6 +593,9 @@ class StreamingPredictor:
             new.update(*raw)
         new.rejected = self.rejected.copy()
         new.last_rejection = self.last_rejection
+        if self.imu is not None:   # its rows belong to the old modes, as measured yaw
+            new.enable_imu(self.imu.source, self.imu.noise, self.imu.window,
+                           self.imu.refit_interval, self.imu.max_gap, self.imu.precision)
         return new
 
     # -- the hot path ----------------------------------------------------------------
@@ -602,9 +626,11 @@ class StreamingPredictor:
             with np.errstate(all='ignore'):   # once a flight: the plain-Python kernels
                 _bounds(st, out)
         self.samples += 1
+        values = out.tolist()
         (s, speed, gamma, rho, k, mach, lower, upper, amp_n, amp_p, nut, prec, delta,
          delta_max, regime, osc, growth, rho_cr, pitch, zeta, margin,
-         has_pitch, forced, flag) = out.tolist()
+         has_pitch, forced, flag) = values[:_ESTIMATE_SLOTS]
+        self._imu_terms = values[_ESTIMATE_SLOTS:]
         self._last_raw = raw
         if self.samples == 1 or s - self._hist_s >= HISTORY_SPACING_M:
             self.history.append(raw)
@@ -780,6 +806,9 @@ class StreamingPredictor:
         modes' magnitudes at the newest sample, to carry it to the bounds.
         """
         from yaw_predictor.prediction.confidence import least_squares_covariance
+        if self.fit_source == 'imu':
+            xn, xp = self._modes()
+            return self.imu.held.covariance, abs(xn), abs(xp)
         m = self._measured
         if self.fit_source != 'measured' or len(m) < 3:
             return None
@@ -789,6 +818,98 @@ class StreamingPredictor:
         xn, xp = self._modes()
         return cov, abs(xn), abs(xp)
 
+    def enable_imu(self, source='both', noise=None, window=2.0, refit_interval=0.1,
+                   max_gap=0.2, precision=0.02):
+        """
+        Fit the mode amplitudes to an IMU too (`measure_imu`; prediction/imu.py).
+
+        source 'rates', 'accelerations' or 'both'; noise an imu.ImuNoise; window (s) of
+        the sliding fit, refit_interval (s) between solves, max_gap (s) of the roll
+        angle's integration; precision: the relative 1-sigma of the upper bound below
+        which a new fit always replaces the one in force (else only a more precise one
+        does). A fit to yaw_measured, when there is one, takes precedence.
+        """
+        from yaw_predictor.prediction.imu import ImuFit
+        self.imu = ImuFit(source, noise, window, refit_interval, max_gap, precision)
+        return self.imu
+
+    def measure_imu(self, t, gyro, accel):
+        """
+        Add an Imu sample at time t; re-fit K0, K1 when a solve is due.
+
+        gyro: body rates (p, omega.y, omega.z) in rad/s, accel: specific force (x, y, z)
+        in m/s^2, REP 103 body axes; NaN for a part not provided. Solves at most every
+        ImuFit.refit_interval.
+
+        Returns None when the fit was made and taken, else why not (the sample
+        refused, or kept without a fit).
+        """
+        fit = self.imu
+        if fit is None:
+            raise ValueError('measure_imu: enable_imu first')
+        gated = fit.gate(t, gyro, accel)
+        if isinstance(gated, str):
+            self._reject(gated, 'imu')
+            return gated
+        p, g_ok, a_ok = gated
+        rot = fit.advance_roll(t, p)
+        if self.samples == 0:
+            return 'no path sample yet'
+        dt = t - self._t
+        if abs(dt) > MAX_MEASURE_OFFSET_S:
+            return (f'imu stamp {dt:+.3f} s from the newest path sample '
+                    f'(more than {MAX_MEASURE_OFFSET_S} s)')
+        if not (g_ok or a_ok):
+            return fit.status or 'imu: no usable transverse reading'
+        rho_l, kappa, omega, yn_re, yn_im, yp_re, yp_im = self._imu_terms
+        xn, xp = complex(yn_re, yn_im), complex(yp_re, yp_im)   # self._modes(), compiled
+        st = self._st
+        r_n, r_p = complex(st[_RN_RE], st[_RN_IM]), complex(st[_RP_RE], st[_RP_IM])
+        V = st[_V]
+        step = V * dt
+        if step != 0.0:
+            xn, xp = xn * _capped_exp(r_n * step), xp * _capped_exp(r_p * step)
+        xf, dxf = self._forced_pair_at(step)
+        gyro_nr = complex(gyro[1], gyro[2]) * rot if g_ok else 0j
+        accel_nr = complex(accel[1], accel[2]) * rot if a_ok else 0j
+        fit.add(t, gyro_nr, accel_nr, rot, g_ok, a_ok,
+                (V, rho_l, kappa, omega, xn, xp, r_n, r_p, xf, dxf))
+        if not fit.due(t):
+            return 'refit not due'
+        sol = fit.fit(t)
+        if sol is None:
+            return fit.status
+        if self.fit_source == 'measured':
+            return 'yaw_measured fit takes precedence'
+        # Where the window says little (high up the accelerometers see nothing and
+        # the gyros nothing of a precession that has stopped turning), a fit of the
+        # denser air before it is the better one: a new fit replaces the one in force
+        # when it is precise to imu.precision, or more precise than that one now.
+        e_n, e_p = abs(xn), abs(xp)
+        rel = _relative_sigma(sol, e_n, e_p)
+        held = fit.held
+        if held is not None and self.fit_source == 'imu' and rel > fit.precision:
+            if rel >= _relative_sigma(held, e_n, e_p):
+                return 'imu fit kept: the window is less precise than the fit in force'
+        fit.held = sol
+        self.K0, self.K1 = sol.K0, sol.K1
+        self.fit_source = 'imu'
+        return None
+
+    def _forced_pair_at(self, step):
+        """Return (xi_f, xi_f') continued `step` metres from the newest sample (complex)."""
+        an, ap, x, dx, flag = self.forced_response()
+        if flag or step == 0.0 or not self.forced:
+            return x + dx * step, dx
+        r_n, r_p = self._r
+        g = _cget(self._st, _F_G)
+        with np.errstate(all='ignore'):
+            a = complex(K.forced_step(an, r_n * step, g, g, step))
+            b = complex(K.forced_step(ap, r_p * step, -g, -g, step))
+        if not (cmath.isfinite(a) and cmath.isfinite(b)):
+            return x + dx * step, dx
+        return a + b, a * r_n + b * r_p
+
     def path_samples(self):
         """Return the path so far as `rebuilt` feeds it again: raw update() arguments."""
         raws = list(self.history)
@@ -797,8 +918,11 @@ class StreamingPredictor:
         return raws
 
     def clear_measured(self):
-        """Forget the measurements and return to the initial disturbance."""
+        """Forget the measurements (yaw and IMU) and return to the initial disturbance."""
         self._measured.clear()
+        if self.imu is not None:
+            self.imu.reset()
+            self.imu.solution = self.imu.held = None
         self.fit_source = 'initial'
         if self._mode0 is not None:
             self._fit_initial()

@@ -34,6 +34,7 @@ import math
 import numpy as np
 
 from yaw_predictor.analysis import flown_path
+from yaw_predictor.analysis.replay import imu_fit
 from yaw_predictor.errors import InputError
 from yaw_predictor.io.series import nominal_period, topic_statistics
 from yaw_predictor.prediction import confidence
@@ -132,9 +133,14 @@ def unit_modes(c, r):
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                    initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True,
                    bound_confidence=confidence.DEFAULT_CONFIDENCE,
-                   model_error=confidence.MODEL_ERROR, path_curvature=True):
+                   model_error=confidence.MODEL_ERROR, path_curvature=True,
+                   imu_source='both', imu_noise=None):
     """
     Re-predict a flight from its sample series (see the module docstring).
+
+    imu_source: without yaw_measured, the amplitudes are fitted over the fit window to
+    the `imu` series' 'rates', 'accelerations' or 'both' (analysis/replay/imu_fit.py;
+    None: not at all), with the sensor's prediction.imu.ImuNoise (None: its defaults).
 
     bound_confidence: p of the confidence bounds (predict.confidence; None: none), with
     the model's relative 1-sigma model_error and the vehicle's `uncertainty:` block.
@@ -175,6 +181,11 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
             raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
                              f'{fit_window:g} s fit window')
         fit_t = ty[win]
+    imu_win = None
+    if not len(fit_t) and imu_source is not None:
+        imu_win = imu_fit.imu_window(series, t[0], fit_window, imu_source, imu_noise)
+        if imu_win is not None:
+            fit_t = imu_win.time
     # The path at the update instants and at the measured yaw instants of the fit:
     # the modes oscillate, so they are evaluated where yaw was measured, from the
     # smooth path quantities (speed, flight-path angle, altitude, spin) interpolated
@@ -194,7 +205,28 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     # The path's curvature as a forcing (docs/curvature.md), zero at the first sample.
     fr = (curvature.forced_numpy(c, r, vehicle)
           if gravity_damping and path_curvature and len(grid) > 2 else None)
-    if len(fit_t):
+    if imu_win is not None:
+        at_fit = np.searchsorted(grid, fit_t)
+        sol = imu_fit.fit_window(imu_win, imu_fit.path_terms(c, r, fr, vehicle, at_fit),
+                                 imu_noise, imu_source)
+        if sol is None:
+            raise InputError(f'replay: the IMU fit over the {fit_window:g} s fit window is '
+                             'singular (too short to separate the modes, or no usable '
+                             f'readings: {imu_win.fit.status or "none refused"})')
+        k0, k1 = sol.K0, sol.K1
+        xn, xp = unit_modes(c, r)
+        xn, xp = xn[at_update], xp[at_update]
+        amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
+        fit_var = confidence.fit_variance(sol.covariance, k0, k1, np.abs(xn), np.abs(xp))
+        fit = {'method': f'least_squares_imu_{imu_source}', 'window_s': float(fit_window),
+               'window_start_s': float(fit_t[0]), 'window_end_s': float(fit_t[0] + fit_window),
+               'samples': sol.rows, 'K0': [k0.real, k0.imag], 'K1': [k1.real, k1.imag],
+               'frame_rotation': [sol.c.real, sol.c.imag], 'frame_rotation_sigma': sol.c_sigma,
+               'gyro_bias_rad_s': [sol.gyro_bias.real, sol.gyro_bias.imag],
+               'accel_bias_m_s2': [sol.accel_bias.real, sol.accel_bias.imag],
+               'residual_rms_whitened': sol.residual,
+               'imu_refused': dict(imu_win.fit.refused)}
+    elif len(fit_t):
         xn, xp = unit_modes(c, r)
         at_fit = np.searchsorted(grid, fit_t)
         xm = y[win, 0] + 1j * y[win, 1]
@@ -249,7 +281,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
         def rerun(shifted):
             return predict_flight(series, shifted, atmosphere, initial_yaw, initial_yaw_rate,
                                   fit_window, gravity_damping, bound_confidence=None,
-                                  path_curvature=path_curvature)
+                                  path_curvature=path_curvature, imu_source=imu_source,
+                                  imu_noise=imu_noise)
         pred.bound_confidence = confidence.check_confidence(bound_confidence)
         pred.lower_conf, pred.upper_conf, pred.peak_ahead_conf = confidence.flight_bounds(
             pred, rerun, pred.bound_confidence, model_error)
