@@ -39,12 +39,8 @@ PACKAGE = ROOT / 'yaw_predictor'
 SKIP = {'.venv', 'build', 'install', 'log', '.git', 'out', '__pycache__'}
 # What the product writes, named bare in the docs (replay's report).
 OUTPUT_NAMES = {'report.md'}
-# Stale references in the two modules being rewritten (issue 24; the rewrite fixes
-# them): the shared notes `spec.md` and `physics.md`, the former `maps_numba.py`.
-# Remove each entry with its fix.
-ALLOWED = {('yaw_predictor/analysis/dispersion.py', 'spec.md'),
-           ('yaw_predictor/prediction/maps/grid.py', 'maps_numba.py'),
-           ('yaw_predictor/prediction/maps/grid.py', 'physics.md')}
+# References allowed although they name no file here: none.
+ALLOWED = set()
 
 LINK = re.compile(r'\[([^\]]*)\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
 TOKEN = re.compile(r'[A-Za-z0-9_.~/-]+')

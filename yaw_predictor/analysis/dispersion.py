@@ -4,7 +4,7 @@
 Dispersion analysis: a Monte Carlo over a case's uncertainties (`yaw-predictor dispersion`).
 
 The case's `dispersion:` section names the case values it perturbs by their dotted
-paths (spec.md, docs/dispersion.md): each entry is `{normal: SIGMA}` about the case's
+paths (docs/dispersion.md): each entry is `{normal: SIGMA}` about the case's
 value (SIGMA in the value's units, or `{rel: R}` of it) or `{uniform: [LOW, HIGH]}`
 (or `{uniform: {rel: [LO, HI]}}`, factors of the value). An aero coefficient given as a
 Mach table is perturbed as a whole: `{rel: ...}` scales it, an absolute SIGMA shifts
@@ -628,7 +628,7 @@ def sensitivity(spec, d, peak):
 
 
 def summarise(job, d, cols, limit_deg=None):
-    """Return the summary.json mapping (spec.md keys first; no timings: reproducible)."""
+    """Return the summary.json mapping (the documented keys first; no timings: reproducible)."""
     peak = cols['peak_yaw_rad']
     n = job.samples
     has_crit = np.isfinite(cols['critical_altitude_m'])
@@ -723,7 +723,8 @@ def _text(col):
         return np.where(col, '1', '0').tolist()
     if col.dtype.kind in 'iuUS':
         return col.astype(str).tolist()
-    # Python's % on a list: 2.4x faster than np.char.mod; v - v is 0 only if v is finite.
+    # Python's % on a list, faster than np.char.mod (RESULTS.md); v - v is 0 only if v
+    # is finite.
     return ['%.10g' % v if v - v == 0 else '' for v in col.astype(float).tolist()]
 
 

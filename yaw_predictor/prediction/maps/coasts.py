@@ -15,8 +15,8 @@ same for every case so one step is one array operation over all cases). The end
 of the cubic Hermite interpolant; a case whose end falls before sigma = 0.5 (L too
 long, too few steps on its path) or beyond sigma = 1 is integrated again with a
 better L. The case's `points` samples, evenly spaced in its own S, come from the
-cubic Hermite interpolant of the RK4 nodes. test/integration/test_maps.py checks the states and
-the end of the path against BallisticCoast (DOP853, rtol 1e-10).
+cubic Hermite interpolant of the RK4 nodes. test/integration/test_maps.py checks the
+states and the end of the path against BallisticCoast (DOP853, rtol 1e-10).
 """
 
 from dataclasses import dataclass
@@ -98,8 +98,8 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers, dr
              else np.ascontiguousarray(drags, dtype=float))
     m = len(h0)
     # One coast's nodes contiguous (coast, node, component); returned as the numpy
-    # engine's (node, component, coast) view. Strided by coast, every node read by the
-    # grid kernel was a cache and TLB miss (35 ns a point, measured).
+    # oracle's (node, component, coast) view. Strided by coast, every node the grid
+    # kernel reads would be a cache and TLB miss.
     ys = np.empty((m, steps + 1, 4))
     dys = np.empty((m, steps + 1, 4))
     end_sigma = np.empty(m)

@@ -34,7 +34,7 @@ from yaw_predictor.theory import curvature, jit, kernels as K
 _OPTS = dict(cache=True, error_model='numpy')
 # The per-case and per-coast code runs without numba's reference counting: it only
 # reads and writes arrays its caller owns, and with it every array argument passed in
-# the point loops cost an atomic increment and decrement (3/4 of the time, measured).
+# the point loops costs an atomic increment and decrement (most of the kernel's time).
 _NO_RC = dict(_OPTS, _nrt=False)
 # Helpers called per point are inlined in numba's IR (as calls, LLVM did not inline
 # them and passed every array as seven scalars).
@@ -98,8 +98,8 @@ def _coef_setup(j, pa, counts, values, aero_scale, aero_offset):
     The case's coefficient is scale * (the vehicle's constant or Mach table) + offset,
     from column pa of aero_scale, aero_offset (5, P); (value, 0, ...) if constant. A
     swept constant is scale 0, offset the value; the vehicle's own is scale 1, offset 0
-    (both exact in floating point). Taken out of the point loop (a per-point dispatch
-    cost 23 ns a point, measured).
+    (both exact in floating point). Taken out of the point loop, where the dispatch would
+    be paid at every point.
     """
     sc, off = aero_scale[j, pa], aero_offset[j, pa]
     if counts[j] == 1 or sc == 0.0:

@@ -32,7 +32,7 @@ PARAMETERS = {
 PATH_PARAMETERS = ('gamma_deg', 'altitude0', 'speed0')
 AERO_PARAMETERS = ('CM_alpha', 'CMq_plus_CMalphadot', 'CMp_alpha')
 MAX_CASES = 10**6         # cases in one grid (build_grid refuses more)
-BYTES_PER_CASE = 1000     # peak memory a case, rounded up (measured 470 B, 890 with coasts)
+BYTES_PER_CASE = 1000     # peak memory a case, rounded up (with coasts: RESULTS.md)
 
 
 @dataclass(frozen=True)
