@@ -350,6 +350,8 @@ def read_recording(path):
     """
     from rosbags.highlevel import AnyReader
 
+    from yaw_predictor.io import forecast_message
+
     vectors = {name: [] for name in VECTORS}
     forecasts, diag = [], None
     with AnyReader([Path(path)]) as reader:
@@ -367,11 +369,8 @@ def read_recording(path):
                 vectors[name].append((st.sec + st.nanosec * 1e-9, msg.vector.x,
                                       msg.vector.y, msg.vector.z))
             elif name == 'forecast':
-                dims = msg.layout.dim
-                rows = dims[0].label.split(',')
-                t0 = float(dims[1].label.split('t0=')[1])
-                data = np.asarray(msg.data).reshape(dims[0].size, dims[1].size)
-                forecasts.append((t0, dict(zip(rows, data))))
+                fc = forecast_message.parse(msg)
+                forecasts.append((fc.t0, fc.rows))
             elif conn.topic == '/diagnostics' and msg.status:
                 diag = (int(msg.status[0].level), msg.status[0].message)
     out = {}

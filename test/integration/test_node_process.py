@@ -29,6 +29,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Float64, Float64MultiArray
 
+from yaw_predictor.io import forecast_message
+
 REPO = Path(__file__).resolve().parents[2]
 VENV = REPO / '.venv'
 PACKAGE, EXECUTABLE = 'yaw_predictor', 'yaw_predictor_node'
@@ -127,8 +129,7 @@ def _exercise(exe, env, sig, worker):
         # The forecast comes from the node's forecast process or thread.
         assert forecasts, 'no ~/forecast received'
         # Six rows (the nominal bounds and those at bound_confidence), named by the label.
-        dim = forecasts[-1].layout.dim[0]
-        assert dim.size == 6 and dim.label.split(',')[-1] == 'yaw_upper_conf_rad'
+        assert tuple(forecast_message.parse(forecasts[-1]).rows) == forecast_message.ROWS_CONF
         assert len(forecasts[-1].data) > 60
         assert len(got) >= 20, f'{len(got)} ~/yaw_bounds received'
         # Stamped with the newest input: here the receive time of the Float64 inputs

@@ -28,11 +28,10 @@ Outputs (reliable QoS), each stamped with the newest input stamp used:
                        z running max of the WKB error |delta|
   ~/yaw_bounds_confidence  geometry_msgs/Vector3Stamped: x lower, y upper bound at
                        bound_confidence, z the forecast peak at it (rad; docs/confidence.md)
-  ~/forecast           std_msgs/Float64MultiArray, 6 x n row-major: dim[0] labelled
-                       'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad,' and
-                       'yaw_lower_conf_rad,yaw_upper_conf_rad' (one string), dim[1]
-                       'points t0=<sec>.<nanosec>' (the message has no header: the
-                       stamp of its start is carried in that label)
+  ~/forecast           std_msgs/Float64MultiArray, 6 x n row-major: altitude, time
+                       to go, lower, upper, and lower, upper at bound_confidence, the
+                       rows named in dim[0]'s label, the stamp of the start in dim[1]'s
+                       (io/forecast_message.py: the layout, for writer and readers)
   /diagnostics         diagnostic_msgs/DiagnosticArray, status 'yaw_predictor: stability'
 
 Nothing is published from stale data (an input older than stale_timeout relative to
@@ -86,6 +85,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from yaw_predictor.io import forecast_message
 from yaw_predictor.io import messages as adapters
 from yaw_predictor.io.mcap import cdr
 from yaw_predictor.prediction.forecast import warm_up as forecast_warm_up
@@ -96,8 +96,6 @@ from yaw_predictor.ros.forecast_runner import make_runner
 from yaw_predictor.ros.supervisor import Faults, INPUTS, Supervisor, TOPICS, VECTOR_OUTPUTS
 
 NODE_NAME = 'yaw_predictor_node'
-FORECAST_ROWS = 'altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad'
-FORECAST_ROWS_CONF = FORECAST_ROWS + ',yaw_lower_conf_rad,yaw_upper_conf_rad'
 IMMEDIATE_DIAGNOSTIC_GAP_NS = 50_000_000   # at most 20 immediate /diagnostics per second
 VECTOR3_TYPE = 'geometry_msgs/msg/Vector3Stamped'
 __all__ = ['main', 'PredictorNode', 'RECORDER_FACTORY', 'STATUS_NAME']
@@ -639,17 +637,12 @@ class PredictorNode(Node):
         if rows is None:
             return
         msg = Float64MultiArray()
-        n = rows.shape[1]
-        sec, nsec = divmod(ns, 1_000_000_000)
-        k = rows.shape[0]
-        msg.layout.dim = [MultiArrayDimension(label=FORECAST_ROWS if k == 4 else
-                                              FORECAST_ROWS_CONF, size=k, stride=k * n),
-                          MultiArrayDimension(label=f'points t0={sec}.{nsec:09d}', size=n,
-                                              stride=n)]
+        msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
+                          for label, size, stride in forecast_message.dims(rows.shape, ns)]
         msg.data = rows.ravel().tolist()
         self.pub_forecast.publish(msg)
         if self._taps:
-            self._tap('out', self._forecast_name, 'std_msgs/msg/Float64MultiArray', msg, ns)
+            self._tap('out', self._forecast_name, forecast_message.TYPE_NAME, msg, ns)
 
     # -- diagnostics ------------------------------------------------------------------
 

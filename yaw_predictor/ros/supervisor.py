@@ -25,9 +25,8 @@ row here (and its parameter, if any, in params.py).
 import math
 import time
 
-import numpy as np
-
 from yaw_predictor.flight.model import model_from_config
+from yaw_predictor.io import forecast_message
 from yaw_predictor.io.series import TopicCounter
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
@@ -336,9 +335,7 @@ class Supervisor:
         newest = self._newest_any_ns or 0
         if ns > newest + TIME_JUMP_BACK_NS:
             return None
-        rows = fc.rows()
-        if fc.upper_conf is not None:   # the bounds at bound_confidence: two more rows
-            rows = np.vstack([rows, fc.lower_conf, fc.upper_conf])
+        rows = forecast_message.rows(fc)
         if not bool(rows.size) or not math.isfinite(float(rows.sum())):
             self.forecasts_failed += 1
             return None
