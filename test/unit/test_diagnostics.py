@@ -1,7 +1,9 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The /diagnostics rules without ROS: levels, messages and key/values from a Supervisor.
+The /diagnostics rules without ROS: levels, messages and key/values of a Supervisor.
+
+The builder reads the supervisor's Status snapshot (Supervisor.status()).
 
 The supervisor is fed a real coast (test_supervisor's tick); the monotonic clock is a
 variable, so that the hold of a fault and the wall-clock silence are checked exactly.
@@ -40,7 +42,7 @@ def make(default_case, **config):
 
 def build(b, sup, mono, now_ns=None, recording=D.Recording()):
     now = sup.last_stamp_ns if now_ns is None else now_ns
-    return b.build(sup, now, 'yaw_predictor_node', recording, mono_ns=mono.ns)
+    return b.build(sup.status(), now, 'yaw_predictor_node', recording, mono_ns=mono.ns)
 
 
 def test_waiting_for_the_clock_and_for_inputs(default_case, flight):
@@ -183,12 +185,17 @@ def test_a_level_change_is_noticed_once_reported(default_case, flight):
     for i in range(10):
         tick(sup, flight, i)
     est = sup.last_estimate
-    assert b.changed(sup, est)           # nothing reported yet
-    build(b, sup, mono)
-    b.reported(sup)
-    assert not b.changed(sup, est)
+    assert b.changed(est, None, sup.config['delta_warn'])   # nothing reported yet
+    st = sup.status()
+    b.build(st, sup.last_stamp_ns, 'yaw_predictor_node', mono_ns=mono.ns)
+    b.reported(st)
+    assert not b.changed(est, None, sup.config['delta_warn'])
     sup.config['delta_warn'] = 0.0       # the accuracy warning now applies
-    assert b.changed(sup, est) and D.level_key(est, None, 0.0)[2]
+    assert b.changed(est, None, sup.config['delta_warn']) and D.level_key(est, None, 0.0)[2]
+    # The key reported is that of the status built, not of the supervisor later on.
+    assert st.config['delta_warn'] == DEFAULTS['delta_warn'] != 0.0
+    b.reported(st)
+    assert b.changed(est, None, 0.0)
 
 
 def test_fmt():

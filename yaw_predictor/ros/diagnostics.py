@@ -3,9 +3,10 @@
 """
 The rules of the node's /diagnostics status, as plain data (no rclpy here).
 
-DiagnosticsBuilder.build(supervisor, ...) returns a Report: level (OK 0, WARN 1,
-ERROR 2, STALE 3, the values of diagnostic_msgs/DiagnosticStatus), name, hardware_id,
-message and the key/value pairs; the node converts it to a DiagnosticArray.
+DiagnosticsBuilder.build(status, ...) returns a Report of a supervisor.Status (the
+snapshot Supervisor.status() takes): level (OK 0, WARN 1, ERROR 2, STALE 3, the values
+of diagnostic_msgs/DiagnosticStatus), name, hardware_id, message and the key/value
+pairs; the node converts it to a DiagnosticArray.
 
 The level is the most severe of the rules that apply, and the message joins their
 texts, the most severe first ('ok' when none applies):
@@ -92,11 +93,11 @@ def level_key(est, fc, delta_warn):
 
 class DiagnosticsBuilder:
     """
-    Build the status from a Supervisor (see the module docstring).
+    Build the report of a supervisor.Status (see the module docstring).
 
     Refusals and exceptions are counted 'since the last report': build() marks them
-    seen. `changed(sup, est)` tells whether an estimate's level_key differs from that
-    of the last report (the node then publishes one at once).
+    seen. `changed(est, fc, delta_warn)` tells whether an estimate's level_key differs
+    from that of the last report (the node then publishes one at once).
     """
 
     def __init__(self, name=STATUS_NAME):
@@ -105,24 +106,24 @@ class DiagnosticsBuilder:
         self._errors_seen = 0
         self._last_key = None
 
-    def changed(self, sup, est):
-        """Tell whether est's level key differs from that of the last report."""
-        return level_key(est, sup.forecast_result, sup.config['delta_warn']) != self._last_key
+    def changed(self, est, fc, delta_warn):
+        """Tell whether est's level key (with forecast fc) differs from the last report's."""
+        return level_key(est, fc, delta_warn) != self._last_key
 
-    def reported(self, sup):
-        """Note the level key of the supervisor's last estimate as reported."""
-        if sup.last_estimate is not None:
-            self._last_key = level_key(sup.last_estimate, sup.forecast_result,
-                                       sup.config['delta_warn'])
+    def reported(self, st):
+        """Note the level key of the Status st (the one built and published) as reported."""
+        if st.last_estimate is not None:
+            self._last_key = level_key(st.last_estimate, st.forecast_result,
+                                       st.config['delta_warn'])
 
-    def build(self, sup, now_ns, node_name, recording=Recording(), mono_ns=None):
+    def build(self, st, now_ns, node_name, recording=Recording(), mono_ns=None):
         """
-        Return the Report of the supervisor's state at node-clock time now_ns.
+        Return the Report of the supervisor.Status st at node-clock time now_ns.
 
         node_name: the 'node' value; recording: a Recording; mono_ns: the monotonic
         clock now (time.monotonic_ns() by default).
         """
-        c = sup.config
+        c = st.config
         mono = time.monotonic_ns() if mono_ns is None else mono_ns
         levels, msgs = [], []
 
@@ -130,17 +131,17 @@ class DiagnosticsBuilder:
             levels.append(level)
             msgs.append(text)
 
-        stamps = sup.stamp_ns
-        ages = {t: (None if ns is None else (now_ns - ns) * 1e-9) for t, ns in stamps.items()}
-        self._inputs(sup, now_ns, ages, mono, add)
-        self._faults(sup, mono, add)
-        est, fc = sup.last_estimate, sup.forecast_result
+        ages = {t: (None if ns is None else (now_ns - ns) * 1e-9)
+                for t, ns in st.stamp_ns.items()}
+        self._inputs(st, now_ns, ages, mono, add)
+        self._faults(st.faults, mono, add)
+        est, fc = st.last_estimate, st.forecast_result
         crossing = fc.crossing if fc is not None else None
         ttg, peak = None, (None, None, None)
         if est is not None:
             # From now on the node clock (the newest input if the clock is not usable).
-            t_now = est.t if now_ns == 0 or sup.epoch_ns is None else \
-                (now_ns - sup.epoch_ns) * 1e-9
+            t_now = est.t if now_ns == 0 or st.epoch_ns is None else \
+                (now_ns - st.epoch_ns) * 1e-9
             if crossing is not None:
                 ttg = crossing.time - t_now
                 if ttg > 0:
@@ -154,14 +155,14 @@ class DiagnosticsBuilder:
         # The most severe first (sorted is stable: otherwise in the order above).
         order = sorted(range(len(msgs)), key=lambda i: -levels[i])
         message = '; '.join(msgs[i] for i in order) if msgs else 'ok'
-        values = self._values(sup, node_name, est, fc, crossing, ttg, peak, ages, recording)
+        values = self._values(st, node_name, est, fc, crossing, ttg, peak, ages, recording)
         return Report(level=max(levels, default=OK), name=self.name,
-                      hardware_id=sup.vehicle.name, message=message, values=values)
+                      hardware_id=st.vehicle_name, message=message, values=values)
 
     @staticmethod
-    def _inputs(sup, now_ns, ages, mono, add):
-        c = sup.config
-        missing = [t for t in INPUTS if sup.stamp_ns[t] is None]
+    def _inputs(st, now_ns, ages, mono, add):
+        c = st.config
+        missing = [t for t in INPUTS if st.stamp_ns[t] is None]
         if now_ns == 0:
             add(STALE, 'waiting for /clock (use_sim_time)')
             return
@@ -169,42 +170,41 @@ class DiagnosticsBuilder:
             add(STALE, 'waiting for input: ' + ', '.join(missing))
             return
         old = [t for t in INPUTS if ages[t] > c['stale_timeout']]
-        old += [t for t in sup.stale_inputs if t not in old]
+        old += [t for t in st.stale_inputs if t not in old]
         wall_gap = max(c['stale_timeout'], 2.0 * c['diagnostic_period'])
-        silent = None if sup.input_wall_ns is None else (mono - sup.input_wall_ns) * 1e-9
+        silent = None if st.input_wall_ns is None else (mono - st.input_wall_ns) * 1e-9
         if old:
             add(STALE, 'stale input: ' + ', '.join(f'{t} ({ages[t]:.3g} s)' for t in old)
                 + f' older than stale_timeout {c["stale_timeout"]:g} s: no output')
         elif silent is not None and silent > wall_gap:
             add(STALE, f'no input accepted for {silent:.3g} s of wall-clock time: no output')
         else:
-            DiagnosticsBuilder._output(sup, add)
+            DiagnosticsBuilder._output(st, add)
 
     @staticmethod
-    def _output(sup, add):
+    def _output(st, add):
         """ERROR when the inputs are fresh but the outputs have stopped."""
-        c = sup.config
-        since = sup.last_stamp_ns if sup.last_stamp_ns is not None else \
-            sup.complete_since_ns
+        c = st.config
+        since = st.last_stamp_ns if st.last_stamp_ns is not None else \
+            st.complete_since_ns
         if since is None:
             return
         allowed = c['stale_timeout']
         if c['update_rate'] > 0:
             allowed = max(allowed, 2.0 / c['update_rate'])
-        gap = (sup.newest_ns() - since) * 1e-9
+        gap = (st.newest_ns - since) * 1e-9
         if gap > allowed:
             why = []
-            if sup.suppressed_nonfinite:
-                why.append(f'{sup.suppressed_nonfinite} non-finite estimate(s) suppressed')
-            if sup.predictor.last_rejection:
-                why.append(f'last update refused: {sup.predictor.last_rejection}')
-            if sup.faults.last_callback_error:
-                why.append(f'last exception: {sup.faults.last_callback_error}')
+            if st.suppressed_nonfinite:
+                why.append(f'{st.suppressed_nonfinite} non-finite estimate(s) suppressed')
+            if st.last_update_refusal:
+                why.append(f'last update refused: {st.last_update_refusal}')
+            if st.faults.last_callback_error:
+                why.append(f'last exception: {st.faults.last_callback_error}')
             add(ERROR, f'output stopped: nothing published for the last {gap:.3g} s of '
                 'fresh input' + (f' ({"; ".join(why)})' if why else ''))
 
-    def _faults(self, sup, mono, add):
-        f = sup.faults
+    def _faults(self, f, mono, add):
         if f.rejections > self._rejected_seen or mono < f.rejection_hold_ns:
             add(ERROR, f'invalid input: {f.rejections - self._rejected_seen} sample(s) '
                 f'refused since the last report ({f.rejections} in all), last: '
@@ -240,8 +240,8 @@ class DiagnosticsBuilder:
             add(WARN, f'roll rate near the pitch frequency (margin {m:.3f})')
 
     @staticmethod
-    def _values(sup, node_name, est, fc, crossing, ttg, peak, ages, recording):
-        c = sup.config
+    def _values(st, node_name, est, fc, crossing, ttg, peak, ages, recording):
+        c = st.config
 
         def g(name):
             return None if est is None else getattr(est, name)
@@ -265,7 +265,7 @@ class DiagnosticsBuilder:
             ('yaw upper [rad]', fmt(g('upper'))),
             ('yaw forced share [rad]', fmt(g('forced'))),
             ('beyond linear theory', 'yes' if est is not None and est.beyond_theory else 'no'),
-            ('beyond linear theory from [m]', fmt(sup.beyond_theory_altitude, '.1f')),
+            ('beyond linear theory from [m]', fmt(st.beyond_theory_altitude, '.1f')),
             ('forecast peak upper [rad]', fmt(fc.peak_upper if fc else None)),
             *_confidence_values(est, fc, c),
             ('predicted peak ahead [rad]', fmt(peak[0])),
@@ -277,33 +277,32 @@ class DiagnosticsBuilder:
             ('time to predicted peak [s]', fmt(peak[2], '.3f')),
             ('yaw limit [rad]', fmt(math.radians(c['yaw_limit_deg'])
                                     if c['yaw_limit_deg'] > 0 else None)),
-            ('callback exceptions', str(sup.faults.callback_errors)),
+            ('callback exceptions', str(st.faults.callback_errors)),
             ('altitude [m]', fmt(g('altitude'), '.1f')),
             ('speed [m/s]', fmt(g('speed'), '.2f')),
             ('mach', fmt(g('mach'), '.4g')),
             ('fit source', g('fit_source') or 'none'),
-            ('yaw_measured fit', sup.measure_status or 'ok'),
-            ('samples', str(sup.predictor.samples)),
-            ('outputs published', str(sup.published)),
-            ('inputs accepted', str(sum(sup.fusion.accepted.values()))),
-            ('inputs merged', str(sup.inputs_merged)),
-            ('input batches', str(sup.batches)),
-            ('largest input batch', str(sup.largest_batch)),
-            ('suppressed non-finite outputs', str(sup.suppressed_nonfinite)),
-            ('samples before /clock', str(sup.waiting_for_clock)),
-            ('forecasts failed', str(sup.forecasts_failed)),
-            ('flight restarts (time jumped back)', str(sup.flight_restarts)),
+            ('yaw_measured fit', st.measure_status or 'ok'),
+            ('samples', str(st.samples)),
+            ('outputs published', str(st.published)),
+            ('inputs accepted', str(st.inputs_accepted)),
+            ('inputs merged', str(st.inputs_merged)),
+            ('input batches', str(st.batches)),
+            ('largest input batch', str(st.largest_batch)),
+            ('suppressed non-finite outputs', str(st.suppressed_nonfinite)),
+            ('samples before /clock', str(st.waiting_for_clock)),
+            ('forecasts failed', str(st.forecasts_failed)),
+            ('flight restarts (time jumped back)', str(st.flight_restarts)),
             ('recording', recording.label),
         ]
         values += [(f'age {t} [s]', fmt(a, '.4f')) for t, a in ages.items()]
-        values += [(f'received {t}', str(n)) for t, n in sup.received.items()]
-        for t, counter in sup.streams.items():
-            sm = counter.summary()
+        values += [(f'received {t}', str(n)) for t, n in st.received.items()]
+        for t, sm in st.streams.items():
             values += [(f'expected {t} (from the stamps)', str(sm['expected'])),
                        (f'largest gap {t} [s]', fmt(sm['largest_gap_s'], '.4f'))]
         values += [(f'rejected {t} {k}', str(n)) for (t, k), n in
-                   sorted(sup.fusion.rejected.items())]
-        values += [(f'rejected {k}', str(n)) for k, n in sorted(sup.predictor.rejected.items())]
+                   sorted(st.input_rejected.items())]
+        values += [(f'rejected {k}', str(n)) for k, n in sorted(st.update_rejected.items())]
         values += [(f're-anchored {t} (a step, not an outlier)', str(n))
-                   for t, n in sorted(sup.fusion.reanchored.items())]
+                   for t, n in sorted(st.reanchored.items())]
         return values

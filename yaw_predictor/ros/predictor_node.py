@@ -610,7 +610,7 @@ class PredictorNode(Node):
         if self._taps:
             for name, data in zip(self._vector_names, packed):
                 self._tap('out', name, VECTOR3_TYPE, data, ns)
-        if self._diagnostics.changed(sup, est):
+        if self._diagnostics.changed(est, sup.forecast_result, sup.config['delta_warn']):
             self._maybe_publish_now()
 
     def _on_forecast_timer(self):
@@ -671,9 +671,11 @@ class PredictorNode(Node):
         rs = self.recorder.status()
         return Recording(str(self.recorder.path), None if rs.ok else rs.error, rs.dropped)
 
-    def diagnose(self):
-        """Return the DiagnosticStatus of the node now."""
-        r = self._diagnostics.build(self.supervisor, self.get_clock().now().nanoseconds,
+    def diagnose(self, status=None):
+        """Return the DiagnosticStatus of the node now (of the supervisor's `status`)."""
+        if status is None:
+            status = self.supervisor.status()
+        r = self._diagnostics.build(status, self.get_clock().now().nanoseconds,
                                     self.get_name(), self._recording())
         return DiagnosticStatus(level=bytes([r.level]), name=r.name,
                                 hardware_id=r.hardware_id, message=r.message,
@@ -681,14 +683,15 @@ class PredictorNode(Node):
 
     def publish_diagnostics(self):
         """Publish /diagnostics now."""
-        st = self.diagnose()
+        status = self.supervisor.status()
+        st = self.diagnose(status)
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
         if self._taps:
             self._tap('out', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', arr,
                       self._now_ns())
-        self._diagnostics.reported(self.supervisor)
+        self._diagnostics.reported(status)
         return st
 
     def close(self):

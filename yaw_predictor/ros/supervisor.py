@@ -6,10 +6,11 @@ The predictor node's state without ROS: fusion, time-jump restart, bookkeeping.
 No rclpy here (the node, predictor_node.py, is the rclpy adapter around it). A
 Supervisor takes decoded input samples (stamp in ns, value), validates and fuses them
 (predict.fusion.InputFusion and its plausibility Gates), runs the StreamingPredictor
-and returns what is to be published; it counts what /diagnostics reports
-(diagnostics.py builds the status from it), restarts the prediction when the stamps
-jump back (a looping bag, a restarted replay), takes forecast snapshots (ForecastJob)
-and checks their results, and applies parameter changes to the prediction.
+and returns what is to be published; it counts what /diagnostics reports (`status()`
+takes it as one Status snapshot, from which diagnostics.py builds the report),
+restarts the prediction when the stamps jump back (a looping bag, a restarted
+replay), takes forecast snapshots (ForecastJob) and checks their results, and applies
+parameter changes to the prediction.
 
 It tells its owner about events through notify(kind, text): 'refused' (an input
 sample or an update refused: text is the reason), 'restarted' (the flight restarted),
@@ -22,8 +23,10 @@ The node creates, publishes and records one publisher per row; a new output is o
 row here (and its parameter, if any, in params.py).
 """
 
+from dataclasses import dataclass
 import math
 import time
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple
 
 from yaw_predictor.flight.model import model_from_config
 from yaw_predictor.io import forecast_message
@@ -88,6 +91,17 @@ def _ignore(kind, text):
     pass
 
 
+class FaultState(NamedTuple):
+    """The counters of a Faults at one moment (Faults.snapshot())."""
+
+    rejections: int
+    last_rejection: Optional[str]
+    rejection_hold_ns: int
+    callback_errors: int
+    last_callback_error: Optional[str]
+    error_hold_ns: int
+
+
 class Faults:
     """
     Refused inputs and exceptions caught in callbacks, for /diagnostics.
@@ -121,6 +135,54 @@ class Faults:
         self.last_callback_error = f'{name}: {type(exc).__name__}: {exc}'
         self.error_hold_ns = self._hold()
         return self.last_callback_error
+
+    def snapshot(self):
+        """Return the FaultState now."""
+        return FaultState(self.rejections, self.last_rejection, self.rejection_hold_ns,
+                          self.callback_errors, self.last_callback_error, self.error_hold_ns)
+
+
+@dataclass(frozen=True)
+class Status:
+    """
+    What /diagnostics reports of a Supervisor at one moment (Supervisor.status()).
+
+    Copies, so that a report is built from one consistent state whichever thread
+    finishes a forecast meanwhile. Stamps are node-clock ns; input_wall_ns and the
+    faults' holds are monotonic-clock ns. The counters run since start-up; the
+    stamps, streams, estimate and forecast since the flight's last restart.
+    """
+
+    config: Mapping[str, Any]            # the parameters in force
+    vehicle_name: str
+    stamp_ns: Dict[str, Optional[int]]   # newest accepted stamp per topic (TOPICS)
+    newest_ns: Optional[int]             # newest of INPUTS' stamps (None until all came)
+    epoch_ns: Optional[int]              # the flight's epoch: its times are relative
+    last_estimate: Any                   # the last published Estimate, or None
+    last_stamp_ns: Optional[int]         # its stamp
+    forecast_result: Any                 # the last usable Forecast, or None
+    stale_inputs: Tuple[str, ...]
+    complete_since_ns: Optional[int]     # newest input stamp when all inputs first came
+    input_wall_ns: Optional[int]         # when the last input was accepted
+    beyond_theory_altitude: Optional[float]   # m, where the linear theory first stopped
+    measure_status: Optional[str]        # of the last yaw_measured fit
+    faults: FaultState
+    last_update_refusal: Optional[str]   # the predictor's last refused update
+    samples: int                         # the predictor's updates
+    published: int
+    inputs_accepted: int
+    inputs_merged: int
+    batches: int
+    largest_batch: int
+    suppressed_nonfinite: int
+    waiting_for_clock: int
+    forecasts_failed: int
+    flight_restarts: int
+    received: Dict[str, int]             # messages taken per topic
+    streams: Dict[str, Dict[str, Any]]   # TopicCounter.summary() per topic
+    input_rejected: Dict[Tuple[str, str], int]   # the fusion's, per (topic, reason)
+    update_rejected: Dict[str, int]              # the predictor's, per reason
+    reanchored: Dict[str, int]                   # the fusion's steps, per topic
 
 
 class Supervisor:
@@ -269,6 +331,28 @@ class Supervisor:
         """Return the newest stamp of altitude, velocity and roll_rate (ns)."""
         s = self.stamp_ns
         return max(s['altitude'], s['velocity'], s['roll_rate'])
+
+    def status(self):
+        """Return the Status of the supervisor now, for /diagnostics."""
+        s, f, p = self.stamp_ns, self.fusion, self.predictor
+        complete = all(s[t] is not None for t in INPUTS)
+        return Status(
+            config=dict(self.config), vehicle_name=self.vehicle.name, stamp_ns=dict(s),
+            newest_ns=self.newest_ns() if complete else None, epoch_ns=self.epoch_ns,
+            last_estimate=self.last_estimate, last_stamp_ns=self.last_stamp_ns,
+            forecast_result=self.forecast_result, stale_inputs=tuple(self.stale_inputs),
+            complete_since_ns=self.complete_since_ns, input_wall_ns=self.input_wall_ns,
+            beyond_theory_altitude=self.beyond_theory_altitude,
+            measure_status=self.measure_status, faults=self.faults.snapshot(),
+            last_update_refusal=p.last_rejection, samples=p.samples,
+            published=self.published, inputs_accepted=sum(f.accepted.values()),
+            inputs_merged=self.inputs_merged, batches=self.batches,
+            largest_batch=self.largest_batch, suppressed_nonfinite=self.suppressed_nonfinite,
+            waiting_for_clock=self.waiting_for_clock, forecasts_failed=self.forecasts_failed,
+            flight_restarts=self.flight_restarts, received=dict(self.received),
+            streams={t: c.summary() for t, c in self.streams.items()},
+            input_rejected=dict(f.rejected), update_rejected=dict(p.rejected),
+            reanchored=dict(f.reanchored))
 
     def step(self):
         """Update the prediction from the newest of each input; (estimate, ns) or None."""
