@@ -24,12 +24,10 @@ ROS = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_ms
 ROS_FREE_LAYERS = ('errors', 'theory', 'environment', 'flight', 'prediction', 'plotting')
 ROS_FREE = ('io.series', 'ros.supervisor', 'ros.diagnostics', 'ros.forecast_runner',
             'ros.forecast_worker')
-# Cycles waiting for their fix, each exactly as found (a set of module names). Empty
-# is the goal; test_allowed_cycles_still_exist says when an entry can go.
-ALLOWED_CYCLES = (
-    # The maps engines call each other's helpers; being rewritten as one engine.
-    frozenset({'yaw_predictor.prediction.maps.compiled', 'yaw_predictor.prediction.maps.grid'}),
-)
+# Cycles waiting for their fix, each a frozenset of the module names exactly as found,
+# with a comment saying who removes it; test_allowed_cycles_still_exist says when an
+# entry can go. None is the rule.
+ALLOWED_CYCLES = ()
 
 Import = namedtuple('Import', 'target path line')
 
