@@ -80,9 +80,11 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+# RCLError (main) is defined only in rclpy's C extension: no public module re-exports it.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile
+from rosgraph_msgs.msg import Clock as ClockMessage
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from yaw_predictor.io import forecast_message
@@ -388,9 +390,10 @@ class PredictorNode(Node):
         The executor runs timers before subscriptions, so in the wake-up that brings a
         /clock and inputs together the drain would come first and see the older time
         (as receive time of unstamped inputs and the recorder's log time). The
-        subscription is rclpy's TimeSource's (private name, looked up defensively).
+        subscription is rclpy's TimeSource's, found among the node's subscriptions by
+        its type: rclpy has no public accessor for it (TimeSource._clock_sub).
         """
-        sub = getattr(getattr(self, '_time_source', None), '_clock_sub', None)
+        sub = next((s for s in self.subscriptions if s.msg_type is ClockMessage), None)
         if sub is None:
             return
         with sub.handle:
