@@ -9,6 +9,7 @@ publishes /clock (use_sim_time: deterministic and much faster than real time) an
 the inputs of a ballistic coast from the physics library, and listens to the outputs.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 import time
@@ -29,8 +30,9 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, Float64MultiArray
 import yaml
 
+from yaw_predictor.flight.trajectory import BallisticCoast
 from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
-from yaw_predictor.prediction.forecast import forecast
+from yaw_predictor.io import forecast_message
 from yaw_predictor.ros import params
 from yaw_predictor.ros.predictor_node import PredictorNode, STATUS_NAME
 
@@ -44,6 +46,16 @@ NODE_BOUND_RTOL = 2e-3
 # Predicted crossing time (diagnostics stamp + 'time to critical') against the batch
 # crossing of the same flight: measured 0.0014 s (RK4 forecast at 1 km steps).
 TTG_TOL_S = 0.05
+# The forecast's path (RK4, ~1 km of altitude a step) against DOP853 (rtol 1e-10) from
+# the same state: 0.4 mm and 2 us over the 75 km to apogee, the same at 0.5 and
+# 0.25 km steps, i.e. below what the steps change.
+FORECAST_PATH_TOL_M = 0.01
+FORECAST_PATH_TOL_S = 1e-4
+# The forecast's upper bound over predict()'s along the coast drifts from its value at
+# the start (where it is the node's own bound, NODE_BOUND_RTOL) by the forecast's
+# trapezoid integrals over its ~1 km points, O(step^2): 3.7e-5 at 1 km, 2.0e-5 at 0.5 km
+# and at 0.25 km (the rest: predict()'s own rows, 48 m apart).
+FORECAST_DRIFT_RTOL = 1e-4
 
 
 def ns_of(t):
@@ -201,22 +213,43 @@ def flight25(default_case, make_flight):
     return make_flight(default_case.path, 25.0, t_end=25.0)
 
 
+def forecast_of_the_newest_state(rig):
+    """
+    Spin until a ~/forecast of the node's newest state came; return it and its job.
+
+    No input comes meanwhile, so the supervisor's job now holds that forecast's inputs.
+    """
+    sup = rig.node.supervisor
+    rig.spin_until(lambda: rig.forecasts and sup.last_stamp_ns is not None and
+                   forecast_message.parse(rig.forecasts[-1]).t0_ns == sup.last_stamp_ns)
+    return forecast_message.parse(rig.forecasts[-1]), sup.forecast_job()
+
+
+def assert_is_the_forecast_of(msg, job):
+    """Assert that a ~/forecast holds the library's forecast of the job; return that."""
+    fc = job.run()
+    assert tuple(msg.rows) == forecast_message.ROWS_CONF
+    for label, row in zip(forecast_message.ROWS_CONF, forecast_message.rows(fc)):
+        # The same computation on the same inputs: equal to rounding.
+        np.testing.assert_allclose(msg.rows[label], row, rtol=1e-12, atol=0.0, err_msg=label)
+    return fc
+
+
 @pytest.mark.parametrize('rig', [(('forecast_worker', 'inline'), ('forecast_spin', 'decaying'),
                                   ('forecast_roll_decay_time', 2.0))], indirect=True)
 def test_forecast_with_decaying_spin(rig, flight25):
     """Forecast with forecast_spin decaying: the roll rate ahead falls as exp(-t / tau)."""
     fly(rig, flight25, 0, 200)
-    rig.spin_until(lambda: len(rig.forecasts) > 0)
-    msg = rig.forecasts[-1]   # 4 rows, or 6 with the bounds at bound_confidence
-    data = np.array(msg.data).reshape(msg.layout.dim[0].size, -1)[:4]
-    assert np.all(np.isfinite(data)) and data.shape[1] > 3
-    p = rig.node.supervisor.predictor
-    fc = forecast(p.vehicle, p.atmosphere, p.state(), p.arms(), p.rho_max, 'decaying',
-                  120000.0, 1000.0, branch_sign=p.branch_sign, roll_decay_time=2.0)
+    msg, job = forecast_of_the_newest_state(rig)
+    assert (job.spin, job.roll_decay_time) == ('decaying', 2.0)
+    fc = assert_is_the_forecast_of(msg, job)
     t0 = fc.path.time[0]
     np.testing.assert_allclose(fc.path.roll_rate,
                                fc.path.roll_rate[0] * np.exp(-(fc.path.time - t0) / 2.0),
                                rtol=1e-9)
+    # The spin reaches the bounds: with p/V held they are others.
+    held = dataclasses.replace(job, spin='constant_p_over_v', confidence=None).run()
+    assert np.max(np.abs(held.upper / fc.upper - 1.0)) > 1e-2
 
 
 # The paper's Eq. 3, as default_batch (conftest).
@@ -256,14 +289,34 @@ def test_flight_bounds_match_predict_and_the_warning_comes_in_time(
         got = int(last[f'received {topic}'])
         assert int(last[f'expected {topic} (from the stamps)']) == got > n // 2
         assert float(last[f'largest gap {topic} [s]']) == pytest.approx(1.0 / 25.0, rel=1e-3)
-    # The forecast topic: 6 labelled rows, the last two the bounds at bound_confidence.
-    fc = rig.forecasts[-1]
-    assert fc.layout.dim[0].label == ('altitude_m,time_to_go_s,yaw_lower_rad,yaw_upper_rad,'
-                                      'yaw_lower_conf_rad,yaw_upper_conf_rad')
-    assert fc.layout.dim[0].size == 6 and fc.layout.dim[1].label.startswith('points t0=')
-    data = np.array(fc.data).reshape(6, -1)
-    assert np.all(np.isfinite(data)) and np.all(np.diff(data[1]) > 0)
-    assert np.all(data[5] >= data[3]) and np.all(data[4] <= data[2])
+    # The forecast topic: the library's forecast of the node's state, the flown coast
+    # ahead and predict()'s bounds along it, and the bounds at bound_confidence outside.
+    msg, job = forecast_of_the_newest_state(rig)
+    assert_is_the_forecast_of(msg, job)
+    rows = msg.rows
+    ttg = rows['time_to_go_s']
+    assert len(ttg) > 50 and ttg[0] == 0.0 and np.all(np.diff(ttg) > 0)
+    t0, s0, h0, v0, g0, p0 = job.state
+    coast = BallisticCoast(job.vehicle, job.atmosphere, h0, v0, g0, p0,
+                           until_altitude=job.until_altitude)
+    s = np.linspace(0.0, coast.s_end, 200001)
+    ahead = coast.state(np.interp(ttg, coast.state(s).time, s))
+    print(f'forecast path: max |altitude error| '
+          f'{np.max(np.abs(rows["altitude_m"] - ahead.altitude)):.2e} m, '
+          f'max |time error| {np.max(np.abs(ttg - ahead.time)):.2e} s')
+    np.testing.assert_allclose(rows['altitude_m'], ahead.altitude, rtol=0.0,
+                               atol=FORECAST_PATH_TOL_M)
+    np.testing.assert_allclose(ttg[-1], coast.state(coast.s_end).time, atol=FORECAST_PATH_TOL_S)
+    t = msg.t0 - 1.0 + ttg   # flight time (stamps are t + 1 s)
+    up = np.interp(t, cols['time_s'], cols['yaw_upper_rad'])
+    ratio = rows['yaw_upper_rad'] / up
+    drift = np.max(np.abs(ratio - ratio[0]))
+    print(f'forecast upper / predict(): {ratio[0] - 1.0:.2e} at the start, drift {drift:.2e}')
+    assert abs(ratio[0] - 1.0) < NODE_BOUND_RTOL and drift < FORECAST_DRIFT_RTOL
+    lo = np.interp(t, cols['time_s'], cols['yaw_lower_rad'])
+    assert np.max(np.abs(rows['yaw_lower_rad'] - lo) / up) < NODE_BOUND_RTOL
+    assert np.all(rows['yaw_upper_conf_rad'] >= rows['yaw_upper_rad'])
+    assert np.all(rows['yaw_lower_conf_rad'] <= rows['yaw_lower_rad'])
     # ~/yaw_bounds_confidence, stamped like ~/yaw_bounds, outside the nominal bounds.
     assert [c.header.stamp for c in rig.confidence] == [b.header.stamp for b in rig.bounds]
     assert all(c.vector.x <= b.vector.x and c.vector.y > b.vector.y and
