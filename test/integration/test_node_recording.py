@@ -136,6 +136,10 @@ def test_writer_process_death_is_an_error_and_the_node_keeps_predicting(flight25
     assert len([m for m in messages if m.topic == '/roll_rate']) <= 20 + 10
 
 
+def _count(messages, topic):
+    return sum(1 for m in messages if m.topic == topic)
+
+
 def _writer_children(pid):
     kids = []
     for d in os.listdir('/proc'):
@@ -187,7 +191,14 @@ def test_node_sigkill_leaves_a_finished_recording(tmp_path):
             pv.publish(v)
             ex.spin_once(timeout_sec=0.02)
             i += 1
-        time.sleep(0.1)
+        # Killed once every output received is in the file (the writer's timed sync):
+        # the finished file must then hold at least those.
+        n = len(got)
+        end = time.monotonic() + 20.0
+        while _count(read_messages(path)[0], NS + 'yaw_bounds') < n:
+            assert time.monotonic() < end, f'{n} outputs received, not all in the file'
+            ex.spin_once(timeout_sec=0.05)
+        synced = read_messages(path)[0]
         proc.kill()   # SIGKILL: no shutdown code runs in the node
         proc.wait(timeout=10)
     finally:
@@ -201,6 +212,9 @@ def test_node_sigkill_leaves_a_finished_recording(tmp_path):
     assert report.complete and report.finished and report.summary_present, report.message
     topics = {m.topic for m in messages}
     assert {'/altitude', '/velocity', '/roll_rate', NS + 'yaw_bounds'} <= topics
-    assert len([m for m in messages if m.topic == NS + 'yaw_bounds']) >= len(got)
+    assert _count(messages, NS + 'yaw_bounds') >= n
+    # What was on disk before the kill is the start of the finished file.
+    assert [(m.topic, bytes(m.data)) for m in messages[:len(synced)]] == \
+        [(m.topic, bytes(m.data)) for m in synced]
     with AnyReader([path]) as reader:   # rosbags needs the summary the writer wrote
         assert reader.message_count == len(messages)

@@ -541,11 +541,15 @@ def test_poll_syncs_when_the_flush_period_is_up(tmp_path):
     assert rec.poll() is None   # nothing written: nothing due
     for i in range(50):
         record_message(rec, '/roll_rate', Float64(data=float(i)), T0 + i)
+    start = time.monotonic()
     left = rec.poll()
     assert left is not None and 0 < left <= 0.05
     assert read_messages(rec.path)[0] == []   # the chunk is still open
-    time.sleep(left + 0.01)
-    assert rec.poll() is None   # synced now
+    end = start + left + 5.0
+    while (due := rec.poll()) is not None:   # syncs once the period is up, not before
+        assert read_messages(rec.path)[0] == [] and time.monotonic() < end
+        time.sleep(min(due, 0.01))
+    assert time.monotonic() - start >= left   # synced now, not before
     assert rec.status().flushes == 1
     messages, report = read_messages(rec.path)
     assert len(messages) == 50 and not report.summary_present
@@ -590,7 +594,8 @@ def test_write_trusted_writes_what_write_writes(tmp_path):
 
 # ------------------------------------------------------------------ crash safety
 
-CRASH_CHILD = textwrap.dedent("""
+CRASH_AFTER = 2700   # messages written before the crash (2.7 s)
+CRASH_CHILD = f'CRASH_AFTER = {CRASH_AFTER}\n' + textwrap.dedent("""
     import sys, time
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
@@ -604,6 +609,8 @@ CRASH_CHILD = textwrap.dedent("""
         rec.write('/roll_rate', 'std_msgs/msg/Float64',
                   serialize_message(Float64(data=float(i))), time.time_ns())
         i += 1
+        if i == CRASH_AFTER:
+            print('written', i, flush=True)
         next_t += 0.001
         delay = next_t - time.monotonic()
         if delay > 0:
@@ -616,7 +623,8 @@ def test_sigkill_loses_at_most_the_documented_bound(tmp_path):
                             stdout=subprocess.PIPE, text=True, cwd=REPO)
     try:
         path = Path(proc.stdout.readline().strip())
-        time.sleep(2.7)
+        # Killed once it has written CRASH_AFTER messages (EOF: it died first).
+        assert proc.stdout.readline().split() == ['written', str(CRASH_AFTER)]
         kill_ns = time.time_ns()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)

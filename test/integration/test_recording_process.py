@@ -8,6 +8,7 @@ is killed, stopped and starved with real signals and rlimits. The file checks th
 test_recording.py makes on McapRecorder are repeated here on the same samples.
 """
 
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -15,6 +16,7 @@ import signal
 import struct
 import subprocess
 import sys
+import termios
 import textwrap
 import time
 
@@ -252,23 +254,40 @@ def test_writer_killed_is_an_error_and_writes_go_on_returning(tmp_path):
     assert report.truncated and _values(messages)[:1000] == [float(k) for k in range(1000)]
 
 
+def _pipe_free(fd):
+    """Return the bytes a pipe has room for, from a descriptor of either end."""
+    queued = struct.unpack('i', fcntl.ioctl(fd, termios.FIONREAD, bytes(4)))[0]
+    return fcntl.fcntl(fd, fcntl.F_GETPIPE_SZ) - queued
+
+
 def test_a_stuck_writer_never_blocks_the_caller(tmp_path):
     # SIGSTOP the child: the pipe fills, then the bounded buffer; the rest is dropped
     # and counted, and every write returns.
-    rec = ProcessRecorder(tmp_path / 'stuck.mcap', buffer_bytes=200_000)
+    buffer_bytes, payload = 200_000, bytes(4) + bytes(996)   # 1 kB messages
+    rec = ProcessRecorder(tmp_path / 'stuck.mcap', buffer_bytes=buffer_bytes)
     os.kill(rec.pid, signal.SIGSTOP)
+    # The child's end of its data pipe, opened to see how full the pipe is (never read).
+    pipe = os.open(f'/proc/{rec.pid}/fd/0', os.O_RDONLY | os.O_NONBLOCK)
     try:
-        payload = bytes(4) + bytes(996)   # 1 kB messages
-        results = [rec.write('/blob', 'std_msgs/msg/UInt8MultiArray', payload, T0 + i)
-                   for i in range(5000)]
-        time.sleep(0.1)   # the flusher meets the full pipe a few times
-        results += [rec.write('/blob', 'std_msgs/msg/UInt8MultiArray', payload, T0 + i)
-                    for i in range(5000, 6000)]
+        results = []
+        end = time.monotonic() + 30.0
+        # The flusher moves the batch into the pipe until it is full: pages fill one
+        # by one, so full is less than a page free.
+        while _pipe_free(pipe) >= 4096:
+            assert time.monotonic() < end, f'the pipe never filled: {_pipe_free(pipe)} free'
+            results += [rec.write('/blob', 'std_msgs/msg/UInt8MultiArray', payload,
+                                  T0 + len(results) + k) for k in range(100)]
+        # Now the buffer alone holds what comes: at most buffer_bytes of it.
+        more = [rec.write('/blob', 'std_msgs/msg/UInt8MultiArray', payload,
+                          T0 + len(results) + k) for k in range(1000)]
+        assert more.count(True) <= buffer_bytes // (25 + len(payload)) and more[-1] is False
+        results += more
         status = rec.status()
         assert status.ok and status.state == 'recording'
-        assert status.dropped == results.count(False) > 0
-        assert 0 < results.count(True) < 6000
+        assert status.dropped == results.count(False)
+        assert 0 < results.count(True) < len(results)
     finally:
+        os.close(pipe)   # a reader left open would hide the child's death (no EPIPE)
         os.kill(rec.pid, signal.SIGCONT)
     status = rec.close()
     assert status.ok and status.written == results.count(True)
@@ -276,7 +295,8 @@ def test_a_stuck_writer_never_blocks_the_caller(tmp_path):
     assert read_messages(rec.path)[1].messages_read == status.written
 
 
-CRASH_PARENT = textwrap.dedent("""
+CRASH_AFTER = 2700   # messages written before the crash (2.7 s)
+CRASH_PARENT = f'CRASH_AFTER = {CRASH_AFTER}\n' + textwrap.dedent("""
     import sys, time
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
@@ -290,6 +310,8 @@ CRASH_PARENT = textwrap.dedent("""
         rec.write('/roll_rate', 'std_msgs/msg/Float64',
                   serialize_message(Float64(data=float(i))), time.time_ns())
         i += 1
+        if i == CRASH_AFTER:
+            print('written', i, flush=True)
         next_t += 0.001
         delay = next_t - time.monotonic()
         if delay > 0:
@@ -302,7 +324,8 @@ def _crash(tmp_path, name, kill_writer_too):
                             stdout=subprocess.PIPE, text=True, cwd=REPO)
     try:
         path, pid = proc.stdout.readline().split()
-        time.sleep(2.7)
+        # Crashed once it has written CRASH_AFTER messages (EOF: it died first).
+        assert proc.stdout.readline().split() == ['written', str(CRASH_AFTER)]
         kill_ns = time.time_ns()
         if kill_writer_too:   # as a power cut would: the writer gets no EOF
             os.kill(int(pid), signal.SIGKILL)
