@@ -14,7 +14,6 @@ coverage to 0.85-0.94 on a perfect recording, see test_replay_offline).
 import json
 import os
 from pathlib import Path
-import random
 import subprocess
 import sys
 
@@ -23,12 +22,16 @@ import pytest
 EXE = Path(sys.executable).parent / 'yaw-predictor'
 
 
+def demo_env():
+    """Return the demo's environment: the session's ROS domain (conftest's allocate())."""
+    assert os.environ.get('ROS_DOMAIN_ID'), 'conftest sets the session ROS domain'
+    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
+
+
 @pytest.mark.slow
 def test_demo_short(tmp_path):
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(random.randint(201, 230)), MPLBACKEND='Agg')
     p = subprocess.run([str(EXE), 'demo', '--short', '--rate', '5', '-o', str(tmp_path)],
-                       capture_output=True, text=True, timeout=240, env=env)
+                       capture_output=True, text=True, timeout=240, env=demo_env())
     assert p.returncode == 0, p.stdout + p.stderr
     assert 'critical density in' in p.stdout      # the warning came ahead of the crossing
     assert 'report:' in p.stdout and 'recording:' in p.stdout
@@ -49,10 +52,8 @@ def test_demo_full_meets_its_thresholds(tmp_path):
     # The full flight at the default rate: every sample stamped at the source (stamped
     # types) and the flight started once the node's subscriptions matched, so the
     # report holds what the issue asks of every run.
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(random.randint(201, 230)), MPLBACKEND='Agg')
     p = subprocess.run([str(EXE), 'demo', '-o', str(tmp_path)],
-                       capture_output=True, text=True, timeout=400, env=env)
+                       capture_output=True, text=True, timeout=400, env=demo_env())
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((tmp_path / 'report' / 'metrics.json').read_text())
     assert m['coverage_trusted'] >= 0.98, m
