@@ -15,7 +15,11 @@ sample to StreamingPredictor.update. Reported, all measured in this run:
 - the same step as plain Python calling the same kernels (the path without numba),
   on the first `--plain` samples: the ratio of the two is the gain of compiling;
 - the first-run compile and the cached load, each in a fresh process with its own
-  NUMBA_CACHE_DIR (an empty one for the compile).
+  NUMBA_CACHE_DIR (an empty one for the compile);
+- with `--imu-rate R` (default 200, 0: skip): the IMU fit (prediction/imu.py) on the
+  simulator's Imu of the same case at R Hz, no yaw_measured: the mean cost per Imu
+  sample of measure_imu (gates, roll angle, rows, a solve every refit_interval) beside
+  the update() it follows.
 
 Goal (issue 13): at most 20 us per sample here; first-run compile at most 20 s.
 """
@@ -98,6 +102,37 @@ def run_step(case, samples, step):
     return time.perf_counter() - t0
 
 
+def run_imu(case, rate):
+    """Return (update s, measure_imu s, Imu samples, solves) over the simulator's Imu."""
+    from yaw_predictor.flight.simulation import simulate, simulation_config_from_mapping
+    cfg = simulation_config_from_mapping({'rates_hz': {'yaw_measured': 0.0},
+                                          'imu': {'rate_hz': rate,
+                                                  'gyro_noise_density': 1e-4,
+                                                  'accel_noise_density': 1e-3}})
+    fl = simulate(case, cfg)
+    imu, vel, alt = (fl.series[k] for k in ('imu', 'velocity', 'altitude'))
+    t = imu.time
+    v = np.stack([np.interp(t, vel.time, vel.values[:, j]) for j in range(3)], 1).tolist()
+    h = np.interp(t, alt.time, alt.values[:, 0]).tolist()
+    readings = imu.values.tolist()
+    sp = predictor(case)
+    sp.enable_imu('both')
+    clock = time.perf_counter
+    up_s = imu_s = 0.0
+    fits = 0
+    for i, ti in enumerate(t.tolist()):
+        r = readings[i]
+        t0 = clock()
+        sp.update(ti, h[i], *v[i], r[0])
+        t1 = clock()
+        got = sp.measure_imu(ti, r[:3], r[3:])
+        t2 = clock()
+        up_s += t1 - t0
+        imu_s += t2 - t1
+        fits += got is None
+    return up_s, imu_s, len(t), fits
+
+
 # A fresh process whose numba cache is NUMBA_CACHE_DIR (an empty one: a compile; theory/jit
 # honours it): prints compile_step()'s seconds and the cache hits.
 _COLD = """
@@ -130,6 +165,8 @@ def main():
     ap.add_argument('--repeat', type=int, default=5, help='whole-flight runs')
     ap.add_argument('--plain', type=int, default=3000,
                     help='samples for the plain-Python step')
+    ap.add_argument('--imu-rate', type=float, default=200.0,
+                    help='Imu rate of the IMU fit timing, Hz (0: skip)')
     ap.add_argument('--model', choices=('full', 'free'), default='full',
                     help="full: gravity's damping and the forced response (the node's "
                     "default); free: Eq. 3's free motion")
@@ -178,6 +215,11 @@ def main():
           f'{plain * us:.1f} us/sample; compiled on the same samples '
           f'{compiled_head * us:.2f} us: {plain / compiled_head:.0f}x')
     print(f'update() vs plain-Python step: {plain / statistics.median(per):.0f}x')
+    if args.imu_rate > 0 and hasattr(StreamingPredictor, 'measure_imu'):
+        up_s, imu_s, m_imu, fits = run_imu(case, args.imu_rate)
+        print(f'IMU fit at {args.imu_rate:g} Hz ({m_imu} Imu samples, {fits} fits taken): '
+              f'measure_imu {imu_s / m_imu * us:.2f} us/sample beside update() '
+              f'{up_s / m_imu * us:.2f} us/sample')
     goal = statistics.median(per) * us <= 20.0 and first <= 20.0
     print(f'goal (<= 20 us/sample, first compile <= 20 s): {"met" if goal else "NOT met"}')
 

@@ -17,6 +17,17 @@ yaw_predictor_node:
     # negative: zero initial yaw rate instead (the case-file convention).
     initial_nutation_fraction: -1.0
     yaw_fit_window: 0.5         # s of yaw_measured used for each least-squares re-fit
+    # Without yaw_measured: fit to the Imu of roll_rate (roll_rate_msg_type
+    # sensor_msgs/msg/Imu): both | rates | accelerations | off (docs/theory.md).
+    imu_fit: both
+    imu_fit_window: 2.0         # s, the sliding window (a few nutation cycles)
+    imu_fit_precision: 0.02     # relative 1-sigma of the upper bound a new fit must reach
+    imu_gyro_noise_density: 1.0e-4    # rad/s/sqrt(Hz), tactical-grade MEMS
+    imu_accel_noise_density: 1.0e-3   # m/s^2/sqrt(Hz)
+    imu_gyro_bias_sigma: 1.0e-3       # rad/s, prior of the fitted transverse gyro bias
+    imu_accel_bias_sigma: 0.05        # m/s^2
+    imu_gyro_range: 200.0       # rad/s: readings at or beyond are saturated
+    imu_accel_range: 400.0      # m/s^2
     record_path: ''             # MCAP recording; '' = none
     stale_timeout: 0.5          # s
     input_period: 0.005         # s between takes of all queued inputs; 0 = a callback each

@@ -62,6 +62,28 @@ SPECS = (
          (-1.0, 1.0)),
     Spec('yaw_fit_window', 0.5, 'yaw_measured: the mode amplitudes are re-fitted by least '
          'squares to the measurements of the last this many seconds, s.', (0.001, 60.0)),
+    # The IMU fit (prediction/imu.py, docs/theory.md): from a sensor_msgs/Imu roll_rate.
+    Spec('imu_fit', 'both', 'Without yaw_measured, fit the mode amplitudes to the Imu of '
+         'roll_rate (roll_rate_msg_type sensor_msgs/msg/Imu): its transverse rates, '
+         'accelerations, both, or off.',
+         choices=('both', 'rates', 'accelerations', 'off')),
+    Spec('imu_fit_window', 2.0, 'IMU fit: the sliding window, s (a few nutation cycles).',
+         (0.05, 60.0)),
+    Spec('imu_fit_precision', 0.02, 'IMU fit: a new fit replaces the one in force when its '
+         'relative 1-sigma of the upper bound is below this, or below the one in force.',
+         (1e-6, 10.0)),
+    Spec('imu_gyro_noise_density', 1.0e-4, 'IMU gyro white noise, rad/s/sqrt(Hz) (tactical '
+         'MEMS: 1e-4 = 0.34 deg/sqrt(h)).', (1e-9, 1.0)),
+    Spec('imu_accel_noise_density', 1.0e-3, 'IMU accelerometer white noise, '
+         'm/s^2/sqrt(Hz) (tactical MEMS: 1e-3 = 0.06 m/s/sqrt(h)).', (1e-9, 10.0)),
+    Spec('imu_gyro_bias_sigma', 1.0e-3, 'IMU fit: 1-sigma prior of the transverse gyro '
+         'bias it estimates, rad/s.', (1e-9, 1.0)),
+    Spec('imu_accel_bias_sigma', 0.05, 'IMU fit: 1-sigma prior of the transverse '
+         'accelerometer bias, m/s^2.', (1e-9, 10.0)),
+    Spec('imu_gyro_range', 200.0, 'Gyro readings at or beyond +- this are saturated and '
+         'not used, rad/s.', (1e-3, 1e5)),
+    Spec('imu_accel_range', 400.0, 'Accelerometer readings at or beyond +- this are '
+         'saturated and not used, m/s^2.', (1e-3, 1e6)),
     Spec('record_path', '', 'MCAP recording of inputs and outputs; empty: none. The '
          'directory must exist; an existing file is never overwritten (the recorder '
          'chooses a new name).'),

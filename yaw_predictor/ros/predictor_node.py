@@ -567,6 +567,8 @@ class PredictorNode(Node):
             sample = self._decode(topic, ad, type_name, msg)
             if sample is not None:
                 out = sup.take(topic, *sample)
+                if topic == 'roll_rate' and type_name == adapters.IMU_TYPE:
+                    sup.take_imu(sample[0], msg)   # the IMU fit: the whole reading
                 if out is not None:
                     if self._batch and sup.last_estimate is not None:
                         self._unpublished = out   # published after the batch

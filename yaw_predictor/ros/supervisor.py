@@ -30,9 +30,11 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple
 
 from yaw_predictor.flight.model import model_from_config
 from yaw_predictor.io import forecast_message
+from yaw_predictor.io.messages import IMU_READING, imu_sample, IMU_WIDTH
 from yaw_predictor.io.series import TopicCounter
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
+from yaw_predictor.prediction.imu import ImuNoise
 from yaw_predictor.prediction.job import ForecastJob
 from yaw_predictor.prediction.streaming import StreamingPredictor
 
@@ -45,6 +47,13 @@ TIME_JUMP_BACK_NS = 1_000_000_000
 REBUILD_KEYS = ('vehicle_file', 'atmosphere', 'rho0', 'scale_height', 'speed_of_sound',
                 'derivative_spacing', 'min_speed', 'gravity_damping', 'path_curvature')
 GATE_KEYS = tuple(Gates._fields)
+
+
+def imu_noise(config):
+    """Return the IMU fit's ImuNoise of a config mapping (the imu_* parameters)."""
+    return ImuNoise(config['imu_gyro_noise_density'], config['imu_accel_noise_density'],
+                    config['imu_gyro_bias_sigma'], config['imu_accel_bias_sigma'],
+                    config['imu_gyro_range'], config['imu_accel_range'])
 
 
 def gates(config):
@@ -214,6 +223,7 @@ class Supervisor:
         self.flight_restarts = 0
         self.batches = self.largest_batch = 0
         self.measure_status = None
+        self.imu_status = None
         self._new_flight()
 
     def _new_flight(self):
@@ -237,13 +247,17 @@ class Supervisor:
         c = self.config
         f = c['initial_nutation_fraction']
         model = model_from_config(c)
-        return StreamingPredictor(self.vehicle, self.atmosphere,
-                                  initial_yaw=complex(0.0, math.radians(c['initial_yaw_deg'])),
-                                  nutation_fraction=None if f < 0 else f,
-                                  derivative_spacing=c['derivative_spacing'],
-                                  min_speed=c['min_speed'],
-                                  gravity_damping=model.gravity_damping,
-                                  path_curvature=model.path_curvature)
+        sp = StreamingPredictor(self.vehicle, self.atmosphere,
+                                initial_yaw=complex(0.0, math.radians(c['initial_yaw_deg'])),
+                                nutation_fraction=None if f < 0 else f,
+                                derivative_spacing=c['derivative_spacing'],
+                                min_speed=c['min_speed'],
+                                gravity_damping=model.gravity_damping,
+                                path_curvature=model.path_curvature)
+        if c.get('imu_fit', 'off') != 'off':   # prediction/imu.py, from an Imu roll_rate
+            sp.enable_imu(c['imu_fit'], imu_noise(c), c['imu_fit_window'],
+                          precision=c['imu_fit_precision'])
+        return sp
 
     # -- inputs --------------------------------------------------------------------------
 
@@ -306,6 +320,21 @@ class Supervisor:
             self.refuse(f'yaw_measured: {status}')
         elif status is not None and status.startswith('yaw_measured stamp'):
             self.refuse(status)
+
+    def take_imu(self, ns, data):
+        """Take the Imu of a roll_rate sample stamped ns (its CDR bytes): the IMU fit."""
+        p = self.predictor
+        if p.imu is None or ns == 0:
+            return
+        try:
+            fields = IMU_READING.decode(data, IMU_WIDTH)[1]
+        except ValueError as e:
+            self.refuse(f'roll_rate: malformed Imu: {e}')
+            return
+        before = sum(p.rejected.values())
+        self.imu_status = status = p.measure_imu(self.rel(ns), *imu_sample(fields))
+        if sum(p.rejected.values()) != before:
+            self.refuse(f'roll_rate {status}')
 
     def batch_taken(self, n):
         """Count a batch of n input messages taken at once."""
@@ -460,6 +489,11 @@ class Supervisor:
             self.forecast_result = None
             self.notify('info', f'prediction re-built over {old.samples} samples with '
                         f'vehicle {self.vehicle.name!r}, atmosphere {self.atmosphere.name}')
+        if any(k.startswith('imu_') for k in keys) and not keys & set(REBUILD_KEYS):
+            self.predictor.imu = None   # a new IMU fit, its rows gathered anew
+            if c['imu_fit'] != 'off':
+                self.predictor.enable_imu(c['imu_fit'], imu_noise(c), c['imu_fit_window'],
+                                          precision=c['imu_fit_precision'])
         if {'initial_yaw_deg', 'initial_nutation_fraction'} & keys:
             f = c['initial_nutation_fraction']
             self.predictor.set_initial_disturbance(

@@ -50,7 +50,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from yaw_predictor.analysis.sixdof.frames import (
-    nonrolling_yaw, normalise_quaternions, total_angle_of_attack)
+    body_to_inertial, nonrolling_yaw, normalise_quaternions, total_angle_of_attack)
 from yaw_predictor.environment.atmosphere import smoothed_log_density, TabulatedAtmosphere
 from yaw_predictor.flight.simulation import DEFAULT_RATES_HZ, SimulatedFlight, SimulationConfig
 from yaw_predictor.io.series import TopicSeries
@@ -195,23 +195,38 @@ def flight_from_rocketpy(flight, config=None, t_start=None, t_end=None):
         raise ValueError(f'time window [{t0}, {t1}] s outside the flight '
                          f'[{t_nodes[0]}, {t_nodes[-1]}] s')
     xi_nodes, _ = yaw_at_nodes(st)
+    imu = cfg.imu if cfg.imu is not None and cfg.imu.rate_hz > 0 else None
     columns = {
         'altitude': st['position'][:, 2:3],
         'velocity': st['velocity'],
         'roll_rate': st['omega'][:, 2:3],
         'yaw_measured': np.stack([xi_nodes.real, xi_nodes.imag], axis=1),
     }
+    if imu is not None:
+        columns['imu'] = imu_at_nodes(flight, st)
     rng = np.random.default_rng(cfg.seed)
     series = {}
     truth_t = truth_xi = None
     for topic, data in columns.items():
-        rate = cfg.rates_hz.get(topic, 0.0)
+        rate = imu.rate_hz if topic == 'imu' else cfg.rates_hz.get(topic, 0.0)
+        if rate <= 0 and topic == 'yaw_measured' and imu is not None:
+            # No yaw_measured: the truth still, at its default rate, for the scores.
+            truth_t = np.arange(0.0, t1 - t0, 1.0 / DEFAULT_RATES_HZ[topic])
+            truth_xi = CubicSpline(t_nodes, xi_nodes)(truth_t + t0)
         if rate <= 0:
             continue
         t = np.arange(0.0, t1 - t0, 1.0 / rate)
         vals = CubicSpline(t_nodes, data, axis=0)(t + t0)
         if topic == 'yaw_measured':
             truth_t, truth_xi = t, vals[:, 0] + 1j * vals[:, 1]
+        if topic == 'imu':   # densities and biases per axis (flight/imu_sensor.py)
+            noise = rng.standard_normal(vals.shape) * np.sqrt(rate)
+            vals = vals + np.concatenate([imu.gyro_bias, imu.accel_bias])
+            vals[:, :3] += imu.gyro_noise_density * noise[:, :3]
+            vals[:, 3:] += imu.accel_noise_density * noise[:, 3:]
+            series['imu'] = TopicSeries(time=t, values=vals)
+            series['roll_rate'] = TopicSeries(time=t, values=vals[:, :1].copy())
+            continue
         vals = vals + cfg.bias.get(topic, 0.0)
         noise = rng.standard_normal(vals.shape)
         sigma = cfg.noise.get(topic, 0.0)
@@ -221,6 +236,24 @@ def flight_from_rocketpy(flight, config=None, t_start=None, t_end=None):
         series[topic] = TopicSeries(time=t[keep], values=vals[keep])
     return SimulatedFlight(series=series, config=cfg, duration_s=float(t1 - t0),
                            truth_time=truth_t, truth_xi=truth_xi)
+
+
+def imu_at_nodes(flight, states):
+    """
+    Return what an IMU at the centre of mass reads at RocketPy's nodes (n, 6).
+
+    sensor_msgs/Imu in REP 103 body axes (x = RocketPy's e3 towards the nose, y = e1,
+    z = e2, docs/theory.md): angular_velocity (w3, w1, w2), RocketPy's body rates; and
+    linear_acceleration, the specific force: the inertial acceleration (the velocity
+    spline's derivative at the nodes) less gravity, in body axes.
+    """
+    t, v = states['t'], states['velocity']
+    acc = CubicSpline(t, v, axis=0)(t, 1)
+    g = np.array([flight.env.gravity.get_value_opt(z) for z in states['position'][:, 2]])
+    acc[:, 2] += g
+    f = np.einsum('nji,nj->ni', body_to_inertial(states['quaternion']), acc)
+    w = states['omega']
+    return np.stack([w[:, 2], w[:, 0], w[:, 1], f[:, 2], f[:, 0], f[:, 1]], axis=1)
 
 
 class EnvironmentAtmosphere(TabulatedAtmosphere):
