@@ -567,8 +567,9 @@ class PredictorNode(Node):
             sample = self._decode(topic, ad, type_name, msg)
             if sample is not None:
                 out = sup.take(topic, *sample)
-                if topic == 'roll_rate' and type_name == adapters.IMU_TYPE:
-                    sup.take_imu(sample[0], msg)   # the IMU fit: the whole reading
+                if topic == 'roll_rate' and type_name == adapters.IMU_TYPE \
+                        and sup.wants_imu():
+                    self._take_imu(sample[0], msg)
                 if out is not None:
                     if self._batch and sup.last_estimate is not None:
                         self._unpublished = out   # published after the batch
@@ -582,6 +583,15 @@ class PredictorNode(Node):
                 received = sample[0] if sample is not None and not sample[2] else 0
                 self._tap('in', self._in_names[topic], type_name, msg,
                           received or self._now_ns())
+
+    def _take_imu(self, ns, data):
+        """Hand the whole Imu reading of a roll_rate sample to the IMU fit."""
+        try:
+            fields = adapters.IMU_READING.decode(data, adapters.IMU_WIDTH)[1]
+        except ValueError as e:
+            self.supervisor.refuse(f'roll_rate: malformed Imu: {e}')
+            return
+        self.supervisor.take_imu(ns, *adapters.imu_sample(fields))
 
     def _on_measured(self, ad, type_name, msg):
         self.supervisor.received['yaw_measured'] += 1

@@ -30,7 +30,6 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple
 
 from yaw_predictor.flight.model import model_from_config
 from yaw_predictor.io import forecast_message
-from yaw_predictor.io.messages import IMU_READING, imu_sample, IMU_WIDTH
 from yaw_predictor.io.series import TopicCounter
 from yaw_predictor.prediction import confidence
 from yaw_predictor.prediction.fusion import Gates, InputFusion
@@ -321,18 +320,17 @@ class Supervisor:
         elif status is not None and status.startswith('yaw_measured stamp'):
             self.refuse(status)
 
-    def take_imu(self, ns, data):
-        """Take the Imu of a roll_rate sample stamped ns (its CDR bytes): the IMU fit."""
+    def wants_imu(self):
+        """Tell whether the prediction fits an IMU (parameter imu_fit not off)."""
+        return self.predictor.imu is not None
+
+    def take_imu(self, ns, gyro, accel):
+        """Take the Imu reading of a roll_rate sample stamped ns: the IMU fit."""
         p = self.predictor
         if p.imu is None or ns == 0:
             return
-        try:
-            fields = IMU_READING.decode(data, IMU_WIDTH)[1]
-        except ValueError as e:
-            self.refuse(f'roll_rate: malformed Imu: {e}')
-            return
         before = sum(p.rejected.values())
-        self.imu_status = status = p.measure_imu(self.rel(ns), *imu_sample(fields))
+        self.imu_status = status = p.measure_imu(self.rel(ns), gyro, accel)
         if sum(p.rejected.values()) != before:
             self.refuse(f'roll_rate {status}')
 
