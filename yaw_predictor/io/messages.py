@@ -242,6 +242,8 @@ def imu_values(fields):
     out[..., 1:3] = np.where((f[..., 3] == -1.0)[..., None], np.nan, out[..., 1:3])
     out[..., 3:6] = np.where((f[..., 7] == -1.0)[..., None], np.nan, out[..., 3:6])
     return out
+
+
 TOPIC_NAMES = {topic: '/' + topic for topic in TOPICS}   # the node's input topics
 
 

@@ -59,15 +59,15 @@ def imu_window(series, start, fit_window, source='both', noise=None):
                      accel_ok=a_ok.astype(bool), fit=fit)
 
 
-def path_terms(c, r, fr, vehicle, index):
+def path_terms(c, r, fr, vehicle, modes, index):
     """
     Return the model terms at the path points `index`.
 
     (V, rho L, kappa, Omega, y_n, y_p, r_n, r_p, xi_f, xi_f') of PathCoefficients c, its
-    WKBResult r and ForcedResponse fr (None: no forced response).
+    WKBResult r, its unit modes (y_n, y_p; offline.unit_modes) and ForcedResponse fr
+    (None: no forced response).
     """
-    from yaw_predictor.analysis.replay.offline import unit_modes
-    y_n, y_p = unit_modes(c, r)
+    y_n, y_p = modes
     pg, dpg = wkb.gravity_terms(c)
     re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
                                 pg=pg, dpg_ds=dpg)

@@ -207,14 +207,15 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
           if gravity_damping and path_curvature and len(grid) > 2 else None)
     if imu_win is not None:
         at_fit = np.searchsorted(grid, fit_t)
-        sol = imu_fit.fit_window(imu_win, imu_fit.path_terms(c, r, fr, vehicle, at_fit),
-                                 imu_noise, imu_source)
+        xn, xp = unit_modes(c, r)
+        sol = imu_fit.fit_window(
+            imu_win, imu_fit.path_terms(c, r, fr, vehicle, (xn, xp), at_fit), imu_noise,
+            imu_source)
         if sol is None:
             raise InputError(f'replay: the IMU fit over the {fit_window:g} s fit window is '
                              'singular (too short to separate the modes, or no usable '
                              f'readings: {imu_win.fit.status or "none refused"})')
         k0, k1 = sol.K0, sol.K1
-        xn, xp = unit_modes(c, r)
         xn, xp = xn[at_update], xp[at_update]
         amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
         fit_var = confidence.fit_variance(sol.covariance, k0, k1, np.abs(xn), np.abs(xp))
