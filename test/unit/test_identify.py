@@ -3,11 +3,12 @@
 """
 Coefficients from flights: identify() on flights of the reference simulator.
 
-The truth is Eq. 3 integrated numerically (yaw_predictor.flight.simulation, `truth:
-free`: identify fits the free motion, not the path-curvature forcing) for a vehicle
-whose static moment, damping and Magnus moment differ from the prior's; the fit must
-recover them within its stated uncertainty, over several noise draws, and refuse a
-flight with no usable oscillation.
+The truth is the forced Eq. 3 integrated numerically (yaw_predictor.flight.simulation,
+`truth: forced`, the default: the free motion plus the response to the path's
+curvature) for a vehicle whose static moment, damping and Magnus moment differ from the
+prior's; the fit, whose model carries the forced response too, must recover them within
+its stated uncertainty, over several noise draws, and refuse a flight with no usable
+oscillation.
 """
 
 import copy
@@ -46,7 +47,7 @@ def _case(vehicle, alpha_deg=2.0, until=45000.0, noise=NOISE):
     data['initial_yaw'] = {'alpha_deg': alpha_deg}
     data['output'] = {'until_altitude': until, 'points': 2000}
     data['simulation'] = {'rates_hz': {'yaw_measured': 100.0},
-                          'noise': {'yaw_measured': noise}, 'seed': 1, 'truth': 'free'}
+                          'noise': {'yaw_measured': noise}, 'seed': 1}
     case = case_from_mapping(data, default_case_path().parent)
     return case, simulate(case, simulation_config_from_mapping(data['simulation']))
 
@@ -92,6 +93,23 @@ def test_recovers_d_m_t_within_the_stated_uncertainty(flight, tmp_path):
     for name in ('D', 'M', 'T'):
         assert got[name] == pytest.approx(res.values[name], rel=1e-5)
     assert plot_identify(res, tmp_path / 'identify.png').stat().st_size > 10000
+
+
+def test_forced_response_is_in_the_fitted_model(flight):
+    # The measured yaw of a coast carries the forced response; fitted without it
+    # (--no-path-curvature) the residual is above the noise and the static moment is
+    # pulled off the truth to follow it (measured: 4.6 sigma, against 2.2 with it).
+    prior, truth, fl = flight
+    full = identify(fl, prior)
+    free = identify(fl, prior, path_curvature=False)
+    assert full.summary()['path_curvature'] and not free.summary()['path_curvature']
+    assert full.residual_rms < 1.1 * math.sqrt(2) * full.noise_rms
+    assert free.residual_rms > 1.2 * full.residual_rms
+    true = _truth_values(truth, full.reference_mach)
+    err_full, err_free = (abs(r.values['M'] - true['M']) / r.sigma['M'] for r in (full, free))
+    assert err_free > 3.0 > err_full
+    # With the paper's Eq. 3 (no gravity share) there is no forcing to carry.
+    assert not identify(fl, prior, gravity=None).summary()['path_curvature']
 
 
 def test_uncertainty_is_calibrated_over_noise_draws(flight):

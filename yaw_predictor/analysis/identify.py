@@ -14,6 +14,13 @@ The mode amplitudes enter linearly: for each trial (a_D, a_M, a_T) the start sta
 (xi, dxi/dS) at the first fitted sample is solved by complex linear least squares
 (variable projection), so the nonlinear search is over the scale factors only.
 
+The forced response to the path's curvature (theory/curvature.py; `path_curvature`,
+on by default with gravity's share of the damping, as every engine) is in the model:
+xi = K0 xi_n + K1 xi_p + xi_f, xi_f the particular solution from rest at the first
+fitted sample for the trial's coefficients. Any other start of it is a free motion, so
+the fitted K0, K1 take it up. Without it a coast's measured yaw carries a part the free
+modes cannot follow, and the fit biases D, M, T to follow it.
+
 Uncertainty: the covariance s^2 (J^T J)^-1 of the scale factors from the Jacobian J
 of the projected residual at the optimum, with s^2 = RSS / (N - p) (N real residuals:
 2 per sample; p = fitted scales + 4 real amplitude parameters). It assumes white
@@ -44,6 +51,7 @@ from scipy.optimize import least_squares
 from yaw_predictor.analysis.flown_path import common_times, measured_yaw, path_coefficients
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.errors import InputError
+from yaw_predictor.theory import curvature
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import wkb
 
@@ -83,6 +91,8 @@ class IdentifyResult:
     altitude: np.ndarray
     note: str = ''
     vehicle: object = field(repr=False, default=None)
+    gravity_damping: bool = True   # the model fitted (recorded as every output does)
+    path_curvature: bool = True
 
     def vehicle_mapping(self, name=None):
         """
@@ -131,6 +141,7 @@ class IdentifyResult:
             'correlation': self.correlation.tolist(),
             'residual_rms_rad': self.residual_rms, 'noise_rms_rad': self.noise_rms,
             'cycles': self.cycles, 'samples': self.samples, 'note': self.note,
+            'gravity_damping': self.gravity_damping, 'path_curvature': self.path_curvature,
             'units': {k: UNITS[k] for k in self.names},
         }
 
@@ -155,21 +166,30 @@ def _scaled(c, names, a):
 
 
 def _basis(c, j, span):
-    x1 = wkb.evaluate(c, 1.0, 0.0, fit_index=j).xi
+    r = wkb.evaluate(c, 1.0, 0.0, fit_index=j)
     x2 = wkb.evaluate(c, 0.0, 1.0 / span, fit_index=j).xi
-    return np.stack([x1, x2], axis=1)
+    return np.stack([r.xi, x2], axis=1), r
 
 
-def _project(c, xi, j, span):
-    """Best amplitudes for coefficients c: (motion, start state scaled, residual)."""
-    a = _basis(c, j, span)
-    sol, *_ = np.linalg.lstsq(a, xi, rcond=None)
-    motion = a @ sol
+def _project(c, xi, j, span, vehicle=None):
+    """
+    Best amplitudes for coefficients c: (motion, start state scaled, residual).
+
+    vehicle: also the forced response to the path's curvature (module docstring), from
+    rest at the first sample, for these coefficients (its lift slope from the vehicle).
+    """
+    a, r = _basis(c, j, span)
+    forced = 0.0
+    if vehicle is not None:
+        with np.errstate(all='ignore'):
+            forced = curvature.forced_numpy(c, r, vehicle).xi
+    sol, *_ = np.linalg.lstsq(a, xi - forced, rcond=None)
+    motion = a @ sol + forced
     return motion, sol, motion - xi
 
 
 def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
-             gravity='inverse-square'):
+             gravity='inverse-square', path_curvature=True):
     """
     Fit D, M, T (a subset: `fit`) and the mode amplitudes to a flight's yaw_measured.
 
@@ -179,8 +199,9 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     (the default, as the theory's gravity_damping) or a value in m/s^2 adds gravity's
     share of V'/V to the damping (flown_path.path_coefficients' gravity) so that the
     fitted D is the aerodynamic one on a real, gravity-decelerated coast; None fits the
-    paper's Eq. 3. Returns IdentifyResult;
-    raises IdentifyError when the record cannot support the fit.
+    paper's Eq. 3. path_curvature: the forced response to the path's curvature in the
+    model (module docstring; with gravity only, as every engine). Returns
+    IdentifyResult; raises IdentifyError when the record cannot support the fit.
     """
     names = tuple(fit)
     bad = [n for n in names if n not in PARAMETERS]
@@ -219,7 +240,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
         cut = int(np.argmin(usable))
         if cut >= 16:
             return identify(flight, vehicle, fit, atmosphere, (float(t[0]), float(t[cut - 1])),
-                            gravity)
+                            gravity, path_curvature)
     if np.mean(osc) < 0.9:
         raise IdentifyError(f'identify: no usable oscillation: the motion of the prior vehicle '
                             f'is not oscillatory over {100 * (1 - np.mean(osc)):.0f} % of the '
@@ -233,9 +254,11 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     j = 0
     span = max(float(c.s[-1] - c.s[0]), 1.0)
     scale_r = 1.0 / noise
+    forced = bool(path_curvature) and gravity is not None
+    veh = vehicle if forced else None
 
     def residual(a):
-        _, _, r = _project(_scaled(c, names, a), xi, j, span)
+        _, _, r = _project(_scaled(c, names, a), xi, j, span, veh)
         return np.concatenate([r.real, r.imag]) * scale_r
 
     a0 = np.ones(len(names))
@@ -244,7 +267,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     if not np.all(np.isfinite(a)):
         raise IdentifyError('identify: the fit did not converge')
     cf = _scaled(c, names, a)
-    motion, amp, r = _project(cf, xi, j, span)
+    motion, amp, r = _project(cf, xi, j, span, veh)
     n_res, p = 2 * len(t), len(names) + 4
     rss = float(np.sum(np.abs(r) ** 2))
     s2 = rss / max(n_res - p, 1)
@@ -271,7 +294,7 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     mach_ref = float(np.median(c.mach))
     ref = vehicle.parameters(mach_ref, 0.0, 1.0)
     prior_vals = {'D': float(ref.D), 'M': float(ref.M), 'T': float(ref.T)}
-    prior_motion, _, _ = _project(_scaled(c, (), ()), xi, j, span)
+    prior_motion, _, _ = _project(_scaled(c, (), ()), xi, j, span, veh)
     return IdentifyResult(
         names=names,
         values={n: prior_vals[n] * float(a[i]) for i, n in enumerate(names)},
@@ -282,7 +305,8 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
         reference_mach=mach_ref, residual_rms=res_rms, noise_rms=noise, cycles=cycles,
         samples=len(t), xi0=complex(amp[0]), dxi0_ds=complex(amp[1] / span), time=t,
         measured=xi, fitted=motion, prior_fitted=prior_motion, altitude=c.altitude,
-        note=note, vehicle=vehicle)
+        note=note, vehicle=vehicle, gravity_damping=gravity is not None,
+        path_curvature=forced)
 
 
 def _table(coef, grid):

@@ -490,7 +490,8 @@ def cmd_identify(args):
     flight = SimulatedFlight(series=series, config=None, duration_s=0.0, truth_time=None,
                              truth_xi=None)
     res = identify(flight, vehicle, fit=fit, window=window,
-                   gravity=None if args.gravity == 'none' else args.gravity)
+                   gravity=None if args.gravity == 'none' else args.gravity,
+                   path_curvature=args.path_curvature)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'identify.json').write_text(json.dumps(res.summary(), indent=2, default=float))
     (out / 'vehicle_identified.yaml').write_text(yaml.safe_dump(res.vehicle_mapping(),
@@ -600,6 +601,9 @@ def _add_simulate_replay(sub):
                      default='inverse-square',
                      help="gravity's share of V'/V in the damping, as the theory's default "
                      "gravity_damping (none: the paper's Eq. 3)")
+    idp.add_argument('--no-path-curvature', dest='path_curvature', action='store_false',
+                     help="fit the free motion alone, without the forced response to the "
+                     "path's curvature (with --gravity none it is off)")
     idp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO')
     idp.add_argument('-o', '--output', default='out/identify', help='directory for '
                      'vehicle_identified.yaml, identify.json, identify.png')
