@@ -81,6 +81,12 @@ def test_a_flight_reports_its_state_and_every_key(default_case, flight):
     assert (v['gravity_damping'], v['path_curvature']) == ('true', 'true')
     assert float(v['yaw forced share [rad]']) == pytest.approx(est.forced, rel=1e-5)
     assert v['beyond linear theory'] == 'no' and v['beyond linear theory from [m]'] == 'none'
+    # The IMU fit's state: none of its readings yet, then what it made of one.
+    assert v['IMU fit'] == 'no IMU transverse readings'
+    nan = float('nan')
+    sup.take_imu(sup.last_stamp_ns, (18.85, nan, nan), (nan, nan, nan))
+    imu = dict(build(b, sup, mono).values)['IMU fit']
+    assert imu == sup.imu_status and imu != 'no IMU transverse readings'
     sup.config['resonance_band'] = 0.2
     r = build(b, sup, mono)
     assert r.level == D.WARN

@@ -174,6 +174,7 @@ class Status:
     input_wall_ns: Optional[int]         # when the last input was accepted
     beyond_theory_altitude: Optional[float]   # m, where the linear theory first stopped
     measure_status: Optional[str]        # of the last yaw_measured fit
+    imu_status: Optional[str]            # of the last IMU reading's fit (None: no IMU yet)
     faults: FaultState
     last_update_refusal: Optional[str]   # the predictor's last refused update
     samples: int                         # the predictor's updates
@@ -330,7 +331,8 @@ class Supervisor:
         if p.imu is None or ns == 0:
             return
         before = sum(p.rejected.values())
-        self.imu_status = status = p.measure_imu(self.rel(ns), gyro, accel)
+        status = p.measure_imu(self.rel(ns), gyro, accel)
+        self.imu_status = status or 'ok'   # None: the fit was made and taken
         if sum(p.rejected.values()) != before:
             self.refuse(f'roll_rate {status}')
 
@@ -370,7 +372,8 @@ class Supervisor:
             forecast_result=self.forecast_result, stale_inputs=tuple(self.stale_inputs),
             complete_since_ns=self.complete_since_ns, input_wall_ns=self.input_wall_ns,
             beyond_theory_altitude=self.beyond_theory_altitude,
-            measure_status=self.measure_status, faults=self.faults.snapshot(),
+            measure_status=self.measure_status, imu_status=self.imu_status,
+            faults=self.faults.snapshot(),
             last_update_refusal=p.last_rejection, samples=p.samples,
             published=self.published, inputs_accepted=sum(f.accepted.values()),
             inputs_merged=self.inputs_merged, batches=self.batches,
