@@ -491,22 +491,28 @@ def cmd_identify(args):
                              truth_xi=None)
     res = identify(flight, vehicle, fit=fit, window=window,
                    gravity=None if args.gravity == 'none' else args.gravity,
-                   path_curvature=args.path_curvature)
+                   path_curvature=args.path_curvature, source=args.source)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'identify.json').write_text(json.dumps(res.summary(), indent=2, default=float))
     (out / 'vehicle_identified.yaml').write_text(yaml.safe_dump(res.vehicle_mapping(),
                                                                 sort_keys=False))
     plot_identify(res, out / 'identify.png')
     if not args.quiet:
-        print(f'identify: {res.samples} samples, {res.cycles:.1f} cycles, reference Mach '
-              f'{res.reference_mach:.2f}; {report.message}')
+        print(f'identify: fitted {res.source}, {res.samples} samples, {res.cycles:.1f} cycles, '
+              f'reference Mach {res.reference_mach:.2f}; {report.message}')
         print(f'{"":3s} {"fitted":>12s} {"1-sigma":>10s} {"prior":>12s}  unit')
         from yaw_predictor.analysis.identify import UNITS
         for n in res.names:
             print(f'{n:3s} {res.values[n]:12.5g} {res.sigma[n]:10.3g} {res.prior[n]:12.5g}  '
                   f'{UNITS[n]}')
-        print(f'residual rms {res.residual_rms:.3g} rad (noise {res.noise_rms:.3g} rad)'
-              + (f'; {res.note}' if res.note else ''))
+        if res.imu is None:
+            print(f'residual rms {res.residual_rms:.3g} rad (noise {res.noise_rms:.3g} rad)'
+                  + (f'; {res.note}' if res.note else ''))
+        else:
+            print('; '.join(f'{k}: residual rms {s["residual_rms"]:.3g} {s["unit"]} per axis '
+                            f'(noise {s["noise_rms"]:.3g}, estimated from the readings)'
+                            for k, s in res.imu['sensors'].items())
+                  + (f'; {res.note}' if res.note else ''))
         print(f'wrote {out / "vehicle_identified.yaml"}, {out / "identify.json"}, '
               f'{out / "identify.png"}')
     return 0
@@ -590,8 +596,13 @@ def _add_simulate_replay(sub):
     _add_force(rp)
     rp.set_defaults(func=cmd_replay)
     idp = sub.add_parser('identify', help='fit D, M, T (and mode amplitudes) of the WKB '
-                         "motion to a recorded flight's measured yaw")
-    idp.add_argument('flight', help='flight MCAP with yaw_measured')
+                         "motion to a recorded flight's measured yaw or IMU")
+    idp.add_argument('flight', help='flight MCAP with yaw_measured, or an Imu on roll_rate')
+    idp.add_argument('--source', default='auto',
+                     choices=('auto', 'yaw_measured', 'imu', 'rates', 'accelerations'),
+                     help='what to fit: yaw_measured, or the IMU (imu: its rates and '
+                     'accelerations, weighted by their noise estimated from the readings); '
+                     'auto: yaw_measured where the flight has it, else imu')
     idp.add_argument('--vehicle', help='prior vehicle YAML (default: the embedded vehicle)')
     idp.add_argument('--fit', default='D,M,T', help='parameters to fit, a subset of D,M,T '
                      '(default: %(default)s)')
@@ -602,7 +613,7 @@ def _add_simulate_replay(sub):
                      help="gravity's share of V'/V in the damping, as the theory's default "
                      "gravity_damping (none: the paper's Eq. 3)")
     idp.add_argument('--no-path-curvature', dest='path_curvature', action='store_false',
-                     help="fit the free motion alone, without the forced response to the "
+                     help='fit the free motion alone, without the forced response to the '
                      "path's curvature (with --gravity none it is off)")
     idp.add_argument('--remap', nargs='*', default=[], metavar='FROM:=TO')
     idp.add_argument('-o', '--output', default='out/identify', help='directory for '
