@@ -22,6 +22,7 @@ from yaw_predictor.prediction.maps.coasts import (AtmosphereTable, coast_drag, C
 from yaw_predictor.prediction.maps.sweep import (build_grid, case_arrays, path_model,
                                                  PATH_PARAMETERS)
 from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.quadrature import even_central, even_one_sided
 
 C_KD = K.kd_factor(False)
 METRIC_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
@@ -33,15 +34,14 @@ def _uniform_derivative(y, h):
     """
     d/dS along the last axis on an even grid of step h (shape (..., 1)).
 
-    Central differences inside, second-order one-sided ends: np.gradient's edge_order=2
-    and wkb's _derivative on even steps.
+    quadrature.even_difference_at on arrays: its stencils, elementwise.
     """
     out = np.empty(np.shape(y), dtype=np.result_type(y, float))
     inv = 0.5 / h
-    np.subtract(y[..., 2:], y[..., :-2], out=out[..., 1:-1])
-    out[..., 1:-1] *= inv
-    out[..., 0] = (-3.0 * y[..., 0] + 4.0 * y[..., 1] - y[..., 2]) * inv[..., 0]
-    out[..., -1] = (3.0 * y[..., -1] - 4.0 * y[..., -2] + y[..., -3]) * inv[..., 0]
+    out[..., 1:-1] = even_central(y[..., :-2], y[..., 2:], inv)
+    inv = inv[..., 0]
+    out[..., 0] = even_one_sided(y[..., 0], y[..., 1], y[..., 2], inv)
+    out[..., -1] = even_one_sided(y[..., -1], y[..., -2], y[..., -3], -inv)
     return out
 
 

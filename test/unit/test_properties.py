@@ -8,6 +8,10 @@ Property tests (hypothesis) where a whole family of inputs is the claim.
   of its end derivatives it was third order (errors fell 8x per halving of h, not
   16x) and not exact for quadratics: a first-order one-sided f' at each end left an
   O(h^3) error in the end intervals.
+- The second-order differences (quadrature.py): the array form and the compiled one
+  give the same floats, np.gradient's with edge_order=2 to rounding, exact for
+  quadratics on any grid; the even-step form in the compiled loop and on arrays (the
+  maps' oracle) the same floats.
 - WKB bounds: lower <= |xi| <= upper for the WKB motion itself, for any fitted case.
 - Vectorised wkb.evaluate over a stacked (cases, n) grid equals per-case evaluation.
 """
@@ -15,10 +19,12 @@ Property tests (hypothesis) where a whole family of inputs is the claim.
 import math
 
 from hypothesis import given, settings, strategies as st
+import maps_oracle
+import numba
 import numpy as np
 from stone_cases import constant_coefficients
 
-from yaw_predictor.theory import wkb
+from yaw_predictor.theory import quadrature as Q, wkb
 from yaw_predictor.theory.coefficients import PathCoefficients
 from yaw_predictor.theory.quadrature import cumulative_integral
 
@@ -62,6 +68,57 @@ def test_cumulative_integral_is_fourth_order():
     f = np.stack([np.sin(s), np.cos(s)])
     np.testing.assert_allclose(cumulative_integral(f, s)[1], cumulative_integral(f[1], s),
                                rtol=0, atol=1e-15)
+
+
+@numba.njit
+def _compiled_gradient(f, s):
+    return Q.gradient_1d(f, s)
+
+
+@numba.njit
+def _compiled_even(y, h):
+    n = y.shape[0]
+    out = np.empty(n, dtype=y.dtype)
+    for i in range(n):
+        out[i] = Q.even_difference_at(y, i, n, 0.5 / h)
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(a=finite, b=finite, c=finite, steps=st.lists(st.floats(1e-3, 10.0), min_size=2,
+                                                    max_size=50))
+def test_differences_agree_and_are_exact_for_quadratics(a, b, c, steps):
+    """The array form (gradient) = the compiled one (gradient_1d), exactly; exact slopes."""
+    s = np.concatenate([[0.0], np.cumsum(steps)])
+    f = (a + 1j * c) + b * s + (c + 1j * a) * s * s
+    got = Q.gradient(f, s)
+    np.testing.assert_array_equal(got, _compiled_gradient(f, s))
+    np.testing.assert_array_equal(Q.gradient(f.real, s), _compiled_gradient(f.real, s))
+    scale = (abs(a) + abs(b) + abs(c)) * (1.0 + s[-1]) ** 2 / min(steps)
+    np.testing.assert_allclose(got, b + 2.0 * (c + 1j * a) * s, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(got, np.gradient(f, s, edge_order=2), rtol=0,
+                               atol=1e-13 * scale)
+    # Leading axes: a (2, n) stack row by row, with s of shape (n,) or of the stack.
+    stack = np.stack([f, 2.0 * f])
+    np.testing.assert_array_equal(Q.gradient(stack, s)[1], Q.gradient(2.0 * f, s))
+    np.testing.assert_array_equal(Q.gradient(stack, np.stack([s, s]))[1],
+                                  Q.gradient(2.0 * f, s))
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=finite, b=finite, c=finite, n=st.integers(3, 60), h=st.floats(1e-3, 1e3))
+def test_even_step_difference_compiled_equals_arrays(a, b, c, n, h):
+    """The even-step form compiled (even_difference_at) = the oracle's on arrays."""
+    s = h * np.arange(n)
+    y = a + b * s + c * s * s
+    got = _compiled_even(y, h)
+    np.testing.assert_array_equal(got, maps_oracle._uniform_derivative(y[None], np.array(
+        [[h]]))[0])
+    scale = (abs(a) + abs(b) + abs(c)) * (1.0 + s[-1]) ** 2 / h
+    np.testing.assert_allclose(got, b + 2.0 * c * s, rtol=0, atol=1e-12 * scale)
+    # The last sample's: the start's stencil backwards with the step negated, the floats
+    # of (3 y_n - 4 y_n-1 + y_n-2) / (2 h).
+    assert got[-1] == (3.0 * y[-1] - 4.0 * y[-2] + y[-3]) * (0.5 / h)
 
 
 # A constant-coefficient case: (log10 rho0, D, M, T, G, k) within stable-ish ranges.

@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline
 
 from yaw_predictor.flight.trajectory import PathState
 from yaw_predictor.theory.coefficients import coefficients_from_state
-from yaw_predictor.theory.quadrature import cumulative_integral
+from yaw_predictor.theory.quadrature import cumulative_integral, gradient
 
 PATH_TOPICS = ('altitude', 'velocity', 'roll_rate')
 INTERPOLATIONS = ('cubic', 'linear')
@@ -113,6 +113,4 @@ def path_coefficients(flight, vehicle, atmosphere, t=None, gravity=None):
 
 def turn_rate(path):
     """Return dgamma/dS (1/m) of a flown path's samples (for the curvature forcing)."""
-    if len(path.s) < 3:
-        return np.zeros_like(path.s)
-    return np.gradient(path.gamma, path.s, edge_order=2)
+    return gradient(path.gamma, path.s)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory.quadrature import gradient
 
 
 @dataclass
@@ -42,22 +43,16 @@ class PathCoefficients:
                                    for f in fields(self)})
 
 
-def _gradient(y, s):
-    if len(s) < 3:
-        return np.zeros_like(y)
-    return np.gradient(y, s, edge_order=2)
-
-
 def _smooth_gradient(y, s, length=1000.0):
     """d/ds of y after a moving average over about `length` metres of path (1-D only)."""
     if y.ndim != 1 or len(s) < 5:
-        return _gradient(y, s)
+        return gradient(y, s)
     step = max((s[-1] - s[0]) / (len(s) - 1), 1e-9)
     n = int(min(max(3, length / step), len(s) // 2)) | 1
     pad = n // 2
     ker = np.ones(n) / n
     ys = np.convolve(np.pad(y, pad, mode='edge'), ker, mode='valid')
-    return _gradient(ys, s)
+    return gradient(ys, s)
 
 
 def gravity_damping(altitude, speed, gamma, g=None):
@@ -101,11 +96,11 @@ def coefficients_from_state(vehicle, atmosphere, s, time, altitude, speed, gamma
     if smooth_derivatives:
         dD_ds, dG_ds = _smooth_gradient(D, s), _smooth_gradient(G, s)
     else:
-        dD_ds, dG_ds = _gradient(D, s), _gradient(G, s)
+        dD_ds, dG_ds = gradient(D, s), gradient(G, s)
     pg = dpg = None
     if with_gravity:
         pg = np.broadcast_to(gravity_damping(altitude, speed, gamma, g), s.shape).astype(float)
-        dpg = _smooth_gradient(pg, s) if smooth_derivatives else _gradient(pg, s)
+        dpg = _smooth_gradient(pg, s) if smooth_derivatives else gradient(pg, s)
     return PathCoefficients(
         P_gravity=pg, dPg_ds=dpg,
         s=s, time=np.asarray(time, float), altitude=np.asarray(altitude, float),

@@ -39,6 +39,7 @@ import numpy as np
 
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit
+from yaw_predictor.theory.quadrature import gradient
 
 RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
 RK4_MAX_SUBSTEPS = 20000
@@ -196,7 +197,7 @@ def forcing_numpy(c, vehicle, dgamma_ds=None):
     if dgamma_ds is None:
         dgamma_ds = K.gravity_turn(c.altitude, c.speed, cg)
     omega = K.path_turn_rate(dgamma_ds, c.altitude, cg)
-    domega = np.gradient(omega, c.s, edge_order=2) if len(c.s) > 2 else 0.0 * omega
+    domega = gradient(omega, c.s)
     mass_props, aero = vehicle.pack()
     cna, cd, _, _, _ = K.aero_at(c.mach, aero)
     lift = K.eq4_lift(cna, cd, mass_props)
@@ -228,7 +229,7 @@ def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max
     F = re + 1j * im
     dln, dlp = _mode_log_steps(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
     re_p = K.damping_re_p(c.density, c.D, pg)
-    dF = np.gradient(F, s, edge_order=2)
+    dF = gradient(F, s)
     r_n, r_p = K.mode_log_derivatives(re_p, c.G, F, dF, u)
     P, Q = K.eq3_pq(c.density, c.D, c.M, c.T, c.G, pg)
     flag = carried_flags(np.abs(r.delta), ~np.asarray(K.oscillatory(re, c.G, c.M))

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from yaw_predictor.theory import kernels as K
-from yaw_predictor.theory.quadrature import cumulative_integral
+from yaw_predictor.theory.quadrature import cumulative_integral, gradient
 
 REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = (
     K.REGIME_CONVERGENT, K.REGIME_DIVERGENT, K.REGIME_NON_OSCILLATORY)
@@ -91,44 +91,16 @@ def inverse_sqrt_phase(v, w, sign):
     return K.half_phase(v, w, sign)
 
 
-def _derivative(y, s):
-    """
-    d/ds along the last axis: central differences inside, second-order one-sided ends.
-
-    s has shape (n,) or the shape of y.
-    """
-    y = np.asarray(y)
-    s = np.broadcast_to(np.asarray(s, dtype=float), y.shape)
-    n = y.shape[-1]
-    out = np.empty(y.shape, dtype=np.result_type(y, float))
-    if n < 3:
-        out[...] = 0.0 if n < 2 else ((y[..., 1] - y[..., 0])
-                                      / (s[..., 1] - s[..., 0]))[..., None]
-        return out
-    h0 = s[..., 1:-1] - s[..., :-2]
-    h1 = s[..., 2:] - s[..., 1:-1]
-    # Second-order central difference on uneven steps.
-    out[..., 1:-1] = (h0 * h0 * y[..., 2:] + (h1 * h1 - h0 * h0) * y[..., 1:-1]
-                      - h1 * h1 * y[..., :-2]) / (h0 * h1 * (h0 + h1))
-    a, b = s[..., 1] - s[..., 0], s[..., 2] - s[..., 1]
-    out[..., 0] = (-(2 * a + b) / (a * (a + b)) * y[..., 0] + (a + b) / (a * b) * y[..., 1]
-                   - a / (b * (a + b)) * y[..., 2])
-    a, b = s[..., -2] - s[..., -3], s[..., -1] - s[..., -2]
-    out[..., -1] = (b / (a * (a + b)) * y[..., -3] - (a + b) / (a * b) * y[..., -2]
-                    + (a + 2 * b) / (b * (a + b)) * y[..., -1])
-    return out
-
-
 def wkb_delta(F, s, F1=None, F_safe=None):
     """
     Eq. 28 (kernels.eq28_delta) from samples of F = u^2 (complex) over s.
 
-    F1 (= _derivative(F, s)) may be passed when the caller already has it; F_safe is
+    F1 (= quadrature.gradient(F, s)) may be passed when the caller already has it; F_safe is
     accepted for compatibility (the kernel floors |F| itself).
     """
     if F1 is None:
-        F1 = _derivative(F, s)
-    return K.eq28_delta(F, F1, _derivative(F1, s))
+        F1 = gradient(F, s)
+    return K.eq28_delta(F, F1, gradient(F1, s))
 
 
 def _complex(x, y):
@@ -239,7 +211,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
         int_w = cumulative_integral(w, s)
     # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
     log_amp_n, log_amp_p = K.mode_log_amplitudes(int_rho_D, np.sqrt(re * re + im * im), int_w)
-    dF = _derivative(F, s)
+    dF = gradient(F, s)
     if delta == 'local':
         delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
     else:

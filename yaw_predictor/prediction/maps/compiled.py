@@ -5,9 +5,10 @@ The map engine: the kernels of theory/kernels.py compiled over a grid of cases.
 
 Every formula of the theory is a call of yaw_predictor/theory/kernels.py or
 theory/curvature.py (the forced response), compiled into these loops (the kernels are
-`register_jitable`); what is written here is numerical machinery: the finite
-differences, the end-corrected quadrature, the cubic Hermite sampling of the coast
-nodes, the RK4 steps and the bisection of the coast's end.
+`register_jitable`), and so is every finite difference (theory/quadrature.py's
+even-step form); what is written here is numerical machinery: the end-corrected
+quadrature, the cubic Hermite sampling of the coast nodes, the RK4 steps and the
+bisection of the coast's end.
 
 Why compiled: on arrays of (cases, points) the same solution makes some sixty passes
 over temporaries. Here each case is a few passes over its own points in a per-thread
@@ -30,6 +31,8 @@ import numpy as np
 
 from yaw_predictor.flight.vehicle import AERO_KEYS
 from yaw_predictor.theory import curvature, jit, kernels as K
+# d/dS at one sample of an even grid (inlined): the short name of the many calls below.
+from yaw_predictor.theory.quadrature import even_difference_at as _fd
 
 _OPTS = dict(cache=True, error_model='numpy')
 # The per-case and per-coast code runs without numba's reference counting: it only
@@ -71,16 +74,6 @@ _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice
 
 
 # --- numerical machinery (test/maps_oracle.py has the same, on arrays) -----------------
-
-@njit(**_INLINE)
-def _fd(y, i, n, inv):
-    """d/dS at sample i of an even grid: central inside, second-order one-sided ends."""
-    if i == 0:
-        return (-3.0 * y[0] + 4.0 * y[1] - y[2]) * inv
-    if i == n - 1:
-        return (3.0 * y[n - 1] - 4.0 * y[n - 2] + y[n - 3]) * inv
-    return (y[i + 1] - y[i - 1]) * inv
-
 
 @njit(**_INLINE)
 def _hermite(y0, y1, d0, d1, t, dt):
