@@ -109,8 +109,10 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps=COAST_STEPS)
             ys[i + 1] = y
             dys[i + 1] = _coast_rhs(y, length, drag, cd, table)
             _, h, v, gam = y
-            events = ((gam <= 0.0, 3, 0.0, 'apogee'), (h >= until, 1, until, 'until_altitude'),
-                      (v <= K.MIN_SPEED, 2, K.MIN_SPEED, 'min_speed'))
+            names = K.COAST_END_REASONS
+            events = ((gam <= 0.0, 3, 0.0, names[K.COAST_APOGEE]),
+                      (h >= until, 1, until, names[K.COAST_UNTIL_ALTITUDE]),
+                      (v <= K.MIN_SPEED, 2, K.MIN_SPEED, names[K.COAST_MIN_SPEED]))
             new = np.zeros(m, dtype=bool)
             best = np.full(m, np.inf)
             for hit, comp, level, name in events:

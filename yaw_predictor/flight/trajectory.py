@@ -67,7 +67,7 @@ class StraightPath:
         self.altitude0, self.speed0, self.gamma0 = altitude0, speed, gamma
         self.roll_rate0 = roll_rate
         self.s_end = (until_altitude - altitude0) / np.sin(gamma)
-        self.end_reason = 'until_altitude'
+        self.end_reason = K.COAST_END_REASONS[K.COAST_UNTIL_ALTITUDE]
 
     def dgamma_ds(self, state):
         """Return dgamma/dS along the path (1/m): zero, the path is straight."""
@@ -239,7 +239,10 @@ class BallisticCoast:
             return y[2] - MIN_SPEED
         slow.terminal, slow.direction = True, -1
 
-        events = [apogee, top, ground, slow]
+        # One event per end reason, in the order of their codes (K.COAST_END_REASONS).
+        by_code = {K.COAST_APOGEE: apogee, K.COAST_UNTIL_ALTITUDE: top,
+                   K.COAST_GROUND: ground, K.COAST_MIN_SPEED: slow}
+        events = [by_code[code] for code in range(len(K.COAST_END_REASONS))]
         sol = solve_ivp(rhs, (0.0, max_s), [0.0, altitude0, speed0, gamma0],
                         method='DOP853', rtol=1e-10, atol=[1e-9, 1e-6, 1e-8, 1e-12],
                         dense_output=True, events=events)
@@ -247,8 +250,7 @@ class BallisticCoast:
             raise InputError(f'trajectory: the coast could not be integrated ({sol.message})')
         self._sol = DenseSolution(sol.sol)
         self.s_end = float(sol.t[-1])
-        names = ['apogee', 'until_altitude', 'ground', 'min_speed']
-        hit = [names[i] for i, e in enumerate(sol.t_events) if len(e)]
+        hit = [K.COAST_END_REASONS[i] for i, e in enumerate(sol.t_events) if len(e)]
         self.end_reason = hit[0] if hit else 'max_s'
         if self.s_end <= 0:
             raise InputError('trajectory: the coast ends where it starts (check gamma0_deg '

@@ -49,8 +49,11 @@ ALL_SPIN_MODELS = K.SPIN_MODELS
 # The regime just past a critical crossing is decided by a growth rate that is zero
 # at the crossing itself: report the one a little further on.
 REGIME_BEYOND_M = 3000.0
-END_REASONS = ('apogee', 'until_altitude', 'ground', 'min_speed', 'max_points')
-_APOGEE, _UNTIL, _GROUND, _MIN_SPEED, _MAX_POINTS = range(len(END_REASONS))
+# The coast's end reasons (their kernels codes), and the forecast's own last: out of points.
+END_REASONS = K.COAST_END_REASONS + ('max_points',)
+_APOGEE, _UNTIL, _GROUND, _MIN_SPEED = (K.COAST_APOGEE, K.COAST_UNTIL_ALTITUDE,
+                                        K.COAST_GROUND, K.COAST_MIN_SPEED)
+_MAX_POINTS = len(K.COAST_END_REASONS)
 _CD = AERO_KEYS.index('CD')
 
 

@@ -61,6 +61,9 @@ TRUST_LIMIT = 0.1         # |delta| above this: the approximation is not trusted
 # Spin models (trajectory.SPIN_MODELS): p/V held, p held, p decaying in time.
 SPIN_CONSTANT_P_OVER_V, SPIN_CONSTANT_P, SPIN_DECAYING = 0, 1, 2
 SPIN_MODELS = ('constant_p_over_v', 'constant_p', 'decaying')
+# Why a coast ends, by code: every coast integrator's (trajectory, maps, forecast, 6-DOF).
+COAST_APOGEE, COAST_UNTIL_ALTITUDE, COAST_GROUND, COAST_MIN_SPEED = 0, 1, 2, 3
+COAST_END_REASONS = ('apogee', 'until_altitude', 'ground', 'min_speed')
 KD_CORRECTED, KD_PRINTED = 0.5, 1.0   # the factor c of c k D (docs/theory.md: Eq. 23-26)
 
 

@@ -59,7 +59,8 @@ from scipy.spatial.transform import Rotation
 
 from yaw_predictor.analysis.sixdof.frames import (
     attitude_along, body_to_inertial, quaternion_from_matrix)
-from yaw_predictor.theory.kernels import EARTH_RADIUS, G0, SPIN_MODELS
+from yaw_predictor.theory.kernels import (COAST_APOGEE, COAST_END_REASONS,
+                                          COAST_UNTIL_ALTITUDE, EARTH_RADIUS, G0, SPIN_MODELS)
 
 ATMOSPHERE_STEP_M = 10.0
 SPIN_FEEDBACK_S = 0.05
@@ -316,7 +317,8 @@ def rocketpy_coast(case, max_time_step=0.01, rtol=1e-8, atol=None, spin=True,
                     atol=ATOL if atol is None else atol, terminate_on_apogee=True,
                     equations_of_motion='standard', verbose=False)
     sol = np.asarray(flight.solution, dtype=float)
-    if path.end_reason == 'until_altitude':
+    until = COAST_END_REASONS[COAST_UNTIL_ALTITUDE]
+    if path.end_reason == until:
         above = np.flatnonzero(sol[:, 3] >= case.until_altitude)
         if not len(above):
             raise ValueError(f'RocketPy coast did not reach output.until_altitude '
@@ -324,9 +326,9 @@ def rocketpy_coast(case, max_time_step=0.01, rtol=1e-8, atol=None, spin=True,
         j = int(above[0])
         (ta, za), (tb, zb) = sol[j - 1, [0, 3]], sol[j, [0, 3]]
         t_end = ta + (case.until_altitude - za) / (zb - za) * (tb - ta)
-        reason = 'until_altitude'
+        reason = until
     else:
-        t_end, reason = float(sol[-1, 0]), 'apogee'
+        t_end, reason = float(sol[-1, 0]), COAST_END_REASONS[COAST_APOGEE]
     return RocketPyCoast(flight=flight, rocket=rocket, env=env, case=case, t0=t0,
                          t_end=float(t_end), end_reason=reason)
 

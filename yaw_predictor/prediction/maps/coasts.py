@@ -75,7 +75,7 @@ class CoastNodes:
     y: np.ndarray          # time, altitude, speed, gamma at the nodes
     dy: np.ndarray         # their derivatives in sigma
     s_end: np.ndarray      # end of each coast, m
-    end_reason: np.ndarray  # 'apogee', 'until_altitude' or 'min_speed'
+    end_reason: np.ndarray  # kernels.COAST_END_REASONS: apogee, until_altitude, min_speed
 
 
 def coast_drag(vehicle):

@@ -63,7 +63,11 @@ EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m', 'peak_wkb_delta_max',
               'beyond_theory_time_s')
 _ALTS = len(FLOAT_KEYS) + len(EXTRA_KEYS)   # first fout row of the altitudes
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
-COAST_REASONS = ('', 'apogee', 'until_altitude', 'min_speed')
+# The coast kernel's end codes: kernels.COAST_END_REASONS' codes, NOT_ENDED if the coast
+# did not end within the length it was given; the ends it checks, in order (a climb).
+NOT_ENDED = len(K.COAST_END_REASONS)
+COAST_REASONS = K.COAST_END_REASONS + ('',)   # by code
+_COAST_EVENTS = (K.COAST_APOGEE, K.COAST_UNTIL_ALTITUDE, K.COAST_MIN_SPEED)
 # The scratch rows of a case, one block of n points each (their views in _case).
 CASE_ROWS = ('altitude', 'time', 'speed', 'sin_gamma', 'cos_gamma', 'density', 'k', 'D', 'M',
              'T', 'G', 'pg', 're_p', 'dD', 'dG', 'dpg', 'u2_re', 'u2_im', 'v', 'w',
@@ -487,7 +491,7 @@ def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, t
                 ys[c, 0, p] = y[p]
                 dys[c, 0, p] = dy[p]
             end_sigma[c] = np.nan
-            reason[c] = 0
+            reason[c] = NOT_ENDED
             k1 = dy
             continue
         for p in range(4):
@@ -495,12 +499,12 @@ def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, t
             dys[c, i + 1, p] = dy[p]
         k1 = dy
         best = np.inf
-        why = 0
-        for ev in range(3):
+        why = NOT_ENDED
+        for ev in _COAST_EVENTS:
             # apogee (gamma <= 0), until_altitude (h >= until), min_speed.
-            if ev == 0:
+            if ev == K.COAST_APOGEE:
                 comp, level, hit = 3, 0.0, y[3] <= 0.0
-            elif ev == 1:
+            elif ev == K.COAST_UNTIL_ALTITUDE:
                 comp, level, hit = 1, until, y[1] >= until
             else:
                 comp, level, hit = 2, K.MIN_SPEED, y[2] <= K.MIN_SPEED
@@ -522,8 +526,8 @@ def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, t
                 sig = (i + 0.5 * (a + b)) * dt
             if sig < best:
                 best = sig
-                why = ev + 1
-        if why > 0:
+                why = ev
+        if why != NOT_ENDED:
             end_sigma[c] = best
             reason[c] = why
             # Finished: later nodes are frozen copies (never sampled).
