@@ -17,6 +17,7 @@ import numpy as np
 
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.vehicle import AERO_KEYS
+from yaw_predictor.prediction.maps import compiled as C
 from yaw_predictor.prediction.maps.coasts import (AtmosphereTable, coast_drag, COAST_STEPS,
                                                   CoastNodes, spin_model)
 from yaw_predictor.prediction.maps.sweep import (build_grid, case_arrays, path_model,
@@ -25,9 +26,9 @@ from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.quadrature import even_central, even_one_sided
 
 C_KD = K.kd_factor(False)
-METRIC_KEYS = ('critical_altitude_m', 'start_upper_rad', 'peak_upper_rad', 'final_upper_rad',
-               'regime_start', 'regime_end', 'regime_changes', 'non_oscillatory_fraction',
-               'non_oscillatory_altitude_m', 'wkb_delta_max', 'end_altitude_m')
+# The map's columns (GridEvaluator.columns), of the free motion here.
+METRIC_KEYS = C.FLOAT_KEYS + C.INT_KEYS
+_DTYPES = dict(zip(C.INT_KEYS, C.INT_DTYPES))
 
 
 def _uniform_derivative(y, h):
@@ -244,7 +245,13 @@ def grid_metrics(c, xi0, dxi0_ds):
     amp_p = K.scaled_amplitude(np.abs(K1)[:, None], log_p)
     upper = amp_n + amp_p
     growth = K.growth_rate(amp_n, amp_p, re_p, K.log_rate(F, dF), w)
-    regime = K.regime(K.oscillatory(re, G, M), growth).astype(np.int8)
+    oscillatory = K.oscillatory(re, G, M)
+    regime = K.regime(oscillatory, growth).astype(np.int8)
+    # The modes' flag of every engine (curvature.forced_terms_at on Eq. 28's running
+    # max): where the linear theory is not trusted, from the first such sample on.
+    flag = ~np.broadcast_to(oscillatory, upper.shape) | (
+        np.maximum.accumulate(np.abs(delta), axis=-1) > K.TRUST_LIMIT)
+    trusted_peak = np.where(flag, -np.inf, upper).max(axis=-1)
     # Critical density and where the path first crosses it.
     rho_max = np.max(rho, axis=-1, keepdims=True)
     rho_cr = K.physical_critical_density(k, D, M, T, G, rho_max, C_KD, pg)
@@ -255,11 +262,17 @@ def grid_metrics(c, xi0, dxi0_ds):
     any_non = non_osc.any(axis=-1)
     first_non = np.where(any_non, alt[rows, np.argmax(non_osc, axis=-1)], np.nan)
     changes = np.count_nonzero(regime[:, 1:] != regime[:, :-1], axis=-1)
+    peak = upper.max(axis=-1)
     return {
         'critical_altitude_m': crit,
         'start_upper_rad': upper[:, 0].copy(),
-        'peak_upper_rad': upper.max(axis=-1),
+        'peak_upper_rad': peak,
         'final_upper_rad': upper[:, -1].copy(),
+        'peak_upper_free_rad': peak,
+        'peak_forced_rad': np.zeros(m),
+        'peak_upper_trusted_rad': np.where(trusted_peak == -np.inf, np.nan, trusted_peak),
+        'beyond_theory_altitude_m': np.where(flag.any(axis=-1),
+                                             alt[rows, np.argmax(flag, axis=-1)], np.nan),
         'regime_start': regime[:, 0], 'regime_end': regime[:, -1],
         'regime_changes': changes,
         'non_oscillatory_fraction': non_osc.mean(axis=-1),
@@ -312,9 +325,7 @@ def evaluate(case, sweeps, chunk=200):
                             case.until_altitude)
     dxi0 = case.xi_rate0 / arr.speed0
     gravity = bool(case.gravity_damping) and model == 'ballistic'
-    cols = {k: np.empty(total, dtype=np.int8 if k in ('regime_start', 'regime_end')
-                        else np.int32 if k == 'regime_changes' else float)
-            for k in METRIC_KEYS}
+    cols = {k: np.empty(total, dtype=_DTYPES.get(k, float)) for k in METRIC_KEYS}
 
     def run(idx, path):
         s, step, h, v, gam, roll = path

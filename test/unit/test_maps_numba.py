@@ -27,7 +27,16 @@ from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.prediction.maps.sweep import parse_sweep
 
-FLOATS = ('start_upper_rad', 'peak_upper_rad', 'final_upper_rad')
+# The map's columns (maps_oracle.METRIC_KEYS) by how the engines are compared: the free
+# motion's peak to 1e-12, and so the bounds (FULL) when the forcing is off (on, they are
+# the full motion's, which the oracle does not carry); Eq. 28's error to 1e-10 (complex
+# differences twice); altitudes to 1e-6 m; the rest exactly. The modes' flag (where the
+# theory is not trusted) is the free motion's in both, forcing or not.
+FREE = ('peak_upper_free_rad',)
+FULL = ('start_upper_rad', 'peak_upper_rad', 'final_upper_rad', 'peak_upper_trusted_rad',
+        'peak_forced_rad')
+ALTITUDES = ('critical_altitude_m', 'non_oscillatory_altitude_m', 'end_altitude_m',
+             'beyond_theory_altitude_m')
 EXACT = ('regime_start', 'regime_end', 'regime_changes', 'non_oscillatory_fraction')
 
 
@@ -66,17 +75,21 @@ def _assert_engines_agree(case, sweeps, **kw):
     b = maps_oracle.evaluate(case, sweeps)
     if not case.model.forced:
         np.testing.assert_array_equal(a['peak_upper_rad'], a['peak_upper_free_rad'])
-        assert not np.any(a['peak_forced_rad'])
-    np.testing.assert_allclose(a['peak_upper_free_rad'], b['peak_upper_rad'], rtol=1e-12)
-    for k in FLOATS if not case.model.forced else ():
-        np.testing.assert_allclose(a[k], b[k], rtol=1e-12, err_msg=k)
+    for k in FREE + (FULL if not case.model.forced else ()):
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-12, err_msg=k)   # NaN = NaN
     np.testing.assert_allclose(a['wkb_delta_max'], b['wkb_delta_max'], rtol=1e-10)
-    for k in ('critical_altitude_m', 'non_oscillatory_altitude_m', 'end_altitude_m'):
-        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-6, err_msg=k)  # NaN = NaN
+    for k in ALTITUDES:
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-6, err_msg=k)
     for k in EXACT:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
         assert a[k].dtype == b[k].dtype, k
     return a
+
+
+def test_every_map_column_is_compared():
+    # A column added to the engine's FLOAT_KEYS or INT_KEYS needs the oracle's and a rule here.
+    assert sorted(FREE + FULL + ('wkb_delta_max',) + ALTITUDES + EXACT) == sorted(
+        maps_oracle.METRIC_KEYS)
 
 
 def test_ballistic_swept_path():

@@ -59,15 +59,22 @@ TRAJECTORY_KEYS = {
 # Values that change a ballistic coast's path (the rest only change the yaw along it).
 PATH_FIELDS = ('altitude0', 'speed0', 'gamma_deg', 'vehicle.mass', 'vehicle.reference_area',
                'vehicle.aero.CD')
-# Per-sample outputs (the table's columns after the drawn values; docs/dispersion.md).
-# peak_yaw_rad: the full motion's peak bound where the linear theory holds;
-# peak_yaw_all_rad: over the whole coast, beyond the theory included (the maps' engine,
-# compiled.FLOAT_KEYS); peak_beyond_theory: the latter lies beyond it.
-OUTPUT_COLUMNS = ('peak_yaw_rad', 'peak_yaw_all_rad', 'peak_free_rad', 'peak_forced_rad',
-                  'peak_altitude_m', 'final_yaw_rad', 'critical_altitude_m',
-                  'critical_time_s', 'wkb_delta_max', 'peak_wkb_delta_max', 'trusted',
-                  'peak_beyond_theory', 'beyond_theory_altitude_m', 'beyond_theory_time_s',
-                  'regime_end', 'non_oscillatory_fraction', 'end_altitude_m')
+# Per-sample outputs (the table's columns after the drawn values, in this order;
+# docs/dispersion.md), each the map engine's output it is (compiled.FLOAT_KEYS,
+# EXTRA_KEYS, INT_KEYS), or None where `_collect` derives it. peak_yaw_rad: the full
+# motion's peak bound where the linear theory holds; peak_yaw_all_rad: over the whole
+# coast, beyond the theory included; peak_beyond_theory: the latter lies beyond it.
+OUTPUTS = {'peak_yaw_rad': 'peak_upper_trusted_rad', 'peak_yaw_all_rad': 'peak_upper_rad',
+           'peak_free_rad': 'peak_upper_free_rad', 'peak_forced_rad': 'peak_forced_rad',
+           'peak_altitude_m': 'peak_altitude_m', 'final_yaw_rad': 'final_upper_rad',
+           'critical_altitude_m': 'critical_altitude_m', 'critical_time_s': 'critical_time_s',
+           'wkb_delta_max': 'wkb_delta_max', 'peak_wkb_delta_max': 'peak_wkb_delta_max',
+           'trusted': None, 'peak_beyond_theory': None,
+           'beyond_theory_altitude_m': 'beyond_theory_altitude_m',
+           'beyond_theory_time_s': 'beyond_theory_time_s', 'regime_end': 'regime_end',
+           'non_oscillatory_fraction': 'non_oscillatory_fraction',
+           'end_altitude_m': 'end_altitude_m'}
+OUTPUT_COLUMNS = tuple(OUTPUTS)
 
 
 @dataclass(frozen=True)
@@ -410,19 +417,9 @@ def run_chunk(job, k):
     t3 = time.perf_counter()
     out = {'first': first, 'count': m,
            'seconds': {'draws': t1 - t0, 'coasts': t2 - t1, 'grid': t3 - t2},
-           'peak_yaw_rad': r['peak_upper_trusted_rad'], 'peak_yaw_all_rad': r['peak_upper_rad'],
-           'peak_free_rad': r['peak_upper_free_rad'], 'peak_forced_rad': r['peak_forced_rad'],
-           'beyond_theory_altitude_m': r['beyond_theory_altitude_m'],
-           'beyond_theory_time_s': r['beyond_theory_time_s'],
-           'peak_altitude_m': r['peak_altitude_m'],
-           'final_yaw_rad': r['final_upper_rad'],
-           'critical_altitude_m': r['critical_altitude_m'],
-           'critical_time_s': r['critical_time_s'], 'wkb_delta_max': r['wkb_delta_max'],
-           'peak_wkb_delta_max': r['peak_wkb_delta_max'],
-           'regime_end': r['regime_end'].astype(np.int8),
-           'non_oscillatory_fraction': r['non_oscillatory_fraction'],
-           'end_altitude_m': r['end_altitude_m'],
            'upper_at': np.ascontiguousarray(r['upper_at_altitude_rad'])}
+    out.update((k, r[key]) for k, key in OUTPUTS.items() if key)
+    out['regime_end'] = out['regime_end'].astype(np.int8)
     return {k2: (np.array(x) if isinstance(x, np.ndarray) else x) for k2, x in out.items()}
 
 
@@ -476,7 +473,7 @@ def make_job(case, samples, seed, workers=None):
 def _collect(job, results_iter, progress, timing=None):
     n = job.samples
     cols = {k: np.empty(n, dtype=np.int8 if k == 'regime_end' else float)
-            for k in OUTPUT_COLUMNS if k not in ('trusted', 'peak_beyond_theory')}
+            for k, key in OUTPUTS.items() if key}
     cols['upper_at'] = np.empty((n, len(job.spec.altitudes)))
     done = 0
     for r in results_iter:

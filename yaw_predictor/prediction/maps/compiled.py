@@ -63,6 +63,7 @@ EXTRA_KEYS = ('critical_time_s', 'peak_altitude_m', 'peak_wkb_delta_max',
               'beyond_theory_time_s')
 _ALTS = len(FLOAT_KEYS) + len(EXTRA_KEYS)   # first fout row of the altitudes
 INT_KEYS = ('regime_start', 'regime_end', 'regime_changes')
+INT_DTYPES = (np.int8, np.int8, np.int32)   # of the INT_KEYS columns (`columns`)
 # The coast kernel's end codes: kernels.COAST_END_REASONS' codes, NOT_ENDED if the coast
 # did not end within the length it was given; the ends it checks, in order (a climb).
 NOT_ENDED = len(K.COAST_END_REASONS)
@@ -705,9 +706,8 @@ class GridEvaluator:
     def columns(self):
         """Return the metric columns over the whole grid (FLOAT_KEYS, INT_KEYS)."""
         cols = {k: self.fout[i].copy() for i, k in enumerate(FLOAT_KEYS)}
-        cols['regime_start'] = self.iout[0].astype(np.int8)
-        cols['regime_end'] = self.iout[1].astype(np.int8)
-        cols['regime_changes'] = self.iout[2].astype(np.int32)
+        cols.update((k, self.iout[i].astype(t))
+                    for i, (k, t) in enumerate(zip(INT_KEYS, INT_DTYPES)))
         return cols
 
     def outputs(self):
