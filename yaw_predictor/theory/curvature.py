@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory import rows as R
 from yaw_predictor.theory.jit import njit
 from yaw_predictor.theory.quadrature import gradient
 
@@ -317,12 +318,9 @@ def forced_bounds(m_n, m_p, fr):
 
 
 # --- the compiled engine's stages (wkb_compiled.evaluate_path with forced=True) --------
-# Rows of the engine's blocks they read, by number (wkb_compiled's layout): out 0 rho,
-# 11 |delta|; scratch 2, 3 Re/Im u^2, 4, 5 v, w, 6 Re P, 7, 8 the mode log-amplitudes,
-# 13, 14 Int G, Int v, 16-20 D M T G pg, 21 the lift slope, 22 Omega; cscratch 0, 1 F, F'.
-# Their own: fscratch, complex rows FORCED_ROWS; dom, Omega'; flag.
-FORCED_ROWS = ('g', 'r_n', 'r_p', 'P', 'Q', 'f', 'm_n', 'm_p', 'e_n', 'b_n', 'e_p', 'b_p',
-               'a_n', 'a_p', 'xi', 'half')
+# They read the engine's rows by the names of theory/rows.py; their own are fscratch's
+# complex rows (FORCED_ROWS), dom (Omega') and flag.
+FORCED_ROWS = R.FORCED
 
 
 @K.jitable
@@ -405,9 +403,10 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
     recursion (`_forced_recursion`) is one complex multiply-add a step, as exact.
     """
     n = s.shape[0]
-    ln_n, ln_p, int_g, int_v = scratch[7], scratch[8], scratch[13], scratch[14]
-    g, half = fscratch[0], fscratch[15]
-    e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
+    ln_n, ln_p, int_g, int_v = (scratch[R.LN_N], scratch[R.LN_P], scratch[R.INT_G],
+                                scratch[R.INT_V])
+    g, half = fscratch[R.SOURCE], fscratch[R.HALF]
+    e_n, b_n, e_p, b_p = fscratch[R.E_N], fscratch[R.B_N], fscratch[R.E_P], fscratch[R.B_P]
     top = min(hi + 1, n)   # steps lo..top-2 read the samples lo..top-1
     s, ln_n, ln_p, int_g, int_v, g, half, flag = (
         s[lo:top], ln_n[lo:top], ln_p[lo:top], int_g[lo:top], int_v[lo:top], g[lo:top],
@@ -431,9 +430,10 @@ def _forced_recursion(lo, hi, s, fscratch, flag, carry):
     starts from rest at the first sample), left at sample hi - 1, so the path may be
     taken in pieces, with the same arithmetic as in one.
     """
-    r_n, r_p, P, Q, f = fscratch[1], fscratch[2], fscratch[3], fscratch[4], fscratch[5]
-    e_n, b_n, e_p, b_p = fscratch[8], fscratch[9], fscratch[10], fscratch[11]
-    a_n, a_p, xf = fscratch[12], fscratch[13], fscratch[14]
+    r_n, r_p, P, Q, f = (fscratch[R.R_N], fscratch[R.R_P], fscratch[R.P], fscratch[R.Q],
+                         fscratch[R.FORCING])
+    e_n, b_n, e_p, b_p = fscratch[R.E_N], fscratch[R.B_N], fscratch[R.E_P], fscratch[R.B_P]
+    a_n, a_p, xf = fscratch[R.A_N], fscratch[R.A_P], fscratch[R.XI_F]
     an, ap, x, dx = carry[0], carry[1], carry[2], carry[3]
     if lo == 0:
         a_n[0] = an
@@ -455,8 +455,9 @@ def _forced_recursion(lo, hi, s, fscratch, flag, carry):
 def _forced_bounds(lo, hi, fscratch, flag, beta, alpha, amp_n, amp_p, lower, upper,
                    beta_f, alpha_f, forced):
     """Stage 4, points lo..hi-1: the forced motion's bounds, its beta, alpha (+ xi_f)."""
-    m_n, m_p, a_n, a_p, xi = (fscratch[6][lo:hi], fscratch[7][lo:hi], fscratch[12][lo:hi],
-                              fscratch[13][lo:hi], fscratch[14][lo:hi])
+    m_n, m_p, a_n, a_p, xi = (fscratch[R.M_N][lo:hi], fscratch[R.M_P][lo:hi],
+                              fscratch[R.A_N][lo:hi], fscratch[R.A_P][lo:hi],
+                              fscratch[R.XI_F][lo:hi])
     flag, beta, alpha, amp_n, amp_p, lower, upper, beta_f, alpha_f, forced = (
         flag[lo:hi], beta[lo:hi], alpha[lo:hi], amp_n[lo:hi], amp_p[lo:hi], lower[lo:hi],
         upper[lo:hi], beta_f[lo:hi], alpha_f[lo:hi], forced[lo:hi])

@@ -25,7 +25,9 @@ _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _DEPENDENCIES = tuple(os.path.join(_PACKAGE_DIR, *p) for p in (
     ('theory', 'kernels.py'), ('theory', 'quadrature.py'),
     # The batch engine's bounds stage inlines curvature's forced terms and calls its steps.
-    ('theory', 'curvature.py')))
+    ('theory', 'curvature.py'),
+    # The row numbers the batch engine's stages read (compile-time constants).
+    ('theory', 'rows.py')))
 
 
 def _install_kernel_aware_cache():

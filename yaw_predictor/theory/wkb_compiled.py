@@ -28,14 +28,14 @@ import numpy as np
 
 from yaw_predictor.theory import curvature
 from yaw_predictor.theory import kernels as K
+from yaw_predictor.theory import rows as R
 from yaw_predictor.theory.jit import AVAILABLE, njit, note_compile  # noqa: F401 (for callers)
 from yaw_predictor.theory.quadrature import (cumulative_integral_into, gradient_into,
                                              gradient_part_into)
-# Rows of the float output block (`evaluate_path`), in this order.
-ROWS = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp',
-        'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'delta', 'delta_max',
-        'critical_density', 'regime')
-SCRATCH_ROWS, COMPLEX_ROWS = 23, 3
+# Rows of the float output block (`evaluate_path`), in this order; the work rows' layout
+# is theory/rows.py's.
+ROWS = R.OUT
+SCRATCH_ROWS, COMPLEX_ROWS = len(R.SCRATCH), len(R.COMPLEX)
 # The forced response's outputs (`evaluate_path` with forced=True), float rows.
 FORCED_OUT = ('nutation_amp', 'precession_amp', 'lower', 'upper', 'beta', 'alpha', 'forced')
 
@@ -49,10 +49,10 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
     """
     # Views of the share, indexed from 0: no negative-index wraparound in the loop.
     h, speed, gamma, roll = h[lo:hi], speed[lo:hi], gamma[lo:hi], roll[lo:hi]
-    rho, kk, mach = out[0][lo:hi], out[1][lo:hi], out[2][lo:hi]
-    sg, D, M, T, G, pg = (scratch[0][lo:hi], scratch[16][lo:hi], scratch[17][lo:hi],
-                          scratch[18][lo:hi], scratch[19][lo:hi], scratch[20][lo:hi])
-    lift, omega = scratch[21][lo:hi], scratch[22][lo:hi]
+    rho, kk, mach = out[R.DENSITY][lo:hi], out[R.DENSITY_GRADIENT][lo:hi], out[R.MACH][lo:hi]
+    sg, D, M, T, G, pg = (scratch[R.SIN_GAMMA][lo:hi], scratch[R.D][lo:hi], scratch[R.M][lo:hi],
+                          scratch[R.T][lo:hi], scratch[R.G][lo:hi], scratch[R.PG][lo:hi])
+    lift, omega = scratch[R.LIFT][lo:hi], scratch[R.OMEGA][lo:hi]
     for i in range(hi - lo):
         r, slope, _, a = K.atmosphere_at(h[i], table)
         sgi = np.sin(gamma[i])
@@ -77,11 +77,12 @@ def _normal_form(lo, hi, s, c, sign, out, scratch, cscratch):
     sign: the branch sign (kernels.branch_sign of G at the first sample, the rule of
     every engine).
     """
-    re, im, v, w, rd, dD, dG, dpg = (scratch[2], scratch[3], scratch[4], scratch[5],
-                                     scratch[6], scratch[9], scratch[10], scratch[11])
-    D, M, T, G, pg = scratch[16], scratch[17], scratch[18], scratch[19], scratch[20]
-    F = cscratch[0]
-    rho, kk = out[0], out[1]
+    re, im, v, w, rd, dD, dG, dpg = (scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V],
+                                     scratch[R.W], scratch[R.RE_P], scratch[R.DD],
+                                     scratch[R.DG], scratch[R.DPG])
+    D, M, T, G, pg = scratch[R.D], scratch[R.M], scratch[R.T], scratch[R.G], scratch[R.PG]
+    F = cscratch[R.F]
+    rho, kk = out[R.DENSITY], out[R.DENSITY_GRADIENT]
     gradient_part_into(D, s, dD, lo, hi)
     gradient_part_into(G, s, dG, lo, hi)
     gradient_part_into(pg, s, dpg, lo, hi)
@@ -119,17 +120,17 @@ def _integrals(part, s, out, scratch, cscratch):
     Part 0 takes the densest air, so that the two parts' work is about the same.
     Returns the densest air of the path from part 0 (-inf from part 1).
     """
-    v, w, rd, int_rd, int_g, int_v, int_w, G = (scratch[4], scratch[5], scratch[6],
-                                                scratch[12], scratch[13], scratch[14],
-                                                scratch[15], scratch[19])
+    v, w, rd, int_rd, int_g, int_v, int_w, G = (
+        scratch[R.V], scratch[R.W], scratch[R.RE_P], scratch[R.INT_RE_P], scratch[R.INT_G],
+        scratch[R.INT_V], scratch[R.INT_W], scratch[R.G])
     if part == 1:
         cumulative_integral_into(v, s, int_v)
         cumulative_integral_into(w, s, int_w)
-        gradient_into(cscratch[0], s, cscratch[1])
+        gradient_into(cscratch[R.F], s, cscratch[R.DF])
         return -np.inf
     cumulative_integral_into(rd, s, int_rd)
     cumulative_integral_into(G, s, int_g)
-    rho = out[0]
+    rho = out[R.DENSITY]
     rho_max = -np.inf
     for i in range(s.shape[0]):
         if rho[i] > rho_max or rho[i] != rho[i]:    # np.max: a NaN stays
@@ -140,9 +141,10 @@ def _integrals(part, s, out, scratch, cscratch):
 def _fit(xi0, dxi0, scratch, cscratch):
     """Fit the amplitudes K0, K1 to xi0, dxi0 at the first sample; return (K0, K1, sign)."""
     re, im, v, w, rd, int_rd, int_g, int_v, int_w, G = (
-        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[12], scratch[13],
-        scratch[14], scratch[15], scratch[19])
-    F, dF = cscratch[0], cscratch[1]
+        scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V], scratch[R.W], scratch[R.RE_P],
+        scratch[R.INT_RE_P], scratch[R.INT_G], scratch[R.INT_V], scratch[R.INT_W],
+        scratch[R.G])
+    F, dF = cscratch[R.F], cscratch[R.DF]
     sign = K.branch_sign(G[0])
     ln_n, ln_p = K.mode_log_amplitudes(int_rd[0], np.sqrt(re[0] * re[0] + im[0] * im[0]),
                                        int_w[0])
@@ -164,12 +166,13 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
     fscratch, dom and flag are not touched.
     """
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
-        scratch[2], scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
-        scratch[12], scratch[13], scratch[14], scratch[15])
-    D, M, T, G, pg, lift, omega = (scratch[16], scratch[17], scratch[18], scratch[19],
-                                   scratch[20], scratch[21], scratch[22])
-    F, dF, d2F = cscratch[0], cscratch[1], cscratch[2]
-    rho, kk = out[0], out[1]
+        scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V], scratch[R.W], scratch[R.RE_P],
+        scratch[R.LN_N], scratch[R.LN_P], scratch[R.INT_RE_P], scratch[R.INT_G],
+        scratch[R.INT_V], scratch[R.INT_W])
+    D, M, T, G, pg, lift, omega = (scratch[R.D], scratch[R.M], scratch[R.T], scratch[R.G],
+                                   scratch[R.PG], scratch[R.LIFT], scratch[R.OMEGA])
+    F, dF, d2F = cscratch[R.F], cscratch[R.DF], cscratch[R.D2F]
+    rho, kk = out[R.DENSITY], out[R.DENSITY_GRADIENT]
     gradient_part_into(dF, s, d2F, lo, hi)
     if forced:
         gradient_part_into(omega, s, dom, lo, hi)
@@ -182,14 +185,15 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
     F, dF, d2F, rho, kk, speed = (F[lo:hi], dF[lo:hi], d2F[lo:hi], rho[lo:hi], kk[lo:hi],
                                   speed[lo:hi])
     nut_r, prec_r, amp_n_r, amp_p_r, lower, upper, beta, alpha, delta, rho_cr, code = (
-        out[3][lo:hi], out[4][lo:hi], out[5][lo:hi], out[6][lo:hi], out[7][lo:hi],
-        out[8][lo:hi], out[9][lo:hi], out[10][lo:hi], out[11][lo:hi], out[13][lo:hi],
-        out[14][lo:hi])
+        out[R.NUTATION_RATE][lo:hi], out[R.PRECESSION_RATE][lo:hi],
+        out[R.NUTATION_AMP][lo:hi], out[R.PRECESSION_AMP][lo:hi], out[R.LOWER][lo:hi],
+        out[R.UPPER][lo:hi], out[R.BETA][lo:hi], out[R.ALPHA][lo:hi], out[R.DELTA][lo:hi],
+        out[R.CRITICAL_DENSITY][lo:hi], out[R.REGIME][lo:hi])
     if forced:
         g, r_n, r_p, P, Q, f, m_n, m_p, half = (
-            fscratch[0][lo:hi], fscratch[1][lo:hi], fscratch[2][lo:hi], fscratch[3][lo:hi],
-            fscratch[4][lo:hi], fscratch[5][lo:hi], fscratch[6][lo:hi], fscratch[7][lo:hi],
-            fscratch[15][lo:hi])
+            fscratch[R.SOURCE][lo:hi], fscratch[R.R_N][lo:hi], fscratch[R.R_P][lo:hi],
+            fscratch[R.P][lo:hi], fscratch[R.Q][lo:hi], fscratch[R.FORCING][lo:hi],
+            fscratch[R.M_N][lo:hi], fscratch[R.M_P][lo:hi], fscratch[R.HALF][lo:hi])
         dom_, flag_ = dom[lo:hi], flag[lo:hi]
     # A loop of its own: cheaper than one more call inside the long loop below.
     for i in range(hi - lo):
@@ -354,19 +358,20 @@ def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi
     if forced:
         # The modes fail from where Eq. 28's running max first passes the limit, not only
         # where |delta| is large (the error is carried forward: curvature.carried_flags).
-        curvature.carried_flags(out[11], flag)
+        curvature.carried_flags(out[R.DELTA], flag)
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
         carry = np.zeros(4, dtype=complex)
         if two:
             curvature._forced_steps(half - 1, half, s, scratch, fscratch, flag)   # the seam
             # The first share's bounds as soon as the recursion has passed it.
             curvature._forced_recursion(0, half, s, fscratch, flag, carry)
-            helper.submit(curvature._forced_bounds, 0, half, fscratch, flag, out[9],
-                          out[10], *rows)
+            helper.submit(curvature._forced_bounds, 0, half, fscratch, flag, out[R.BETA],
+                          out[R.ALPHA], *rows)
         rest = half if two else 0
         try:
             curvature._forced_recursion(rest, n, s, fscratch, flag, carry)
-            curvature._forced_bounds(rest, n, fscratch, flag, out[9], out[10], *rows)
+            curvature._forced_bounds(rest, n, fscratch, flag, out[R.BETA], out[R.ALPHA],
+                                     *rows)
         finally:
             if two:
                 helper.wait()
