@@ -65,6 +65,14 @@ def end_derivatives(f, s):
     return d0, d1
 
 
+def _series(f, s):
+    """Return f and s as arrays, and zeros of their broadcast shape in the result's type."""
+    f = np.asarray(f)
+    s = np.asarray(s, dtype=float)
+    return f, s, np.zeros(np.broadcast_shapes(f.shape, s.shape),
+                          dtype=np.result_type(f, float))
+
+
 def gradient(f, s):
     """
     df/dS along the last axis of numpy arrays (real or complex): `gradient_1d` on arrays.
@@ -72,9 +80,7 @@ def gradient(f, s):
     s has shape (n,) or the shape of f; zeros for n < 3 (as gradient_into). The same
     weights and sums as the compiled forms, so the engines' differences agree exactly.
     """
-    f = np.asarray(f)
-    s = np.asarray(s, dtype=float)
-    out = np.zeros(np.broadcast_shapes(f.shape, s.shape), dtype=np.result_type(f, float))
+    f, s, out = _series(f, s)
     n = out.shape[-1]
     if n < 3:
         return out
@@ -178,9 +184,7 @@ def cumulative_integral(f, s):
     (third on uneven ones), and a few array passes, cheaper than scipy's
     cumulative_simpson on the engines' complex arrays.
     """
-    f = np.asarray(f)
-    s = np.asarray(s, dtype=float)
-    out = np.zeros(np.broadcast_shapes(f.shape, s.shape), dtype=np.result_type(f, float))
+    f, s, out = _series(f, s)
     n = out.shape[-1]
     if n < 2:
         return out
