@@ -203,17 +203,14 @@ def test_gravity_damping_maps_match_predict():
 def test_forced_maps_match_predict():
     # The full model (gravity's damping and the forced response to the path's
     # curvature) over apogee: the map's full, free and trusted peaks and where the theory
-    # stops, against predict() case by case; shared and per-case coasts. The two differ
-    # by the forcing's discretisation (Omega' in closed form here, differenced in the
-    # batch engine), second order in the step: measured on the shared coast, the full
-    # peak 2.2e-4 apart at 400 points, 1.3e-5 at 1600, 8e-7 at 6400 (both converging to
-    # the same value); hence 1600 points here.
+    # stops, against predict() case by case. Both take Omega' of the coast in closed
+    # form (kernels.coast_turn_rate_ds), so on the shared coast they agree to rounding;
+    # per-case coasts to the RK4 against DOP853 paths' tolerance.
     case = _ballistic(until=120000.0)
     case.gravity_damping = True
-    case.points = 1600
     assert case.model.forced
     r = _compare_with_predict(case, _sweeps('roll_rate=10:30:3', 'CM_alpha=-30:-10:2'),
-                              rtol_final=5e-5, rtol_delta=0.05, atol_alt=0.05)
+                              rtol_final=1e-9, rtol_delta=1e-8)
     assert np.all(r.columns['peak_forced_rad'] > 0)
     assert r.columns['beyond_theory'].any()
     _compare_with_predict(case, _sweeps('gamma_deg=70:84:3', 'speed0=1300:1600:2'),

@@ -37,10 +37,6 @@ from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import path_has_gravity
 
 RTOL = 1e-9
-# The forced response of the maps against the batch engine: Omega' in closed form against
-# Omega differenced on the 120-400 samples, second order in the step (test_maps.py: 2.2e-4
-# at 400 points over apogee, 1.3e-5 at 1600); the drawn cases stay within this.
-FORCED_RTOL = 1e-3
 TABLE_CD = {'mach': [0.8, 1.2, 3.0, 5.0], 'value': [0.4, 0.62, 0.45, 0.35]}
 TABLE_CNA = {'mach': [0.8, 2.0, 5.0], 'value': [11.0, 11.0, 8.8]}
 
@@ -120,13 +116,11 @@ def test_engines_agree_on_the_same_case(data):
     p0 = data['trajectory'].get('roll_rate', data['trajectory'].get('roll_rate0'))
     sweep = [parse_sweep(f'roll_rate={p0!r}:{p0!r}:1')]
     c = maps.evaluate_grid(case, sweep).columns
-    # The free motion to rounding; the full motion (the forced response where the model
-    # carries it) to the forcing's discretisation: the maps take Omega' in closed form
-    # (curvature.coast_forced_terms), the batch engine differences Omega on its samples.
-    _relative(c['peak_upper_free_rad'][0], s_ref['peak_upper_free_rad'], 'peak')
-    assert c['peak_upper_rad'][0] == pytest.approx(s_fast['peak_upper_rad'], rel=FORCED_RTOL)
-    assert c['final_upper_rad'][0] == pytest.approx(s_fast['final_upper_rad'],
-                                                    rel=FORCED_RTOL)
+    # The free motion and the full one (the forced response where the model carries it:
+    # every engine takes Omega' in closed form, kernels.coast_turn_rate_ds) to rounding.
+    _relative(c['peak_upper_free_rad'][0], s_ref['peak_upper_free_rad'], 'peak free')
+    _relative(c['peak_upper_rad'][0], s_ref['peak_upper_rad'], 'peak')
+    _relative(c['final_upper_rad'][0], s_ref['final_upper_rad'], 'final')
     _relative(c['wkb_delta_max'][0], s_ref['wkb_delta_max'], 'delta_max')
     _relative(c['critical_altitude_m'][0], s_ref['critical_altitude_m'], 'critical')
     assert maps.REGIMES[c['regime_start'][0]] == ref['regime'][0]
@@ -159,9 +153,12 @@ def test_engines_agree_on_the_same_case(data):
         assert set(got['regime']) == {'non-oscillatory'}
 
 
-# Streaming (trapezoid integrals, derivatives between knots 50 m of path apart, Omega'
-# of the coast in closed form) against the numpy batch engine (fourth-order quadrature,
-# derivatives by differences), both with the forced response, on 400 points, where
+# Streaming (trapezoid integrals, derivatives between knots 50 m of path apart) against
+# the numpy batch engine (fourth-order quadrature, derivatives by differences), both
+# with the forced response and Omega' of the coast in closed form, on 1600 points (the
+# reference converged: on a coast to apogee its forced peak moves by 0.2 % from 400 to
+# 1600 points, the streaming engine's by 2 %: on 400 points the two part by 4 % at the
+# top, on 1600 by 2.3 %, the knots' lag, which does not shrink further), where
 # both trust the modes. Beyond, each engine's numerical forced response starts where
 # its own Eq. 28 passes 0.1, a sample or more apart, so the two part there by up to
 # 15 %; the default coast (test_streaming.py) checks that region at 100 Hz. Where
@@ -187,9 +184,8 @@ def test_streaming_carries_the_forced_response_of_predict(data, start):
     data['trajectory'] = {'model': 'ballistic', 'altitude0': h0, 'speed0': v0,
                           'gamma0_deg': g0, 'roll_rate0': p0}
     data['theory'] = {'gravity_damping': True}
-    # The node is fed at sensor rates; on 120 points the two discretisations part by
-    # 1.9 % (0.7 % on 400, 0.5 % on 1500, one heavily damped coast).
-    data['output']['points'] = 400
+    # The node is fed at sensor rates, denser still (see FORCED_RTOL).
+    data['output']['points'] = 1600
     case = case_from_mapping(data, default_case_path().parent, name='property')
     ref, _ = predict(case, engine='numpy')
     sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,

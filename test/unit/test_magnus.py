@@ -147,3 +147,18 @@ def test_magnus_grows_one_mode_and_damps_the_other(name):
     # Nutation is the fast mode turning with the spin: its rate has the sign of G.
     assert np.all(np.sign(r.nutation_rate) == np.sign(hz))
     assert np.all(np.abs(r.nutation_rate) > np.abs(r.precession_rate))
+
+
+def test_root_on_the_negative_real_axis_ignores_the_sign_of_zero():
+    # No spin and no Magnus moment: u^2 is real and may be negative (non-oscillatory).
+    # The engines' arithmetic gives im = +0.0 or -0.0 there; the root must not follow
+    # the zero's sign, or w flips at one sample and the mode integrals break (a 3 %
+    # error at a coast's apogee, found by test_kernel_agreement's property test).
+    from yaw_predictor.theory import kernels as K
+    for im in (0.0, -0.0):
+        v, w = K.complex_sqrt(-4.0, im)
+        assert (v, w) == (0.0, 2.0)
+        v, w = K.complex_sqrt(np.array([-4.0, 9.0]), np.array([im, im]))
+        np.testing.assert_array_equal(w, [2.0, im])
+    # Off the axis the principal root's sign still follows im.
+    assert K.complex_sqrt(-4.0, -1e-300)[1] < 0.0

@@ -192,17 +192,24 @@ def forcing_numpy(c, vehicle, dgamma_ds=None):
     """
     Return the forcing f (complex, 1/m) along PathCoefficients c (kernels).
 
-    dgamma_ds: the path's dgamma/dS (1/m); default the point-mass coast's gravity turn.
+    dgamma_ds: the path's dgamma/dS (1/m), its Omega' then differenced on the samples;
+    default the point-mass coast's gravity turn, with Omega' in closed form
+    (kernels.coast_turn_rate_ds, as every compiled engine takes it).
     """
     cg = np.cos(c.gamma)
-    if dgamma_ds is None:
-        dgamma_ds = K.gravity_turn(c.altitude, c.speed, cg)
-    omega = K.path_turn_rate(dgamma_ds, c.altitude, cg)
-    domega = gradient(omega, c.s)
     mass_props, aero = vehicle.pack()
     cna, cd, _, _, _ = K.aero_at(c.mach, aero)
-    lift = K.eq4_lift(cna, cd, mass_props)
     pg = 0.0 if c.P_gravity is None else c.P_gravity
+    if dgamma_ds is None:
+        omega = K.path_turn_rate(K.gravity_turn(c.altitude, c.speed, cg), c.altitude, cg)
+        domega = K.coast_turn_rate_ds(c.altitude, c.speed, np.sin(c.gamma), cg,
+                                      K.coast_speed_log_rate(c.density, cd,
+                                                             K.half_area_per_mass(mass_props),
+                                                             pg))
+    else:
+        omega = K.path_turn_rate(dgamma_ds, c.altitude, cg)
+        domega = gradient(omega, c.s)
+    lift = K.eq4_lift(cna, cd, mass_props)
     return K.curvature_forcing(omega, domega, K.damping_re_p(c.density, c.D, pg), c.density,
                                lift, c.G)
 
@@ -319,7 +326,7 @@ def forced_bounds(m_n, m_p, fr):
 
 # --- the compiled engine's stages (wkb_compiled.evaluate_path with forced=True) --------
 # They read the engine's rows by the names of theory/rows.py; their own are fscratch's
-# complex rows (FORCED_ROWS), dom (Omega') and flag.
+# complex rows (FORCED_ROWS) and flag.
 FORCED_ROWS = R.FORCED
 
 

@@ -415,11 +415,14 @@ def complex_sqrt(re, im):
     Principal square root (v, w) of re + i im, v >= 0, from real functions.
 
     w = im / (2 v) keeps its digits where |im| << re (the usual small Magnus term); the
-    other form, sqrt((mod - re) / 2), is the accurate one where re < 0 or v = 0.
+    other form, sqrt((mod - re) / 2), is the accurate one where re < 0 or v = 0. On the
+    negative real axis (im = 0: a body with no spin and no Magnus moment) the root is
+    +i sqrt(-re) whatever the sign of the zero: im + 0.0 is +0.0 for im = -0.0, which
+    the arithmetic of one engine or another gives, so w keeps its sign along the path.
     """
     mod = np.sqrt(re * re + im * im)
     v = np.sqrt(np.maximum(0.5 * (mod + re), 0.0))
-    other = np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im)
+    other = np.copysign(np.sqrt(np.maximum(0.5 * (mod - re), 0.0)), im + 0.0)
     w = select(np.logical_and(re >= 0.0, v > 0.0), im / select(v > 0.0, 2.0 * v, 1.0), other)
     return v, w
 

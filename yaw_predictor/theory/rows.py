@@ -24,13 +24,13 @@ OUT = ('density', 'k', 'mach', 'nutation_rate', 'precession_rate', 'nutation_amp
  REGIME) = range(len(OUT))
 
 # u^2 = F (re, im); u = v + i w; Re P; the modes' log-amplitudes; D', G', pg' (d/dS);
-# the integrals of Re P, G, v, w; Eq. 4's D, M, T, G and gravity's pg; the lift slope
-# and the path's turn rate Omega (the forced response's).
+# the integrals of Re P, G, v, w; Eq. 4's D, M, T, G and gravity's pg; the lift slope,
+# the path's turn rate Omega and its S-derivative (the forced response's).
 SCRATCH = ('sin_gamma', 'u2_re', 'u2_im', 'v', 'w', 're_p', 'ln_n', 'ln_p', 'dD', 'dG',
            'dpg', 'int_re_p', 'int_G', 'int_v', 'int_w', 'D', 'M', 'T', 'G', 'pg', 'lift',
-           'omega')
+           'omega', 'domega')
 (SIN_GAMMA, U2_RE, U2_IM, V, W, RE_P, LN_N, LN_P, DD, DG, DPG, INT_RE_P, INT_G, INT_V,
- INT_W, D, M, T, G, PG, LIFT, OMEGA) = range(len(SCRATCH))
+ INT_W, D, M, T, G, PG, LIFT, OMEGA, DOMEGA) = range(len(SCRATCH))
 
 COMPLEX = ('F', 'dF', 'd2F')   # u^2 and its first two S-derivatives
 F, DF, D2F = range(len(COMPLEX))

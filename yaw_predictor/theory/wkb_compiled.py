@@ -45,14 +45,18 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
     """
     Stage 1, points lo..hi-1: atmosphere, Eq. 4, gravity's share (pointwise).
 
-    turn: also the lift slope and the path's turn rate Omega (the forced response).
+    turn: also the lift slope, the path's turn rate Omega and Omega' (the forced
+    response), Omega' of the point-mass coast in closed form (curvature.coast_forced_terms
+    takes it so too: every engine's forcing is the same, and no sample is differenced).
     """
     # Views of the share, indexed from 0: no negative-index wraparound in the loop.
     h, speed, gamma, roll = h[lo:hi], speed[lo:hi], gamma[lo:hi], roll[lo:hi]
     rho, kk, mach = out[R.DENSITY][lo:hi], out[R.DENSITY_GRADIENT][lo:hi], out[R.MACH][lo:hi]
     sg, D, M, T, G, pg = (scratch[R.SIN_GAMMA][lo:hi], scratch[R.D][lo:hi], scratch[R.M][lo:hi],
                           scratch[R.T][lo:hi], scratch[R.G][lo:hi], scratch[R.PG][lo:hi])
-    lift, omega = scratch[R.LIFT][lo:hi], scratch[R.OMEGA][lo:hi]
+    lift, omega, dom = (scratch[R.LIFT][lo:hi], scratch[R.OMEGA][lo:hi],
+                        scratch[R.DOMEGA][lo:hi])
+    drag = K.half_area_per_mass(mass_props)
     for i in range(hi - lo):
         r, slope, _, a = K.atmosphere_at(h[i], table)
         sgi = np.sin(gamma[i])
@@ -68,6 +72,8 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
             cg = np.cos(gamma[i])
             lift[i] = K.eq4_lift(cna, cd, mass_props)
             omega[i] = K.path_turn_rate(K.gravity_turn(h[i], speed[i], cg), h[i], cg)
+            dom[i] = K.coast_turn_rate_ds(h[i], speed[i], sgi, cg,
+                                          K.coast_speed_log_rate(r, cd, drag, pg[i]))
 
 
 def _normal_form(lo, hi, s, c, sign, out, scratch, cscratch):
@@ -156,14 +162,14 @@ def _fit(xi0, dxi0, scratch, cscratch):
 
 
 def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scratch,
-            cscratch, fscratch, dom, flag):
+            cscratch, fscratch, flag):
     """
     Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density.
 
     forced: also the forced response's terms (curvature.forced_terms_at, the free modes
-    m_n, m_p and the half phase into fscratch, Omega' into dom, the flags) and its
+    m_n, m_p and the half phase into fscratch, the flags; Omega' from stage 1) and its
     affine steps (curvature._forced_steps), from the values this stage holds; else
-    fscratch, dom and flag are not touched.
+    fscratch and flag are not touched.
     """
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
         scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V], scratch[R.W], scratch[R.RE_P],
@@ -174,8 +180,6 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
     F, dF, d2F = cscratch[R.F], cscratch[R.DF], cscratch[R.D2F]
     rho, kk = out[R.DENSITY], out[R.DENSITY_GRADIENT]
     gradient_part_into(dF, s, d2F, lo, hi)
-    if forced:
-        gradient_part_into(omega, s, dom, lo, hi)
     # Views of the share, indexed from 0: no negative-index wraparound a point.
     re, im, v, w, rd, ln_n, ln_p, int_rd, int_g, int_v, int_w = (
         re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi], ln_n[lo:hi], ln_p[lo:hi],
@@ -194,7 +198,7 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
             fscratch[R.SOURCE][lo:hi], fscratch[R.R_N][lo:hi], fscratch[R.R_P][lo:hi],
             fscratch[R.P][lo:hi], fscratch[R.Q][lo:hi], fscratch[R.FORCING][lo:hi],
             fscratch[R.M_N][lo:hi], fscratch[R.M_P][lo:hi], fscratch[R.HALF][lo:hi])
-        dom_, flag_ = dom[lo:hi], flag[lo:hi]
+        dom_, flag_ = scratch[R.DOMEGA][lo:hi], flag[lo:hi]
     # A loop of its own: cheaper than one more call inside the long loop below.
     for i in range(hi - lo):
         ln_n[i], ln_p[i] = K.mode_log_amplitudes(int_rd[i], np.sqrt(re[i] * re[i]
@@ -277,17 +281,17 @@ def _scratch(n):
 
 
 # The bounds stage's forced-response rows where there is none (never touched).
-_NO_FORCED = (np.empty((len(curvature.FORCED_ROWS), 0), dtype=complex), np.empty(0),
+_NO_FORCED = (np.empty((len(curvature.FORCED_ROWS), 0), dtype=complex),
               np.empty(0, dtype=np.bool_))
 
 
 def _forced_scratch(n):
-    """Return the forced stages' work rows for n points (complex rows, Omega'), per thread."""
+    """Return the forced stages' complex work rows for n points, per thread."""
     rows = len(curvature.FORCED_ROWS)
     held = getattr(_LOCAL, 'forced', None)
-    if held is None or held[1].size < n:
-        held = _LOCAL.forced = (np.empty(rows * n, dtype=complex), np.empty(n))
-    return held[0][:rows * n].reshape(rows, n), held[1][:n]
+    if held is None or held.size < rows * n:
+        held = _LOCAL.forced = np.empty(rows * n, dtype=complex)
+    return held[:rows * n].reshape(rows, n)
 
 
 def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True,
@@ -348,12 +352,12 @@ def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi
     rho_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
     k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
     if forced:
-        fscratch, dom = _forced_scratch(n)
+        fscratch = _forced_scratch(n)
         flag = np.empty(n, dtype=np.bool_)
     else:
-        fscratch, dom, flag = _NO_FORCED
+        fscratch, flag = _NO_FORCED
     _split(_bounds, helper, n, s, speed, c, rho_max, sign, k0, k1, bool(motion),
-           bool(forced), out, scratch, cscratch, fscratch, dom, flag)
+           bool(forced), out, scratch, cscratch, fscratch, flag)
     cols = {name: out[i] for i, name in enumerate(ROWS)}
     if forced:
         # The modes fail from where Eq. 28's running max first passes the limit, not only
