@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from yaw_predictor.errors import InputError
 from yaw_predictor.flight.vehicle import AERO_KEYS
+from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import compiled as C
 from yaw_predictor.prediction.maps.coasts import (AtmosphereTable, coast_drag, COAST_STEPS,
-                                                  CoastNodes, spin_model)
+                                                  spin_model)
 from yaw_predictor.prediction.maps.sweep import (build_grid, case_arrays, path_model,
                                                  PATH_PARAMETERS)
 from yaw_predictor.theory import kernels as K
@@ -362,39 +362,6 @@ def evaluate(case, sweeps, chunk=200):
 
 def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
                      steps=COAST_STEPS):
-    """coasts.integrate_coasts on arrays (the same first length and retries)."""
-    h0, v0, g0 = (np.asarray(x, dtype=float) for x in (altitude0, speed0, gamma0))
-    # First guess of the path length: the straight climb to until_altitude or the arc
-    # of the vacuum flat-earth parabola to its apogee, whichever is shorter, plus 10 %.
-    vx, vy = v0 * np.cos(g0), v0 * np.sin(g0)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        tail = np.where(vx > 1e-9 * v0, vx * vx * np.arcsinh(vy / vx), 0.0)
-    arc = (vy * v0 + tail) / (2.0 * K.G0)
-    length = 1.1 * np.minimum((until_altitude - h0) / np.sin(g0), arc)
-    todo = np.arange(len(h0))
-    m = len(h0)
-    ys = dys = None
-    s_end = np.full(m, np.nan)
-    reason = np.full(m, '', dtype=object)
-    for _ in range(8):
-        y, dy, sig, why = integrate_once(vehicle, table, h0[todo], v0[todo], g0[todo],
-                                         until_altitude, length[todo], steps)
-        if ys is None:
-            ys, dys = y, dy     # the first round is every coast: no copy (~120 MB)
-        else:
-            ys[:, :, todo], dys[:, :, todo] = y, dy
-        s_end[todo], reason[todo] = sig * length[todo], why
-        missed = ~np.isfinite(sig)
-        short = sig < 0.5
-        redo = missed | short
-        if not np.any(redo):
-            break
-        length[todo[missed]] *= 2.0
-        length[todo[short]] = 1.02 * s_end[todo[short]]
-        todo = todo[redo]
-    else:
-        raise InputError('map: a coast could not be integrated (no apogee found)')
-    if np.any(s_end <= 0):
-        raise InputError('map: a coast ends where it starts (check gamma_deg and '
-                         'until_altitude)')
-    return CoastNodes(length=length, y=ys, dy=dys, s_end=s_end, end_reason=reason)
+    """coasts.integrate_coasts (its first length and retries) with this integrator."""
+    return coasts.integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
+                                   steps, once=integrate_once)

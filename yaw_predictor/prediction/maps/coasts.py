@@ -114,17 +114,24 @@ def integrate_once(vehicle, table, h0, v0, g0, until, length, steps, workers, dr
 
 
 def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
-                     steps=COAST_STEPS, workers=None, drags=None):
+                     steps=COAST_STEPS, workers=None, drags=None, once=None):
     """
     Ballistic coasts of BallisticCoast's equations for arrays of start states, at once.
 
     Returns CoastNodes; see the module docstring for the method: one scalar RK4 per
     coast, on `workers` threads. drags: None, or (3, coasts) per coast: A / 2m, a scale
-    and an offset of the vehicle's CD (`integrate_once`).
+    and an offset of the vehicle's CD (`integrate_once`). once: another integrator of
+    one round, `integrate_once`'s arguments without workers and drags (the numpy test
+    oracle's), under the same first length and retries.
     """
-    def once(*a, todo=None):
-        return integrate_once(*a, workers=C.default_workers(workers),
-                              drags=None if drags is None else np.asarray(drags)[:, todo])
+    if once is None:
+        def once(*a, todo=None):
+            return integrate_once(*a, workers=C.default_workers(workers),
+                                  drags=None if drags is None else np.asarray(drags)[:, todo])
+    elif drags is not None:
+        raise ValueError('integrate_coasts: drags go with the compiled integrator only')
+    else:
+        once = _without_todo(once)
     h0, v0, g0 = (np.asarray(x, dtype=float) for x in (altitude0, speed0, gamma0))
     # First guess of the path length: the straight climb to until_altitude or the arc
     # of the vacuum flat-earth parabola to its apogee, whichever is shorter, plus 10 %.
@@ -184,3 +191,10 @@ def spin_model(case):
         raise InputError(f'map: spin model {spin!r} is not supported (supported: '
                          f'{", ".join(K.SPIN_MODELS)})')
     return SpinModel(K.SPIN_MODELS.index(spin), float(getattr(path, 'roll_decay_time', 1.0)))
+
+
+def _without_todo(integrate):
+    """Adapt an integrator of one round that takes no `todo` (the rows it integrates)."""
+    def once(*a, todo=None):
+        return integrate(*a)
+    return once
