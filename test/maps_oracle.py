@@ -362,6 +362,6 @@ def evaluate(case, sweeps, chunk=200):
 
 def integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
                      steps=COAST_STEPS):
-    """coasts.integrate_coasts (its first length and retries) with this integrator."""
+    """Integrate coasts as the product does (its first length and retries), on arrays."""
     return coasts.integrate_coasts(vehicle, table, altitude0, speed0, gamma0, until_altitude,
                                    steps, once=integrate_once)

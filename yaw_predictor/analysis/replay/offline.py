@@ -205,6 +205,7 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     # The path's curvature as a forcing (docs/curvature.md), zero at the first sample.
     fr = (curvature.forced_numpy(c, r, vehicle)
           if gravity_damping and path_curvature and len(grid) > 2 else None)
+    sol = None
     if imu_win is not None:
         at_fit = np.searchsorted(grid, fit_t)
         xn, xp = unit_modes(c, r)
@@ -212,9 +213,15 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
             imu_win, imu_fit.path_terms(c, r, fr, vehicle, (xn, xp), at_fit), imu_noise,
             imu_source)
         if sol is None:
-            raise InputError(f'replay: the IMU fit over the {fit_window:g} s fit window is '
-                             'singular (too short to separate the modes, or no usable '
-                             f'readings: {imu_win.fit.status or "none refused"})')
+            # An Imu with the roll rate alone (a recording of the older node's inputs, a
+            # flight computer that sends no transverse axes), or a window too short to
+            # separate the modes: the bounds stay those of the initial disturbance, and
+            # the metrics say why.
+            fit['imu_not_fitted'] = (f'the IMU fit over the {fit_window:g} s fit window is '
+                                     'singular (too short to separate the modes, or no '
+                                     'usable readings: '
+                                     f'{imu_win.fit.status or "none refused"})')
+    if sol is not None:
         k0, k1 = sol.K0, sol.K1
         xn, xp = xn[at_update], xp[at_update]
         amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
@@ -227,7 +234,7 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
                'accel_bias_m_s2': [sol.accel_bias.real, sol.accel_bias.imag],
                'residual_rms_whitened': sol.residual,
                'imu_refused': dict(imu_win.fit.refused)}
-    elif len(fit_t):
+    elif imu_win is None and len(fit_t):
         xn, xp = unit_modes(c, r)
         at_fit = np.searchsorted(grid, fit_t)
         xm = y[win, 0] + 1j * y[win, 1]
@@ -252,7 +259,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
                 for k, g in fit['gaps'].items()) + '. The modes are evaluated at the '
                 'measured instants, so the fit is not biased by them; it has fewer '
                 'samples.')
-    else:
+    fitted = fit_var is not None
+    if not fitted:
         amp_n, amp_p = r.nutation_amp[at_update], r.precession_amp[at_update]
     c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))
     s, alt, speed = s[at_update], alt[at_update], speed[at_update]
@@ -260,7 +268,7 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     lower = np.abs(amp_n - amp_p)
     if fr is not None:
         fr = _take(fr, at_update, len(grid))
-        m_n, m_p = (k0 * xn, k1 * xp) if len(fit_t) else curvature.free_modes_numpy(c, r)
+        m_n, m_p = (k0 * xn, k1 * xp) if fitted else curvature.free_modes_numpy(c, r)
         amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
         fit['path_curvature'] = {
             'peak_forced_rad': float(np.max(np.where(fr.flag, np.abs(fr.xi), fr.envelope))),
