@@ -97,7 +97,8 @@ def test_agrees_with_brute_force_predict(straight):
     for k, q in D.quantiles(ref['peak_all']).items():
         assert res.summary['peak_yaw_all_rad'][k] == pytest.approx(q, rel=rtol)
     assert res.summary['path_curvature'] is (not straight)
-    assert res.summary['model'] == case.model.record()
+    assert res.summary['model'] == case.model.record(applies=not straight)
+    assert res.summary['model']['path_curvature'] is (not straight)
     for k, q in D.quantiles(ref['crit']).items():
         assert res.summary['critical_altitude_m'][k] == pytest.approx(q, abs=0.05)
 

@@ -22,7 +22,7 @@ import pytest
 from yaw_predictor.environment.atmosphere import ExponentialAtmosphere, us76
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.case import case_from_mapping
-from yaw_predictor.flight.trajectory import BallisticCoast
+from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import default_vehicle_path
 from yaw_predictor.plotting import maps as map_plots
 from yaw_predictor.prediction.batch import predict
@@ -112,7 +112,11 @@ def test_grid_rejects_bad_sweeps(sweeps, word):
 def _compare_with_predict(case, sweeps, rtol_final=1e-9, rtol_delta=1e-8, atol_alt=1e-6):
     r = maps.evaluate_grid(case, sweeps)
     assert r.grid.size == int(np.prod([len(s.values) for s in sweeps]))
-    assert r.model == case.model.record()
+    # The model recorded as it applies: on a straight path neither gravity's share nor
+    # the forcing is carried, whatever the case's options.
+    assert r.model == case.model.record(applies=not isinstance(case.path, StraightPath))
+    assert r.model['path_curvature'] == (case.model.forced
+                                         and not isinstance(case.path, StraightPath))
     for f in range(r.grid.size):
         ci = case_at(case, r.grid, f)
         cols, s = predict(ci)

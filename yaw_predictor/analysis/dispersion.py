@@ -440,7 +440,7 @@ def make_job(case, samples, seed, workers=None):
     job = Job(spec=spec, seed=int(seed), samples=int(samples), model=model,
               vehicle=case.vehicle, table=None, spin=spin_model(case),
               gravity=case.model.gravity_damping and coast, forced=case.model.forced and coast,
-              physics=case.model.record(),
+              physics=case.model.record(applies=coast),
               until_altitude=float(case.until_altitude), points=int(case.points),
               start={'altitude0': p.altitude0, 'speed0': p.speed0,
                      'gamma_deg': math.degrees(p.gamma0), 'roll_rate0': p.roll_rate0},
@@ -638,12 +638,15 @@ def summarise(job, d, cols, limit_deg=None):
         'beyond_theory_fraction': float(np.mean(cols['peak_beyond_theory'])),
         'critical_altitude_m': quantiles(cols['critical_altitude_m']),
         'untrusted_fraction': float(np.mean(~cols['trusted'])),
+        'no_trusted_fraction': float(np.mean(~np.isfinite(peak))),
         'untrusted_anywhere_fraction': float(np.mean(~(cols['wkb_delta_max'] <= TRUST_LIMIT))),
         'sensitivity': shares,
     }
     if limit_deg is not None:
         limit = math.radians(limit_deg)
-        k = int(np.count_nonzero(peak > limit))
+        # A sample with no trusted part (flagged from burnout: e.g. not oscillatory there)
+        # counts as exceeding: its motion is not bounded by the theory anywhere.
+        k = int(np.count_nonzero(~(peak <= limit)))
         s['limit_deg'] = float(limit_deg)
         s['p_exceed'] = k / n
         s['p_exceed_ci'] = list(wilson_interval(k, n))

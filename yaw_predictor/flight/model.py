@@ -61,17 +61,24 @@ class Model:
         """Tell whether the forced response to the path's curvature is carried."""
         return self.gravity_damping and self.path_curvature
 
-    def record(self):
-        """Return the model as the keys every output records it under."""
+    def record(self, applies=True):
+        """
+        Return the model as the keys every output records it under.
+
+        applies: the path has gravity (a coast); on a straight path neither gravity's
+        damping nor the forcing is carried, and the record says so.
+        """
         out = asdict(self)
-        out['path_curvature'] = self.forced   # it applies only with gravity's damping
+        out['gravity_damping'] = self.gravity_damping and bool(applies)
+        out['path_curvature'] = self.forced and bool(applies)   # needs gravity's damping
         return out
 
     def refuse(self, engine, **cannot):
         """
         Raise InputError if an option differs from what `engine` can do (name: value).
 
-        E.g. refuse('maps', path_curvature=False): the maps carry only the free motion.
+        E.g. refuse('an engine', path_curvature=False) in one that carries only the free
+        motion.
         """
         for name, value in cannot.items():
             if getattr(self, name) != value:

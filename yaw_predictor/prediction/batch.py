@@ -135,7 +135,7 @@ def predict(case, method='wkb', engine=None, with_confidence=True):
         'engine': 'numpy' if method == 'exact' else engine,
         'gravity_damping': bool(gravity),
         'path_curvature': forced.applies(case),
-        'model': case.model.record(),
+        'model': case.model.record(applies=path_has_gravity(case.path)),
         'end_reason': case.path.end_reason,
         'peak_upper_rad': float(np.max(upper)),
         'peak_upper_altitude_m': float(alt[np.argmax(upper)]),

@@ -283,7 +283,8 @@ class DiagnosticsBuilder:
             ('mach', fmt(g('mach'), '.4g')),
             ('fit source', g('fit_source') or 'none'),
             ('yaw_measured fit', st.measure_status or 'ok'),
-            ('IMU fit', st.imu_status or 'no IMU transverse readings'),
+            ('IMU fit', st.imu_status or ('off' if c['imu_fit'] == 'off'
+                                          else 'no IMU transverse readings')),
             ('samples', str(st.samples)),
             ('outputs published', str(st.published)),
             ('inputs accepted', str(st.inputs_accepted)),

@@ -566,11 +566,12 @@ class PredictorNode(Node):
         try:
             sample = self._decode(topic, ad, type_name, msg)
             if sample is not None:
+                accepted = sup.fusion.accepted[topic]
                 out = sup.take(topic, *sample)
                 # The IMU fit takes the readings of an accepted roll_rate sample only: a
                 # refused one is counted and said once, as the refusal of its roll rate.
                 if topic == 'roll_rate' and type_name == adapters.IMU_TYPE \
-                        and sup.wants_imu() and sup.stamp_ns['roll_rate'] == sample[0]:
+                        and sup.wants_imu() and sup.fusion.accepted[topic] != accepted:
                     self._take_imu(sample[0], msg)
                 if out is not None:
                     if self._batch and sup.last_estimate is not None:

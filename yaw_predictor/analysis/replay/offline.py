@@ -182,10 +182,14 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
                              f'{fit_window:g} s fit window')
         fit_t = ty[win]
     imu_win = None
+    imu_skipped = None
     if not len(fit_t) and imu_source is not None:
         imu_win = imu_fit.imu_window(series, t[0], fit_window, imu_source, imu_noise)
         if imu_win is not None:
             fit_t = imu_win.time
+        elif 'imu' in series:
+            imu_skipped = ('no transverse readings in the fit window (an Imu of the roll '
+                           'rate alone?)')
     # The path at the update instants and at the measured yaw instants of the fit:
     # the modes oscillate, so they are evaluated where yaw was measured, from the
     # smooth path quantities (speed, flight-path angle, altitude, spin) interpolated
@@ -199,6 +203,8 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
                                 with_gravity=gravity_damping)
 
     fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    if imu_skipped:
+        fit['imu_not_fitted'] = imu_skipped
     fit_var = None
     r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
                      delta='local')

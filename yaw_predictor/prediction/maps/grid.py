@@ -125,7 +125,8 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None):
     cols['beyond_theory'] = np.isfinite(cols['beyond_theory_altitude_m'])
     cols['non_oscillatory'] = cols['non_oscillatory_fraction'] > 0
     return MapResult(grid=grid, columns=cols, case_name=case.name,
-                     seconds=time.perf_counter() - t_start, model=case.model.record())
+                     seconds=time.perf_counter() - t_start,
+                     model=case.model.record(applies=model == 'ballistic'))
 
 
 def _coasts(case, arr, table, ev, chunk, workers, report):
