@@ -69,6 +69,7 @@ import numpy as np
 from yaw_predictor.theory import curvature, jit, kernels as K
 from yaw_predictor.theory import wkb
 from yaw_predictor.theory.jit import njit
+from yaw_predictor.theory.quadrature import end_weights
 
 REGIME_NAMES = K.REGIME_NAMES
 HISTORY_SPACING_M = 100.0     # path kept for re-building the state with a new vehicle
@@ -234,10 +235,7 @@ def _add_to_knots(st, s, D, M, T, G, pg):
             st[_DD + j] = (st[b + 1 + j] - st[a + 1 + j]) / h
     elif nk == 3.0:
         # Second-order backward difference at the newest knot, uneven steps.
-        h0, h1 = st[b] - st[a], st[c] - st[b]
-        w0 = h1 / (h0 * (h0 + h1))
-        w1 = -(h0 + h1) / (h0 * h1)
-        w2 = (h0 + 2.0 * h1) / (h1 * (h0 + h1))
+        w0, w1, w2 = end_weights(st[b] - st[a], st[c] - st[b])
         for j in range(5):
             st[_DD + j] = w0 * st[a + 1 + j] + w1 * st[b + 1 + j] + w2 * st[c + 1 + j]
 
