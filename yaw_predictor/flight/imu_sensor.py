@@ -94,7 +94,8 @@ def path_terms(case, s):
     cg = np.cos(st.gamma)
     omega = (K.path_turn_rate(K.gravity_turn(st.altitude, v, cg), st.altitude, cg)
              if path_has_gravity(path) else np.zeros_like(v))
-    return (st, v, rho * K.eq4_lift(cna, cd, mass_props), rho * v * v * half * cna,
+    return (st, v, rho * K.eq4_lift(cna, cd, mass_props),
+            K.normal_force_slope(rho, v, cna, mass_props),
             np.asarray(omega, float), rho * v * v * half * cd)
 
 

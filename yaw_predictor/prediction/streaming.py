@@ -336,7 +336,7 @@ def _step(t, h, vx, vy, vz, p, st, out, table, mass_props, knots, values, counts
     # The IMU fit's terms (prediction/imu.py): rho L, kappa = rho V^2 (A/2m) CN_alpha and
     # the path's turn rate Omega, which the gyros see whatever the model carries.
     out[_O_RHO_LIFT] = rho * K.eq4_lift(cna, cd, mass_props)
-    out[_O_KAPPA] = rho * V * V * K.half_area_per_mass(mass_props) * cna
+    out[_O_KAPPA] = K.normal_force_slope(rho, V, cna, mass_props)
     out[_O_OMEGA] = K.path_turn_rate(K.gravity_turn(h, V, cg), h, cg)
     half = _half(st)
     y_n, y_p = K.unit_modes(st[_LOG_N], st[_LOG_P], st[_IG], st[_IURE], half.real, half.imag)

@@ -758,6 +758,16 @@ def coast_speed_log_rate(rho, cd, drag, pg):
 
 
 @jitable
+def normal_force_slope(rho, speed, cna, mass_props):
+    """
+    Return kappa = rho V^2 (A/2m) CN_alpha: the transverse specific force per radian of yaw.
+
+    The accelerometers' -kappa xi (docs/theory.md, the IMU kinematics), m/s^2 per rad.
+    """
+    return rho * speed * speed * half_area_per_mass(mass_props) * cna
+
+
+@jitable
 def eq4_lift(cna, cd, mass_props):
     """Lift slope per density, (A/2m)(CN_alpha - CD) (m^2/kg): the velocity's turn by the yaw."""
     return half_area_per_mass(mass_props) * (cna - cd)

@@ -78,7 +78,7 @@ def path_terms(c, r, fr, vehicle, modes, index):
     cna, cd, _, _, _ = K.aero_at(c.mach, aero)
     v = c.speed
     rho_l = c.density * K.eq4_lift(cna, cd, mass_props)
-    kappa = c.density * v * v * K.half_area_per_mass(mass_props) * cna
+    kappa = K.normal_force_slope(c.density, v, cna, mass_props)
     cg = np.cos(c.gamma)
     omega = K.path_turn_rate(K.gravity_turn(c.altitude, v, cg), c.altitude, cg)
     if fr is None:
