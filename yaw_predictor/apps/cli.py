@@ -684,12 +684,69 @@ def cmd_dispersion(args):
     res = disp.run_job(job, draws, scheduler=args.scheduler, limit_deg=args.limit_deg,
                        progress=progress)
     out.mkdir(parents=True, exist_ok=True)
-    written = disp.write_outputs(res, out, plots=not args.no_plots)
+    written = _write_dispersion(res, out, plots=not args.no_plots)
     if not args.quiet:
-        for line in disp.report_lines(res):
+        for line in _dispersion_lines(res):
             print(line)
         print('wrote ' + ', '.join(str(p) for p in written))
     return 0
+
+
+def _write_dispersion(res, out_dir, plots=True):
+    """Write summary.json, samples.csv and (plots) peak_yaw.png, tornado.png; their paths."""
+    from yaw_predictor.analysis.dispersion import sample_columns
+    from yaw_predictor.io.dispersion_files import write_samples_csv, write_summary
+
+    out = Path(out_dir)
+    written = [out / 'summary.json', out / 'samples.csv']
+    write_summary(written[0], res.summary)
+    write_samples_csv(written[1], *sample_columns(res.job, res.draws, res.columns))
+    if plots:
+        from yaw_predictor.plotting.dispersion import plot_peak_distribution, plot_tornado
+        s = res.summary
+        n = res.job.samples
+        written.append(plot_peak_distribution(
+            res.columns['peak_yaw_rad'], out / 'peak_yaw.png', s.get('limit_deg'),
+            title=f'Peak yaw over {n} dispersed coasts (seed {res.job.seed})'))
+        written.append(plot_tornado(
+            s['sensitivity_peak_deciles_rad'], s['peak_yaw_rad']['p50'] or 0.0,
+            out / 'tornado.png', s['sensitivity_rank_correlation'], s['sensitivity']))
+    return written
+
+
+def _dispersion_lines(res):
+    """Return a few lines for people: the peak quantiles, P(exceed), trust, what drives it."""
+    s = res.summary
+    n = res.job.samples
+    pts = n * res.job.points
+    q = s['peak_yaw_deg']
+    lines = [f'yaw-predictor dispersion: {n} samples x {res.job.points} points '
+             f'({s["path"]}) in {res.seconds:.2f} s ({1e9 * res.seconds / pts:.0f} ns a '
+             'point)',
+             'peak yaw upper bound where the theory holds, deg: ' + ', '.join(
+                 f'{k} {v:.4g}' for k, v in q.items() if v is not None)]
+    c = s['critical_altitude_m']
+    if c['p50'] is not None:
+        lines.append(f'critical altitude at {100 * s["critical_fraction"]:.1f} % of the '
+                     f'samples, km: p05 {c["p05"] / 1e3:.2f}, p50 {c["p50"] / 1e3:.2f}, '
+                     f'p95 {c["p95"] / 1e3:.2f}')
+    if 'p_exceed' in s:
+        lo, hi = s['p_exceed_ci']
+        lines.append(f'P(peak > {s["limit_deg"]:g} deg) = {s["p_exceed"]:.4g} '
+                     f'(95 % interval {lo:.4g} to {hi:.4g}); over the whole coast, beyond '
+                     f'the theory included: {s["p_exceed_all"]:.4g}')
+    b = s['beyond_theory_altitude_m']
+    lines.append(f'the peak lies beyond the linear theory in '
+                 f'{100 * s["beyond_theory_fraction"]:.1f} % of the samples'
+                 + (f'; the theory stops from {b["p50"] / 1e3:.1f} km (median)'
+                    if b['p50'] is not None else ''))
+    lines.append(f'approximation not trusted (wkb_delta_max > {s["trust_limit"]:g}) at the '
+                 f'peak in {100 * s["untrusted_fraction"]:.1f} % of the samples (somewhere on '
+                 f'the path in {100 * s["untrusted_anywhere_fraction"]:.1f} %)')
+    top = list(s['sensitivity'].items())[:3]
+    lines.append('the peak is driven by: ' + ', '.join(f'{k} ({100 * v:.1f} %)'
+                                                       for k, v in top))
+    return lines
 
 
 def _one_line(text):

@@ -44,7 +44,7 @@ class Case:
     gravity_damping: bool = True
     bound_confidence: float = DEFAULT_CONFIDENCE   # output.bound_confidence
     model_error: float = MODEL_ERROR   # theory.model_error (docs/confidence.md)
-    dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion.py)
+    dispersion: dict = None   # the raw `dispersion:` section (analysis/dispersion/)
     # theory.path_curvature: with gravity_damping, the forced response (docs/curvature.md).
     path_curvature: bool = True
 
@@ -199,7 +199,7 @@ def case_from_mapping(data, base_dir, name='case'):
 
 
 def _dispersion_section(section):
-    """Return the `dispersion:` section as written (analysis/dispersion.parse_spec checks it)."""
+    """Return the `dispersion:` section as written (analysis/dispersion/spec.py checks it)."""
     if section is not None and not isinstance(section, dict):
         raise InputError('dispersion: expected a mapping of dotted keys (see '
                          'docs/dispersion.md)')
