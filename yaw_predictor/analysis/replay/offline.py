@@ -130,6 +130,197 @@ def unit_modes(c, r):
     return K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
 
 
+@dataclass
+class _Inputs:
+    """The required topics, cleaned, and the update instants."""
+
+    altitude: tuple             # (time s, altitude m)
+    roll_rate: tuple            # (time s, roll rate rad/s)
+    velocity_time: np.ndarray   # s, every valid velocity stamp (the fit window's gaps)
+    time: np.ndarray            # s, the update instants
+    velocity: np.ndarray        # ENU m/s at `time`
+
+
+def _inputs(series, rejected):
+    """Clean the required topics; the update instants: velocity samples once all started."""
+    missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
+    if missing:
+        raise InputError(f'flight: no samples on required topic(s) {", ".join(missing)}')
+    th, h = _clean('altitude', series['altitude'].time, series['altitude'].values, rejected)
+    tv, vel = _clean('velocity', series['velocity'].time, series['velocity'].values,
+                     rejected)
+    tp, p = _clean('roll_rate', series['roll_rate'].time, series['roll_rate'].values,
+                   rejected)
+    if min(len(th), len(tv), len(tp)) < 2:
+        raise InputError('flight: fewer than two valid samples on a required topic')
+    sel = tv >= max(th[0], tv[0], tp[0])
+    if np.count_nonzero(sel) < 3:
+        raise InputError('flight: fewer than three velocity samples after all inputs start')
+    return _Inputs(altitude=(th, h), roll_rate=(tp, p), velocity_time=tv, time=tv[sel],
+                   velocity=vel[sel])
+
+
+@dataclass
+class _Window:
+    """The fit window: the instants the amplitudes are fitted at, and what is fitted there."""
+
+    time: np.ndarray            # s, the fit's instants (empty: no fit)
+    yaw_time: np.ndarray        # s, every valid yaw_measured stamp
+    yaw: np.ndarray = None      # yaw_measured (beta, alpha) rad at `time`
+    start: float = None         # s, where the yaw_measured window starts
+    imu: object = None          # imu_fit.imu_window's window: an IMU fit
+    imu_skipped: str = None     # why the IMU is not fitted
+
+
+def _fit_window(series, t, fit_window, imu_source, imu_noise, rejected):
+    """Return the _Window: yaw_measured's first `fit_window` s, else the IMU's, else none."""
+    ym = series.get('yaw_measured')
+    if ym is not None and len(ym.time) > 0:
+        ty, y = _clean('yaw_measured', ym.time, ym.values, rejected)
+    else:
+        ty = np.empty(0)
+    if len(ty) >= 4:
+        start = max(ty[0], t[0])
+        win = (ty >= start) & (ty <= start + fit_window) & (ty <= t[-1])
+        if np.count_nonzero(win) < 4:
+            raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
+                             f'{fit_window:g} s fit window')
+        return _Window(time=ty[win], yaw_time=ty, yaw=y[win], start=start)
+    if imu_source is not None:
+        imu_win = imu_fit.imu_window(series, t[0], fit_window, imu_source, imu_noise)
+        if imu_win is not None:
+            return _Window(time=imu_win.time, yaw_time=ty, imu=imu_win)
+        if 'imu' in series:
+            return _Window(time=np.empty(0), yaw_time=ty, imu_skipped=(
+                'no transverse readings in the fit window (an Imu of the roll rate alone?)'))
+    return _Window(time=np.empty(0), yaw_time=ty)
+
+
+@dataclass
+class _Amplitudes:
+    """The mode amplitudes at the update instants and how they were obtained."""
+
+    fit: dict                   # OfflinePrediction.fit
+    nutation: np.ndarray        # rad, |K0 xi_n|
+    precession: np.ndarray      # rad, |K1 xi_p|
+    variance: tuple = None      # (var upper, var lower), rad^2; None: not fitted
+    modes: tuple = None         # (K0 xi_n, K1 xi_p), complex rad; None: not fitted
+
+
+def _amplitudes(c, r, fr, vehicle, grid, at_update, window, inputs, fit_window, imu_source,
+                imu_noise):
+    """Fit the amplitudes over the window (yaw_measured or IMU), else the initial disturbance's."""
+    amps = None
+    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
+    if window.imu_skipped:
+        fit['imu_not_fitted'] = window.imu_skipped
+    if window.imu is not None:
+        amps = _fit_imu(c, r, fr, vehicle, grid, at_update, window, fit_window, imu_source,
+                        imu_noise)
+        if amps is None:
+            # An Imu with the roll rate alone (a recording of the older node's inputs, a
+            # flight computer that sends no transverse axes), or a window too short to
+            # separate the modes: the bounds stay those of the initial disturbance, and
+            # the metrics say why.
+            fit['imu_not_fitted'] = (f'the IMU fit over the {fit_window:g} s fit window is '
+                                     'singular (too short to separate the modes, or no '
+                                     'usable readings: '
+                                     f'{window.imu.fit.status or "none refused"})')
+    elif len(window.time):
+        amps = _fit_yaw(c, r, fr, grid, at_update, window, inputs, fit_window)
+    if amps is None:
+        amps = _Amplitudes(fit=fit, nutation=r.nutation_amp[at_update],
+                           precession=r.precession_amp[at_update])
+    return amps
+
+
+def _fit_imu(c, r, fr, vehicle, grid, at_update, window, fit_window, imu_source, imu_noise):
+    """Return the _Amplitudes fitted to the IMU's readings, or None where it is singular."""
+    at_fit = np.searchsorted(grid, window.time)
+    xn, xp = unit_modes(c, r)
+    sol = imu_fit.fit_window(
+        window.imu, imu_fit.path_terms(c, r, fr, vehicle, (xn, xp), at_fit), imu_noise,
+        imu_source)
+    if sol is None:
+        return None
+    k0, k1 = sol.K0, sol.K1
+    xn, xp = xn[at_update], xp[at_update]
+    fit = {'method': f'least_squares_imu_{imu_source}', 'window_s': float(fit_window),
+           'window_start_s': float(window.time[0]),
+           'window_end_s': float(window.time[0] + fit_window),
+           'samples': sol.rows, 'K0': [k0.real, k0.imag], 'K1': [k1.real, k1.imag],
+           'frame_rotation': [sol.c.real, sol.c.imag], 'frame_rotation_sigma': sol.c_sigma,
+           'gyro_bias_rad_s': [sol.gyro_bias.real, sol.gyro_bias.imag],
+           'accel_bias_m_s2': [sol.accel_bias.real, sol.accel_bias.imag],
+           'residual_rms_whitened': sol.residual,
+           'imu_refused': dict(window.imu.fit.refused)}
+    return _Amplitudes(
+        fit=fit, nutation=abs(k0) * np.abs(xn), precession=abs(k1) * np.abs(xp),
+        variance=confidence.fit_variance(sol.covariance, k0, k1, np.abs(xn), np.abs(xp)),
+        modes=(k0 * xn, k1 * xp))
+
+
+def _fit_yaw(c, r, fr, grid, at_update, window, inputs, fit_window):
+    """Return the _Amplitudes fitted to yaw_measured by linear least squares."""
+    xn, xp = unit_modes(c, r)
+    at_fit = np.searchsorted(grid, window.time)
+    xm = window.yaw[:, 0] + 1j * window.yaw[:, 1]
+    if fr is not None:   # the free modes carry what the forced response does not
+        xm = xm - fr.xi[at_fit]
+    a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
+    (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
+    cov = confidence.least_squares_covariance(a, xm - a @ [k0, k1])
+    xn, xp = xn[at_update], xp[at_update]
+    start = window.start
+    fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
+           'window_start_s': float(start), 'window_end_s': float(start + fit_window),
+           'samples': int(len(window.time)), 'K0': [k0.real, k0.imag],
+           'K1': [k1.real, k1.imag],
+           'residual_rms_rad': float(np.sqrt(np.mean(np.abs(xm - a @ [k0, k1]) ** 2)))}
+    fit['gaps'] = _window_gaps({'yaw_measured': window.yaw_time,
+                                'velocity': inputs.velocity_time,
+                                'altitude': inputs.altitude[0],
+                                'roll_rate': inputs.roll_rate[0]}, start, start + fit_window)
+    if fit['gaps']:
+        fit['note'] = ('gaps in the fit window: ' + '; '.join(
+            f'{k} {g["largest_s"]:.3g} s (about {g["missing"]} samples missing)'
+            for k, g in fit['gaps'].items()) + '. The modes are evaluated at the '
+            'measured instants, so the fit is not biased by them; it has fewer '
+            'samples.')
+    return _Amplitudes(
+        fit=fit, nutation=abs(k0) * np.abs(xn), precession=abs(k1) * np.abs(xp),
+        variance=confidence.fit_variance(cov, k0, k1, np.abs(xn), np.abs(xp)),
+        modes=(k0 * xn, k1 * xp))
+
+
+def _bounds(amps, c, r, fr):
+    """
+    Return (lower, upper) at the update instants: the free motion's, or the forced one's.
+
+    With the forcing fr, its figures go into amps.fit['path_curvature']; c, r and fr
+    are at the update instants.
+    """
+    if fr is None:
+        return np.abs(amps.nutation - amps.precession), amps.nutation + amps.precession
+    m_n, m_p = amps.modes if amps.modes is not None else curvature.free_modes_numpy(c, r)
+    _, _, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
+    amps.fit['path_curvature'] = {
+        'peak_forced_rad': float(np.max(np.where(fr.flag, np.abs(fr.xi), fr.envelope))),
+        'flagged_samples': int(fr.flag.sum())}
+    return lower, upper
+
+
+def _critical(c, s, alt):
+    """Return the critical density along the path and its first crossing's altitude (or None)."""
+    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)),
+                                    pg=wkb.gravity_terms(c)[0])
+    cross = critical.first_crossing(s, c.density, rho_cr)
+    if cross is None:
+        return rho_cr, None
+    s_cr, i = cross
+    return rho_cr, float(np.interp(s_cr, s[i:i + 2], alt[i:i + 2]))
+
+
 def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.radians(2.0)),
                    initial_yaw_rate=0.0, fit_window=2.0, gravity_damping=True,
                    bound_confidence=confidence.DEFAULT_CONFIDENCE,
@@ -150,148 +341,40 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     forcing (docs/curvature.md), the default, as the node's live bounds; False: the
     free motion alone.
     """
-    missing = [t for t in REQUIRED_TOPICS if t not in series or len(series[t].time) == 0]
-    if missing:
-        raise InputError(f'flight: no samples on required topic(s) {", ".join(missing)}')
     rejected = {}
-    th, h = _clean('altitude', series['altitude'].time, series['altitude'].values, rejected)
-    tv, vel = _clean('velocity', series['velocity'].time, series['velocity'].values,
-                     rejected)
-    tp, p = _clean('roll_rate', series['roll_rate'].time, series['roll_rate'].values,
-                   rejected)
-    if min(len(th), len(tv), len(tp)) < 2:
-        raise InputError('flight: fewer than two valid samples on a required topic')
-    # Update instants: velocity samples once every input has started.
-    t0 = max(th[0], tv[0], tp[0])
-    sel = tv >= t0
-    t, vel = tv[sel], vel[sel]
-    if len(t) < 3:
-        raise InputError('flight: fewer than three velocity samples after all inputs start')
-
-    ym = series.get('yaw_measured')
-    if ym is not None and len(ym.time) > 0:
-        ty, y = _clean('yaw_measured', ym.time, ym.values, rejected)
-    else:
-        ty = np.empty(0)
-    fit_t = np.empty(0)
-    if len(ty) >= 4:
-        start = max(ty[0], t[0])
-        win = (ty >= start) & (ty <= start + fit_window) & (ty <= t[-1])
-        if np.count_nonzero(win) < 4:
-            raise InputError(f'replay: fewer than 4 yaw_measured samples in the '
-                             f'{fit_window:g} s fit window')
-        fit_t = ty[win]
-    imu_win = None
-    imu_skipped = None
-    if not len(fit_t) and imu_source is not None:
-        imu_win = imu_fit.imu_window(series, t[0], fit_window, imu_source, imu_noise)
-        if imu_win is not None:
-            fit_t = imu_win.time
-        elif 'imu' in series:
-            imu_skipped = ('no transverse readings in the fit window (an Imu of the roll '
-                           'rate alone?)')
+    inputs = _inputs(series, rejected)
+    t = inputs.time
+    window = _fit_window(series, t, fit_window, imu_source, imu_noise, rejected)
     # The path at the update instants and at the measured yaw instants of the fit:
     # the modes oscillate, so they are evaluated where yaw was measured, from the
     # smooth path quantities (speed, flight-path angle, altitude, spin) interpolated
     # there, never interpolated themselves.
-    grid = np.union1d(t, fit_t)
+    grid = np.union1d(t, window.time)
     at_update = np.searchsorted(grid, t)
-    st = flown_path.path_states((th, h), (t, vel), (tp, p), grid, interpolation='linear')
-    s, alt, speed = st.s, st.altitude, st.speed
-    c = coefficients_from_state(vehicle, atmosphere, s, grid, alt, speed, st.gamma,
-                                st.roll_rate, smooth_derivatives=True,
+    st = flown_path.path_states(inputs.altitude, (t, inputs.velocity), inputs.roll_rate,
+                                grid, interpolation='linear')
+    c = coefficients_from_state(vehicle, atmosphere, st.s, grid, st.altitude, st.speed,
+                                st.gamma, st.roll_rate, smooth_derivatives=True,
                                 with_gravity=gravity_damping)
-
-    fit = {'method': 'initial_disturbance', 'window_s': 0.0}
-    if imu_skipped:
-        fit['imu_not_fitted'] = imu_skipped
-    fit_var = None
-    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / speed[0], motion=False,
+    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / st.speed[0], motion=False,
                      delta='local')
     # The path's curvature as a forcing (docs/curvature.md), zero at the first sample.
     fr = (curvature.forced_numpy(c, r, vehicle)
           if gravity_damping and path_curvature and len(grid) > 2 else None)
-    sol = None
-    if imu_win is not None:
-        at_fit = np.searchsorted(grid, fit_t)
-        xn, xp = unit_modes(c, r)
-        sol = imu_fit.fit_window(
-            imu_win, imu_fit.path_terms(c, r, fr, vehicle, (xn, xp), at_fit), imu_noise,
-            imu_source)
-        if sol is None:
-            # An Imu with the roll rate alone (a recording of the older node's inputs, a
-            # flight computer that sends no transverse axes), or a window too short to
-            # separate the modes: the bounds stay those of the initial disturbance, and
-            # the metrics say why.
-            fit['imu_not_fitted'] = (f'the IMU fit over the {fit_window:g} s fit window is '
-                                     'singular (too short to separate the modes, or no '
-                                     'usable readings: '
-                                     f'{imu_win.fit.status or "none refused"})')
-    if sol is not None:
-        k0, k1 = sol.K0, sol.K1
-        xn, xp = xn[at_update], xp[at_update]
-        amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
-        fit_var = confidence.fit_variance(sol.covariance, k0, k1, np.abs(xn), np.abs(xp))
-        fit = {'method': f'least_squares_imu_{imu_source}', 'window_s': float(fit_window),
-               'window_start_s': float(fit_t[0]), 'window_end_s': float(fit_t[0] + fit_window),
-               'samples': sol.rows, 'K0': [k0.real, k0.imag], 'K1': [k1.real, k1.imag],
-               'frame_rotation': [sol.c.real, sol.c.imag], 'frame_rotation_sigma': sol.c_sigma,
-               'gyro_bias_rad_s': [sol.gyro_bias.real, sol.gyro_bias.imag],
-               'accel_bias_m_s2': [sol.accel_bias.real, sol.accel_bias.imag],
-               'residual_rms_whitened': sol.residual,
-               'imu_refused': dict(imu_win.fit.refused)}
-    elif imu_win is None and len(fit_t):
-        xn, xp = unit_modes(c, r)
-        at_fit = np.searchsorted(grid, fit_t)
-        xm = y[win, 0] + 1j * y[win, 1]
-        if fr is not None:   # the free modes carry what the forced response does not
-            xm = xm - fr.xi[at_fit]
-        a = np.stack([xn[at_fit], xp[at_fit]], axis=1)
-        (k0, k1), res, _, _ = np.linalg.lstsq(a, xm, rcond=None)
-        cov = confidence.least_squares_covariance(a, xm - a @ [k0, k1])
-        xn, xp = xn[at_update], xp[at_update]
-        amp_n, amp_p = abs(k0) * np.abs(xn), abs(k1) * np.abs(xp)
-        fit_var = confidence.fit_variance(cov, k0, k1, np.abs(xn), np.abs(xp))
-        fit = {'method': 'least_squares_yaw_measured', 'window_s': float(fit_window),
-               'window_start_s': float(start), 'window_end_s': float(start + fit_window),
-               'samples': int(len(fit_t)), 'K0': [k0.real, k0.imag],
-               'K1': [k1.real, k1.imag],
-               'residual_rms_rad': float(np.sqrt(np.mean(np.abs(xm - a @ [k0, k1]) ** 2)))}
-        fit['gaps'] = _window_gaps({'yaw_measured': ty, 'velocity': tv, 'altitude': th,
-                                    'roll_rate': tp}, start, start + fit_window)
-        if fit['gaps']:
-            fit['note'] = ('gaps in the fit window: ' + '; '.join(
-                f'{k} {g["largest_s"]:.3g} s (about {g["missing"]} samples missing)'
-                for k, g in fit['gaps'].items()) + '. The modes are evaluated at the '
-                'measured instants, so the fit is not biased by them; it has fewer '
-                'samples.')
-    fitted = fit_var is not None
-    if not fitted:
-        amp_n, amp_p = r.nutation_amp[at_update], r.precession_amp[at_update]
+    amps = _amplitudes(c, r, fr, vehicle, grid, at_update, window, inputs, fit_window,
+                       imu_source, imu_noise)
     c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))
-    s, alt, speed = s[at_update], alt[at_update], speed[at_update]
-    upper = amp_n + amp_p
-    lower = np.abs(amp_n - amp_p)
     if fr is not None:
         fr = _take(fr, at_update, len(grid))
-        m_n, m_p = (k0 * xn, k1 * xp) if fitted else curvature.free_modes_numpy(c, r)
-        amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
-        fit['path_curvature'] = {
-            'peak_forced_rad': float(np.max(np.where(fr.flag, np.abs(fr.xi), fr.envelope))),
-            'flagged_samples': int(fr.flag.sum())}
-    peak_ahead = np.maximum.accumulate(upper[::-1])[::-1]
-    rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T, rho_max=float(np.max(c.density)),
-                                    pg=wkb.gravity_terms(c)[0])
-    cross = critical.first_crossing(s, c.density, rho_cr)
-    crit_alt = None
-    if cross is not None:
-        s_cr, i = cross
-        crit_alt = float(np.interp(s_cr, s[i:i + 2], alt[i:i + 2]))
+    lower, upper = _bounds(amps, c, r, fr)
+    speed = st.speed[at_update]
+    rho_cr, crit_alt = _critical(c, st.s[at_update], st.altitude[at_update])
     pred = OfflinePrediction(
-        time=t, coefficients=c, result=r, lower=lower, upper=upper, peak_ahead=peak_ahead,
+        time=t, coefficients=c, result=r, lower=lower, upper=upper,
+        peak_ahead=np.maximum.accumulate(upper[::-1])[::-1],
         nutation_rate=r.nutation_rate * speed, precession_rate=r.precession_rate * speed,
-        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=fit, rejected=rejected,
-        vehicle=vehicle, fit_variance=fit_var)
+        critical_density=rho_cr, critical_altitude_m=crit_alt, fit=amps.fit,
+        rejected=rejected, vehicle=vehicle, fit_variance=amps.variance)
     if bound_confidence is not None:
         def rerun(shifted):
             return predict_flight(series, shifted, atmosphere, initial_yaw, initial_yaw_rate,
