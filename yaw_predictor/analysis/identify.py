@@ -83,6 +83,8 @@ MIN_CYCLES = 2.0
 MIN_SNR = 5.0        # 90th percentile of |yaw| over the noise rms
 MAX_RESIDUAL = 3.0   # residual rms over noise rms ...
 MAX_MISFIT = 0.1     # ... and over the signal rms, beyond both of which the fit is refused
+MODEL_ERROR_NOTE = ('residual well above the noise: the model error dominates, and sigma '
+                    'scales it as if it were noise (not a statistical uncertainty)')
 ROLL_RATE_MEAN_S = 0.1   # s, the roll rate's smoothing for the path of an IMU fit
 SOURCES = ('auto', 'yaw_measured', 'imu', 'rates', 'accelerations')
 IMU_SOURCES = {'imu': 'both', 'rates': 'rates', 'accelerations': 'accelerations'}
@@ -342,6 +344,20 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     if source != 'yaw_measured':
         return _identify_imu(flight, vehicle, names, atmosphere, window, gravity,
                              path_curvature, source, imu_noise)
+    t = _yaw_times(flight, window)
+    c = path_coefficients(flight, vehicle, atmosphere, t, gravity=gravity)
+    xi = measured_yaw(flight, t)
+    noise = _yaw_noise(flight, t, xi)
+    cycles, cut = _oscillation(c, t, window)
+    if cut is not None:
+        return identify(flight, vehicle, names, atmosphere, cut, gravity, path_curvature,
+                        source)
+    forced = bool(path_curvature) and gravity is not None
+    return _fit_yaw(vehicle, c, names, t, xi, noise, cycles, gravity is not None, forced)
+
+
+def _yaw_times(flight, window):
+    """Return the instants fitted: the common sample times within the window (16 at least)."""
     t_all = common_times(flight)
     keep = np.ones(len(t_all), dtype=bool)
     if window is not None:
@@ -349,8 +365,11 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     t = t_all[keep]
     if len(t) < 16:
         raise IdentifyError('identify: fewer than 16 yaw samples in the fit window')
-    c = path_coefficients(flight, vehicle, atmosphere, t, gravity=gravity)
-    xi = measured_yaw(flight, t)
+    return t
+
+
+def _yaw_noise(flight, t, xi):
+    """Return yaw_measured's noise rms over t; IdentifyError where xi is not clearly above it."""
     y = flight.series['yaw_measured']
     sel = (y.time >= t[0]) & (y.time <= t[-1])
     noise = max(noise_rms(y.values[sel]), 1e-12)
@@ -361,16 +380,15 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
             f'identify: no usable oscillation: yaw amplitude {math.degrees(amp):.3g} deg '
             f'(90th percentile) is below {MIN_SNR:g} x the measurement noise '
             f'({math.degrees(noise):.3g} deg rms per axis)')
-    cycles, cut = _oscillation(c, t, window)
-    if cut is not None:
-        return identify(flight, vehicle, names, atmosphere, cut, gravity, path_curvature,
-                        source)
+    return noise
 
+
+def _fit_yaw(vehicle, c, names, t, xi, noise, cycles, gravity_damping, forced):
+    """Fit the scales to the measured yaw xi at t (forced: its forced response too)."""
+    veh = vehicle if forced else None
     j = 0
     span = max(float(c.s[-1] - c.s[0]), 1.0)
     scale_r = 1.0 / noise
-    forced = bool(path_curvature) and gravity is not None
-    veh = vehicle if forced else None
 
     def residual(a):
         _, _, r = _project(_scaled(c, names, a), xi, j, span, veh)
@@ -384,6 +402,17 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
     rss = float(np.sum(np.abs(r) ** 2))
     cov = _covariance(sol.jac / scale_r, rss / max(n_res - p, 1))
     res_rms = math.sqrt(rss / len(t))
+    note = _yaw_misfit(xi, res_rms, noise)
+    prior_motion, _, _ = _project(_scaled(c, (), ()), xi, j, span, veh)
+    return IdentifyResult(
+        **_values(vehicle, c, names, a, cov), residual_rms=res_rms, noise_rms=noise,
+        cycles=cycles, samples=len(t), xi0=complex(amp[0]), dxi0_ds=complex(amp[1] / span),
+        time=t, measured=xi, fitted=motion, prior_fitted=prior_motion, altitude=c.altitude,
+        note=note, gravity_damping=gravity_damping, path_curvature=forced)
+
+
+def _yaw_misfit(xi, res_rms, noise):
+    """Return the fit's note; IdentifyError where the residual is far above noise and signal."""
     signal_rms = float(np.sqrt(np.mean(np.abs(xi) ** 2)))
     if res_rms > max(MAX_RESIDUAL * math.sqrt(2.0) * noise, MAX_MISFIT * signal_rms):
         raise IdentifyError(
@@ -391,16 +420,9 @@ def identify(flight, vehicle, fit=PARAMETERS, atmosphere=None, window=None,
             f'{math.degrees(res_rms):.3g} deg rms against noise {math.degrees(noise):.3g} '
             f'deg and signal {math.degrees(signal_rms):.3g} deg): check the vehicle, the '
             'window, or the data')
-    note = ''
     if res_rms > 2.0 * math.sqrt(2.0) * noise:
-        note = ('residual well above the noise: the model error dominates, and sigma '
-                'scales it as if it were noise (not a statistical uncertainty)')
-    prior_motion, _, _ = _project(_scaled(c, (), ()), xi, j, span, veh)
-    return IdentifyResult(
-        **_values(vehicle, c, names, a, cov), residual_rms=res_rms, noise_rms=noise,
-        cycles=cycles, samples=len(t), xi0=complex(amp[0]), dxi0_ds=complex(amp[1] / span),
-        time=t, measured=xi, fitted=motion, prior_fitted=prior_motion, altitude=c.altitude,
-        note=note, gravity_damping=gravity is not None, path_curvature=forced)
+        return MODEL_ERROR_NOTE
+    return ''
 
 
 def _detrended_amplitude(t, x):
@@ -490,18 +512,67 @@ def _identify_imu(flight, vehicle, names, atmosphere, window, gravity, path_curv
                   source, noise):
     """identify() on the IMU's readings (module docstring, "From an IMU")."""
     kind = IMU_SOURCES[source]
+    flight, lo, hi = _imu_flight(flight, window)
+    ser = flight.series
+    given = noise is not None
+    noise = (noise or imu.ImuNoise()).check()
+    win = _imu_readings(ser, lo, hi, kind, noise)
+    t = win.time
+    c = path_coefficients(flight, vehicle, atmosphere, t, gravity=gravity)
+    # The readings in body axes at the fitted samples, for the noise from the data.
+    raw = np.asarray(ser['imu'].values, float)[np.searchsorted(ser['imu'].time, t)]
+    fs_sg, fs_sa = win.fit.sigmas()
+    sensors = _imu_sensors(win, raw, kind, fs_sg if given else None, fs_sa if given else None)
+    cycles, cut = _oscillation(c, t, window)
+    if cut is not None:
+        return identify(flight, vehicle, names, atmosphere, cut, gravity, path_curvature,
+                        source, noise if given else None)
+
+    forced = bool(path_curvature) and gravity is not None
+    use_g, use_a = 'rates' in sensors, 'accelerations' in sensors
+    sg = sensors.get('rates', {}).get('noise_rms', 1.0)
+    sa = sensors.get('accelerations', {}).get('noise_rms', 1.0)
+    rows = _ImuRows(win, vehicle, forced, use_g, use_a, sg, sa, noise)
+    a, cov, cf, theta, r, terms = _imu_scales(c, names, rows)
+    note = _imu_misfit(sensors, r, rows.system(cf)[1])
+    fitted, dfitted, u = _model_frame(theta, terms)
+    measured, res_rms, yaw_noise, b_a = _accelerometer_yaw(
+        win, theta, terms, fitted, u, use_a, raw, fs_sa if given else None)
+    theta0, _, terms0 = rows.project(_scaled(c, (), ()))
+    prior_motion = _model_frame(theta0, terms0)[0]
+    fit_imu = {'sensors': sensors, 'noise_from': 'given' if given else 'data',
+               'frame_rotation': [float(theta[2].real), float(theta[2].imag)],
+               'gyro_bias_rad_s': [float(theta[3].real), float(theta[3].imag)],
+               'accel_bias_m_s2': [float(complex(b_a).real), float(complex(b_a).imag)]}
+    return IdentifyResult(
+        **_values(vehicle, c, names, a, cov), residual_rms=res_rms, noise_rms=yaw_noise,
+        cycles=cycles, samples=len(t), xi0=complex(fitted[0]), dxi0_ds=complex(dfitted[0]),
+        time=t, measured=measured, fitted=fitted, prior_fitted=prior_motion,
+        altitude=c.altitude, note=note, gravity_damping=gravity is not None,
+        path_curvature=forced, source=source, imu=fit_imu)
+
+
+def _imu_flight(flight, window):
+    """
+    Return (flight, lo, hi): its roll rate as means, and the span all its topics cover.
+
+    The span: from the latest first sample to the earliest last one of the path's
+    topics and the IMU, within `window`.
+    """
     ser = dict(flight.series)
     missing = [k for k in PATH_TOPICS if k not in ser or len(ser[k].time) < 4]
     if missing:
         raise IdentifyError(f'identify: topic(s) {", ".join(missing)} missing or too short')
     ser['roll_rate'] = _roll_rate_means(ser['roll_rate'])
-    flight = replace(flight, series=ser)
     lo = max(ser[k].time[0] for k in PATH_TOPICS + ('imu',) if k in ser)
     hi = min(ser[k].time[-1] for k in PATH_TOPICS + ('imu',) if k in ser)
     if window is not None:
         lo, hi = max(lo, window[0]), min(hi, window[1])
-    given = noise is not None
-    noise = (noise or imu.ImuNoise()).check()
+    return replace(flight, series=ser), lo, hi
+
+
+def _imu_readings(ser, lo, hi, kind, noise):
+    """Return the IMU's window over [lo, hi], cut to the readings `kind` fits (16 at least)."""
     # Gated as 'both' whatever is fitted: the accelerometers' yaw is the figure's too.
     win = imu_fit.imu_window(ser, lo, hi - lo, 'both', noise) if hi > lo else None
     use_g, use_a = kind != 'accelerations', kind != 'rates'
@@ -511,27 +582,34 @@ def _identify_imu(flight, vehicle, names, atmosphere, window, gravity, path_curv
         status = f' ({win.fit.status})' if win is not None and win.fit.status else ''
         raise IdentifyError(f'identify: fewer than 16 usable IMU samples ({kind}) in the fit '
                             f'window{status}')
-    win = replace(win, **{f: getattr(win, f)[used] for f in
-                          ('time', 'gyro', 'accel', 'rot', 'gyro_ok', 'accel_ok')})
+    return replace(win, **{f: getattr(win, f)[used] for f in
+                           ('time', 'gyro', 'accel', 'rot', 'gyro_ok', 'accel_ok')})
+
+
+def _imu_sensors(win, raw, kind, gyro_sigma, accel_sigma):
+    """
+    Return {'rates', 'accelerations': noise_rms, amplitude, unit, samples} of the sensors fitted.
+
+    gyro_sigma, accel_sigma: the given noise (None: from the readings raw). Raises
+    IdentifyError where no sensor has 16 readings, or none an oscillation MIN_SNR times
+    above its noise.
+    """
     t = win.time
-    c = path_coefficients(flight, vehicle, atmosphere, t, gravity=gravity)
-    # The readings in body axes at the fitted samples, for the noise from the data.
-    raw = np.asarray(ser['imu'].values, float)[np.searchsorted(ser['imu'].time, t)]
-    fs_sg, fs_sa = win.fit.sigmas()
+    use_g, use_a = kind != 'accelerations', kind != 'rates'
     sensors = {}
     for use, name, ok, x, cols, sig_given, unit in (
-            (use_g, 'rates', win.gyro_ok, win.gyro, slice(1, 3), fs_sg, 'rad/s'),
-            (use_a, 'accelerations', win.accel_ok, win.accel, slice(4, 6), fs_sa, 'm/s^2')):
+            (use_g, 'rates', win.gyro_ok, win.gyro, slice(1, 3), gyro_sigma, 'rad/s'),
+            (use_a, 'accelerations', win.accel_ok, win.accel, slice(4, 6), accel_sigma,
+             'm/s^2')):
         if not use or np.count_nonzero(ok) < 16:
             continue
         amp = _detrended_amplitude(t[ok], x[ok])
-        sigma = sig_given if given else noise_rms(raw[ok, cols])
+        sigma = sig_given if sig_given is not None else noise_rms(raw[ok, cols])
         # Noise-free readings (a 6-DOF record): each sensor weighted by its own scale.
         sigma = max(sigma, 1e-6 * float(np.sqrt(np.mean(np.abs(x[ok]) ** 2))), 1e-300)
         sensors[name] = {'noise_rms': sigma, 'amplitude': amp, 'unit': unit,
                          'samples': int(np.count_nonzero(ok))}
-    use_g, use_a = 'rates' in sensors, 'accelerations' in sensors
-    if not (use_g or use_a):
+    if not sensors:
         raise IdentifyError(f'identify: fewer than 16 usable IMU samples ({kind}) in the fit '
                             'window')
     if max(s['amplitude'] / s['noise_rms'] for s in sensors.values()) < MIN_SNR:
@@ -541,16 +619,11 @@ def _identify_imu(flight, vehicle, names, atmosphere, window, gravity, path_curv
         raise IdentifyError('identify: no usable oscillation: the transverse readings of '
                             'the IMU (90th percentile about their trend) are below '
                             f'{MIN_SNR:g} x the measurement noise: {said}')
-    cycles, cut = _oscillation(c, t, window)
-    if cut is not None:
-        return identify(flight, vehicle, names, atmosphere, cut, gravity, path_curvature,
-                        source, noise if given else None)
+    return sensors
 
-    forced = bool(path_curvature) and gravity is not None
-    sg = sensors.get('rates', {}).get('noise_rms', 1.0)
-    sa = sensors.get('accelerations', {}).get('noise_rms', 1.0)
-    rows = _ImuRows(win, vehicle, forced, use_g, use_a, sg, sa, noise)
 
+def _imu_scales(c, names, rows):
+    """Fit the scales to the IMU's rows: (scales, covariance, coefficients, theta, r, terms)."""
     def residual(a):
         _, r, _ = rows.project(_scaled(c, names, a))
         return np.concatenate([r.real, r.imag])
@@ -562,8 +635,18 @@ def _identify_imu(flight, vehicle, names, atmosphere, window, gravity, path_curv
     n_res, p = 2 * len(r), len(names) + 2 * len(rows.cols)
     rss = float(np.sum(np.abs(r) ** 2))
     cov = _covariance(sol.jac, rss / max(n_res - p, 1))
+    return a, cov, cf, theta, r, terms
+
+
+def _imu_misfit(sensors, r, yw):
+    """
+    Add each sensor's residual to `sensors`; return the fit's note.
+
+    r, yw: the whitened residual and readings, the sensors' rows in order, each followed
+    by its bias prior's. Raises IdentifyError where the residual is far above both the
+    noise and a tenth of the signal.
+    """
     # Per sensor: the whitened residual per axis (1: the noise) and its signal.
-    _, yw, _ = rows.system(cf)
     at, worst = 0, 0.0
     misfit = 0.0
     for name in ('rates', 'accelerations'):
@@ -583,45 +666,39 @@ def _identify_imu(flight, vehicle, names, atmosphere, window, gravity, path_curv
         raise IdentifyError(f'identify: the WKB motion does not fit this IMU record '
                             f'(residual rms per axis: {said}): check the vehicle, the window, '
                             'or the data')
-    note = ''
-    if worst > 2.0:
-        note = ('residual well above the noise: the model error dominates, and sigma '
-                'scales it as if it were noise (not a statistical uncertainty)')
+    return MODEL_ERROR_NOTE if worst > 2.0 else ''
 
-    def model_frame(th, tm):
-        # Into the model's frame as prediction/imu.py has it: a rotation by conj(c)/|c|.
-        motion, dmotion = _imu_motion(th, tm)
-        u = th[2].conjugate() / abs(th[2]) if abs(th[2]) > 0 else 1.0
-        return u * motion, u * dmotion, u
 
-    fitted, dfitted, u = model_frame(theta, terms)
-    # The yaw the accelerometers imply, -(f_nr - b_a exp(i Phi)) / kappa, beside the fit
-    # (the figure's dots); with rates alone, b_a from these readings against the fit.
+def _model_frame(theta, terms):
+    """Return the fitted motion, its S-derivative and the rotation u into the model's frame."""
+    # Into the model's frame as prediction/imu.py has it: a rotation by conj(c)/|c|.
+    motion, dmotion = _imu_motion(theta, terms)
+    u = theta[2].conjugate() / abs(theta[2]) if abs(theta[2]) > 0 else 1.0
+    return u * motion, u * dmotion, u
+
+
+def _accelerometer_yaw(win, theta, terms, fitted, u, use_a, raw, accel_sigma):
+    """
+    Return the yaw the accelerometers imply, its rms residual, its noise and their bias.
+
+    The yaw: -(f_nr - b_a exp(i Phi)) / kappa, beside the fit (the figure's dots); with
+    rates alone (not use_a), b_a from these readings against the fit. accel_sigma: the
+    given noise (None: from the readings raw). NaN where no accelerometer reading is usable.
+    """
     kappa, a_ok = terms[2], win.accel_ok
     b_a = theta[4]
     if not use_a and np.any(a_ok):
         b_a = np.vdot(win.rot[a_ok], win.accel[a_ok] + kappa[a_ok] * fitted[a_ok] / u) \
             / np.count_nonzero(a_ok)
-    measured = np.full(len(t), np.nan + 1j * np.nan)
+    measured = np.full(len(win.time), np.nan + 1j * np.nan)
     measured[a_ok] = -u * (win.accel[a_ok] - b_a * win.rot[a_ok]) / kappa[a_ok]
     res_yaw = measured[a_ok] - fitted[a_ok]
     res_rms = float(np.sqrt(np.mean(np.abs(res_yaw) ** 2))) if np.any(a_ok) else math.nan
     yaw_noise = math.nan
     if np.any(a_ok):
-        s_a = fs_sa if given else noise_rms(raw[a_ok, 4:6])
+        s_a = accel_sigma if accel_sigma is not None else noise_rms(raw[a_ok, 4:6])
         yaw_noise = float(np.sqrt(np.mean((s_a / kappa[a_ok]) ** 2)))
-    theta0, _, terms0 = rows.project(_scaled(c, (), ()))
-    prior_motion = model_frame(theta0, terms0)[0]
-    fit_imu = {'sensors': sensors, 'noise_from': 'given' if given else 'data',
-               'frame_rotation': [float(theta[2].real), float(theta[2].imag)],
-               'gyro_bias_rad_s': [float(theta[3].real), float(theta[3].imag)],
-               'accel_bias_m_s2': [float(complex(b_a).real), float(complex(b_a).imag)]}
-    return IdentifyResult(
-        **_values(vehicle, c, names, a, cov), residual_rms=res_rms, noise_rms=yaw_noise,
-        cycles=cycles, samples=len(t), xi0=complex(fitted[0]), dxi0_ds=complex(dfitted[0]),
-        time=t, measured=measured, fitted=fitted, prior_fitted=prior_motion,
-        altitude=c.altitude, note=note, gravity_damping=gravity is not None,
-        path_curvature=forced, source=source, imu=fit_imu)
+    return measured, res_rms, yaw_noise, b_a
 
 
 def _table(coef, grid):
