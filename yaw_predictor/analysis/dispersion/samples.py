@@ -9,12 +9,14 @@ check_values refuses what the theory or a vehicle file would refuse; sample_case
 builds one sample's own scalar Case, for brute-force checks against predict().
 """
 
+from dataclasses import replace
+
 import numpy as np
 
 from yaw_predictor.analysis.dispersion.spec import TRAJECTORY_KEYS, YAW_KEYS
 from yaw_predictor.errors import InputError
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
-from yaw_predictor.flight.vehicle import AERO_KEYS, MASS_KEYS
+from yaw_predictor.flight.vehicle import AERO_KEYS, Coefficient, MASS_KEYS, Vehicle
 
 
 def sample_values(job, d):
@@ -96,9 +98,6 @@ def check_values(job, v, first):
 
 def sample_case(case, job, d, i):
     """Return the scalar Case of sample i (draws d[i]) for predict() (brute-force checks)."""
-    from dataclasses import replace
-
-    from yaw_predictor.flight.vehicle import Coefficient, Vehicle
     v = sample_values(job, d[i:i + 1])
     veh = case.vehicle
     aero = dict(veh.aero)
