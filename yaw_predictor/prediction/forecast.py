@@ -5,12 +5,12 @@ Forecast of the rest of the coast from the current state, and the bounds along i
 
 `propagate` flies the point-mass coast of `trajectory.BallisticCoast` (kernels.coast_rhs:
 drag with the vehicle's CD over Mach, inverse-square gravity over a spherical
-non-rotating earth, S as the independent variable) from a state, with a fixed-step
-classical RK4: BallisticCoast's solve_ivp is far too slow to refresh at 10 Hz. Steps
-are chosen so that the altitude changes by about `dh` per step (S-steps
-dh / |sin gamma|, capped at `ds_max`), ~100-300 points to apogee; the events (apogee,
-ceiling, ground, minimum speed) are located by secant iterations on a re-taken last
-step. test/unit/test_streaming.py checks it against BallisticCoast.
+non-rotating earth, S as the independent variable) from a state, with theory/coast.py's
+classical RK4, the maps' integrator: BallisticCoast's solve_ivp is far too slow to
+refresh at 10 Hz. Steps are chosen so that the altitude changes by about `dh` per step
+(S-steps dh / |sin gamma|, capped at `ds_max`), ~100-300 points to apogee; the end
+(apogee, ceiling, ground, minimum speed) is located in its step by coast.locate_end and
+the step re-taken to it. test/unit/test_streaming.py checks it against BallisticCoast.
 
 `forecast` evaluates the WKB bounds along the propagated path continuing the
 current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each
@@ -34,7 +34,7 @@ import numpy as np
 
 from yaw_predictor.flight.trajectory import PathState
 from yaw_predictor.flight.vehicle import AERO_KEYS
-from yaw_predictor.theory import critical, curvature
+from yaw_predictor.theory import coast, critical, curvature
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit, note_compile
 from yaw_predictor.theory.quadrature import cumulative_integral_1d, gradient_1d
@@ -64,46 +64,9 @@ class PropagatedPath(PathState):
     end_reason: str = ''
 
 
-# Helpers compiled as functions of their own, not inlined into their callers: the
-# inlined bodies (20 copies of the RK4 right-hand side) took far longer to compile.
+# Helpers compiled as functions of their own, not inlined into their callers: each
+# inlined copy of a body costs compile time.
 _stage = K.register_jitable
-
-
-@_stage
-def _rhs(h, v, gam, table, knots, values, counts, drag):
-    """kernels.coast_rhs with the density, sound speed and CD looked up at (h, v)."""
-    rho, _, _, a = K.atmosphere_at(h, table)
-    cd = K.mach_table(v / a, knots[_CD], values[_CD], counts[_CD])
-    return K.coast_rhs(h, v, gam, rho, cd, drag)
-
-
-@_stage
-def _rk4(t, h, v, gam, ds, table, knots, values, counts, drag):
-    """One classical RK4 step of length ds in S from (t, h, V, gamma)."""
-    a0, a1, a2, a3 = _rhs(h, v, gam, table, knots, values, counts, drag)
-    hs = 0.5 * ds
-    b0, b1, b2, b3 = _rhs(h + hs * a1, v + hs * a2, gam + hs * a3, table, knots, values,
-                          counts, drag)
-    c0, c1, c2, c3 = _rhs(h + hs * b1, v + hs * b2, gam + hs * b3, table, knots, values,
-                          counts, drag)
-    d0, d1, d2, d3 = _rhs(h + ds * c1, v + ds * c2, gam + ds * c3, table, knots, values,
-                          counts, drag)
-    c = ds / 6.0
-    return (t + c * (a0 + 2.0 * (b0 + c0) + d0), h + c * (a1 + 2.0 * (b1 + c1) + d1),
-            v + c * (a2 + 2.0 * (b2 + c2) + d2), gam + c * (a3 + 2.0 * (b3 + c3) + d3))
-
-
-@_stage
-def _event(code, h, v, gam, until):
-    """Return the event function of an end reason: the coast ends where it falls to 0."""
-    if code == _APOGEE:
-        return gam
-    if code == _UNTIL:
-        return until - h
-    if code == _GROUND:
-        return h
-    return v - K.MIN_SPEED
-
 
 # The forced response rises steeply before apogee (Omega = g cos(gamma) / V^2 grows as
 # V falls, the restoring rate falls with rho V^2): besides `dh` of altitude, a step
@@ -114,9 +77,10 @@ LNV_STEP = 0.02
 
 
 @_stage
-def _step_length(h, v, gam, dh, ds_max, table, knots, values, counts, drag):
-    """Return the S-step from (h, V, gamma): dh of altitude, TURN_STEP, LNV_STEP, ds_max."""
-    _, _, dv, dgam = _rhs(h, v, gam, table, knots, values, counts, drag)
+def _step_length(y, k, dh, ds_max):
+    """Return the S-step from y = (t, h, V, gamma), rates k: dh, TURN_STEP, LNV_STEP, ds_max."""
+    _, h, v, gam = y
+    dv, dgam = k[2], k[3]
     ds = min(ds_max, dh / max(abs(np.sin(gam)), 0.05))
     turn = abs(K.path_turn_rate(dgam, h, np.cos(gam)))
     if turn * ds > TURN_STEP:
@@ -133,43 +97,32 @@ def _propagate(t0, s0, h0, v0, gam0, until, dh, ds_max, max_points, table, knots
     s_out = np.empty(max_points + 2)
     y_out = np.empty((max_points + 2, 4))
     climbing = gam0 > 0.0
-    first, second = (_APOGEE, _UNTIL) if climbing else (_GROUND, _MIN_SPEED)
-    t, h, v, gam, s = t0, h0, v0, gam0, s0
+    ends = (_APOGEE, _UNTIL, _MIN_SPEED) if climbing else (_GROUND, _MIN_SPEED, _MIN_SPEED)
+    tabp = coast.table_params(table)
+    cd = (knots[_CD], values[_CD], counts[_CD], 1.0, 0.0)   # the vehicle's CD itself
+    y, s = (t0, h0, v0, gam0), s0
     s_out[0] = s
-    y_out[0, 0], y_out[0, 1], y_out[0, 2], y_out[0, 3] = t, h, v, gam
+    y_out[0, 0], y_out[0, 1], y_out[0, 2], y_out[0, 3] = y
     n = 1
     if climbing and h0 >= until:
         return n, _UNTIL, s_out, y_out
+    # The rates at the start as a step of length 0 (the same floats as coast.rates): the
+    # step is then the right-hand side's one inlined copy (each costs compile time).
+    k = coast.rk4_step(y, (0.0, 0.0, 0.0, 0.0), 0.0, 1.0, drag, cd, table, tabp)[1]
     for _ in range(max_points):
-        ds = _step_length(h, v, gam, dh, ds_max, table, knots, values, counts, drag)
-        t1, h1, v1, g1 = _rk4(t, h, v, gam, ds, table, knots, values, counts, drag)
-        hit = -1
-        for code in (first, second, _MIN_SPEED):
-            if hit < 0 and _event(code, h1, v1, g1, until) <= 0.0:
-                hit = code
+        ds = _step_length(y, k, dh, ds_max)
+        y1, k1 = coast.rk4_step(y, k, ds, 1.0, drag, cd, table, tabp)
+        hit, f = coast.locate_end(ends, y, y1, k, k1, ds, until)
         if hit >= 0:
-            # Secant on the event function over a re-taken step from (t, h, v, gam).
-            lo, f_lo = 0.0, _event(hit, h, v, gam, until)
-            hi, f_hi = ds, _event(hit, h1, v1, g1, until)
-            d = hi
-            for _ in range(4):
-                d = hi - (hi - lo) * f_hi / (f_hi - f_lo) if f_hi != f_lo else hi
-                d = min(max(d, lo + 1e-9 * ds), hi)
-                t1, h1, v1, g1 = _rk4(t, h, v, gam, d, table, knots, values, counts, drag)
-                f_d = _event(hit, h1, v1, g1, until)
-                if abs(f_d) < 1e-9 * max(1.0, abs(f_lo)):
-                    break
-                if f_d > 0.0:
-                    lo, f_lo = d, f_d
-                else:
-                    hi, f_hi = d, f_d
-            s_out[n] = s + d
-            y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t1, h1, v1, g1
+            ds *= f
+            y1, _ = coast.rk4_step(y, k, ds, 1.0, drag, cd, table, tabp)
+            s_out[n] = s + ds
+            y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = y1
             return n + 1, hit, s_out, y_out
         s += ds
-        t, h, v, gam = t1, h1, v1, g1
+        y, k = y1, k1
         s_out[n] = s
-        y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = t, h, v, gam
+        y_out[n, 0], y_out[n, 1], y_out[n, 2], y_out[n, 3] = y
         n += 1
     return n, _MAX_POINTS, s_out, y_out
 

@@ -24,6 +24,8 @@ _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # The files whose functions the compiled engines inline (besides their own source).
 _DEPENDENCIES = tuple(os.path.join(_PACKAGE_DIR, *p) for p in (
     ('theory', 'kernels.py'), ('theory', 'quadrature.py'),
+    # The coast integrator the forecast and the maps' coast kernel step with.
+    ('theory', 'coast.py'),
     # The batch engine's bounds stage inlines curvature's forced terms and calls its steps.
     ('theory', 'curvature.py'),
     # The row numbers the batch engine's stages read (compile-time constants).

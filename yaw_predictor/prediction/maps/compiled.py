@@ -6,9 +6,9 @@ The map engine: the kernels of theory/kernels.py compiled over a grid of cases.
 Every formula of the theory is a call of yaw_predictor/theory/kernels.py or
 theory/curvature.py (the forced response), compiled into these loops (the kernels are
 `register_jitable`), and so is every finite difference (theory/quadrature.py's
-even-step form); what is written here is numerical machinery: the end-corrected
-quadrature, the cubic Hermite sampling of the coast nodes, the RK4 steps and the
-bisection of the coast's end.
+even-step form), and the coast's RK4 steps and end location are theory/coast.py's, the
+forecast's integrator; what is written here is numerical machinery: the end-corrected
+quadrature and the cubic Hermite sampling of the coast nodes.
 
 Why compiled: on arrays of (cases, points) the same solution makes some sixty passes
 over temporaries. Here each case is a few passes over its own points in a per-thread
@@ -30,7 +30,7 @@ from numba import njit, prange
 import numpy as np
 
 from yaw_predictor.flight.vehicle import AERO_KEYS
-from yaw_predictor.theory import curvature, jit, kernels as K
+from yaw_predictor.theory import coast, curvature, jit, kernels as K
 # d/dS at one sample of an even grid (inlined): the short name of the many calls below.
 from yaw_predictor.theory.quadrature import even_difference_at as _fd
 
@@ -80,12 +80,11 @@ _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice
 
 # --- numerical machinery (test/maps_oracle.py has the same, on arrays) -----------------
 
-@njit(**_INLINE)
-def _hermite(y0, y1, d0, d1, t, dt):
-    """Return the cubic Hermite interpolant at t in [0, 1] of a step dt."""
-    t2, t3 = t * t, t * t * t
-    return ((1 - 3 * t2 + 2 * t3) * y0 + (3 * t2 - 2 * t3) * y1
-            + (t3 - 2 * t2 + t) * dt * d0 + (t3 - t2) * dt * d1)
+# theory/coast.py's Hermite interpolant and atmosphere lookup, inlined in numba's IR here
+# (the grid kernel calls them at every point of every case).
+_hermite = njit(**_INLINE)(coast.hermite)
+_lookup = njit(**_INLINE)(coast.lookup)
+_step = njit(**_INLINE)(coast.rk4_step)
 
 
 @njit(**_INLINE)
@@ -120,13 +119,6 @@ def _modulus(re, im):
     against an overflow that u^2 and Eq. 28's delta are far from.
     """
     return np.sqrt(re * re + im * im)
-
-
-@njit(**_INLINE)
-def _lookup(h, tab, tabp):
-    """coasts.AtmosphereTable.lookup at one altitude (kernels.uniform_cell, atmosphere_in_cell)."""
-    i, f = K.uniform_cell(h, tabp[0], tabp[1], int(tabp[2]))
-    return K.atmosphere_in_cell(tab, i, f)
 
 
 @njit(**_INLINE)
@@ -430,106 +422,37 @@ def grid_kernel(cases, coasts, nblocks, mode, forced, lin, s_len, sin_g0, h0s, v
 
 # --- the coast kernel ---------------------------------------------------------------
 
-@njit(**_INLINE)
-def _coast_rhs(y, length, drag, cd_scale, cd_offset, cd_knots, cd_values, cd_n, tab, tabp):
-    """d(t, h, V, gamma)/dsigma of one coast (kernels.coast_rhs times its length)."""
-    rho, _, _, a = _lookup(y[1], tab, tabp)
-    cd = cd_scale * K.mach_table(y[2] / a, cd_knots, cd_values, cd_n) + cd_offset
-    r = K.coast_rhs(y[1], y[2], y[3], rho, cd, drag)
-    return (length * r[0], length * r[1], length * r[2], length * r[3])
-
-
-@njit(**_INLINE)
-def _axpy(y, a, k):
-    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3])
-
-
 @njit(**_NO_RC)
 def _coast_one(c, h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, tab, tabp,
                ys, dys, end_sigma, reason):
     """
     Integrate coast c into ys[c], dys[c] (node, component), end_sigma[c], reason[c].
 
+    theory/coast.py's RK4 in sigma = S / L (`steps` steps) and its end location.
     drags (3, P): A / 2m, the scale and the offset of CD per coast (P = 1: shared).
     """
     steps = ys.shape[1] - 1
     # np.int64: prange's index is unsigned, and unsigned with 0 unifies to a float.
     q = np.int64(c) if drags.shape[1] > 1 else np.int64(0)
-    drag, cd_scale, cd_offset = drags[0, q], drags[1, q], drags[2, q]
+    drag, cd = drags[0, q], (cd_knots, cd_values, cd_n, drags[1, q], drags[2, q])
     dt = 1.0 / steps
     L = length[c]
     y = (0.0, h0[c], v0[c], g0[c])
     dy = (0.0, 0.0, 0.0, 0.0)
-    k1 = k2 = k3 = dy
-    half, w = 0.5 * dt, dt / 6.0
-    # The stages in a loop, so that numba inlines the right-hand side once (each inlined
-    # copy cost seconds of compile): stages 0-2 give k2, k3, k4 (in dy), stage 3 is the
-    # new node, whose derivative is the next step's k1; step -1 is node 0 alone.
+    end_sigma[c] = np.nan
+    reason[c] = NOT_ENDED
+    # Step -1 is one of length 0, node 0 and its rates: one call site of the step, so
+    # numba inlines the right-hand side once (each inlined copy costs compile time).
     for i in range(-1, steps):
-        for stage in range(4) if i >= 0 else range(3, 4):
-            if stage == 0:
-                x = _axpy(y, half, k1)
-            elif stage == 1:
-                x = _axpy(y, half, k2)
-            elif stage == 2:
-                x = _axpy(y, dt, k3)
-            elif i >= 0:
-                y = (y[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + dy[0]),
-                     y[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + dy[1]),
-                     y[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + dy[2]),
-                     y[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + dy[3]))
-                x = y
-            else:
-                x = y
-            dy = _coast_rhs(x, L, drag, cd_scale, cd_offset, cd_knots, cd_values, cd_n, tab,
-                            tabp)
-            if stage == 0:
-                k2 = dy
-            elif stage == 1:
-                k3 = dy
-        if i < 0:
-            for p in range(4):
-                ys[c, 0, p] = y[p]
-                dys[c, 0, p] = dy[p]
-            end_sigma[c] = np.nan
-            reason[c] = NOT_ENDED
-            k1 = dy
-            continue
+        y1, dy1 = _step(y, dy, dt if i >= 0 else 0.0, L, drag, cd, tab, tabp)
         for p in range(4):
-            ys[c, i + 1, p] = y[p]
-            dys[c, i + 1, p] = dy[p]
-        k1 = dy
-        best = np.inf
-        why = NOT_ENDED
-        for ev in _COAST_EVENTS:
-            # apogee (gamma <= 0), until_altitude (h >= until), min_speed.
-            if ev == K.COAST_APOGEE:
-                comp, level, hit = 3, 0.0, y[3] <= 0.0
-            elif ev == K.COAST_UNTIL_ALTITUDE:
-                comp, level, hit = 1, until, y[1] >= until
-            else:
-                comp, level, hit = 2, K.MIN_SPEED, y[2] <= K.MIN_SPEED
-            if not hit:
-                continue
-            # Bisection of the Hermite interpolant of the event's component.
-            ya, yb = ys[c, i, comp] - level, ys[c, i + 1, comp] - level
-            da, db = dys[c, i, comp], dys[c, i + 1, comp]
-            up = yb > ya
-            a, b = 0.0, 1.0
-            sig = 0.0
-            for _ in range(48):
-                mid = 0.5 * (a + b)
-                val = _hermite(ya, yb, da, db, mid, dt)
-                if (val < 0) == up:
-                    a = mid
-                else:
-                    b = mid
-                sig = (i + 0.5 * (a + b)) * dt
-            if sig < best:
-                best = sig
-                why = ev
-        if why != NOT_ENDED:
-            end_sigma[c] = best
+            ys[c, i + 1, p] = y1[p]
+            dys[c, i + 1, p] = dy1[p]
+        why, f = coast.locate_end(_COAST_EVENTS, y, y1, dy, dy1, dt, until) if i >= 0 \
+            else (-1, 0.0)
+        y, dy = y1, dy1
+        if why >= 0:
+            end_sigma[c] = (i + f) * dt
             reason[c] = why
             # Finished: later nodes are frozen copies (never sampled).
             for r in range(i + 2, steps + 1):
