@@ -196,7 +196,14 @@ def _coast_states(s, s_end, ts, t_old, h, y_old, F, spin, p0, speed0, decay_time
 
 
 class BallisticCoast:
-    """Point-mass coast with gravity and drag (see the module docstring)."""
+    """
+    Point-mass coast with gravity and drag (see the module docstring).
+
+    Integrated by scipy's DOP853 (adaptive, rtol 1e-10, dense output), not by
+    theory/coast.py's fixed-step RK4 that the maps and the forecast step: this is the
+    independent solution those engines are tested against, and it holds its tolerance
+    on any coast without a step count to choose (benchmarks/bench_coast.py compares them).
+    """
 
     has_gravity = True
 

@@ -9,12 +9,12 @@ shared. The straight path is analytic. Sweeps of gamma_deg, altitude0 or speed0 
 ballistic coast need one coast per distinct start state; they are integrated all at
 once by `integrate_coasts`: `kernels.coast_rhs` (time, altitude, speed, gamma; the
 time drives the decaying spin model) in the normalised variable sigma = S / L, L a
-per-case length, with a fixed-step classical Runge-Kutta (`COAST_STEPS` steps, the
-same for every case so one step is one array operation over all cases). The end
-(apogee, until_altitude or the minimum speed) is located inside its step by bisection
-of the cubic Hermite interpolant; a case whose end falls before sigma = 0.5 (L too
-long, too few steps on its path) or beyond sigma = 1 is integrated again with a
-better L. The case's `points` samples, evenly spaced in its own S, come from the
+per-case length, with theory/coast.py's fixed-step classical Runge-Kutta (`COAST_STEPS`
+steps, the same for every case), one scalar integrator per coast. The end (apogee,
+until_altitude or the minimum speed) is located inside its step by bisection of the
+cubic Hermite interpolant (coast.locate_end); a case whose end falls before
+sigma = 0.5 (L too long, too few steps on its path) or beyond sigma = 1 is integrated
+again with a better L. The case's `points` samples, evenly spaced in its own S, come from the
 cubic Hermite interpolant of the RK4 nodes. test/integration/test_maps.py checks the
 states and the end of the path against BallisticCoast (DOP853, rtol 1e-10).
 """
