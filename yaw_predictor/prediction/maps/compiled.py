@@ -69,11 +69,16 @@ INT_DTYPES = (np.int8, np.int8, np.int32)   # of the INT_KEYS columns (`columns`
 NOT_ENDED = len(K.COAST_END_REASONS)
 COAST_REASONS = K.COAST_END_REASONS + ('',)   # by code
 _COAST_EVENTS = (K.COAST_APOGEE, K.COAST_UNTIL_ALTITUDE, K.COAST_MIN_SPEED)
-# The scratch rows of a case, one block of n points each (their views in _case).
+# The scratch rows of a case, one block of n points each (their views in _case), and
+# their numbers (compile-time constants to numba, as theory/rows.py's).
 CASE_ROWS = ('altitude', 'time', 'speed', 'sin_gamma', 'cos_gamma', 'density', 'k', 'D', 'M',
              'T', 'G', 'pg', 're_p', 'dD', 'dG', 'dpg', 'u2_re', 'u2_im', 'v', 'w',
              'critical_density', 'du2_re', 'du2_im', 'int_w', 'int_re_p', 'int_G', 'int_v',
              'CN_alpha', 'CD')
+(ROW_ALTITUDE, ROW_TIME, ROW_SPEED, ROW_SIN_GAMMA, ROW_COS_GAMMA, ROW_DENSITY, ROW_K, ROW_D,
+ ROW_M, ROW_T, ROW_G, ROW_PG, ROW_RE_P, ROW_DD, ROW_DG, ROW_DPG, ROW_U2_RE, ROW_U2_IM, ROW_V,
+ ROW_W, ROW_CRITICAL_DENSITY, ROW_DU2_RE, ROW_DU2_IM, ROW_INT_W, ROW_INT_RE_P, ROW_INT_G,
+ ROW_INT_V, ROW_CN_ALPHA, ROW_CD) = range(len(CASE_ROWS))
 _ROWS = len(CASE_ROWS)
 _LAUNCH = threading.Lock()   # numba's workqueue layer must not be entered twice at once
 
@@ -143,19 +148,23 @@ def _case(c, jc, mode, forced, lin, s_len, sin_g0, h0s, v0s, roll0s, sh, sh_step
     NaN where the path does not reach it). forced: add the forced response to the
     path's curvature (theory/curvature.py, from rest at the first sample), stepped
     sample by sample as the streaming engine does; the bounds are then the full motion's.
-    One function for the whole case: numba inlines the passes, and split into calls it
-    passed every row as seven scalars.
+    One function for the whole case, hence its length: numba inlines the passes, and
+    split into calls it passed every row as seven scalars.
     """
     n = lin.shape[0]
     props = props_all[c if props_all.shape[0] > 1 else 0]
     pa = c if aero_scale.shape[1] > 1 else 0
     xi0 = xi0s[c if xi0s.shape[0] > 1 else 0]
     # Row views taken once per case (CASE_ROWS): a view per access costs reference counting.
-    (a_h, a_t, a_v, a_sg, a_cg, a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg, a_rp, a_dd, a_dg,
-     a_dpg, a_re, a_im, a_vv, a_w, a_rcr, a_dre, a_dim, a_iw, a_irp, a_ig, a_iv, a_cna,
-     a_cd) = (sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10],
-              sc[11], sc[12], sc[13], sc[14], sc[15], sc[16], sc[17], sc[18], sc[19],
-              sc[20], sc[21], sc[22], sc[23], sc[24], sc[25], sc[26], sc[27], sc[28])
+    a_h, a_t, a_v, a_sg, a_cg = (sc[ROW_ALTITUDE], sc[ROW_TIME], sc[ROW_SPEED],
+                                 sc[ROW_SIN_GAMMA], sc[ROW_COS_GAMMA])
+    a_rho, a_k, a_d, a_m, a_tt, a_g, a_pg = (sc[ROW_DENSITY], sc[ROW_K], sc[ROW_D], sc[ROW_M],
+                                             sc[ROW_T], sc[ROW_G], sc[ROW_PG])
+    a_rp, a_dd, a_dg, a_dpg = sc[ROW_RE_P], sc[ROW_DD], sc[ROW_DG], sc[ROW_DPG]
+    a_re, a_im, a_vv, a_w = sc[ROW_U2_RE], sc[ROW_U2_IM], sc[ROW_V], sc[ROW_W]
+    a_rcr, a_dre, a_dim = sc[ROW_CRITICAL_DENSITY], sc[ROW_DU2_RE], sc[ROW_DU2_IM]
+    a_iw, a_irp, a_ig, a_iv = sc[ROW_INT_W], sc[ROW_INT_RE_P], sc[ROW_INT_G], sc[ROW_INT_V]
+    a_cna, a_cd = sc[ROW_CN_ALPHA], sc[ROW_CD]
     roll0, v0 = roll0s[c], v0s[c]
     se = kl = invk = sl = sgs = h0 = 0.0
     kk = 1
