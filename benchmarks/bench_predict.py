@@ -6,8 +6,8 @@ Benchmark: `predict` (the closed form) against `predict(method='exact')`, same p
 Run:  .venv/bin/python benchmarks/bench_predict.py [--points 10000] [--rounds 5]
                                                    [--gravity-damping case|on|off]
 
-The embedded default case at `--points` points. Timed: predict(case) with each engine
-(numba, numpy), path sampling included (the coast's states at the points, the
+The embedded default case at `--points` points. Timed: predict(case) (the compiled
+batch engine), path sampling included (the coast's states at the points, the
 atmosphere, Eq. 4, the WKB solution, the critical density and whatever else predict
 adds); load_case (which integrates the coast) on its own; predict(case,
 method='exact') (the numerical solution of Eq. 3). The machine is shared, so the
@@ -85,10 +85,10 @@ def parts(case, repeat):
         return run
 
     def whole():
-        predict(case, engine='numba')
+        predict(case)
 
     def confidence_off():
-        predict(case, engine='numba', with_confidence=False)
+        predict(case, with_confidence=False)
 
     # predict's engine call: with the forced response where the case has it.
     names = ('path states (path.state)', 'engine, 1 thread', 'engine, 2 threads',
@@ -126,7 +126,7 @@ def main(argv=None):
           f'UTC: {" ".join(sys.argv)}')
     print(f'# {os.cpu_count()} cores, {load()}')
     t0 = time.perf_counter()
-    predict(load_case(default_case_path()), engine='numba')
+    predict(load_case(default_case_path()))
     print(f'first predict in this process (compile or cache load): '
           f'{time.perf_counter() - t0:.2f} s')
     t_load = median_time(lambda: load_case(default_case_path()), 5)
@@ -137,24 +137,18 @@ def main(argv=None):
           f'integration), median: {t_load * 1e3:.2f} ms')
     rows = []
     for r in range(args.rounds):
-        (t_numba, t_numpy), _ = medians((lambda: predict(case, engine='numba'),
-                                         lambda: predict(case, engine='numpy')),
-                                        max(1, args.repeat // 2))
+        (t_before,), _ = medians((lambda: predict(case),), max(1, args.repeat // 2))
         t_exact = median_time(lambda: predict(case, method='exact'), 1, warmup=int(r == 0))
-        (t_after,), _ = medians((lambda: predict(case, engine='numba'),), args.repeat)
-        t_numba = statistics.median((t_numba, t_after))
-        rows.append((t_numba, t_numpy, t_exact))
-        print(f'round {r + 1}: numba {t_numba * 1e3:8.3f} ms  numpy {t_numpy * 1e3:8.3f} ms  '
-              f'exact {t_exact * 1e3:9.1f} ms  exact/numba {t_exact / t_numba:6.0f}x  '
-              f'({load()})')
-    t_numba, t_numpy, t_exact = (statistics.median(c) for c in zip(*rows))
-    print(f'predict wkb, numba engine, median:     {t_numba * 1e3:9.3f} ms')
-    print(f'predict wkb, numpy engine, median:     {t_numpy * 1e3:9.3f} ms')
+        (t_after,), _ = medians((lambda: predict(case),), args.repeat)
+        t_wkb = statistics.median((t_before, t_after))
+        rows.append((t_wkb, t_exact))
+        print(f'round {r + 1}: wkb {t_wkb * 1e3:8.3f} ms  exact {t_exact * 1e3:9.1f} ms  '
+              f'exact/wkb {t_exact / t_wkb:6.0f}x  ({load()})')
+    t_wkb, t_exact = (statistics.median(c) for c in zip(*rows))
+    print(f'predict wkb, median:                   {t_wkb * 1e3:9.3f} ms')
     print(f'predict exact, median:                 {t_exact * 1e3:9.1f} ms')
-    print(f'ratio exact / wkb (numba): {t_exact / t_numba:8.0f}x   (goal >= 1000x; rounds '
-          f'{min(e / n for n, _, e in rows):.0f}-{max(e / n for n, _, e in rows):.0f}x)')
-    print(f'ratio exact / wkb (numpy): {t_exact / t_numpy:8.0f}x')
-    print(f'ratio numpy / numba:       {t_numpy / t_numba:8.1f}x')
+    print(f'ratio exact / wkb: {t_exact / t_wkb:8.0f}x   (goal >= 1000x; rounds '
+          f'{min(e / n for n, e in rows):.0f}-{max(e / n for n, e in rows):.0f}x)')
     parts(case, args.repeat)
 
 

@@ -30,8 +30,8 @@ def test_forced_response_to_apogee(roll_rate0):
     assert case.path.end_reason == 'apogee'
     s = sample_distances(case)
     c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
-    fr = curvature.forced_numpy(c, r, case.vehicle)
+    r = wkb.evaluate(c, case.xi0, case.dxi0_ds, forcing=case.vehicle)
+    fr = r.forced
     at = coefficient_function(case.path, case.vehicle, case.atmosphere, with_gravity=True)
     fa = curvature.forcing_function(case.path, case.vehicle, case.atmosphere)
     xf, _ = solve_numerical(s, at, 0j, 0j, forcing_at=fa, scale=1e-4, rtol=1e-9)

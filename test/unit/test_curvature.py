@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+import wkb_oracle as oracle
 import yaml
 
 from yaw_predictor.flight.case import case_from_mapping, default_case_path, sample_distances
@@ -40,7 +41,7 @@ def forced_case():
     s = sample_distances(case)
     c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
     r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
-    return case, s, c, r, curvature.forced_numpy(c, r, case.vehicle)
+    return case, s, c, r, oracle.forced(c, r, case.vehicle)
 
 
 def test_phi_functions_series_and_closed_form_agree():
@@ -117,7 +118,7 @@ def test_repose_direction(roll_rate0):
     case = _case(roll_rate0=roll_rate0)
     s = sample_distances(case)
     c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-    rep = K.repose_yaw(curvature.forcing_numpy(c, case.vehicle), c.density, c.M, c.T, c.G)
+    rep = K.repose_yaw(oracle.forcing(c, case.vehicle), c.density, c.M, c.T, c.G)
     sel = (c.altitude > 20e3) & (c.altitude < 40e3)
     if roll_rate0 == 0.0:
         assert np.all(rep[sel].imag > 0) and np.all(rep[sel].real == 0)
@@ -165,8 +166,8 @@ def test_closed_form_omega_rate_is_the_derivative_along_the_flown_coast():
 
 def test_batch_engines_agree_and_no_forcing_without_gravity():
     case = _case()
-    a, sa = predict(case, engine='numba')
-    b, sb = predict(case, engine='numpy')
+    a, sa = predict(case)
+    b, sb = oracle.predict(case)
     assert sa['path_curvature_forcing'] and sb['path_curvature_forcing']
     for key in ('yaw_forced_rad', 'yaw_upper_rad', 'yaw_lower_rad', 'beta_rad', 'alpha_rad',
                 'nutation_amp_rad'):
@@ -180,7 +181,7 @@ def test_batch_engines_agree_and_no_forcing_without_gravity():
 
 def test_compiled_forced_stages_equal_the_numpy_engine():
     """
-    The compiled engine's forced response (its own stages) is the numpy engine's.
+    The compiled engine's forced response (its own stages) is the numpy oracle's.
 
     To apogee, through the flagged non-oscillatory end (the numerical steps), on one
     and on two threads (the shares' seam in the mode log steps): the forced columns to
@@ -190,12 +191,12 @@ def test_compiled_forced_stages_equal_the_numpy_engine():
     data['output'].update(points=1500)
     data['theory'] = {'gravity_damping': True}
     case = case_from_mapping(data, default_case_path().parent)
-    b, _ = predict(case, engine='numpy', with_confidence=False)
+    b, _ = oracle.predict(case, with_confidence=False)
     runs = []
     for threads in (1, 2):
         wkb_compiled.THREADS = threads
         try:
-            runs.append(predict(case, engine='numba', with_confidence=False)[0])
+            runs.append(predict(case, with_confidence=False)[0])
         finally:
             wkb_compiled.THREADS = None
     a = runs[0]

@@ -8,10 +8,10 @@ with M of both signs (CM_alpha from -30 to +1e-2, and exactly 0), every spin mod
 gravity's damping on and off, both atmospheres, constant coefficients and Mach tables.
 On each:
 
-- batch: the compiled engine (numba) and the numpy engine give every column of the
-  CSV to 1e-9 of the column's scale (|a - b| <= 1e-9 (|b| + max|b|); for beta, alpha
-  and the lower bound the scale is that of the motion, the upper bound) and identical
-  regimes;
+- batch: the compiled engine (numba) and its numpy oracle (test/wkb_oracle.py) give
+  every column of the CSV to 1e-9 of the column's scale (|a - b| <= 1e-9 (|b| +
+  max|b|); for beta, alpha and the lower bound the scale is that of the motion, the
+  upper bound) and identical regimes;
 - map: a one-point map of the same case (a roll-rate sweep at its own value, so the
   case's own path), in both map engines, gives predict's peak and final bound, WKB
   error, critical altitude, regimes and non-oscillatory share to 1e-9;
@@ -27,6 +27,7 @@ import math
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
+import wkb_oracle as oracle
 
 from yaw_predictor.flight.case import case_from_mapping, default_case_path
 from yaw_predictor.prediction.batch import COLUMNS, predict
@@ -101,8 +102,8 @@ def _relative(a, b, what):
 def test_engines_agree_on_the_same_case(data):
     """Batch (numba, numpy), map (numba, numpy) and streaming on one random case."""
     case = case_from_mapping(data, default_case_path().parent, name='property')
-    fast, s_fast = predict(case, engine='numba')
-    ref, s_ref = predict(case, engine='numpy')
+    fast, s_fast = predict(case)
+    ref, s_ref = oracle.predict(case)
     for key in COLUMNS:
         if key == 'regime':
             assert list(fast[key]) == list(ref[key])
@@ -187,7 +188,7 @@ def test_streaming_carries_the_forced_response_of_predict(data, start):
     # The node is fed at sensor rates, denser still (see FORCED_RTOL).
     data['output']['points'] = 1600
     case = case_from_mapping(data, default_case_path().parent, name='property')
-    ref, _ = predict(case, engine='numpy')
+    ref, _ = oracle.predict(case)
     sp = StreamingPredictor(case.vehicle, case.atmosphere, initial_yaw=case.xi0,
                             initial_yaw_rate=case.xi_rate0, gravity_damping=True,
                             path_curvature=True)

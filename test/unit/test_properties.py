@@ -13,7 +13,8 @@ Property tests (hypothesis) where a whole family of inputs is the claim.
   quadratics on any grid; the even-step form in the compiled loop and on arrays (the
   maps' oracle) the same floats.
 - WKB bounds: lower <= |xi| <= upper for the WKB motion itself, for any fitted case.
-- Vectorised wkb.evaluate over a stacked (cases, n) grid equals per-case evaluation.
+- The numpy oracle (test/wkb_oracle.py) over a stacked (cases, n) grid equals the
+  compiled engine (wkb.evaluate) case by case.
 """
 
 import math
@@ -23,6 +24,7 @@ import maps_oracle
 import numba
 import numpy as np
 from stone_cases import constant_coefficients
+import wkb_oracle as oracle
 
 from yaw_predictor.theory import quadrature as Q, wkb
 from yaw_predictor.theory.coefficients import PathCoefficients
@@ -153,7 +155,7 @@ def test_wkb_motion_within_its_own_bounds(params, y):
 @settings(max_examples=15, deadline=None)
 @given(cases=st.lists(case, min_size=2, max_size=4), y=yaw0)
 def test_stacked_evaluate_equals_per_case(cases, y):
-    """Evaluating a (cases, n) grid gives each row its own evaluate result, to 1e-12."""
+    """The oracle on a (cases, n) grid gives each row the compiled engine's result, to 1e-12."""
     singles = [_coefficients(p) for p in cases]
     stacked = PathCoefficients(**{
         name: (singles[0].s if name == 's' else
@@ -161,7 +163,7 @@ def test_stacked_evaluate_equals_per_case(cases, y):
                np.stack([getattr(c, name) for c in singles]))
         for name in singles[0].__dataclass_fields__})
     xi0, dxi0 = complex(y[0], y[1]) + 0.01j, complex(y[2], y[3]) * 1e-2
-    grid = wkb.evaluate(stacked, np.full(len(cases), xi0), np.full(len(cases), dxi0))
+    grid = oracle.evaluate(stacked, np.full(len(cases), xi0), np.full(len(cases), dxi0))
     for i, c in enumerate(singles):
         one = wkb.evaluate(c, xi0, dxi0)
         for name in ('u', 'xi', 'upper', 'lower', 'delta', 'delta_max', 'nutation_rate'):

@@ -68,12 +68,10 @@ from scipy.optimize import least_squares
 from yaw_predictor.analysis.flown_path import (
     common_times, measured_yaw, path_coefficients, PATH_TOPICS)
 from yaw_predictor.analysis.replay import imu_fit
-from yaw_predictor.analysis.replay.offline import unit_modes
 from yaw_predictor.environment.atmosphere import us76
 from yaw_predictor.errors import InputError
 from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.prediction import imu
-from yaw_predictor.theory import curvature
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import wkb
 
@@ -200,8 +198,8 @@ def _scaled(c, names, a):
     return replace(c, **kw)
 
 
-def _basis(c, j, span):
-    r = wkb.evaluate(c, 1.0, 0.0, fit_index=j)
+def _basis(c, j, span, vehicle=None):
+    r = wkb.evaluate(c, 1.0, 0.0, fit_index=j, forcing=vehicle)
     x2 = wkb.evaluate(c, 0.0, 1.0 / span, fit_index=j).xi
     return np.stack([r.xi, x2], axis=1), r
 
@@ -213,11 +211,8 @@ def _project(c, xi, j, span, vehicle=None):
     vehicle: also the forced response to the path's curvature (module docstring), from
     rest at the first sample, for these coefficients (its lift slope from the vehicle).
     """
-    a, r = _basis(c, j, span)
-    forced = 0.0
-    if vehicle is not None:
-        with np.errstate(all='ignore'):
-            forced = curvature.forced_numpy(c, r, vehicle).xi
+    a, r = _basis(c, j, span, vehicle)
+    forced = 0.0 if vehicle is None else r.forced.xi
     sol, *_ = np.linalg.lstsq(a, xi - forced, rcond=None)
     motion = a @ sol + forced
     return motion, sol, motion - xi
@@ -472,9 +467,9 @@ class _ImuRows:
         """Return (A, y, terms): whitened rows over the usable readings and bias priors."""
         w = self.win
         with np.errstate(all='ignore'):
-            r = wkb.evaluate(c, 1.0, 0.0, motion=False)
-            fr = curvature.forced_numpy(c, r, self.vehicle) if self.forced else None
-            terms = imu_fit.path_terms(c, r, fr, self.vehicle, unit_modes(c, r),
+            r = wkb.evaluate(c, 1.0, 0.0, motion=False,
+                             forcing=self.vehicle if self.forced else None)
+            terms = imu_fit.path_terms(c, r, r.forced, self.vehicle, wkb.unit_modes(r),
                                        slice(None))
         ag, yg, aa, ya = imu.design(terms, w.gyro, w.accel, w.rot, w.gyro_ok, w.accel_ok)
         blocks, rhs = [], []

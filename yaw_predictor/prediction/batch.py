@@ -22,37 +22,7 @@ COLUMNS = ('s_m', 'time_s', 'altitude_m', 'density_kg_m3', 'speed_m_s', 'roll_ra
            'mach', 'gamma_rad', 'k_1_m', 'critical_density_kg_m3') + forced.COLUMNS
 
 
-ENGINES = ('numba', 'numpy')
 _REGIME_NAMES = np.asarray(wkb.REGIME_NAMES)
-
-
-def default_engine():
-    """Return 'numba' where the compiled engine can run, else 'numpy'."""
-    return 'numba' if wkb_compiled.AVAILABLE else 'numpy'
-
-
-def _numpy_columns(case, s):
-    """Return the columns by the numpy engine: sample_path, then wkb.evaluate."""
-    c = sample_path(case.path, case.vehicle, case.atmosphere, s,
-                    with_gravity=case.gravity_damping)
-    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        rho_cr = critical.physical_root(c.k, c.D, c.M, c.G, c.T,
-                                        rho_max=float(np.max(c.density)),
-                                        pg=wkb.gravity_terms(c)[0])
-    cols = {
-        's_m': s, 'time_s': c.time, 'altitude_m': c.altitude, 'density_kg_m3': c.density,
-        'speed_m_s': c.speed, 'roll_rate_rad_s': c.roll_rate,
-        'nutation_rate_rad_s': r.nutation_rate * c.speed,
-        'precession_rate_rad_s': r.precession_rate * c.speed,
-        'nutation_amp_rad': r.nutation_amp, 'precession_amp_rad': r.precession_amp,
-        'yaw_lower_rad': r.lower, 'yaw_upper_rad': r.upper,
-        'beta_rad': r.xi.real, 'alpha_rad': r.xi.imag,
-        'wkb_delta': np.abs(r.delta), 'wkb_delta_max': r.delta_max,
-        'regime': r.regime_names, 'mach': c.mach, 'gamma_rad': c.gamma, 'k_1_m': c.k,
-        'critical_density_kg_m3': rho_cr,
-    }
-    return cols, r, c.P_gravity is not None
 
 
 def _compiled_columns(case, s):
@@ -87,34 +57,26 @@ def _compiled_columns(case, s):
     return cols, gravity, engine_out
 
 
-def predict(case, method='wkb', engine=None, with_confidence=True):
+def predict(case, method='wkb', with_confidence=True):
     """
     Predict the yaw motion along the case's path; returns (columns dict, summary dict).
 
     method 'wkb': the closed-form theory. method 'exact': beta, alpha and the bounds from
     the numerical solution of Eq. 3 (each WKB mode's start state integrated exactly,
     so the bounds are |m0| +- |m1| of the exact modes); rates, delta and regime stay WKB.
-    engine: 'numba' (the compiled engine, the default where numba is installed) or
-    'numpy' (the reference); both evaluate the same kernels and agree to rounding.
+    The compiled batch engine (theory/wkb_compiled.py) in either case.
     """
     if method not in ('wkb', 'exact'):
         raise ValueError(f'unknown method {method!r}')
-    engine = engine or default_engine()
-    if engine not in ENGINES:
-        raise ValueError(f'unknown engine {engine!r} (expected one of {", ".join(ENGINES)})')
-    if engine == 'numba' and not wkb_compiled.AVAILABLE:
-        raise ValueError('engine numba: numba is not installed (use engine numpy)')
     s = sample_distances(case)
-    r = engine_out = None
-    if engine == 'numba' and method == 'wkb':
-        cols, gravity, engine_out = _compiled_columns(case, s)
-    else:
-        cols, r, gravity = _numpy_columns(case, s)
+    cols, gravity, engine_out = _compiled_columns(case, s)
     if method == 'exact':
         at = coefficient_function(case.path, case.vehicle, case.atmosphere,
                                   with_gravity=case.gravity_damping)
         # Start states of the two fitted WKB modes (they add up to xi0, dxi0_ds).
-        m = r.mode_start
+        c = sample_path(case.path, case.vehicle, case.atmosphere, s,
+                        with_gravity=case.gravity_damping)
+        m = wkb.evaluate(c, case.xi0, case.dxi0_ds, motion=False).mode_start
         xn, _ = solve_numerical(s, at, m[0][0], m[0][1])
         xp, _ = solve_numerical(s, at, m[1][0], m[1][1])
         amp_n, amp_p = np.abs(xn), np.abs(xp)
@@ -123,16 +85,15 @@ def predict(case, method='wkb', engine=None, with_confidence=True):
                      'yaw_upper_rad': amp_n + amp_p, 'yaw_lower_rad': np.abs(amp_n - amp_p),
                      'beta_rad': xi.real, 'alpha_rad': xi.imag})
     # The path's curvature as a forcing of Eq. 3 (docs/curvature.md).
-    forcing = forced.add_forced(case, s, cols, method, engine, r, engine_out)
+    forcing = forced.add_forced(case, s, cols, method, engine_out)
     if with_confidence:   # bounds at case.bound_confidence (predict.confidence)
         cols['yaw_lower_conf_rad'], cols['yaw_upper_conf_rad'] = confidence.case_bounds(
-            case, cols, lambda c: predict(c, 'wkb', engine, with_confidence=False)[0])
+            case, cols, lambda c: predict(c, 'wkb', with_confidence=False)[0])
     upper, alt = cols['yaw_upper_rad'], cols['altitude_m']
     rho_cr = cols['critical_density_kg_m3']
     cross = critical.first_crossing(s, cols['density_kg_m3'], rho_cr)
     summary = {
         'method': method,
-        'engine': 'numpy' if method == 'exact' else engine,
         'gravity_damping': bool(gravity),
         'path_curvature': forced.applies(case),
         'model': case.model.record(applies=path_has_gravity(case.path)),
@@ -167,7 +128,7 @@ class Prediction(dict):
         self.summary = summary
 
 
-def predict_columns(case, method='wkb', engine=None):
+def predict_columns(case, method='wkb'):
     """
     Predict the yaw motion of a case: the public `yaw_predictor.predict`.
 
@@ -178,7 +139,7 @@ def predict_columns(case, method='wkb', engine=None):
     if not hasattr(case, 'path'):
         from yaw_predictor.flight.case import load_case
         case = load_case(case)
-    cols, summary = predict(case, method=method, engine=engine)
+    cols, summary = predict(case, method=method)
     return Prediction(cols, summary)
 
 

@@ -16,7 +16,7 @@ columns are 0.
 
 import numpy as np
 
-from yaw_predictor.theory import curvature
+from yaw_predictor.theory import curvature, wkb
 from yaw_predictor.theory.coefficients import (coefficient_function, path_has_gravity,
                                                sample_path)
 from yaw_predictor.theory.reference import solve_numerical
@@ -37,16 +37,15 @@ def _numerical(case, s, scale):
     return xf
 
 
-def add_forced(case, s, cols, method='wkb', engine='numba', r=None, compiled=None):
+def add_forced(case, s, cols, method='wkb', compiled=None):
     """
     Add the forced response to predict()'s columns (module docstring); return a summary.
 
-    r: the numpy engine's WKBResult (engine 'numpy'; its coefficients are sampled
-    again); compiled: the compiled engine's columns from
-    wkb_compiled.evaluate_path(..., forced=True), which carry the forced response
-    already (its compiled stages, theory/curvature.py); else curvature.forced_path.
-    method 'exact': the forced response from the numerical solution, added to the
-    exact modes' bounds.
+    compiled: the compiled engine's columns from wkb_compiled.evaluate_path(...,
+    forced=True), which carry the forced response already (method 'wkb'). method
+    'exact': the forced response from the numerical solution, added to the exact
+    modes' bounds (the WKB one, wkb.evaluate with the forcing, gives its flags and
+    the solver's scale).
     """
     n = len(s)
     # The free motion's bounds, linear in the initial yaw (the maps' amplifications).
@@ -58,7 +57,7 @@ def add_forced(case, s, cols, method='wkb', engine='numba', r=None, compiled=Non
         cols['yaw_forced_rad'] = np.zeros(n)
         cols['forced_flag'] = np.zeros(n, dtype=np.int8)
         return {'path_curvature_forcing': False, **free}
-    if method == 'wkb' and compiled is not None and 'forced' in compiled:
+    if method == 'wkb':
         flag, forced = compiled['forced_flag'], compiled['forced']
         cols.update({'nutation_amp_rad': compiled['nutation_amp'],
                      'precession_amp_rad': compiled['precession_amp'],
@@ -66,28 +65,15 @@ def add_forced(case, s, cols, method='wkb', engine='numba', r=None, compiled=Non
                      'beta_rad': compiled['beta'], 'alpha_rad': compiled['alpha'],
                      'yaw_forced_rad': forced, 'forced_flag': flag})
         return _summary(cols, free, forced, flag)
-    if engine == 'numpy' and r is not None:
-        c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-        fr = curvature.forced_numpy(c, r, case.vehicle)
-        m_n, m_p = curvature.free_modes_numpy(c, r)
-    else:
-        fr, m_n, m_p = curvature.forced_path(case.path.state(s), case.atmosphere,
-                                             case.vehicle, True, case.xi0, case.dxi0_ds)
-    if method == 'exact':
-        scale = max(float(np.max(np.abs(fr.xi))), abs(case.xi0), 1e-12)
-        xf = _numerical(case, s, scale)
-        amp_n, amp_p = cols['nutation_amp_rad'], cols['precession_amp_rad']
-        forced = np.abs(xf)
-        upper = amp_n + amp_p + forced
-        lower = np.maximum(np.abs(amp_n - amp_p) - forced, 0.0)
-        flag = fr.flag
-    else:
-        xf = fr.xi
-        amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
-        forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
-        flag = fr.flag
-        cols.update({'nutation_amp_rad': amp_n, 'precession_amp_rad': amp_p})
-    cols.update({'yaw_upper_rad': upper, 'yaw_lower_rad': lower,
+    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
+    fr = wkb.evaluate(c, case.xi0, case.dxi0_ds, motion=False, forcing=case.vehicle).forced
+    scale = max(float(np.max(np.abs(fr.xi))), abs(case.xi0), 1e-12)
+    xf = _numerical(case, s, scale)
+    amp_n, amp_p = cols['nutation_amp_rad'], cols['precession_amp_rad']
+    forced = np.abs(xf)
+    flag = fr.flag
+    cols.update({'yaw_upper_rad': amp_n + amp_p + forced,
+                 'yaw_lower_rad': np.maximum(np.abs(amp_n - amp_p) - forced, 0.0),
                  'beta_rad': cols['beta_rad'] + xf.real,
                  'alpha_rad': cols['alpha_rad'] + xf.imag,
                  'yaw_forced_rad': forced, 'forced_flag': flag.astype(np.int8)})

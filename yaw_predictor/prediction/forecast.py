@@ -34,7 +34,7 @@ import numpy as np
 
 from yaw_predictor.flight.trajectory import PathState
 from yaw_predictor.flight.vehicle import AERO_KEYS
-from yaw_predictor.theory import coast, critical, curvature
+from yaw_predictor.theory import coast, critical, wkb_compiled
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit, note_compile
 from yaw_predictor.theory.quadrature import cumulative_integral_1d, gradient_1d
@@ -434,13 +434,13 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
         # The path's curvature forces the yaw (docs/curvature.md): the arms continued as
         # complex modes plus the forced response from now, bounded as predict() does.
         (m_n, dm_n), (m_p, dm_p) = arms
-        fr, y_n, y_p = curvature.forced_path(path, atmosphere, vehicle, True,
-                                             complex(m_n + m_p), complex(dm_n + dm_p),
-                                             printed=printed, delta_max0=float(delta_max),
-                                             start=forced0)
-        _, _, lower, upper = curvature.forced_bounds(y_n, y_p, fr)
-        forced = np.where(fr.flag, np.abs(fr.xi), fr.envelope)
-        flag = fr.flag
+        with np.errstate(all='ignore'):
+            cols, _, _ = wkb_compiled.evaluate_path(
+                path, atmosphere, vehicle, K.kd_factor(printed), True, complex(m_n + m_p),
+                complex(dm_n + dm_p), motion=False, forced=True, start=forced0,
+                delta_max0=float(delta_max))
+        lower, upper, forced = cols['lower'], cols['upper'], cols['forced']
+        flag = cols['forced_flag'].astype(bool)
     crossing = None
     found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
     if found is not None:

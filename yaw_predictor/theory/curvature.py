@@ -23,12 +23,12 @@ where the modes hold; those samples are flagged.
 
 The total motion is (m_n + a_n) + (m_p + a_p), m = K y the free modes, so the bounds
 are |m_n + a_n| + |m_p + a_p| and their difference (flagged samples: the free bounds
-widened by |xi_f|). Engines: `forced_numpy` (PathCoefficients and a WKBResult of the
-numpy engine, the reference), `forced_path` (from the path states, for the forecast,
-on the numpy engine's integrals), both through one compiled recursion (numba,
-cached); and the compiled batch engine's own stages (`forced_terms_at` inside its
-bounds stage, `_forced_steps`, `_forced_recursion`, `_forced_bounds`:
-wkb_compiled.evaluate_path with forced=True), on the rows that engine holds. The
+widened by |xi_f|). Its engine: the compiled batch engine's stages
+(`forced_terms_at` inside its bounds stage, `_forced_steps`, `_forced_recursion`,
+`_forced_bounds`: wkb_compiled, from a path's states or from coefficients with
+`forcing_rows`), on the rows that engine holds; the engines that step sample by sample
+(streaming, maps) call `coast_forced_terms` and `forced_advance`. The numpy broadcast,
+for the tests, is test/wkb_oracle.py. The
 forcing is applied with gravity's share of the damping (theory.gravity_damping), whose
 V'/V it needs, and only on paths with gravity.
 """
@@ -40,7 +40,6 @@ import numpy as np
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import rows as R
 from yaw_predictor.theory.jit import njit
-from yaw_predictor.theory.quadrature import gradient
 
 RK4_STEP = 0.25        # substep so that |P| h and sqrt|Q| h stay below this
 RK4_MAX_SUBSTEPS = 20000
@@ -123,36 +122,6 @@ def _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag):
                           f[j + 1])
 
 
-def _recurse(s, dln, dlp, g, r_n, r_p, P, Q, f, flag, a_n, a_p, xf, start):
-    """
-    Step a_n, a_p (start's at s[0]) along the path; fill a_n, a_p, xf = a_n + a_p.
-
-    start: (a_n, a_p, xi_f, xi_f') at s[0], complex (zeros: from rest).
-
-    dln, dlp: the steps of the modes' complex logs (n - 1 of them); g: the source
-    f / (2 i u); r_n, r_p: the modes' log-derivatives; P, Q, f: the forced Eq. 3;
-    flag: samples where the modes fail (numerical solution across their steps).
-    """
-    n = s.shape[0]
-    an, ap, x, dx = start[0], start[1], start[2], start[3]
-    a_n[0] = an
-    a_p[0] = ap
-    xf[0] = x if flag[0] else an + ap
-    for j in range(n - 1):
-        h = s[j + 1] - s[j]
-        if not flag[j] and not flag[j + 1]:
-            an = K.forced_step(an, dln[j], g[j], g[j + 1], h)
-            ap = K.forced_step(ap, dlp[j], -g[j], -g[j + 1], h)
-        else:
-            an, ap, x, dx = _numerical_step(j, h, an, ap, x, dx, r_n, r_p, P, Q, f, flag)
-        a_n[j + 1] = an
-        a_p[j + 1] = ap
-        xf[j + 1] = x if flag[j + 1] else an + ap
-
-
-_recurse = njit(_recurse, _nrt=False, nogil=True)
-
-
 @K.jitable
 def mode_log_step(ln_n0, ln_n1, ln_p0, ln_p1, int_g0, int_g1, int_v0, int_v1, half0, half1):
     """
@@ -167,131 +136,24 @@ def mode_log_step(ln_n0, ln_n1, ln_p0, ln_p1, int_g0, int_g1, int_v0, int_v1, ha
     return (ln_n1 - ln_n0) + 1j * (common + dv), (ln_p1 - ln_p0) + 1j * (common - dv)
 
 
-def _mode_log_steps(ln_n, ln_p, int_g, int_v, pc, ps):
-    """Return the steps of the unit modes' complex logs along the path (`mode_log_step`)."""
-    half = pc + 1j * ps
-    return mode_log_step(ln_n[:-1], ln_n[1:], ln_p[:-1], ln_p[1:], int_g[:-1], int_g[1:],
-                         int_v[:-1], int_v[1:], half[:-1], half[1:])
+# --- the forcing's rows from coefficients (wkb.evaluate with forcing) ----------------
 
-
-# --- the numpy engine ---------------------------------------------------------------
-
-def _mode_terms(c, r, printed=False):
-    """Return u^2 (re, im), the half phase (pc, ps) and the modes' log-amplitudes."""
-    pg = 0.0 if c.P_gravity is None else c.P_gravity
-    dpg = 0.0 if c.dPg_ds is None else c.dPg_ds
-    re, im = K.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                              K.kd_factor(printed), pg, dpg)
-    sign = float(K.branch_sign(np.asarray(c.G, float).reshape(-1)[0]))
-    pc, ps = K.half_phase(r.u.real, r.u.imag, sign)
-    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
-    return re, im, pc, ps, ln_n, ln_p
-
-
-def forcing_numpy(c, vehicle, dgamma_ds=None):
+def forcing_rows(c, vehicle):
     """
-    Return the forcing f (complex, 1/m) along PathCoefficients c (kernels).
+    Return (lift slope, Omega, Omega') along PathCoefficients c, from c's states.
 
-    dgamma_ds: the path's dgamma/dS (1/m), its Omega' then differenced on the samples;
-    default the point-mass coast's gravity turn, with Omega' in closed form
-    (kernels.coast_turn_rate_ds, as every compiled engine takes it).
+    The point-mass coast's gravity turn, with Omega' in closed form
+    (kernels.coast_turn_rate_ds, as every engine takes it: no sample is differenced).
     """
     cg = np.cos(c.gamma)
     mass_props, aero = vehicle.pack()
     cna, cd, _, _, _ = K.aero_at(c.mach, aero)
     pg = 0.0 if c.P_gravity is None else c.P_gravity
-    if dgamma_ds is None:
-        omega = K.path_turn_rate(K.gravity_turn(c.altitude, c.speed, cg), c.altitude, cg)
-        domega = K.coast_turn_rate_ds(c.altitude, c.speed, np.sin(c.gamma), cg,
-                                      K.coast_speed_log_rate(c.density, cd,
-                                                             K.half_area_per_mass(mass_props),
-                                                             pg))
-    else:
-        omega = K.path_turn_rate(dgamma_ds, c.altitude, cg)
-        domega = gradient(omega, c.s)
-    lift = K.eq4_lift(cna, cd, mass_props)
-    return K.curvature_forcing(omega, domega, K.damping_re_p(c.density, c.D, pg), c.density,
-                               lift, c.G)
-
-
-def forced_numpy(c, r, vehicle, dgamma_ds=None, f=None, printed=False, delta_max0=0.0,
-                 start=None):
-    """
-    Return the forced response along PathCoefficients c, WKBResult r (numpy engine).
-
-    r: wkb.evaluate(c, ...) (its integrals and u); f: the forcing (default
-    `forcing_numpy`); printed: the paper's k D (as wkb.evaluate); delta_max0: Eq. 28's
-    running max before the path's first sample (a forecast from a flight under way):
-    above TRUST_LIMIT the modes are failed from the start (`carried_flags`); start:
-    (xi_f, xi_f') at the first sample (rad, rad/m: a forecast continuing the streaming
-    engine's forced response), default zero, split onto this path's own modes there
-    (`split_onto_modes`), so the labels of another engine's modes do not matter.
-    Returns a ForcedResponse.
-    """
-    s = np.asarray(c.s, float)
-    if f is None:
-        f = forcing_numpy(c, vehicle, dgamma_ds)
-    pg = 0.0 if c.P_gravity is None else c.P_gravity
-    u = np.asarray(r.u)
-    re, im, pc, ps, ln_n, ln_p = _mode_terms(c, r, printed)
-    F = re + 1j * im
-    dln, dlp = _mode_log_steps(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
-    re_p = K.damping_re_p(c.density, c.D, pg)
-    dF = gradient(F, s)
-    r_n, r_p = K.mode_log_derivatives(re_p, c.G, F, dF, u)
-    P, Q = K.eq3_pq(c.density, c.D, c.M, c.T, c.G, pg)
-    flag = carried_flags(np.abs(r.delta), ~np.asarray(K.oscillatory(re, c.G, c.M))
-                         | (np.abs(r.delta) > K.TRUST_LIMIT) | (delta_max0 > K.TRUST_LIMIT))
-    g = K.forced_source(f, u)
-    n = len(s)
-    out = [np.empty(n, complex) for _ in range(3)]
-    b = np.broadcast_to
-    with np.errstate(all='ignore'):
-        state0 = np.zeros(4, complex) if start is None else np.array(split_onto_modes(
-            complex(start[0]), complex(start[1]), bool(flag[0]),
-            complex(b(r_n, (n,))[0]), complex(b(r_p, (n,))[0])), complex)
-        _recurse(s, dln.astype(complex), dlp.astype(complex), b(g, (n,)).astype(complex),
-                 b(r_n, (n,)).astype(complex), b(r_p, (n,)).astype(complex),
-                 b(P, (n,)).astype(complex), b(Q, (n,)).astype(complex),
-                 b(f, (n,)).astype(complex), np.ascontiguousarray(flag), *out, state0)
-        repose = K.repose_yaw(f, c.density, c.M, c.T, c.G)
-    return ForcedResponse(a_n=out[0], a_p=out[1], xi=out[2], flag=flag, forcing=f,
-                          repose=repose)
-
-
-def free_modes_numpy(c, r, printed=False):
-    """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
-    _, _, pc, ps, ln_n, ln_p = _mode_terms(c, r, printed)
-    y_n, y_p = K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
-    return r.K0 * y_n, r.K1 * y_p
-
-
-# --- from path states (the forecast; predict with method exact on the numba engine) ---
-
-def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False,
-                delta_max0=0.0, start=None):
-    """
-    Return (ForcedResponse, m_n, m_p) along a path of states (PathState-like `state`).
-
-    The numpy engine's sampling and WKB integrals (coefficients_from_state,
-    wkb.evaluate, a few array passes) and the compiled recursion: m_n, m_p are the
-    free WKB modes fitted to xi0, dxi0 (rad, rad/m) at the first sample. The mode
-    labels follow G at the first sample; a swapped label swaps a_n, a_p with m_n, m_p,
-    so the bounds (`forced_bounds`) do not depend on it.
-    """
-    from yaw_predictor.theory import wkb
-    from yaw_predictor.theory.coefficients import coefficients_from_state
-    n = len(state.s)
-    if n < 3:
-        raise ValueError(f'the forced response needs at least 3 points, got {n}')
-    c = coefficients_from_state(vehicle, atmosphere, np.asarray(state.s, float),
-                                state.time, state.altitude, state.speed, state.gamma,
-                                state.roll_rate, with_gravity=gravity)
-    with np.errstate(all='ignore'):
-        r = wkb.evaluate(c, complex(xi0), complex(dxi0), motion=False, printed=printed)
-    fr = forced_numpy(c, r, vehicle, printed=printed, delta_max0=delta_max0, start=start)
-    m_n, m_p = free_modes_numpy(c, r, printed=printed)
-    return fr, m_n, m_p
+    omega = K.path_turn_rate(K.gravity_turn(c.altitude, c.speed, cg), c.altitude, cg)
+    domega = K.coast_turn_rate_ds(c.altitude, c.speed, np.sin(c.gamma), cg,
+                                  K.coast_speed_log_rate(c.density, cd,
+                                                         K.half_area_per_mass(mass_props), pg))
+    return K.eq4_lift(cna, cd, mass_props), omega, domega
 
 
 # --- bounds --------------------------------------------------------------------------

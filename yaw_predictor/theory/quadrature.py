@@ -7,8 +7,8 @@ Every engine's finite difference is here, once per form:
 
 - uneven steps: np.gradient(f, s, edge_order=2), the three-point second-order
   difference (central inside, one-sided at the ends), its weights in
-  `central_weights` and `start_weights`; `gradient` on numpy arrays (the numpy
-  engine, curvature's numpy part), `gradient_1d`, `gradient_into` and
+  `central_weights` and `start_weights`; `gradient` on numpy arrays (coefficients of
+  measured flights, the oracles), `gradient_1d`, `gradient_into` and
   `gradient_part_into` compiled (the batch engine, the forecast);
 - even steps: the same stencil in the cheaper form of a known step h, `even_one_sided`
   and `even_central` (elementwise: the maps' test oracle on arrays) and

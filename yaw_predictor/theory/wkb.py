@@ -33,18 +33,19 @@ keeps the coning angle constant in time (angular momentum), where Eq. 3 as print
 shrinks it in proportion to V (test_gravity_damping.py).
 
 Every formula (normal form, modal root, Eq. 28, mode log-derivatives and amplitudes,
-growth rate, regime rule) is the kernel's (theory/kernels.py); this module is the numpy
-engine that broadcasts them along a sampled path, with the path's finite differences
-and quadrature. Complex transcendental functions are slow in numpy, so the hot path
-works on real and imaginary parts with real sqrt/exp/cos/sin.
+growth rate, regime rule) is the kernel's (theory/kernels.py). `evaluate` runs them
+along a sampled path on the one batch engine (wkb_compiled.evaluate_coefficients);
+this module holds the result's type, the point forms the other engines share
+(`normal_form_u2`, `fit_amplitudes`, `local_delta`) and the modes of a result.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from yaw_predictor.theory import curvature, wkb_compiled
 from yaw_predictor.theory import kernels as K
-from yaw_predictor.theory.quadrature import cumulative_integral, gradient
+from yaw_predictor.theory.quadrature import gradient
 
 REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = (
     K.REGIME_CONVERGENT, K.REGIME_DIVERGENT, K.REGIME_NON_OSCILLATORY)
@@ -144,6 +145,9 @@ class WKBResult:
     int_G: np.ndarray             # Int G dS
     int_u: np.ndarray             # Int u dS (complex)
     mode_start: tuple = None      # ((xi, dxi/dS) of K0 xi_n, same of K1 xi_p) at fit_index
+    u2: np.ndarray = None         # complex u^2 = F of the normal form, 1/m^2
+    branch_sign: float = 1.0      # the sign of u's branch (kernels.branch_sign)
+    forced: object = None         # curvature.ForcedResponse (evaluate with forcing)
 
     @property
     def regime_names(self):
@@ -181,82 +185,76 @@ def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
     return (complex(K0), complex(K1)) if np.ndim(K0) == 0 else (K0, K1)
 
 
-def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='numeric'):
+def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='numeric',
+             forcing=None):
     """
     WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
 
     xi0 (rad) and dxi0_ds (rad/m) are complex: beta + i alpha and its S-derivative
-    (a time rate divided by the speed). The arrays of `c` may carry leading axes
-    (a grid of cases, shape (..., n)); xi0, dxi0_ds then broadcast to (...).
-    motion=False skips the phase of the total motion (xi), which is most of the cost,
+    (a time rate divided by the speed). The compiled batch engine
+    (wkb_compiled.evaluate_coefficients) on one path; its numpy broadcast, for the
+    tests, is test/wkb_oracle.py. motion=False skips the phase of the total motion (xi)
     when only bounds and rates are wanted. delta='numeric' differentiates the sampled
     F twice (every variation along a smooth path included); delta='local' uses
     local_delta (needs c.dk_ds), which stays meaningful on noisy measured paths.
+    forcing: a Vehicle, to carry the forced response to the path's curvature too
+    (WKBResult.forced, a curvature.ForcedResponse; docs/curvature.md): Omega, Omega'
+    of the point-mass coast at c's states (curvature.forcing_rows).
     """
-    s, rho = c.s, c.density
+    n = np.shape(c.s)[-1] if np.ndim(c.s) else 0
+    if np.ndim(c.s) != 1 or any(np.ndim(getattr(c, name)) > 1
+                                for name in ('density', 'D', 'M', 'T', 'G')):
+        raise ValueError('wkb.evaluate: one path at a time (arrays over the samples of s)')
     pg, dpg = gravity_terms(c)
-    re, im = normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed, pg, dpg)
-    v, w, sign = modal_u(re, im, c.G)
-    u = _complex(v, w)
-    F = _complex(re, im)
-    # Re P: rho D, plus gravity's share where the coefficients carry it.
-    rho_d = K.damping_re_p(rho, c.D, pg)
-    if np.shape(rho_d) == np.shape(c.G) == np.shape(v):
-        # One pass over the four integrands (the same arithmetic, row by row).
-        int_rho_D, int_G, int_v, int_w = cumulative_integral(np.stack((rho_d, c.G, v, w)), s)
-    else:
-        int_rho_D = cumulative_integral(rho_d, s)
-        int_G = cumulative_integral(c.G, s)
-        int_v = cumulative_integral(v, s)
-        int_w = cumulative_integral(w, s)
-    # |u|^(-1/2) = |F|^(-1/4); log-amplitudes of the unit-coefficient modes.
-    log_amp_n, log_amp_p = K.mode_log_amplitudes(int_rho_D, np.sqrt(re * re + im * im), int_w)
-    dF = gradient(F, s)
-    if delta == 'local':
-        delta = local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
-    else:
-        delta = wkb_delta(F, s, F1=dF)
-
-    j = fit_index
-
-    def at(a):
-        return np.broadcast_to(a, re.shape)[..., j]
-
-    r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
-                                    u[..., j], at(pg))
-    pc, ps = K.half_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
-                          if np.ndim(sign) else sign)
-    mode_n, mode_p = K.unit_modes(log_amp_n[..., j], log_amp_p[..., j], int_G[..., j],
-                                  int_v[..., j], pc, ps)
-    K0, K1 = fit_amplitudes(np.asarray(xi0, complex), np.asarray(dxi0_ds, complex),
-                            mode_n, mode_p, r_n, r_p)
-    k0 = np.asarray(K0)[..., None] if np.ndim(K0) else K0
-    k1 = np.asarray(K1)[..., None] if np.ndim(K1) else K1
-
-    amp_n = K.scaled_amplitude(np.abs(k0), log_amp_n)
-    amp_p = K.scaled_amplitude(np.abs(k1), log_amp_p)
-    upper = amp_n + amp_p
-    lower = np.abs(amp_n - amp_p)
-    xi = None
-    if motion:
-        # Real cos/sin instead of complex exp (see the module docstring).
-        pc, ps = K.half_phase(v, w, sign)
-        e_n, e_p = K.scaled_amplitude(1.0, log_amp_n), K.scaled_amplitude(1.0, log_amp_p)
-        m_n, m_p = K.modal_motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps)
-        xi = m_n + m_p
-
-    oscillatory = np.broadcast_to(K.oscillatory(re, c.G, c.M), re.shape)
-    growth = K.growth_rate(amp_n, amp_p, rho_d, K.log_rate(F, dF), w)
-    regime = K.regime(oscillatory, growth).astype(np.int8)
-    dabs = np.abs(delta)
-    nutation_rate, precession_rate = K.modal_rates(c.G, v)
+    rows = None if forcing is None else curvature.forcing_rows(c, forcing)
+    local = None
+    if delta == 'local':   # the forced response's flags follow it too
+        local = local_delta(c.density, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
+    with np.errstate(all='ignore'):
+        cols, fit, kept = wkb_compiled.evaluate_coefficients(
+            c.s, c.density, c.k, c.D, c.M, c.T, c.G, pg, c.dD_ds, c.dG_ds, dpg,
+            K.kd_factor(printed), complex(xi0), complex(dxi0_ds), fit_index, motion, rows,
+            delta=None if local is None else np.abs(local))
+    re, im, v, w, int_rd, int_g, int_v, int_w = kept[:8]
+    F, dF, d2F = kept[8:11]
+    free = cols.get('free', cols)
+    delta = K.eq28_delta(F, dF, d2F) if local is None else local
+    K0, K1, sign, mode_n, mode_p, r_n, r_p = fit
+    K0, K1 = complex(K0), complex(K1)
+    xi = _complex(free['beta'], free['alpha']) if motion else None
+    forced = None
+    if rows is not None:
+        fs, flag = kept[11], kept[12]
+        f = fs[curvature.FORCED_ROWS.index('forcing')]
+        forced = curvature.ForcedResponse(
+            a_n=fs[curvature.FORCED_ROWS.index('a_n')],
+            a_p=fs[curvature.FORCED_ROWS.index('a_p')],
+            xi=fs[curvature.FORCED_ROWS.index('xi_f')], flag=flag, forcing=f,
+            repose=K.repose_yaw(f, c.density, c.M, c.T, c.G))
     return WKBResult(
-        s=s, u=u, nutation_rate=nutation_rate, precession_rate=precession_rate,
-        nutation_amp=amp_n, precession_amp=amp_p, lower=lower, upper=upper, xi=xi,
-        delta=delta, delta_max=np.maximum.accumulate(dabs, axis=-1), oscillatory=oscillatory,
-        regime=regime, K0=K0, K1=K1, int_rho_D=int_rho_D, int_G=int_G,
+        s=c.s, u=_complex(v, w), nutation_rate=cols['nutation_rate'],
+        precession_rate=cols['precession_rate'], nutation_amp=free['nutation_amp'],
+        precession_amp=free['precession_amp'], lower=free['lower'], upper=free['upper'],
+        xi=xi, delta=delta, delta_max=np.maximum.accumulate(np.abs(delta)),
+        oscillatory=np.broadcast_to(K.oscillatory(re, c.G, c.M), (n,)),
+        regime=cols['regime'].astype(np.int8), K0=K0, K1=K1, int_rho_D=int_rd, int_G=int_g,
         int_u=_complex(int_v, int_w),
-        mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)))
+        mode_start=((K0 * mode_n, K0 * mode_n * r_n), (K1 * mode_p, K1 * mode_p * r_p)),
+        u2=F, branch_sign=float(sign), forced=forced)
+
+
+def unit_modes(r):
+    """Unit-amplitude WKB modes y_n, y_p (complex) along the path of a WKBResult."""
+    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(r.u2.real, r.u2.imag),
+                                       r.int_u.imag)
+    pc, ps = K.half_phase(r.u.real, r.u.imag, r.branch_sign)
+    return K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
+
+
+def free_modes(r):
+    """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
+    y_n, y_p = unit_modes(r)
+    return r.K0 * y_n, r.K1 * y_p
 
 
 def eq43_amplitude_ratio(rho, k, D, M, G, printed=False):

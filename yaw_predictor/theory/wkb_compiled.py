@@ -1,15 +1,16 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The compiled batch engine: `sample_path` + `wkb.evaluate` along one path.
+The batch engine: the WKB solution (wkb.py's derivation) along one path, compiled.
 
-The same solution as the numpy engine (coefficients.sample_path, wkb.evaluate with
-fit_index 0 and delta='numeric'), built from the same kernels (theory/kernels.py)
-compiled by numba, with the compiled forms of the numpy engine's finite differences
-and quadrature (quadrature.gradient_into, cumulative_integral_into): the two engines
-agree to rounding (test/unit/test_kernel_agreement.py). Why: the
-numpy engine makes some forty passes over temporaries of the path and most of its time
-is the temporaries, not the arithmetic.
+Two entries: `evaluate_path`, from a path's states (the coefficients sampled by the
+kernels inside: predict, the forecast), and `evaluate_coefficients`, from coefficients
+the caller has (wkb.evaluate: replay and identify on measured flights, the tests).
+The same kernels (theory/kernels.py) as every engine, compiled by numba, with the
+compiled forms of the finite differences and quadrature (quadrature.gradient_into,
+cumulative_integral_into). Its numpy broadcast is the tests' oracle
+(test/wkb_oracle.py; test/unit/test_kernel_agreement.py holds the two to rounding):
+array passes over temporaries of the path cost most of its time, not the arithmetic.
 
 Four stages: the coefficients with the normal form, the integrals (sequential), then
 the bounds (with the forced response's terms and steps); the forced response's
@@ -76,12 +77,13 @@ def _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravit
                                           K.coast_speed_log_rate(r, cd, drag, pg[i]))
 
 
-def _normal_form(lo, hi, s, c, sign, out, scratch, cscratch):
+def _normal_form(lo, hi, s, c, sign, differentiate, out, scratch, cscratch):
     """
     Stage 2, points lo..hi-1: D', G', pg', the normal form, its root, Re P (pointwise).
 
     sign: the branch sign (kernels.branch_sign of G at the first sample, the rule of
-    every engine).
+    every engine). differentiate: D', G', pg' by the path's difference (from a path's
+    states); false: the caller's rows (coefficients of a measured flight, smoothed).
     """
     re, im, v, w, rd, dD, dG, dpg = (scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V],
                                      scratch[R.W], scratch[R.RE_P], scratch[R.DD],
@@ -89,9 +91,10 @@ def _normal_form(lo, hi, s, c, sign, out, scratch, cscratch):
     D, M, T, G, pg = scratch[R.D], scratch[R.M], scratch[R.T], scratch[R.G], scratch[R.PG]
     F = cscratch[R.F]
     rho, kk = out[R.DENSITY], out[R.DENSITY_GRADIENT]
-    gradient_part_into(D, s, dD, lo, hi)
-    gradient_part_into(G, s, dG, lo, hi)
-    gradient_part_into(pg, s, dpg, lo, hi)
+    if differentiate:
+        gradient_part_into(D, s, dD, lo, hi)
+        gradient_part_into(G, s, dG, lo, hi)
+        gradient_part_into(pg, s, dpg, lo, hi)
     re, im, v, w, rd, dD, dG, dpg = (re[lo:hi], im[lo:hi], v[lo:hi], w[lo:hi], rd[lo:hi],
                                      dD[lo:hi], dG[lo:hi], dpg[lo:hi])
     D, M, T, G, pg, F = D[lo:hi], M[lo:hi], T[lo:hi], G[lo:hi], pg[lo:hi], F[lo:hi]
@@ -115,7 +118,7 @@ def _coefficients_and_normal_form(lo, hi, h, speed, gamma, roll, table, mass_pro
     _coefficients(lo, hi, h, speed, gamma, roll, table, mass_props, aero, gravity, turn,
                   out, scratch)
     n = s.shape[0]
-    _normal_form(lo + 1 if lo > 0 else lo, hi - 1 if hi < n else hi, s, c, sign, out,
+    _normal_form(lo + 1 if lo > 0 else lo, hi - 1 if hi < n else hi, s, c, sign, True, out,
                  scratch, cscratch)
 
 
@@ -144,27 +147,34 @@ def _integrals(part, s, out, scratch, cscratch):
     return rho_max
 
 
-def _fit(xi0, dxi0, scratch, cscratch):
-    """Fit the amplitudes K0, K1 to xi0, dxi0 at the first sample; return (K0, K1, sign)."""
+def _fit(xi0, dxi0, j, scratch, cscratch):
+    """
+    Fit the amplitudes K0, K1 to xi0, dxi0 at sample j.
+
+    Returns (K0, K1, sign, the unit modes and their log-derivatives there).
+    """
     re, im, v, w, rd, int_rd, int_g, int_v, int_w, G = (
         scratch[R.U2_RE], scratch[R.U2_IM], scratch[R.V], scratch[R.W], scratch[R.RE_P],
         scratch[R.INT_RE_P], scratch[R.INT_G], scratch[R.INT_V], scratch[R.INT_W],
         scratch[R.G])
     F, dF = cscratch[R.F], cscratch[R.DF]
     sign = K.branch_sign(G[0])
-    ln_n, ln_p = K.mode_log_amplitudes(int_rd[0], np.sqrt(re[0] * re[0] + im[0] * im[0]),
-                                       int_w[0])
-    r_n, r_p = K.mode_log_derivatives(rd[0], G[0], F[0], dF[0], complex(v[0], w[0]))
-    pc, ps = K.half_phase(v[0], w[0], sign)
-    mode_n, mode_p = K.unit_modes(ln_n, ln_p, int_g[0], int_v[0], pc, ps)
+    ln_n, ln_p = K.mode_log_amplitudes(int_rd[j], np.sqrt(re[j] * re[j] + im[j] * im[j]),
+                                       int_w[j])
+    r_n, r_p = K.mode_log_derivatives(rd[j], G[j], F[j], dF[j], complex(v[j], w[j]))
+    pc, ps = K.half_phase(v[j], w[j], sign)
+    mode_n, mode_p = K.unit_modes(ln_n, ln_p, int_g[j], int_v[j], pc, ps)
     k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
-    return k0, k1, sign
+    return k0, k1, sign, mode_n, mode_p, r_n, r_p
 
 
-def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scratch,
-            cscratch, fscratch, flag):
+def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, given_delta, out,
+            scratch, cscratch, fscratch, flag):
     """
     Stage 4, points lo..hi-1: F'', bounds, rates, motion, Eq. 28, regime, critical density.
+
+    given_delta: |delta| is the caller's, in out's delta row already (the local form of
+    a measured flight, wkb.local_delta), not Eq. 28 of the sampled F.
 
     forced: also the forced response's terms (curvature.forced_terms_at, the free modes
     m_n, m_p and the half phase into fscratch, the flags; Omega' from stage 1) and its
@@ -224,8 +234,11 @@ def _bounds(lo, hi, s, speed, c, rho_max, sign, k0, k1, motion, forced, out, scr
         else:
             beta[i] = np.nan
             alpha[i] = np.nan
-        di = K.modulus(K.eq28_delta(F[i], dF[i], d2F[i]))
-        delta[i] = di
+        if given_delta:
+            di = delta[i]
+        else:
+            di = K.modulus(K.eq28_delta(F[i], dF[i], d2F[i]))
+            delta[i] = di
         osc = K.oscillatory(re[i], G[i], M[i])
         growth = K.growth_rate(amp_n, amp_p, rd[i], K.log_rate(F[i], dF[i]), w[i])
         code[i] = K.regime(osc, growth)
@@ -295,7 +308,7 @@ def _forced_scratch(n):
 
 
 def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True,
-                  forced=False):
+                  forced=False, start=None, delta_max0=0.0):
     """
     Return (columns dict of ROWS arrays, K0, K1) of the WKB motion along one path.
 
@@ -304,18 +317,16 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     gravity, `gravity` true): the columns then hold 'free', the free motion's ROWS
     named in FORCED_OUT (a dict), and in their place the forced motion's, besides
     'forced' (|a_n| + |a_p|, or |xi_f| where flagged) and 'forced_flag' (int8, 1 where
-    the modes fail).
+    the modes fail). start: the forced response (xi_f, xi_f') at the first sample (rad,
+    rad/m: a forecast continuing a flight's), split onto this path's modes there; None:
+    from rest. delta_max0: Eq. 28's running max before the first sample: above
+    TRUST_LIMIT the modes are failed from the start.
     """
-    if not _WARM[0]:
-        note_compile('the batch engine', *_STAGES, *curvature.FORCED_STAGES)
     if forced and not gravity:
         raise ValueError('the forced response needs a path with gravity (gravity=True)')
     n = len(state.s)
     if n < 3:
         raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
-    # One array per column: blocks under glibc's mmap threshold come back from the
-    # heap without page faults, where one (rows, n) block is mapped afresh each call.
-    out = tuple(np.empty(n) for _ in ROWS)
     mass_props, aero = vehicle.pack()
     f = np.ascontiguousarray
     s = f(state.s, dtype=float)
@@ -323,48 +334,130 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
                        f(state.gamma, dtype=float))
     roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
     c = float(c)
+    sign = float(K.branch_sign(K.eq4_g(roll[0], speed[0], mass_props)))
+
+    def rows(out, scratch, cscratch, helper):
+        _split(_coefficients_and_normal_form, helper, n, h, speed, gamma, roll,
+               atmosphere.table, mass_props, aero, bool(gravity), bool(forced), s, c, sign,
+               out, scratch, cscratch)
+        if helper is not None:   # the seam's differences read both shares
+            _normal_form(n // 2 - 1, n // 2 + 1, s, c, sign, True, out, scratch, cscratch)
+
+    cols, fit, _ = _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, 0, motion, forced,
+                             start, delta_max0, ())
+    return cols, complex(fit[0]), complex(fit[1])
+
+
+# The work rows `evaluate_coefficients` copies out for its caller (WKBResult's).
+_KEPT = (R.U2_RE, R.U2_IM, R.V, R.W, R.INT_RE_P, R.INT_G, R.INT_V, R.INT_W)
+
+
+def evaluate_coefficients(s, density, k, D, M, T, G, pg, dD, dG, dpg, c, xi0, dxi0,
+                          fit_index=0, motion=True, forcing=None, start=None,
+                          delta_max0=0.0, delta=None):
+    """
+    Return (columns, fit, kept) of the WKB motion along given coefficients (wkb.evaluate).
+
+    The arrays over the n samples of s: Eq. 4's D, M, T, G, the density and its log
+    gradient k, gravity's share pg of Re P, and the S-derivatives dD, dG, dpg as the
+    caller has them (differenced or smoothed). xi0, dxi0 are fitted at fit_index.
+    forcing: (lift slope, Omega, Omega') for the forced response (as evaluate_path's
+    forced, with its start and delta_max0), or None. delta: |delta| along the path where
+    the caller has its own (the local form), else Eq. 28 of the sampled F. The rates
+    come in rad/m. fit:
+    (K0, K1, sign, unit modes and their log-derivatives at fit_index); kept: copies of
+    the rows in _KEPT, then F, F', F'' (complex), then, with the forcing, fscratch's
+    rows (FORCED_ROWS) and the flags.
+    """
+    n = len(s)
+    if n < 3:
+        raise ValueError(f'the batch engine needs at least 3 points along the path, got {n}')
+    if not 0 <= fit_index < n:
+        raise ValueError(f'fit_index {fit_index} is not a sample of the {n}-point path')
+    f = np.ascontiguousarray
+    s = f(s, dtype=float)
+    given = [f(np.broadcast_to(x, (n,)), dtype=float)
+             for x in (density, k, D, M, T, G, pg, dD, dG, dpg)]
+    extra = () if forcing is None else [f(np.broadcast_to(x, (n,)), dtype=float)
+                                        for x in forcing]
+    c = float(c)
+    sign = float(K.branch_sign(given[5][0]))
+
+    def rows(out, scratch, cscratch, helper):
+        out[R.DENSITY][:], out[R.DENSITY_GRADIENT][:] = given[0], given[1]
+        out[R.MACH][:] = np.nan
+        for row, x in zip((R.D, R.M, R.T, R.G, R.PG, R.DD, R.DG, R.DPG), given[2:]):
+            scratch[row] = x
+        for row, x in zip((R.LIFT, R.OMEGA, R.DOMEGA), extra):
+            scratch[row] = x
+        if delta is not None:
+            out[R.DELTA][:] = delta
+        _split(_normal_form, helper, n, s, c, sign, False, out, scratch, cscratch)
+
+    return _evaluate(n, s, np.ones(n), c, sign, rows, xi0, dxi0, int(fit_index), motion,
+                     forcing is not None, start, delta_max0, _KEPT, delta is not None)
+
+
+def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, delta_max0,
+              kept, given_delta=False):
+    """Run `rows` (stages 1-2), then the rest, on two threads where `two_threads`."""
+    if not _WARM[0]:
+        note_compile('the batch engine', *_STAGES, *curvature.FORCED_STAGES)
+    # One array per column: blocks under glibc's mmap threshold come back from the
+    # heap without page faults, where one (rows, n) block is mapped afresh each call.
+    out = tuple(np.empty(n) for _ in ROWS)
     helper = _helper() if two_threads(n) else None
     if helper is not None and not helper.claim():
         helper = None   # another thread's call has it: this one runs on one thread
     try:
-        cols, k0, k1 = _stages(n, s, h, speed, gamma, roll, atmosphere.table, mass_props,
-                               aero, c, gravity, xi0, dxi0, motion, forced, out, helper)
+        scratch, cscratch = _scratch(n)
+        rows(out, scratch, cscratch, helper)
+        cols, fit, fscratch, flag = _stages(n, s, speed, c, sign, xi0, dxi0, j, motion,
+                                            forced, start, delta_max0, given_delta, out,
+                                            scratch, cscratch, helper)
+        # The per-thread rows are reused by the next call: copies of those asked for.
+        keep = ()
+        if kept:
+            keep = tuple(scratch[r].copy() for r in kept) + tuple(cscratch.copy())
+            if forced:
+                keep += (fscratch.copy(), flag.copy())
     finally:
         if helper is not None:
             helper.release()
     _WARM[0] = True
     # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
     np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
-    return cols, complex(k0), complex(k1)
+    return cols, fit, keep
 
 
-def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi0, dxi0,
-            motion, forced, out, helper):
-    """Run the stages (`evaluate_path`), shares on the helper thread if one is given."""
-    scratch, cscratch = _scratch(n)
+def _stages(n, s, speed, c, sign, xi0, dxi0, j, motion, forced, start, delta_max0,
+            given_delta, out, scratch, cscratch, helper):
+    """Run stages 3 and 4 and the forced ones (`_evaluate`), shares on the helper if any."""
     two = helper is not None
     half = n // 2 if two else n
-    sign = float(K.branch_sign(K.eq4_g(roll[0], speed[0], mass_props)))
-    _split(_coefficients_and_normal_form, helper, n, h, speed, gamma, roll, table,
-           mass_props, aero, bool(gravity), bool(forced), s, c, sign, out, scratch, cscratch)
-    if two:
-        _normal_form(half - 1, half + 1, s, c, sign, out, scratch, cscratch)   # the seam
     rho_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
-    k0, k1, sign = _fit(complex(xi0), complex(dxi0), scratch, cscratch)
+    fit = _fit(complex(xi0), complex(dxi0), j, scratch, cscratch)
+    k0, k1, sign = fit[:3]
     if forced:
         fscratch = _forced_scratch(n)
         flag = np.empty(n, dtype=np.bool_)
     else:
         fscratch, flag = _NO_FORCED
     _split(_bounds, helper, n, s, speed, c, rho_max, sign, k0, k1, bool(motion),
-           bool(forced), out, scratch, cscratch, fscratch, flag)
+           bool(forced), given_delta, out, scratch, cscratch, fscratch, flag)
     cols = {name: out[i] for i, name in enumerate(ROWS)}
     if forced:
         # The modes fail from where Eq. 28's running max first passes the limit, not only
         # where |delta| is large (the error is carried forward: curvature.carried_flags).
         curvature.carried_flags(out[R.DELTA], flag)
+        if delta_max0 > K.TRUST_LIMIT:
+            flag[:] = True
         rows = tuple(np.empty(n) for _ in FORCED_OUT)
         carry = np.zeros(4, dtype=complex)
+        if start is not None:
+            carry[:] = curvature.split_onto_modes(complex(start[0]), complex(start[1]),
+                                                  bool(flag[0]), fscratch[R.R_N][0],
+                                                  fscratch[R.R_P][0])
         if two:
             curvature._forced_steps(half - 1, half, s, scratch, fscratch, flag)   # the seam
             # The first share's bounds as soon as the recursion has passed it.
@@ -382,7 +475,7 @@ def _stages(n, s, h, speed, gamma, roll, table, mass_props, aero, c, gravity, xi
         cols['free'] = {name: cols[name] for name in FORCED_OUT[:-1]}
         cols.update(zip(FORCED_OUT, rows))
         cols['forced_flag'] = flag.view(np.int8)
-    return cols, k0, k1
+    return cols, fit, fscratch, flag
 
 
 def two_threads(n):

@@ -64,7 +64,7 @@ def path_terms(c, r, fr, vehicle, modes, index):
     Return the model terms at the path points `index`.
 
     (V, rho L, kappa, Omega, y_n, y_p, r_n, r_p, xi_f, xi_f') of PathCoefficients c, its
-    WKBResult r, its unit modes (y_n, y_p; offline.unit_modes) and ForcedResponse fr
+    WKBResult r, its unit modes (y_n, y_p; wkb.unit_modes) and ForcedResponse fr
     (None: no forced response).
     """
     y_n, y_p = modes

@@ -118,18 +118,6 @@ def _take(obj, index, n):
     return type(obj)(**values)
 
 
-def unit_modes(c, r):
-    """Unit-amplitude WKB modes xi_n, xi_p along the path, normalised as wkb.evaluate."""
-    v, w = r.u.real, r.u.imag
-    pg, dpg = wkb.gravity_terms(c)
-    re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
-                                pg=pg, dpg_ds=dpg)
-    ln_n, ln_p = K.mode_log_amplitudes(r.int_rho_D, np.hypot(re, im), r.int_u.imag)
-    _, _, sign = wkb.modal_u(re, im, c.G)
-    pc, ps = K.half_phase(v, w, sign)
-    return K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
-
-
 @dataclass
 class _Inputs:
     """The required topics, cleaned, and the update instants."""
@@ -237,7 +225,7 @@ def _amplitudes(c, r, fr, vehicle, grid, at_update, window, inputs, fit_window, 
 def _fit_imu(c, r, fr, vehicle, grid, at_update, window, fit_window, imu_source, imu_noise):
     """Return the _Amplitudes fitted to the IMU's readings, or None where it is singular."""
     at_fit = np.searchsorted(grid, window.time)
-    xn, xp = unit_modes(c, r)
+    xn, xp = wkb.unit_modes(r)
     sol = imu_fit.fit_window(
         window.imu, imu_fit.path_terms(c, r, fr, vehicle, (xn, xp), at_fit), imu_noise,
         imu_source)
@@ -262,7 +250,7 @@ def _fit_imu(c, r, fr, vehicle, grid, at_update, window, fit_window, imu_source,
 
 def _fit_yaw(c, r, fr, grid, at_update, window, inputs, fit_window):
     """Return the _Amplitudes fitted to yaw_measured by linear least squares."""
-    xn, xp = unit_modes(c, r)
+    xn, xp = wkb.unit_modes(r)
     at_fit = np.searchsorted(grid, window.time)
     xm = window.yaw[:, 0] + 1j * window.yaw[:, 1]
     if fr is not None:   # the free modes carry what the forced response does not
@@ -302,7 +290,7 @@ def _bounds(amps, c, r, fr):
     """
     if fr is None:
         return np.abs(amps.nutation - amps.precession), amps.nutation + amps.precession
-    m_n, m_p = amps.modes if amps.modes is not None else curvature.free_modes_numpy(c, r)
+    m_n, m_p = amps.modes if amps.modes is not None else wkb.free_modes(r)
     _, _, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
     amps.fit['path_curvature'] = {
         'peak_forced_rad': float(np.max(np.where(fr.flag, np.abs(fr.xi), fr.envelope))),
@@ -356,11 +344,11 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     c = coefficients_from_state(vehicle, atmosphere, st.s, grid, st.altitude, st.speed,
                                 st.gamma, st.roll_rate, smooth_derivatives=True,
                                 with_gravity=gravity_damping)
-    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / st.speed[0], motion=False,
-                     delta='local')
     # The path's curvature as a forcing (docs/curvature.md), zero at the first sample.
-    fr = (curvature.forced_numpy(c, r, vehicle)
-          if gravity_damping and path_curvature and len(grid) > 2 else None)
+    forcing = vehicle if gravity_damping and path_curvature and len(grid) > 2 else None
+    r = wkb.evaluate(c, initial_yaw, initial_yaw_rate / st.speed[0], motion=False,
+                     delta='local', forcing=forcing)
+    fr = r.forced
     amps = _amplitudes(c, r, fr, vehicle, grid, at_update, window, inputs, fit_window,
                        imu_source, imu_noise)
     c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))

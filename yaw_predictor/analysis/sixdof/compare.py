@@ -79,10 +79,10 @@ def fit_forced(c, xi, window, vehicle):
     """
     mask = np.zeros(len(c.s), dtype=bool)
     mask[window] = True
-    base = wkb.evaluate(c, 1.0, 0.0, fit_index=int(np.flatnonzero(mask)[0]))
-    fr = curvature.forced_numpy(c, base, vehicle)
+    fr = wkb.evaluate(c, 1.0, 0.0, fit_index=int(np.flatnonzero(mask)[0]), motion=False,
+                      forcing=vehicle).forced
     fit = fit_wkb(c, np.asarray(xi) - fr.xi, mask)
-    m_n, m_p = curvature.free_modes_numpy(c, fit.result)
+    m_n, m_p = wkb.free_modes(fit.result)
     amp_n, amp_p, lower, upper = curvature.forced_bounds(m_n, m_p, fr)
     res = replace(fit.result, nutation_amp=amp_n, precession_amp=amp_p, lower=lower,
                   upper=upper, xi=fit.result.xi + fr.xi)
