@@ -168,8 +168,10 @@ def test_stacked_evaluate_equals_per_case(cases, y):
         one = wkb.evaluate(c, xi0, dxi0)
         for name in ('u', 'xi', 'upper', 'lower', 'delta', 'delta_max', 'nutation_rate'):
             a, b = getattr(grid, name)[i], getattr(one, name)
-            np.testing.assert_allclose(a, b, rtol=1e-12,
-                                       atol=1e-12 * np.max(np.abs(b)) + 1e-300,
+            # The lower bound | |m_n| - |m_p| | cancels: its rounding is the motion's, on
+            # the upper bound's scale (as test_kernel_agreement takes it).
+            scale = np.max(np.abs(one.upper if name == 'lower' else b))
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale + 1e-300,
                                        err_msg=name)
         np.testing.assert_array_equal(grid.regime[i], one.regime)
         assert math.isclose(abs(grid.K0[i] - one.K0), 0.0, abs_tol=1e-12 * abs(one.K0) + 1e-300)
