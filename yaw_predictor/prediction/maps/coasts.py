@@ -39,10 +39,12 @@ class AtmosphereTable:
     """
     The atmosphere's kernel table (`atm.table`) resampled on nodes every `step` m.
 
-    Looked up by index arithmetic (`kernels.uniform_cell`, no search) and
-    `kernels.atmosphere_in_cell`. The nodes are multiples of `step`, so for US76 (a
-    10 m / 100 m linear table on such nodes) and the exponential model (ln rho linear in
-    h) the resampled table interpolates to the atmosphere's own values, to rounding.
+    Looked up by theory/coast.lookup, the forecast's lookup (kernels.uniform_cell and
+    atmosphere_in_cell). The nodes are multiples of `step`, so for US76 (a 10 m / 100 m
+    linear table on such nodes) and the exponential model (ln rho linear in h) the
+    resampled table interpolates to the atmosphere's own values, to rounding. No speed
+    rides on the resampling: the coasts run as fast on the atmosphere's own table
+    (benchmarks/RESULTS.md), the nodes then within 2e-11 relative.
     """
 
     def __init__(self, atmosphere, h_min, h_max, step=TABLE_STEP):
