@@ -11,9 +11,11 @@ wkb.evaluate and the quadrature.
 """
 
 import csv
+from dataclasses import replace
 import os
 from pathlib import Path
 import subprocess
+from types import SimpleNamespace
 
 import maps_oracle
 import numpy as np
@@ -279,7 +281,8 @@ def test_atmosphere_without_kernel_table_is_refused():
 
 def test_grid_metrics_equal_wkb_evaluate():
     # grid_metrics re-evaluates the WKB solution with real arithmetic; compare it with
-    # wkb.evaluate on the same coefficients (a Magnus-driven, partly unstable set).
+    # wkb.evaluate (the batch engine, one path at a time) on the same coefficients (a
+    # Magnus-driven, partly unstable set).
     case = _straight()
     grid = build_grid(case, _sweeps('CM_alpha=-25:5:4', 'CMp_alpha=-40:40:3'))
     arr = case_arrays(case, grid)
@@ -296,7 +299,11 @@ def test_grid_metrics_equal_wkb_evaluate():
     pc = PathCoefficients(time=zeros, speed=zeros + 1200.0, gamma=zeros, roll_rate=zeros,
                           mach=zeros, **b)
     dxi = np.full(m, case.dxi0_ds)
-    ref = wkb.evaluate(pc, case.xi0, dxi, motion=False)
+    per_case = (*b, 'time', 'speed', 'gamma', 'roll_rate', 'mach')
+    rows = [wkb.evaluate(replace(pc, **{k: getattr(pc, k)[i] for k in per_case}),
+                         case.xi0, dxi[i], motion=False) for i in range(m)]
+    ref = SimpleNamespace(**{k: np.stack([getattr(r, k) for r in rows])
+                             for k in ('upper', 'delta_max', 'regime', 'oscillatory')})
     got = maps_oracle.grid_metrics(c, case.xi0, dxi)
     np.testing.assert_allclose(got['peak_upper_rad'], ref.upper.max(axis=-1), rtol=1e-11)
     np.testing.assert_allclose(got['final_upper_rad'], ref.upper[:, -1], rtol=1e-11)
