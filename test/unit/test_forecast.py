@@ -91,7 +91,7 @@ def test_decaying_spin_without_a_decay_time_is_refused(decaying_case, time):
 
 @pytest.mark.skipif(not K.HAVE_NUMBA, reason='the compiled path needs numba')
 def test_the_python_path_is_the_compiled_one(decaying_case, decaying_start):
-    """Without numba the same source runs as Python: the same numbers to rounding."""
+    """Without numba the propagation's source runs as Python: the same numbers to rounding."""
     case, sp = decaying_case, decaying_start
     tables = F._tables(case.vehicle, case.atmosphere)
     table, mass_props, knots, values, counts, drag = tables
@@ -102,13 +102,6 @@ def test_the_python_path_is_the_compiled_one(decaying_case, decaying_start):
     assert (n, fast[1]) == (slow[0], slow[1])
     np.testing.assert_allclose(slow[2][:n], fast[2][:n], rtol=1e-12)
     np.testing.assert_allclose(slow[3][:n], fast[3][:n], rtol=1e-12)
-    path = F.propagate(case.vehicle, case.atmosphere, t, s, h, v, g, p, spin='decaying',
-                       roll_decay_time=DECAY_S)
-    (m_n, _), (m_p, _) = sp.arms()
-    args = (path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table,
-            mass_props, knots, values, counts, sp.rho_max, 0.5, True, abs(m_n), abs(m_p), 0.0)
-    for a, b in zip(F._bounds(*args), F._bounds.py_func(*args)):
-        np.testing.assert_allclose(np.asarray(b, dtype=a.dtype), a, rtol=1e-12, atol=1e-300)
 
 
 def test_forecasts_of_two_vehicles_from_several_threads(decaying_case, decaying_start):

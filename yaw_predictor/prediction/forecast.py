@@ -12,17 +12,17 @@ refresh at 10 Hz. Steps are chosen so that the altitude changes by about `dh` pe
 (apogee, ceiling, ground, minimum speed) is located in its step by coast.locate_end and
 the step re-taken to it. test/unit/test_streaming.py checks it against BallisticCoast.
 
-`forecast` evaluates the WKB bounds along the propagated path continuing the
-current modes: |m_n|, |m_p| now (StreamingPredictor.arms) times the growth of each
-unit mode along the path -- what wkb.evaluate from xi = m_n + m_p,
-dxi/dS = m_n r_n + m_p r_p gives, without re-fitting the arms (the test compares the
-result with predict()). It also finds the first crossing of the critical density
-ahead (in ln rho - ln rho_cr, which is nearly linear in S, so the crossing is located
-much better than by interpolating rho).
+`forecast` evaluates the WKB bounds along the propagated path on the batch engine
+(wkb_compiled.evaluate_path), continuing the current modes without re-fitting them:
+m_n, m_p now (StreamingPredictor.arms, labelled by the predictor's branch sign) times
+each unit mode's growth along the path, plus the forced response from now where the
+model carries it (the test compares the result with predict()). It also finds the
+first crossing of the critical density ahead (in ln rho - ln rho_cr, which is nearly
+linear in S, so the crossing is located much better than by interpolating rho).
 
-Every formula is a call of theory/kernels.py. The propagation and the bounds are each
-one numba-compiled function (nogil: a worker thread leaves the interpreter to the
-node while they run); without numba the same source runs as Python.
+Every formula is a call of theory/kernels.py. The propagation is one numba-compiled
+function and the bounds the batch engine's stages (nogil: a worker thread leaves the
+interpreter to the node while they run); without numba the same source runs as Python.
 """
 
 import bisect
@@ -37,10 +37,6 @@ from yaw_predictor.flight.vehicle import AERO_KEYS
 from yaw_predictor.theory import coast, critical, wkb_compiled
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.jit import njit, note_compile
-from yaw_predictor.theory.quadrature import cumulative_integral_1d, gradient_1d
-
-if K.HAVE_NUMBA:
-    from numba.extending import overload
 
 _compiled = njit(nogil=True)
 
@@ -186,108 +182,6 @@ def _path(vehicle, atmosphere, tables, code, decay, t0, s0, altitude0, speed0, g
                           end_reason=END_REASONS[reason])
 
 
-def _points(n):
-    """Return what the stages below index with: all n points at once (numpy)."""
-    return (slice(None),)
-
-
-if K.HAVE_NUMBA:
-    @overload(_points)
-    def _points_compiled(n):
-        def impl(n):
-            return range(n)   # compiled: one point at a time
-        return impl
-
-
-@_stage
-def _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg):
-    """Eq. 3's coefficients at point(s) j (an index, or a slice): fill rho ... pg."""
-    rho[j], slope, _, a = K.atmosphere_at(h[j], table)
-    sg = np.sin(gam[j])
-    k[j] = K.density_gradient(slope, sg)
-    cna, cd, cma, cmq, cmp = K.aero_at(v[j] / a, aero)
-    D[j], M[j], T[j] = K.eq4_dmt(cna, cd, cma, cmq, cmp, mass_props)
-    G[j] = K.eq4_g(p[j], v[j], mass_props)
-    if gravity:
-        pg[j] = K.gravity_damping(h[j], v[j], sg)
-
-
-@_stage
-def _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr):
-    """Fill the physical critical density at point(s) j (kernels)."""
-    rho_cr[j] = K.physical_critical_density(k[j], D[j], M[j], T[j], G[j], rho_top, c, pg[j])
-
-
-@_stage
-def _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p):
-    """u^2 = F, |F|, w = Im u on the nutation branch and Re P at point(s) j."""
-    re, im = K.normal_form_u2(rho[j], k[j], D[j], M[j], T[j], G[j], dD[j], dG[j], c,
-                              pg[j], dpg[j])
-    F[j] = re + 1j * im
-    mod_f[j] = np.sqrt(re * re + im * im)
-    w[j] = K.modal_root(re, im, sign)[1]
-    re_p[j] = K.damping_re_p(rho[j], D[j], pg[j])
-
-
-@_stage
-def _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
-                lower, upper, regime):
-    """Fill the bounds and the regime at point(s) j from the mode envelopes."""
-    ln_n, ln_p = K.mode_log_amplitudes(int_re_p[j], mod_f[j], int_w[j])
-    amp_n = K.scaled_amplitude(abs_n, ln_n - ln0)
-    amp_p = K.scaled_amplitude(abs_p, ln_p - ln0)
-    lower[j] = np.abs(amp_n - amp_p)
-    upper[j] = amp_n + amp_p
-    growth = K.growth_rate(amp_n, amp_p, re_p[j], K.log_rate(F[j], dF[j]), w[j])
-    regime[j] = K.regime(K.oscillatory(F[j].real, G[j], M[j]), growth)
-
-
-@_compiled
-def _bounds(s, h, v, gam, p, table, mass_props, knots, values, counts, rho_max, c,
-            gravity, abs_n, abs_p, sign):
-    """
-    Continue the two mode arms along a path: (lower, upper, regime codes, rho, rho_cr).
-
-    |m_n|, |m_p| now, times the growth of each unit mode (wkb module docstring,
-    kernels.mode_log_amplitudes) relative to the first point; pg, gravity's share of
-    the damping, only if `gravity`; the regime from the growth of the upper bound
-    (kernels.growth_rate, kernels.regime). sign: that of Re u on the nutation branch,
-    0 for the sign of G at the first point. rho_cr: the physical critical density,
-    for air up to the densest of rho_max and the path's. Compiled, each stage runs
-    point by point; as Python, on whole arrays (`_points`).
-    """
-    n = s.shape[0]
-    aero = (knots, values, counts)
-    rho, k, D, M, T, G, pg = (np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                              np.empty(n), np.empty(n), np.zeros(n))
-    for j in _points(n):
-        _local(j, h, v, gam, p, table, mass_props, aero, gravity, rho, k, D, M, T, G, pg)
-    rho_top = max(rho_max, rho.max())
-    rho_cr = np.empty(n)
-    for j in _points(n):
-        _critical(j, k, D, M, T, G, pg, rho_top, c, rho_cr)
-    lower, upper = np.empty(n), np.empty(n)
-    regime = np.zeros(n, dtype=np.int64)
-    if n < 3:
-        lower[:] = abs(abs_n - abs_p)
-        upper[:] = abs_n + abs_p
-        return lower, upper, regime, rho, rho_cr
-    if sign == 0.0:
-        sign = K.branch_sign(G[0])
-    dD, dG, dpg = gradient_1d(D, s), gradient_1d(G, s), gradient_1d(pg, s)
-    F = np.empty(n, dtype=np.complex128)
-    re_p, w, mod_f = np.empty(n), np.empty(n), np.empty(n)
-    for j in _points(n):
-        _modes(j, rho, k, D, M, T, G, pg, dD, dG, dpg, c, sign, F, mod_f, w, re_p)
-    int_re_p, int_w = cumulative_integral_1d(re_p, s), cumulative_integral_1d(w, s)
-    dF = gradient_1d(F, s)
-    ln0 = K.mode_log_amplitudes(0.0, mod_f[0], 0.0)[0]
-    for j in _points(n):
-        _amplitudes(j, int_re_p, mod_f, int_w, ln0, abs_n, abs_p, re_p, F, dF, w, G, M,
-                    lower, upper, regime)
-    return lower, upper, regime, rho, rho_cr
-
-
 @dataclass
 class Crossing:
     """The first critical-density crossing ahead on the forecast."""
@@ -411,7 +305,7 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     """
     pause = pause or _no_pause
     code, decay = _spin_code(spin, roll_decay_time)
-    note_compile('the forecast', _propagate, _bounds)
+    note_compile('the forecast', _propagate)
     t0, s0, h0, v0, g0, p0 = state
     if not v0 > 0:
         raise ValueError('speed0 must be positive')
@@ -419,28 +313,31 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     path = _path(vehicle, atmosphere, tables, code, decay, t0, s0, h0, v0, g0, p0,
                  until_altitude, dh, 5000.0, 2000)
     pause()
-    table, mass_props, knots, values, counts, _ = tables
     (m_n, _), (m_p, _) = arms
-    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):   # numpy path
-        lower, upper, codes, rho, rho_cr = _bounds(
-            path.s, path.altitude, path.speed, path.gamma, path.roll_rate, table,
-            mass_props, knots, values, counts, float(rho_max), K.kd_factor(printed),
-            bool(gravity_damping), float(abs(m_n)), float(abs(m_p)),
-            0.0 if branch_sign is None else float(branch_sign))
-    regime = np.asarray(K.REGIME_NAMES)[codes]
+    n = len(path.s)
     forced = None
-    flag = np.zeros(len(path.s), dtype=bool)
-    if gravity_damping and path_curvature and len(path.s) >= 3:
-        # The path's curvature forces the yaw (docs/curvature.md): the arms continued as
-        # complex modes plus the forced response from now, bounded as predict() does.
-        (m_n, dm_n), (m_p, dm_p) = arms
+    flag = np.zeros(n, dtype=bool)
+    if n < 3:
+        # At the coast's end already: the arms as they are, no crossing ahead.
+        lower, upper = np.full(n, abs(abs(m_n) - abs(m_p))), np.full(n, abs(m_n) + abs(m_p))
+        codes, rho, rho_cr = np.zeros(n, dtype=np.intp), np.full(n, np.nan), np.full(n, np.nan)
+    else:
+        # The batch engine along the path, continuing the arms (and the forced response
+        # the path's curvature adds, docs/curvature.md, bounded as predict() does).
+        carry = bool(gravity_damping and path_curvature)
         with np.errstate(all='ignore'):
             cols, _, _ = wkb_compiled.evaluate_path(
-                path, atmosphere, vehicle, K.kd_factor(printed), True, complex(m_n + m_p),
-                complex(dm_n + dm_p), motion=False, forced=True, start=forced0,
-                delta_max0=float(delta_max))
-        lower, upper, forced = cols['lower'], cols['upper'], cols['forced']
-        flag = cols['forced_flag'].astype(bool)
+                path, atmosphere, vehicle, K.kd_factor(printed), bool(gravity_damping),
+                complex(m_n), complex(m_p), motion=False, forced=carry,
+                start=forced0 if carry else None, delta_max0=float(delta_max), arms=True,
+                sign=None if branch_sign is None else float(branch_sign),
+                rho_max=float(rho_max))
+        lower, upper = cols['lower'], cols['upper']
+        codes, rho, rho_cr = (cols['regime'].astype(np.intp), cols['density'],
+                              cols['critical_density'])
+        if carry:
+            forced, flag = cols['forced'], cols['forced_flag'].astype(bool)
+    regime = np.asarray(K.REGIME_NAMES)[codes]
     crossing = None
     found = first_crossing_log(path.s, rho, rho_cr) if len(path.s) >= 2 else None
     if found is not None:

@@ -147,10 +147,12 @@ def _integrals(part, s, out, scratch, cscratch):
     return rho_max
 
 
-def _fit(xi0, dxi0, j, scratch, cscratch):
+def _fit(xi0, dxi0, j, sign, given, scratch, cscratch):
     """
-    Fit the amplitudes K0, K1 to xi0, dxi0 at sample j.
+    Fit the amplitudes K0, K1 to xi0, dxi0 at sample j, on the branch of `sign`.
 
+    given: xi0, dxi0 are the two modes' values there (m_n, m_p: the arms of a flight
+    under way, continued without re-fitting), not the motion and its S-derivative.
     Returns (K0, K1, sign, the unit modes and their log-derivatives there).
     """
     re, im, v, w, rd, int_rd, int_g, int_v, int_w, G = (
@@ -158,13 +160,15 @@ def _fit(xi0, dxi0, j, scratch, cscratch):
         scratch[R.INT_RE_P], scratch[R.INT_G], scratch[R.INT_V], scratch[R.INT_W],
         scratch[R.G])
     F, dF = cscratch[R.F], cscratch[R.DF]
-    sign = K.branch_sign(G[0])
     ln_n, ln_p = K.mode_log_amplitudes(int_rd[j], np.sqrt(re[j] * re[j] + im[j] * im[j]),
                                        int_w[j])
     r_n, r_p = K.mode_log_derivatives(rd[j], G[j], F[j], dF[j], complex(v[j], w[j]))
     pc, ps = K.half_phase(v[j], w[j], sign)
     mode_n, mode_p = K.unit_modes(ln_n, ln_p, int_g[j], int_v[j], pc, ps)
-    k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
+    if given:
+        k0, k1 = xi0 / mode_n, dxi0 / mode_p
+    else:
+        k0, k1 = K.fit_two_modes(xi0, dxi0, mode_n, mode_p, r_n, r_p)
     return k0, k1, sign, mode_n, mode_p, r_n, r_p
 
 
@@ -308,7 +312,8 @@ def _forced_scratch(n):
 
 
 def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True,
-                  forced=False, start=None, delta_max0=0.0):
+                  forced=False, start=None, delta_max0=0.0, arms=False, sign=None,
+                  rho_max=0.0):
     """
     Return (columns dict of ROWS arrays, K0, K1) of the WKB motion along one path.
 
@@ -320,7 +325,11 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
     the modes fail). start: the forced response (xi_f, xi_f') at the first sample (rad,
     rad/m: a forecast continuing a flight's), split onto this path's modes there; None:
     from rest. delta_max0: Eq. 28's running max before the first sample: above
-    TRUST_LIMIT the modes are failed from the start.
+    TRUST_LIMIT the modes are failed from the start. arms: xi0, dxi0 are the modes'
+    values m_n, m_p at the first sample (a forecast continuing a flight's), not the
+    motion and its rate. sign: the branch sign that labels the modes (the flight's;
+    None: kernels.branch_sign of G at the first sample). rho_max: the densest air
+    before the path (kg/m^3), for the choice of the physical critical root.
     """
     if forced and not gravity:
         raise ValueError('the forced response needs a path with gravity (gravity=True)')
@@ -334,7 +343,8 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
                        f(state.gamma, dtype=float))
     roll = f(np.broadcast_to(state.roll_rate, (n,)), dtype=float)
     c = float(c)
-    sign = float(K.branch_sign(K.eq4_g(roll[0], speed[0], mass_props)))
+    sign = float(K.branch_sign(K.eq4_g(roll[0], speed[0], mass_props)) if sign is None
+                 else sign)
 
     def rows(out, scratch, cscratch, helper):
         _split(_coefficients_and_normal_form, helper, n, h, speed, gamma, roll,
@@ -344,7 +354,7 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
             _normal_form(n // 2 - 1, n // 2 + 1, s, c, sign, True, out, scratch, cscratch)
 
     cols, fit, _ = _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, 0, motion, forced,
-                             start, delta_max0, ())
+                             start, delta_max0, (), False, bool(arms), float(rho_max))
     return cols, complex(fit[0]), complex(fit[1])
 
 
@@ -399,7 +409,7 @@ def evaluate_coefficients(s, density, k, D, M, T, G, pg, dD, dG, dpg, c, xi0, dx
 
 
 def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, delta_max0,
-              kept, given_delta=False):
+              kept, given_delta=False, arms=False, rho_max=0.0):
     """Run `rows` (stages 1-2), then the rest, on two threads where `two_threads`."""
     if not _WARM[0]:
         note_compile('the batch engine', *_STAGES, *curvature.FORCED_STAGES)
@@ -413,8 +423,8 @@ def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, d
         scratch, cscratch = _scratch(n)
         rows(out, scratch, cscratch, helper)
         cols, fit, fscratch, flag = _stages(n, s, speed, c, sign, xi0, dxi0, j, motion,
-                                            forced, start, delta_max0, given_delta, out,
-                                            scratch, cscratch, helper)
+                                            forced, start, delta_max0, given_delta, arms,
+                                            rho_max, out, scratch, cscratch, helper)
         # The per-thread rows are reused by the next call: copies of those asked for.
         keep = ()
         if kept:
@@ -431,12 +441,14 @@ def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, d
 
 
 def _stages(n, s, speed, c, sign, xi0, dxi0, j, motion, forced, start, delta_max0,
-            given_delta, out, scratch, cscratch, helper):
+            given_delta, arms, rho_max, out, scratch, cscratch, helper):
     """Run stages 3 and 4 and the forced ones (`_evaluate`), shares on the helper if any."""
     two = helper is not None
     half = n // 2 if two else n
-    rho_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
-    fit = _fit(complex(xi0), complex(dxi0), j, scratch, cscratch)
+    path_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
+    # The densest air of the path or before it (a NaN of the path's stays).
+    rho_max = rho_max if rho_max > path_max else path_max
+    fit = _fit(complex(xi0), complex(dxi0), j, sign, arms, scratch, cscratch)
     k0, k1, sign = fit[:3]
     if forced:
         fscratch = _forced_scratch(n)
