@@ -67,7 +67,7 @@ def main():
     case = load_case(default_case_path())
     ref = case.path
     ref._until = case.until_altitude
-    table = coasts.AtmosphereTable(case.atmosphere, 0.0, ref._until + 1000.0)
+    table = coasts.atmosphere_table(case.atmosphere)
     s = np.linspace(0.0, ref.s_end, case.points)
     st = ref.state(s)
     cols, summary = predict(case, with_confidence=False)

@@ -18,7 +18,7 @@ import numpy as np
 from yaw_predictor.flight.vehicle import AERO_KEYS
 from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import compiled as C
-from yaw_predictor.prediction.maps.coasts import (AtmosphereTable, coast_drag, COAST_STEPS,
+from yaw_predictor.prediction.maps.coasts import (atmosphere_table, coast_drag, COAST_STEPS,
                                                   spin_model)
 from yaw_predictor.prediction.maps.sweep import (build_grid, case_arrays, path_model,
                                                  PATH_PARAMETERS)
@@ -75,7 +75,7 @@ def sample_nodes(nodes, idx, n, with_time=False):
 def _coast_rhs(y, length, drag, cd, table):
     """d(t, h, V, gamma)/dsigma of the coasts y (kernels.coast_rhs times L)."""
     _, h, v, gam = y
-    rho, _, _, a = table.lookup(h)
+    rho, _, _, a = K.atmosphere_at(h, table)
     return length * np.stack(K.coast_rhs(h, v, gam, rho, K.mach_table(v / a, *cd), drag))
 
 
@@ -189,7 +189,7 @@ def _coefficients(vehicle, table, s, step, h, v, gam, roll, gravity=False, aero=
     Arrays broadcast to (m, n): s, h, v, gam, roll (rad/s) per case and sample, step
     (m, 1); aero: {AERO_KEYS name: per-case constants (m,)} replacing the vehicle's.
     """
-    rho, slope, _, a = table.lookup(h)
+    rho, slope, _, a = K.atmosphere_at(h, table)
     sg = np.sin(gam)
     mass_props, packed = vehicle.pack()
     coef = list(K.aero_at(v / a, packed))
@@ -321,8 +321,7 @@ def evaluate(case, sweeps, chunk=200):
     total = grid.size
     spin = spin_model(case)
     path_swept = any(name in grid.values for name in PATH_PARAMETERS)
-    table = AtmosphereTable(case.atmosphere, min(0.0, float(arr.altitude0.min())),
-                            case.until_altitude)
+    table = atmosphere_table(case.atmosphere)
     dxi0 = case.xi_rate0 / arr.speed0
     gravity = bool(case.gravity_damping) and model == 'ballistic'
     cols = {k: np.empty(total, dtype=_DTYPES.get(k, float)) for k in METRIC_KEYS}

@@ -28,7 +28,7 @@ from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import default_vehicle_path
 from yaw_predictor.plotting import maps as map_plots
 from yaw_predictor.prediction.batch import predict
-from yaw_predictor.prediction.maps import coasts
+from yaw_predictor.prediction.maps import coasts, compiled
 from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.prediction.maps.sweep import build_grid, case_arrays, case_at, parse_sweep
 from yaw_predictor.theory import wkb
@@ -288,7 +288,7 @@ def test_grid_metrics_equal_wkb_evaluate():
     arr = case_arrays(case, grid)
     n = case.points
     s = (45000.0 / np.sin(case.path.gamma0)) * np.linspace(0.0, 1.0, n)[None]
-    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 60000.0)
+    table = coasts.atmosphere_table(case.atmosphere)
     c = maps_oracle._coefficients(case.vehicle, table, s, s[:, 1:2] - s[:, :1],
                                   15000.0 + s * np.sin(case.path.gamma0), 1200.0,
                                   case.path.gamma0, 18.85, aero=arr.aero)
@@ -324,7 +324,7 @@ def test_coast_integrator_against_ballistic_coast():
     h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0])
     v0 = np.array([1500.0, 900.0, 300.0, 2500.0])
     g0 = np.radians([82.0, 60.0, 45.0, 89.9])
-    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    table = coasts.atmosphere_table(case.atmosphere)
     nodes = coasts.integrate_coasts(case.vehicle, table, h0, v0, g0, 120000.0)
     s, t, h, v, gam = maps_oracle.sample_nodes(nodes, np.arange(len(h0)), 1000,
                                                with_time=True)
@@ -343,13 +343,21 @@ def test_coast_integrator_against_ballistic_coast():
 
 
 @pytest.mark.parametrize('atm', [us76(), ExponentialAtmosphere(1.225, 6700.0, 300.0)])
-def test_atmosphere_table_reproduces_the_atmosphere(atm):
-    h = np.random.default_rng(1).uniform(-100.0, 150000.0, 5000)
-    rho, slope, curv, a = coasts.AtmosphereTable(atm, -100.0, 150000.0).lookup(h)
-    np.testing.assert_allclose(rho, atm.density(h), rtol=1e-12)
-    np.testing.assert_allclose(slope, atm.log_density_slope(h), rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(curv, atm.log_density_curvature(h), rtol=1e-9, atol=1e-18)
-    np.testing.assert_allclose(a, atm.speed_of_sound(h), rtol=1e-12)
+def test_map_kernels_read_the_atmosphere(atm):
+    # The compiled engine's lookup in the maps' table against the atmosphere's own
+    # methods, held below and above the table's nodes as they are.
+    h = np.concatenate([np.random.default_rng(1).uniform(-100.0, 150000.0, 5000),
+                        [-2.0e5, 0.0, 7.0e6]])
+    rho, slope, curv, a = compiled.lookup(coasts.atmosphere_table(atm), h)
+    np.testing.assert_allclose(rho, atm.density(h), rtol=1e-15)
+    np.testing.assert_allclose(slope, atm.log_density_slope(h), rtol=1e-15)
+    np.testing.assert_allclose(curv, atm.log_density_curvature(h), rtol=1e-15)
+    np.testing.assert_allclose(a, atm.speed_of_sound(h), rtol=1e-15)
+
+
+def test_map_refuses_an_atmosphere_without_a_kernel_table():
+    with pytest.raises(InputError, match="atmosphere model 'bare' has no kernel table"):
+        coasts.atmosphere_table(SimpleNamespace(name='bare'))
 
 
 def test_progress_reports_chunks():

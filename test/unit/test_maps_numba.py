@@ -26,6 +26,7 @@ from yaw_predictor.flight.vehicle import default_vehicle_path, load_yaml
 from yaw_predictor.prediction.maps import coasts
 from yaw_predictor.prediction.maps import grid as maps
 from yaw_predictor.prediction.maps.sweep import parse_sweep
+from yaw_predictor.theory import kernels as K
 
 # The map's columns (maps_oracle.METRIC_KEYS) by how the engines are compared: the free
 # motion's peak to 1e-12, and so the bounds (FULL) when the forcing is off (on, they are
@@ -139,7 +140,7 @@ def test_pure_rate_disturbance_and_chunking():
 
 def test_coast_nodes_identical():
     case = _case(BALLISTIC, until=120000.0)
-    table = coasts.AtmosphereTable(case.atmosphere, 0.0, 120000.0)
+    table = coasts.atmosphere_table(case.atmosphere)
     h0 = np.array([8000.0, 3000.0, 8000.0, 8000.0, 500.0])
     v0 = np.array([1500.0, 900.0, 300.0, 2500.0, 60.0])
     g0 = np.radians([82.0, 60.0, 45.0, 89.9, 90.0])
@@ -182,11 +183,11 @@ def test_progress_note_is_one_prefixed_line(capsys):
 
 
 def test_us76_table_kernel_lookup_matches_numpy():
-    # The kernel's table lookup against AtmosphereTable.lookup, at and between nodes.
+    # The kernel's table lookup against kernels.atmosphere_at, at and between nodes.
     from yaw_predictor.prediction.maps import compiled as maps_numba
-    table = coasts.AtmosphereTable(us76(), 0.0, 150000.0)
+    table = coasts.atmosphere_table(us76())
     h = np.concatenate([np.arange(0.0, 150000.0, 1234.5), [0.0, 10.0, 149990.0]])
-    for g, r in zip(maps_numba.lookup(table, h), table.lookup(h)):
+    for g, r in zip(maps_numba.lookup(table, h), K.atmosphere_at(h, table)):
         np.testing.assert_allclose(g, r, rtol=1e-15)
 
 

@@ -13,8 +13,8 @@ scipy's DOP853 (its docstring says why).
 
 The state is the tuple (t, h, V, gamma) and `scale` the length of the unit of the
 independent variable x = S / scale (1 for S itself), so every rate is scale * d/dS.
-The atmosphere is a table of kernels.atmosphere_at's rows on evenly spaced nodes with
-its (h0, 1 / step, last cell) (`table_params`, or maps' AtmosphereTable); cd is
+The atmosphere is its own table of kernels.atmosphere_at's rows on evenly spaced nodes
+with its (h0, 1 / step, last cell) (`table_params`); cd is
 (knots, values, count, scale, offset): CD = scale * kernels.mach_table + offset, the
 vehicle's own with scale 1 and offset 0 (exact in floating point).
 

@@ -4,8 +4,8 @@
 The Job: everything a chunk of samples needs, as plain data (pickled to Dask workers).
 
 make_job parses the case's section, draws every sample once to check it, and fixes
-what all chunks share: the atmosphere table over the run's altitudes, and the case's
-own path where no dispersed value changes it.
+what all chunks share: the atmosphere's kernel table, and the case's own path where no
+dispersed value changes it.
 """
 
 from dataclasses import dataclass, field
@@ -34,7 +34,7 @@ class Job:
     samples: int
     model: str
     vehicle: object
-    table: object          # coasts.AtmosphereTable, fixed for the run
+    table: np.ndarray      # the atmosphere's kernel table (coasts.atmosphere_table)
     spin: object           # coasts.SpinModel
     gravity: bool          # gravity's share of the damping (a coast, the model's option)
     forced: bool           # the forced response to the path's curvature (Model.forced)
@@ -56,7 +56,7 @@ class Job:
 
 def make_job(case, samples, seed, workers=None):
     """Check the case's dispersion and the draws; return the Job and all draws (N, params)."""
-    from yaw_predictor.prediction.maps.coasts import AtmosphereTable, spin_model
+    from yaw_predictor.prediction.maps.coasts import atmosphere_table, spin_model
     spec = parse_spec(case)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or \
             not 1 <= samples <= MAX_SAMPLES:
@@ -69,7 +69,8 @@ def make_job(case, samples, seed, workers=None):
     fields = {q.field for q in spec.parameters}
     coasts = model == 'ballistic' and bool(fields & set(PATH_FIELDS))
     job = Job(spec=spec, seed=int(seed), samples=int(samples), model=model,
-              vehicle=case.vehicle, table=None, spin=spin_model(case),
+              vehicle=case.vehicle, table=atmosphere_table(case.atmosphere),
+              spin=spin_model(case),
               gravity=case.model.gravity_damping and coast, forced=case.model.forced and coast,
               physics=case.model.record(applies=coast),
               until_altitude=float(case.until_altitude), points=int(case.points),
@@ -82,14 +83,8 @@ def make_job(case, samples, seed, workers=None):
             raise key_error('altitudes_m', f'{a:g} m is outside 0 to '
                             f'output.until_altitude ({case.until_altitude:g} m)')
     d = draws(spec, job.seed, 0, job.samples)
-    h_min = 0.0
     for c0 in range(0, job.samples, job.chunk):
-        v = sample_values(job, d[c0:c0 + job.chunk])
-        check_values(job, v, c0)
-        h_min = min(h_min, float(v['altitude0'].min()))
-    # One atmosphere table for the run: its nodes (and so every lookup) must not depend
-    # on a chunk's own altitude range.
-    job.table = AtmosphereTable(case.atmosphere, h_min, case.until_altitude)
+        check_values(job, sample_values(job, d[c0:c0 + job.chunk]), c0)
     if model == 'ballistic' and not coasts:
         s = np.linspace(0.0, p.s_end, case.points)
         st = p.state(s)

@@ -20,7 +20,6 @@ states and the end of the path against BallisticCoast (DOP853, rtol 1e-10).
 """
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
@@ -32,41 +31,21 @@ from yaw_predictor.theory import kernels as K
 
 COAST_STEPS = 256         # RK4 steps per coast (see the module docstring)
 COAST_BLOCK = 4096        # coasts integrated together (memory: ~50 MB of nodes)
-TABLE_STEP = 10.0         # m, atmosphere table
 
 
-class AtmosphereTable:
+def atmosphere_table(atmosphere):
     """
-    The atmosphere's kernel table (`atm.table`) resampled on nodes every `step` m.
+    Return the atmosphere's kernel table (`atm.table`, kernels.atmosphere_at's rows).
 
-    Looked up by theory/coast.lookup, the forecast's lookup (kernels.uniform_cell and
-    atmosphere_in_cell). The nodes are multiples of `step`, so for US76 (a 10 m / 100 m
-    linear table on such nodes) and the exponential model (ln rho linear in h) the
-    resampled table interpolates to the atmosphere's own values, to rounding. No speed
-    rides on the resampling: the coasts run as fast on the atmosphere's own table
-    (benchmarks/RESULTS.md), the nodes then within 2e-11 relative.
+    The maps and dispersions look it up by theory/coast.lookup, as the forecast and
+    predict() do, so every engine reads the same nodes. InputError for a model without one.
     """
-
-    def __init__(self, atmosphere, h_min, h_max, step=TABLE_STEP):
-        source = getattr(atmosphere, 'table', None)
-        if source is None:
-            raise InputError(f'map: atmosphere model '
-                             f'{getattr(atmosphere, "name", type(atmosphere).__name__)!r} '
-                             'has no kernel table (kernels.atmosphere_at); not supported')
-        lo = math.floor(h_min / step) * step - step
-        hi = math.ceil(h_max / step) * step + step
-        h = lo + step * np.arange(int(round((hi - lo) / step)) + 1)
-        self.h0, self.step, self.last = lo, step, len(h) - 2
-        self.inv_step = 1.0 / step
-        i, f = K.table_cell(h, source[0])
-        self.table = np.ascontiguousarray(
-            np.stack([h] + [K.lerp(source[r], i, f) for r in range(1, 5)]))
-
-    def lookup(self, h):
-        """Return (rho, d ln rho/dh, d^2 ln rho/dh^2, speed of sound) at altitudes h."""
-        i, f = K.uniform_cell(np.asarray(h, dtype=float), self.h0, self.inv_step,
-                              self.last)
-        return K.atmosphere_in_cell(self.table, i, f)
+    table = getattr(atmosphere, 'table', None)
+    if table is None:
+        raise InputError(f'map: atmosphere model '
+                         f'{getattr(atmosphere, "name", type(atmosphere).__name__)!r} '
+                         'has no kernel table (kernels.atmosphere_at); not supported')
+    return np.ascontiguousarray(table, dtype=float)
 
 
 @dataclass

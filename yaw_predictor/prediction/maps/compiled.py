@@ -482,7 +482,7 @@ def coast_kernel(h0, v0, g0, until, length, drags, cd_knots, cd_values, cd_n, ta
 
 @njit(**_OPTS)
 def lookup_kernel(h, tab, tabp, out):
-    """coasts.AtmosphereTable.lookup compiled, into out (4, len(h)) (for the tests)."""
+    """theory/coast.lookup compiled, into out (4, len(h)) (for the tests)."""
     for i in range(h.shape[0]):
         out[0, i], out[1, i], out[2, i], out[3, i] = _lookup(h[i], tab, tabp)
 
@@ -518,12 +518,13 @@ def launch(kernel, workers, *args):
 
 
 def table_arrays(table):
-    """Return the table of a coasts.AtmosphereTable and (h0, 1/step, last), for the kernels."""
-    return table.table, np.array([table.h0, table.inv_step, float(table.last)])
+    """Return an atmosphere's kernel table and its (h0, 1/step, last), for the kernels."""
+    table = np.ascontiguousarray(table, dtype=float)
+    return table, np.array(coast.table_params(table))
 
 
 def lookup(table, h):
-    """coasts.AtmosphereTable.lookup by the compiled kernels: (rho, slope, curvature, a)."""
+    """kernels.atmosphere_at by the compiled kernels: (rho, slope, curvature, a)."""
     h = np.ascontiguousarray(h, dtype=float)
     out = np.empty((4, len(h)))
     lookup_kernel(h, *table_arrays(table), out)

@@ -20,8 +20,8 @@ both atmospheres) is supported; anything else is an InputError naming it.
 Evaluation. A map only needs reductions of the envelope (no phases but the forced
 response's), reduced on the uniform S grid of each case: test/integration/test_maps.py
 asserts that they are predict()'s bounds, delta and regimes, case by case. The
-atmosphere's kernel table is resampled every 10 m (`coasts.AtmosphereTable`) so that a
-lookup is index arithmetic rather than a search.
+atmosphere is looked up in its own kernel table (`coasts.atmosphere_table`), the one
+predict() and the forecast read.
 """
 
 from dataclasses import dataclass
@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from yaw_predictor.prediction.maps import compiled as C
-from yaw_predictor.prediction.maps.coasts import (AtmosphereTable, COAST_BLOCK,
+from yaw_predictor.prediction.maps.coasts import (atmosphere_table, COAST_BLOCK,
                                                   integrate_coasts, spin_model)
 from yaw_predictor.prediction.maps.sweep import (build_grid, case_arrays, case_at,
                                                  path_model, PATH_PARAMETERS)
@@ -77,8 +77,7 @@ def evaluate_grid(case, sweeps, progress=None, chunk_points=None, workers=None):
     total = grid.size
     spin = spin_model(case)
     coasts = model == 'ballistic' and any(name in grid.values for name in PATH_PARAMETERS)
-    table = AtmosphereTable(case.atmosphere, min(0.0, float(arr.altitude0.min())),
-                            case.until_altitude)
+    table = atmosphere_table(case.atmosphere)
     chunk = max(1, (chunk_points or CHUNK_POINTS) // n)
     done = 0
 
