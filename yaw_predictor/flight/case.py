@@ -126,7 +126,8 @@ def check_start_state(model, until_altitude, labels, altitude0=None, speed0=None
                                  f'ground (>= 0 m), got {bad:g} m')
 
 
-def _check_keys(section, data, allowed):
+def check_keys(section, data, allowed):
+    """Refuse a section that is not a mapping or has keys outside `allowed` (InputError)."""
     if not isinstance(data, dict):
         raise InputError(f'{section}: expected a mapping')
     unknown = set(data) - set(allowed)
@@ -135,9 +136,17 @@ def _check_keys(section, data, allowed):
                          f'(expected {", ".join(allowed)})')
 
 
+def bounded_number(key, v, lo, hi):
+    """Return v as a float; InputError naming key unless a number in [lo, hi] (as given)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or not lo <= v <= hi:
+        raise InputError(f'{key}: expected a number in [{lo}, {hi}], got {v!r}')
+    return float(v)
+
+
 def case_from_mapping(data, base_dir, name='case'):
     """Validate a case mapping; relative vehicle paths resolve against base_dir."""
-    _check_keys('case', data, CASE_KEYS)
+    check_keys('case', data, CASE_KEYS)
     if 'vehicle' not in data:
         raise InputError('case: missing key vehicle')
     veh = data['vehicle']
@@ -147,7 +156,7 @@ def case_from_mapping(data, base_dir, name='case'):
         vehicle = vehicle_from_mapping(veh, source='vehicle')
     atmosphere = atmosphere_from_mapping(data.get('atmosphere'))
     out = data.get('output', {}) or {}
-    _check_keys('output', out, OUTPUT_KEYS)
+    check_keys('output', out, OUTPUT_KEYS)
     until = _num('output', out, 'until_altitude', 120000.0)
     points = out.get('points', 2000)
     if isinstance(points, bool) or not isinstance(points, int) or not 3 <= points <= 10**7:
@@ -158,14 +167,14 @@ def case_from_mapping(data, base_dir, name='case'):
         raise InputError('trajectory: missing (expected a mapping with model: straight or '
                          'ballistic)')
     if traj['model'] == 'straight':
-        _check_keys('trajectory', traj, STRAIGHT_KEYS)
+        check_keys('trajectory', traj, STRAIGHT_KEYS)
         h0 = _num('trajectory', traj, 'altitude0')
         speed, gamma = _num('trajectory', traj, 'speed'), _num('trajectory', traj, 'gamma_deg')
         check_start_state('straight', until, STRAIGHT_LABELS, h0, speed, gamma)
         path = StraightPath(h0, speed, math.radians(gamma),
                             _num('trajectory', traj, 'roll_rate', 0.0), until)
     elif traj['model'] == 'ballistic':
-        _check_keys('trajectory', traj, BALLISTIC_KEYS)
+        check_keys('trajectory', traj, BALLISTIC_KEYS)
         h0 = _num('trajectory', traj, 'altitude0')
         speed, gamma = _num('trajectory', traj, 'speed0'), _num('trajectory', traj, 'gamma0_deg')
         check_start_state('ballistic', until, BALLISTIC_LABELS, h0, speed, gamma)
@@ -180,11 +189,11 @@ def case_from_mapping(data, base_dir, name='case'):
                          'straight or ballistic)')
 
     theory = data.get('theory', {}) or {}
-    _check_keys('theory', theory, THEORY_KEYS)
+    check_keys('theory', theory, THEORY_KEYS)
     model = model_from_case_mapping(theory, out)
 
     yaw = data.get('initial_yaw', {}) or {}
-    _check_keys('initial_yaw', yaw, YAW_KEYS)
+    check_keys('initial_yaw', yaw, YAW_KEYS)
     y = {k: _num('initial_yaw', yaw, k, 0.0, required=False) for k in YAW_KEYS}
     xi0 = complex(math.radians(y['beta_deg']), math.radians(y['alpha_deg']))
     rate0 = complex(math.radians(y['beta_rate_deg_s']), math.radians(y['alpha_rate_deg_s']))

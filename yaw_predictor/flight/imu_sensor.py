@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import bounded_number, check_keys
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory.coefficients import path_has_gravity
 from yaw_predictor.theory.quadrature import cumulative_integral
@@ -43,36 +44,26 @@ class ImuSensorConfig:
     roll_angle_deg: float = 0.0          # the body's roll at t = 0 (y from n1 towards n2)
 
 
-def _number(key, v, lo, hi):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or not lo <= v <= hi:
-        raise InputError(f'simulation.imu.{key}: expected a number in [{lo:g}, {hi:g}], '
-                         f'got {v!r}')
-    return float(v)
-
-
 def imu_config_from_mapping(data):
     """Validate the `simulation.imu` block (None: no IMU)."""
     if data is None:
         return ImuSensorConfig()
-    if not isinstance(data, dict):
-        raise InputError('simulation.imu: expected a mapping')
-    unknown = set(data) - set(IMU_KEYS)
-    if unknown:
-        raise InputError(f'simulation.imu: unknown key(s) {sorted(unknown)} (expected '
-                         f'{", ".join(IMU_KEYS)})')
+    check_keys('simulation.imu', data, IMU_KEYS)
     cfg = ImuSensorConfig()
-    cfg.rate_hz = _number('rate_hz', data.get('rate_hz', 200.0), 0.0, 100000.0)
+    # Integer bounds: the messages print them as given ("in [0, 100000]").
+    cfg.rate_hz = bounded_number('simulation.imu.rate_hz', data.get('rate_hz', 200.0),
+                                 0, 100000)
     for key in ('gyro_noise_density', 'accel_noise_density'):
-        setattr(cfg, key, _number(key, data.get(key, 0.0), 0.0, 1e3))
+        setattr(cfg, key, bounded_number(f'simulation.imu.{key}', data.get(key, 0.0), 0, 1000))
     for key in ('gyro_bias', 'accel_bias'):
         v = data.get(key, [0.0, 0.0, 0.0])
         if not isinstance(v, (list, tuple)) or len(v) != 3:
             raise InputError(f'simulation.imu.{key}: expected [x, y, z] in body axes, '
                              f'got {v!r}')
-        setattr(cfg, key, tuple(_number(f'{key}[{j}]', x, -1e3, 1e3) for j, x in enumerate(v)))
-    cfg.roll_angle_deg = _number('roll_angle_deg', data.get('roll_angle_deg', 0.0),
-                                 -360.0, 360.0)
+        setattr(cfg, key, tuple(bounded_number(f'simulation.imu.{key}[{j}]', x, -1000, 1000)
+                                for j, x in enumerate(v)))
+    cfg.roll_angle_deg = bounded_number('simulation.imu.roll_angle_deg',
+                                        data.get('roll_angle_deg', 0.0), -360, 360)
     return cfg
 
 

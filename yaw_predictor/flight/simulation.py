@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import bounded_number, check_keys
 from yaw_predictor.flight.imu_sensor import imu_config_from_mapping, imu_readings
 from yaw_predictor.io.series import TopicSeries
 from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity
@@ -64,11 +65,7 @@ def _per_topic(section, data, lo, hi):
         if k not in TOPICS:
             raise InputError(f'simulation.{section}: unknown topic {k!r} (expected '
                              f'{", ".join(TOPICS)})')
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                or not lo <= v <= hi:
-            raise InputError(f'simulation.{section}.{k}: expected a number in [{lo}, {hi}], '
-                             f'got {v!r}')
-        out[k] = float(v)
+        out[k] = bounded_number(f'simulation.{section}.{k}', v, lo, hi)
     return out
 
 
@@ -76,12 +73,7 @@ def simulation_config_from_mapping(data):
     """Validate the optional `simulation:` section of a case file."""
     if data is None:
         return SimulationConfig()
-    if not isinstance(data, dict):
-        raise InputError('simulation: expected a mapping')
-    unknown = set(data) - set(SIM_KEYS)
-    if unknown:
-        raise InputError(f'simulation: unknown key(s) {sorted(unknown)} (expected '
-                         f'{", ".join(SIM_KEYS)})')
+    check_keys('simulation', data, SIM_KEYS)
     cfg = SimulationConfig()
     if 'rates_hz' in data:
         cfg.rates_hz.update(_per_topic('rates_hz', data['rates_hz'], 0.0, 10000.0))

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from yaw_predictor.errors import InputError
-from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import AERO_KEYS, MASS_KEYS
+from yaw_predictor.prediction.maps import sweep
 
 RESERVED = ('altitudes_m', 'correlations')
 YAW_KEYS = ('alpha_deg', 'beta_deg', 'alpha_rate_deg_s', 'beta_rate_deg_s')
@@ -85,11 +85,7 @@ def _number(key, v, what='a number'):
 
 def path_model(case):
     """Return the case's path model, 'straight' or 'ballistic' (TRAJECTORY_KEYS' keys)."""
-    if isinstance(case.path, StraightPath):
-        return 'straight'
-    if isinstance(case.path, BallisticCoast):
-        return 'ballistic'
-    raise InputError(f'dispersion: unsupported path {type(case.path).__name__}')
+    return sweep.path_model(case, 'dispersion')
 
 
 def nominal_values(case):

@@ -120,13 +120,13 @@ class Grid:
         return int(np.ravel_multi_index(index, self.shape))
 
 
-def path_model(case):
-    """Return 'straight' or 'ballistic', the case's kind of path; InputError otherwise."""
+def path_model(case, section='map'):
+    """Return 'straight' or 'ballistic', the case's kind of path; InputError naming section."""
     if isinstance(case.path, StraightPath):
         return 'straight'
     if isinstance(case.path, BallisticCoast):
         return 'ballistic'
-    raise InputError(f'map: unsupported path {type(case.path).__name__}')
+    raise InputError(f'{section}: unsupported path {type(case.path).__name__}')
 
 
 def build_grid(case, sweeps):
