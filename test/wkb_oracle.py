@@ -20,7 +20,7 @@ from yaw_predictor.theory import critical
 from yaw_predictor.theory import curvature as C
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import wkb as W
-from yaw_predictor.theory.coefficients import coefficients_from_state, sample_path
+from yaw_predictor.theory.coefficients import sample_path
 from yaw_predictor.theory.jit import njit
 from yaw_predictor.theory.quadrature import cumulative_integral, gradient
 
@@ -83,7 +83,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     lower = np.abs(amp_n - amp_p)
     xi = None
     if motion:
-        # Real cos/sin instead of complex exp (see the module docstring).
+        # Real cos/sin instead of complex exp: complex transcendentals are slow in numpy.
         pc, ps = K.half_phase(v, w, sign)
         e_n, e_p = K.scaled_amplitude(1.0, log_amp_n), K.scaled_amplitude(1.0, log_amp_p)
         m_n, m_p = K.modal_motion(e_n, e_p, k0, k1, int_G, int_v, pc, ps)
@@ -231,32 +231,6 @@ def free_modes(c, r, printed=False):
     _, _, pc, ps, ln_n, ln_p = _mode_terms(c, r, printed)
     y_n, y_p = K.unit_modes(ln_n, ln_p, r.int_G, r.int_u.real, pc, ps)
     return r.K0 * y_n, r.K1 * y_p
-
-
-# --- from path states (the forecast; predict with method exact on the numba engine) ---
-
-def forced_path(state, atmosphere, vehicle, gravity=True, xi0=0j, dxi0=0j, printed=False,
-                delta_max0=0.0, start=None):
-    """
-    Return (ForcedResponse, m_n, m_p) along a path of states (PathState-like `state`).
-
-    The numpy engine's sampling and WKB integrals (coefficients_from_state,
-    wkb.evaluate, a few array passes) and the compiled recursion: m_n, m_p are the
-    free WKB modes fitted to xi0, dxi0 (rad, rad/m) at the first sample. The mode
-    labels follow G at the first sample; a swapped label swaps a_n, a_p with m_n, m_p,
-    so the bounds (`forced_bounds`) do not depend on it.
-    """
-    n = len(state.s)
-    if n < 3:
-        raise ValueError(f'the forced response needs at least 3 points, got {n}')
-    c = coefficients_from_state(vehicle, atmosphere, np.asarray(state.s, float),
-                                state.time, state.altitude, state.speed, state.gamma,
-                                state.roll_rate, with_gravity=gravity)
-    with np.errstate(all='ignore'):
-        r = evaluate(c, complex(xi0), complex(dxi0), motion=False, printed=printed)
-    fr = forced(c, r, vehicle, printed=printed, delta_max0=delta_max0, start=start)
-    m_n, m_p = free_modes(c, r, printed=printed)
-    return fr, m_n, m_p
 
 
 def predict(case, with_confidence=True):

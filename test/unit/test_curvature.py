@@ -6,7 +6,7 @@ The path's curvature as a forcing of Eq. 3 (theory/curvature.py, docs/curvature.
 The forced response by variation of parameters on the WKB modes against the numerical
 solution of the forced Eq. 3 (reference.solve_numerical with forcing_at), its
 quasi-steady limit (the yaw of repose), the exact step of the recursion, and the
-engines that carry it (batch numpy and compiled, the forecast). The full coast to
+engines that carry it (the batch engine against its numpy oracle, the forecast). The full coast to
 apogee, through the non-oscillatory end, is in test/acceptance/test_curvature_reference.py.
 """
 
@@ -40,8 +40,9 @@ def forced_case():
     case = _case()
     s = sample_distances(case)
     c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-    r = wkb.evaluate(c, case.xi0, case.dxi0_ds)
-    return case, s, c, r, oracle.forced(c, r, case.vehicle)
+    # The product's forced response (the batch engine's stages), against the references.
+    r = wkb.evaluate(c, case.xi0, case.dxi0_ds, forcing=case.vehicle)
+    return case, s, c, r, r.forced
 
 
 def test_phi_functions_series_and_closed_form_agree():

@@ -100,7 +100,7 @@ def _relative(a, b, what):
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=cases())
 def test_engines_agree_on_the_same_case(data):
-    """Batch (numba, numpy), map (numba, numpy) and streaming on one random case."""
+    """Batch (engine, oracle), map (engine, predict) and streaming on one random case."""
     case = case_from_mapping(data, default_case_path().parent, name='property')
     fast, s_fast = predict(case)
     ref, s_ref = oracle.predict(case)
@@ -226,3 +226,42 @@ def test_streaming_carries_the_forced_response_of_predict(data, start):
         assert abs(int(first[0][0]) - int(first[1][0])) <= 0.2 * n
     else:
         assert all(int(f[0]) >= 0.9 * n for f in first if len(f))
+
+
+@pytest.mark.parametrize('fit_index, delta', [(0, 'numeric'), (137, 'numeric'),
+                                              (399, 'local'), (60, 'local')])
+def test_evaluate_on_coefficients_equals_the_oracle(fit_index, delta):
+    """
+    wkb.evaluate (the engine's coefficients entry) is the oracle's, with the forcing.
+
+    On the default coast's coefficients: the fit at any sample, Eq. 28 numeric or local
+    (replay's, whose flags the forced response then follows), the free motion's
+    columns and the forced response to 1e-9 of their scale, flags identical.
+    """
+    from yaw_predictor.flight.case import load_case, sample_distances
+    from yaw_predictor.theory import wkb
+    from yaw_predictor.theory.coefficients import sample_path
+    case = load_case(default_case_path())
+    c = sample_path(case.path, case.vehicle, case.atmosphere,
+                    sample_distances(case)[:400], with_gravity=True)
+    got = wkb.evaluate(c, case.xi0, case.dxi0_ds, fit_index=fit_index, delta=delta,
+                       forcing=case.vehicle)
+    ref = oracle.evaluate(c, case.xi0, case.dxi0_ds, fit_index=fit_index, delta=delta)
+    fr = oracle.forced(c, ref, case.vehicle)
+    scale = np.max(ref.upper)
+    for name in ('upper', 'lower', 'nutation_amp', 'precession_amp', 'xi'):
+        np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=0,
+                                   atol=RTOL * scale, err_msg=name)
+    for name in ('nutation_rate', 'delta', 'delta_max', 'int_rho_D', 'int_u'):
+        b = getattr(ref, name)
+        np.testing.assert_allclose(getattr(got, name), b, rtol=RTOL,
+                                   atol=RTOL * np.max(np.abs(b)), err_msg=name)
+    np.testing.assert_array_equal(got.regime, ref.regime)
+    assert abs(got.K0 - ref.K0) <= RTOL * abs(ref.K0)
+    np.testing.assert_array_equal(got.forced.flag, fr.flag)
+    f_scale = np.max(np.abs(fr.xi))
+    assert f_scale > 0
+    for name in ('a_n', 'a_p', 'xi', 'forcing'):
+        b = getattr(fr, name)
+        np.testing.assert_allclose(getattr(got.forced, name), b, rtol=0,
+                                   atol=RTOL * np.max(np.abs(b)), err_msg=name)

@@ -76,7 +76,9 @@ def predict(case, method='wkb', with_confidence=True):
         # Start states of the two fitted WKB modes (they add up to xi0, dxi0_ds).
         c = sample_path(case.path, case.vehicle, case.atmosphere, s,
                         with_gravity=case.gravity_damping)
-        m = wkb.evaluate(c, case.xi0, case.dxi0_ds, motion=False).mode_start
+        r = wkb.evaluate(c, case.xi0, case.dxi0_ds, motion=False,
+                         forcing=case.vehicle if forced.applies(case) else None)
+        m = r.mode_start
         xn, _ = solve_numerical(s, at, m[0][0], m[0][1])
         xp, _ = solve_numerical(s, at, m[1][0], m[1][1])
         amp_n, amp_p = np.abs(xn), np.abs(xp)
@@ -85,7 +87,8 @@ def predict(case, method='wkb', with_confidence=True):
                      'yaw_upper_rad': amp_n + amp_p, 'yaw_lower_rad': np.abs(amp_n - amp_p),
                      'beta_rad': xi.real, 'alpha_rad': xi.imag})
     # The path's curvature as a forcing of Eq. 3 (docs/curvature.md).
-    forcing = forced.add_forced(case, s, cols, method, engine_out)
+    forcing = forced.add_forced(case, s, cols, method, engine_out,
+                                r.forced if method == 'exact' else None)
     if with_confidence:   # bounds at case.bound_confidence (predict.confidence)
         cols['yaw_lower_conf_rad'], cols['yaw_upper_conf_rad'] = confidence.case_bounds(
             case, cols, lambda c: predict(c, 'wkb', with_confidence=False)[0])

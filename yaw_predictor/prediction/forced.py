@@ -16,9 +16,8 @@ columns are 0.
 
 import numpy as np
 
-from yaw_predictor.theory import curvature, wkb
-from yaw_predictor.theory.coefficients import (coefficient_function, path_has_gravity,
-                                               sample_path)
+from yaw_predictor.theory import curvature
+from yaw_predictor.theory.coefficients import coefficient_function, path_has_gravity
 from yaw_predictor.theory.reference import solve_numerical
 
 COLUMNS = ('yaw_forced_rad', 'forced_flag', 'yaw_lower_free_rad', 'yaw_upper_free_rad')
@@ -37,15 +36,15 @@ def _numerical(case, s, scale):
     return xf
 
 
-def add_forced(case, s, cols, method='wkb', compiled=None):
+def add_forced(case, s, cols, method='wkb', compiled=None, fr=None):
     """
     Add the forced response to predict()'s columns (module docstring); return a summary.
 
     compiled: the compiled engine's columns from wkb_compiled.evaluate_path(...,
     forced=True), which carry the forced response already (method 'wkb'). method
     'exact': the forced response from the numerical solution, added to the exact
-    modes' bounds (the WKB one, wkb.evaluate with the forcing, gives its flags and
-    the solver's scale).
+    modes' bounds; fr, the WKB one (wkb.evaluate with the forcing, on the path
+    sampled with gravity's share), gives its flags and the solver's scale.
     """
     n = len(s)
     # The free motion's bounds, linear in the initial yaw (the maps' amplifications).
@@ -65,8 +64,6 @@ def add_forced(case, s, cols, method='wkb', compiled=None):
                      'beta_rad': compiled['beta'], 'alpha_rad': compiled['alpha'],
                      'yaw_forced_rad': forced, 'forced_flag': flag})
         return _summary(cols, free, forced, flag)
-    c = sample_path(case.path, case.vehicle, case.atmosphere, s, with_gravity=True)
-    fr = wkb.evaluate(c, case.xi0, case.dxi0_ds, motion=False, forcing=case.vehicle).forced
     scale = max(float(np.max(np.abs(fr.xi))), abs(case.xi0), 1e-12)
     xf = _numerical(case, s, scale)
     amp_n, amp_p = cols['nutation_amp_rad'], cols['precession_amp_rad']

@@ -292,8 +292,8 @@ def forecast(vehicle, atmosphere, state, arms, rho_max=0.0, spin='constant_p_ove
     branch_sign: the sign of Re u that labels the nutation arm (the predictor's,
     StreamingPredictor.branch_sign; default that of G at the start).
     spin, roll_decay_time: the roll rate ahead, as in `propagate`.
-    pause: called between the two compiled stages (both run without the GIL); kept
-    for the callers that pass it.
+    pause: called between the propagation and the bounds (the compiled parts of both
+    run without the GIL); kept for the callers that pass it.
     gravity_damping: gravity's share of the damping (wkb.py), as the predictor's.
     path_curvature: with gravity_damping, the path's curvature as a forcing
     (docs/curvature.md; Forecast.forced); False: the free motion alone.

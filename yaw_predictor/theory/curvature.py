@@ -293,7 +293,7 @@ def _forced_steps(lo, hi, s, scratch, fscratch, flag):
 
 def _forced_recursion(lo, hi, s, fscratch, flag, carry):
     """
-    Stage 3, samples lo..hi-1 of a_n, a_p, xi_f (as `_recurse`, on the affine steps).
+    Stage 3, samples lo..hi-1 of a_n, a_p, xi_f on the affine steps (`_forced_steps`).
 
     carry: (a_n, a_p, xi_f, xi_f') at sample lo - 1 (zeros for lo = 0: the response
     starts from rest at the first sample), left at sample hi - 1, so the path may be

@@ -191,15 +191,17 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
 
     xi0 (rad) and dxi0_ds (rad/m) are complex: beta + i alpha and its S-derivative
-    (a time rate divided by the speed). The compiled batch engine
+    (a time rate divided by the speed); fit_index: a sample, 0..n-1 (no negative
+    indices). The compiled batch engine
     (wkb_compiled.evaluate_coefficients) on one path; its numpy broadcast, for the
     tests, is test/wkb_oracle.py. motion=False skips the phase of the total motion (xi)
     when only bounds and rates are wanted. delta='numeric' differentiates the sampled
     F twice (every variation along a smooth path included); delta='local' uses
     local_delta (needs c.dk_ds), which stays meaningful on noisy measured paths.
     forcing: a Vehicle, to carry the forced response to the path's curvature too
-    (WKBResult.forced, a curvature.ForcedResponse; docs/curvature.md): Omega, Omega'
-    of the point-mass coast at c's states (curvature.forcing_rows).
+    (WKBResult.forced, a curvature.ForcedResponse, from rest at the first sample;
+    docs/curvature.md): Omega, Omega' of the point-mass coast at c's states
+    (curvature.forcing_rows). The result's bounds and xi stay the free motion's.
     """
     n = np.shape(c.s)[-1] if np.ndim(c.s) else 0
     if np.ndim(c.s) != 1 or any(np.ndim(getattr(c, name)) > 1

@@ -271,6 +271,9 @@ _integrals = njit(_integrals, _nrt=False, nogil=True)
 _fit = njit(_fit, _nrt=False)
 _bounds = njit(_bounds, _nrt=False, nogil=True)
 _STAGES = (_coefficients_and_normal_form, _normal_form, _integrals, _fit, _bounds)
+# The stages each entry runs (evaluate_path, evaluate_coefficients), the forced ones aside.
+_PATH_STAGES = _STAGES
+_COEFFICIENT_STAGES = (_normal_form, _integrals, _fit, _bounds)
 
 
 PARALLEL_POINTS = 4096   # paths at least this long run on two threads
@@ -278,7 +281,7 @@ THREADS = None   # None: `two_threads` decides; 1 or 2 to impose (benchmarks)
 _CPUS = os.cpu_count() or 1
 _LOCAL = threading.local()
 _POOL = []
-_WARM = [False]   # every stage compiled or loaded in this process
+_WARM = set()   # the stage sets compiled or loaded in this process
 
 
 def _scratch(n):
@@ -354,7 +357,8 @@ def evaluate_path(state, atmosphere, vehicle, c, gravity, xi0, dxi0, motion=True
             _normal_form(n // 2 - 1, n // 2 + 1, s, c, sign, True, out, scratch, cscratch)
 
     cols, fit, _ = _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, 0, motion, forced,
-                             start, delta_max0, (), False, bool(arms), float(rho_max))
+                             start, delta_max0, (), False, bool(arms), float(rho_max),
+                             _PATH_STAGES)
     return cols, complex(fit[0]), complex(fit[1])
 
 
@@ -405,14 +409,18 @@ def evaluate_coefficients(s, density, k, D, M, T, G, pg, dD, dG, dpg, c, xi0, dx
         _split(_normal_form, helper, n, s, c, sign, False, out, scratch, cscratch)
 
     return _evaluate(n, s, np.ones(n), c, sign, rows, xi0, dxi0, int(fit_index), motion,
-                     forcing is not None, start, delta_max0, _KEPT, delta is not None)
+                     forcing is not None, start, delta_max0, _KEPT, delta is not None,
+                     stages=_COEFFICIENT_STAGES)
 
 
 def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, delta_max0,
-              kept, given_delta=False, arms=False, rho_max=0.0):
+              kept, given_delta=False, arms=False, rho_max=0.0, stages=()):
     """Run `rows` (stages 1-2), then the rest, on two threads where `two_threads`."""
-    if not _WARM[0]:
-        note_compile('the batch engine', *_STAGES, *curvature.FORCED_STAGES)
+    # Said once per process and entry: the stages this call runs (an entry's stages are
+    # only cached once it has run, so the other's would always look uncompiled).
+    stages = stages + (curvature.FORCED_STAGES if forced else ())
+    if stages not in _WARM:
+        note_compile('the batch engine', *stages)
     # One array per column: blocks under glibc's mmap threshold come back from the
     # heap without page faults, where one (rows, n) block is mapped afresh each call.
     out = tuple(np.empty(n) for _ in ROWS)
@@ -434,7 +442,7 @@ def _evaluate(n, s, speed, c, sign, rows, xi0, dxi0, j, motion, forced, start, d
     finally:
         if helper is not None:
             helper.release()
-    _WARM[0] = True
+    _WARM.add(stages)
     # The running maximum of |delta| (numpy's maximum propagates NaN, as the reference).
     np.maximum.accumulate(cols['delta'], out=cols['delta_max'])
     return cols, fit, keep
@@ -446,7 +454,8 @@ def _stages(n, s, speed, c, sign, xi0, dxi0, j, motion, forced, start, delta_max
     two = helper is not None
     half = n // 2 if two else n
     path_max = max(_pair(_integrals, helper, s, out, scratch, cscratch))
-    # The densest air of the path or before it (a NaN of the path's stays).
+    # The densest air of the path or before it: a NaN in the path's stays (the caller
+    # sees its input was bad), a NaN given for before it is ignored.
     rho_max = rho_max if rho_max > path_max else path_max
     fit = _fit(complex(xi0), complex(dxi0), j, sign, arms, scratch, cscratch)
     k0, k1, sign = fit[:3]

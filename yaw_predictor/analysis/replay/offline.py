@@ -28,7 +28,7 @@ initial disturbance at the first sample. Invalid samples (NaN, inf, non-positive
 speed, time going backwards) are dropped and counted.
 """
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 import math
 
 import numpy as np
@@ -352,8 +352,9 @@ def predict_flight(series, vehicle, atmosphere, initial_yaw=complex(0.0, math.ra
     amps = _amplitudes(c, r, fr, vehicle, grid, at_update, window, inputs, fit_window,
                        imu_source, imu_noise)
     c, r = _take(c, at_update, len(grid)), _take(r, at_update, len(grid))
-    if fr is not None:
+    if fr is not None:   # the result's own forced response, on its instants too
         fr = _take(fr, at_update, len(grid))
+        r = replace(r, forced=fr)
     lower, upper = _bounds(amps, c, r, fr)
     speed = st.speed[at_update]
     rho_cr, crit_alt = _critical(c, st.s[at_update], st.altitude[at_update])
