@@ -19,6 +19,7 @@ import numpy as np
 from yaw_predictor.prediction import imu as imu_fit
 from yaw_predictor.theory import kernels as K
 from yaw_predictor.theory import wkb
+from yaw_predictor.theory.quadrature import gradient
 
 
 @dataclass
@@ -72,7 +73,7 @@ def path_terms(c, r, fr, vehicle, modes, index):
     re, im = wkb.normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds,
                                 pg=pg, dpg_ds=dpg)
     f = re + 1j * im
-    df = np.gradient(f, c.s)
+    df = gradient(f, c.s)
     r_n, r_p = K.mode_log_derivatives(c.density * c.D + pg, c.G, f, df, r.u)
     mass_props, aero = vehicle.pack()
     cna, cd, _, _, _ = K.aero_at(c.mach, aero)
@@ -85,7 +86,7 @@ def path_terms(c, r, fr, vehicle, modes, index):
         xf = dxf = np.zeros(len(c.s), complex)
     else:
         xf = fr.xi
-        dxf = np.where(fr.flag, np.gradient(fr.xi, c.s), fr.a_n * r_n + fr.a_p * r_p)
+        dxf = np.where(fr.flag, gradient(fr.xi, c.s), fr.a_n * r_n + fr.a_p * r_p)
     return tuple(np.asarray(x)[index] for x in (v, rho_l, kappa, omega, y_n, y_p, r_n, r_p,
                                                 xf, dxf))
 

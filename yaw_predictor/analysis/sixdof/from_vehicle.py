@@ -61,6 +61,7 @@ from yaw_predictor.analysis.sixdof.frames import (
     attitude_along, body_to_inertial, quaternion_from_matrix)
 from yaw_predictor.theory.kernels import (COAST_APOGEE, COAST_END_REASONS,
                                           COAST_UNTIL_ALTITUDE, EARTH_RADIUS, G0, SPIN_MODELS)
+from yaw_predictor.theory.quadrature import gradient
 
 ATMOSPHERE_STEP_M = 10.0
 SPIN_FEEDBACK_S = 0.05
@@ -151,7 +152,7 @@ def spin_drive(case):
         ratio = path.roll_rate0 / path.speed0
         s = np.linspace(0.0, path.s_end, 4001)
         st = path.state(s)
-        dv_dt = np.gradient(st.speed, st.time)
+        dv_dt = gradient(st.speed, st.time)
         order = np.argsort(st.speed)
         v_k, a_k = st.speed[order], dv_dt[order]
 
