@@ -25,6 +25,38 @@ from yaw_predictor.theory.jit import njit
 from yaw_predictor.theory.quadrature import cumulative_integral, gradient
 
 
+def modal_u(re, im, G):
+    """
+    Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
+
+    Returns (v, w, sign) where sign = +-1 multiplies the principal root; along a path
+    (the last axis) the sign is that of G at its first sample (kernels.branch_sign),
+    fixed for the path.
+    """
+    g = np.broadcast_to(G, np.shape(re))[..., :1] if np.ndim(re) else G
+    sign = K.branch_sign(g)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        v, w = K.modal_root(re, im, sign)
+    return v, w, (sign if np.ndim(sign) else float(sign))
+
+
+def wkb_delta(F, s, F1=None, F_safe=None):
+    """
+    Eq. 28 (kernels.eq28_delta) from samples of F = u^2 (complex) over s.
+
+    F1 (= quadrature.gradient(F, s)) may be passed when the caller already has it; F_safe is
+    accepted for compatibility (the kernel floors |F| itself).
+    """
+    if F1 is None:
+        F1 = gradient(F, s)
+    return K.eq28_delta(F, F1, gradient(F1, s))
+
+
+def mode_log_derivatives(rho, D, G, F, dF_ds, u, pg=0.0):
+    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point (pg: normal_form_u2)."""
+    return K.mode_log_derivatives(rho * D + pg, G, F, dF_ds, u)
+
+
 def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='numeric'):
     """
     WKB motion along PathCoefficients `c` with xi = xi0, dxi/dS = dxi0_ds at fit_index.
@@ -40,7 +72,7 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     s, rho = c.s, c.density
     pg, dpg = W.gravity_terms(c)
     re, im = W.normal_form_u2(rho, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds, printed, pg, dpg)
-    v, w, sign = W.modal_u(re, im, c.G)
+    v, w, sign = modal_u(re, im, c.G)
     u = W._complex(v, w)
     F = W._complex(re, im)
     # Re P: rho D, plus gravity's share where the coefficients carry it.
@@ -59,15 +91,15 @@ def evaluate(c, xi0, dxi0_ds, fit_index=0, motion=True, printed=False, delta='nu
     if delta == 'local':
         delta = W.local_delta(rho, c.k, c.dk_ds, c.D, c.M, c.T, c.G, printed)
     else:
-        delta = W.wkb_delta(F, s, F1=dF)
+        delta = wkb_delta(F, s, F1=dF)
 
     j = fit_index
 
     def at(a):
         return np.broadcast_to(a, re.shape)[..., j]
 
-    r_n, r_p = W.mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
-                                      u[..., j], at(pg))
+    r_n, r_p = mode_log_derivatives(at(rho), at(c.D), at(c.G), F[..., j], dF[..., j],
+                                    u[..., j], at(pg))
     pc, ps = K.half_phase(v[..., j], w[..., j], np.squeeze(sign, -1)
                           if np.ndim(sign) else sign)
     mode_n, mode_p = K.unit_modes(log_amp_n[..., j], log_amp_p[..., j], int_G[..., j],

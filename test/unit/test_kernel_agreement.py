@@ -265,3 +265,41 @@ def test_evaluate_on_coefficients_equals_the_oracle(fit_index, delta):
         b = getattr(fr, name)
         np.testing.assert_allclose(getattr(got.forced, name), b, rtol=0,
                                    atol=RTOL * np.max(np.abs(b)), err_msg=name)
+
+
+@pytest.mark.skipif(not K.HAVE_NUMBA, reason='compares the compiled stages with their source')
+def test_the_batch_engine_source_runs_as_python(monkeypatch):
+    """
+    Without numba the batch engine's source runs as Python: the same numbers to rounding.
+
+    Every stage (the forced ones too) swapped for its Python source (`py_func`, what an
+    install without numba runs) on a short coast to apogee; one thread.
+    """
+    from dataclasses import replace
+    from yaw_predictor.flight.case import load_case, sample_distances
+    from yaw_predictor.theory import curvature, wkb_compiled
+    case = replace(load_case(default_case_path()), points=60)
+    st = case.path.state(sample_distances(case))
+    monkeypatch.setattr(wkb_compiled, 'THREADS', 1)
+
+    def run():
+        cols, k0, k1 = wkb_compiled.evaluate_path(st, case.atmosphere, case.vehicle,
+                                                  K.KD_CORRECTED, True, case.xi0,
+                                                  case.dxi0_ds, forced=True)
+        return cols, k0, k1
+
+    fast = run()
+    for module, names in ((wkb_compiled, ('_coefficients_and_normal_form', '_coefficients',
+                                          '_normal_form', '_integrals', '_fit', '_bounds')),
+                          (curvature, ('_forced_steps', '_forced_recursion',
+                                       '_forced_bounds'))):
+        for name in names:
+            monkeypatch.setattr(module, name, getattr(module, name).py_func)
+    slow = run()
+    assert slow[1] == pytest.approx(fast[1], rel=1e-12)
+    assert np.array_equal(slow[0]['forced_flag'], fast[0]['forced_flag'])
+    for key in ('upper', 'lower', 'forced', 'delta', 'critical_density', 'nutation_rate'):
+        a, b = slow[0][key], fast[0][key]
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.nanmax(np.abs(b)),
+                                   err_msg=key)
+    assert np.array_equal(slow[0]['regime'], fast[0]['regime'])

@@ -74,7 +74,9 @@ def test_cumulative_integral_is_fourth_order():
 
 @numba.njit
 def _compiled_gradient(f, s):
-    return Q.gradient_1d(f, s)
+    out = np.empty(f.shape[0], dtype=f.dtype)
+    Q.gradient_into(f, s, out)
+    return out
 
 
 @numba.njit
@@ -90,7 +92,7 @@ def _compiled_even(y, h):
 @given(a=finite, b=finite, c=finite, steps=st.lists(st.floats(1e-3, 10.0), min_size=2,
                                                     max_size=50))
 def test_differences_agree_and_are_exact_for_quadratics(a, b, c, steps):
-    """The array form (gradient) = the compiled one (gradient_1d), exactly; exact slopes."""
+    """The array form (gradient) = the compiled one (gradient_into), exactly; exact slopes."""
     s = np.concatenate([[0.0], np.cumsum(steps)])
     f = (a + 1j * c) + b * s + (c + 1j * a) * s * s
     got = Q.gradient(f, s)

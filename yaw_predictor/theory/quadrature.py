@@ -8,8 +8,8 @@ Every engine's finite difference is here, once per form:
 - uneven steps: np.gradient(f, s, edge_order=2), the three-point second-order
   difference (central inside, one-sided at the ends), its weights in
   `central_weights` and `start_weights`; `gradient` on numpy arrays (coefficients of
-  measured flights, the oracles), `gradient_1d`, `gradient_into` and
-  `gradient_part_into` compiled (the batch engine, the forecast);
+  measured flights, the oracles), `gradient_into` and `gradient_part_into`
+  compiled (the batch engine);
 - even steps: the same stencil in the cheaper form of a known step h, `even_one_sided`
   and `even_central` (elementwise: the maps' test oracle on arrays) and
   `even_difference_at` (one sample: the compiled map engine).
@@ -75,7 +75,7 @@ def _series(f, s):
 
 def gradient(f, s):
     """
-    df/dS along the last axis of numpy arrays (real or complex): `gradient_1d` on arrays.
+    df/dS along the last axis of numpy arrays (real or complex): `gradient_into` on arrays.
 
     s has shape (n,) or the shape of f; zeros for n < 3 (as gradient_into). The same
     weights and sums as the compiled forms, so the engines' differences agree exactly.
@@ -101,21 +101,13 @@ def gradient(f, s):
 
 
 @register_jitable
-def gradient_1d(f, s):
+def gradient_into(f, s, out):
     """
-    df/dS on uneven steps (n >= 3), numba-compilable: np.gradient(f, s, edge_order=2).
+    df/dS on uneven steps into `out` (allocates nothing): np.gradient(f, s, edge_order=2).
 
     Central differences of second order inside, second-order one-sided ones at the ends
-    (those of `cumulative_integral`).
+    (those of `cumulative_integral`); zeros for n < 3. Numba-compilable.
     """
-    out = np.empty(f.shape[0], dtype=f.dtype)
-    gradient_into(f, s, out)
-    return out
-
-
-@register_jitable
-def gradient_into(f, s, out):
-    """`gradient_1d` written into `out` (allocates nothing); zeros for n < 3."""
     gradient_part_into(f, s, out, 0, f.shape[0])
 
 
@@ -213,22 +205,14 @@ def cumulative_integral(f, s):
 
 
 @register_jitable
-def cumulative_integral_1d(f, s):
+def cumulative_integral_into(f, s, out):
     """
-    `cumulative_integral` of one 1-D series (real or complex), in numba-compilable form.
+    `cumulative_integral` of one 1-D series (real or complex) into `out`, compilable.
 
     The same corrected trapezoid rule as a plain loop (numba compiles loops far faster
     than array expressions), so that compiled engines call it from nopython code;
-    n < 2 gives zeros.
+    n < 2 gives zeros. Allocates nothing.
     """
-    out = np.empty(f.shape[0], dtype=f.dtype)
-    cumulative_integral_into(f, s, out)
-    return out
-
-
-@register_jitable
-def cumulative_integral_into(f, s, out):
-    """`cumulative_integral_1d` written into `out` (allocates nothing)."""
     n = f.shape[0]
     total = 0.0 * f[0]
     out[0] = total

@@ -45,12 +45,10 @@ import numpy as np
 
 from yaw_predictor.theory import curvature, wkb_compiled
 from yaw_predictor.theory import kernels as K
-from yaw_predictor.theory.quadrature import gradient
 
 REGIME_CONVERGENT, REGIME_DIVERGENT, REGIME_NON_OSCILLATORY = (
     K.REGIME_CONVERGENT, K.REGIME_DIVERGENT, K.REGIME_NON_OSCILLATORY)
 REGIME_NAMES = K.REGIME_NAMES
-_TINY = K.TINY
 
 
 def normal_form_u2(rho, k, D, M, T, G, dD_ds=0.0, dG_ds=0.0, printed=False, pg=0.0,
@@ -70,38 +68,6 @@ def complex_sqrt(re, im):
     with np.errstate(divide='ignore', invalid='ignore'):
         v, w = K.complex_sqrt(re, im)
     return (v, w) if np.ndim(w) else (v, float(w))
-
-
-def modal_u(re, im, G):
-    """
-    Return u = v + i w with sign(v) = sign(G) (nutation/precession labelling).
-
-    Returns (v, w, sign) where sign = +-1 multiplies the principal root; along a path
-    (the last axis) the sign is that of G at its first sample (kernels.branch_sign),
-    fixed for the path.
-    """
-    g = np.broadcast_to(G, np.shape(re))[..., :1] if np.ndim(re) else G
-    sign = K.branch_sign(g)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        v, w = K.modal_root(re, im, sign)
-    return v, w, (sign if np.ndim(sign) else float(sign))
-
-
-def inverse_sqrt_phase(v, w, sign):
-    """exp(-i arg(u)/2) as (cos, sin) parts (kernels.half_phase)."""
-    return K.half_phase(v, w, sign)
-
-
-def wkb_delta(F, s, F1=None, F_safe=None):
-    """
-    Eq. 28 (kernels.eq28_delta) from samples of F = u^2 (complex) over s.
-
-    F1 (= quadrature.gradient(F, s)) may be passed when the caller already has it; F_safe is
-    accepted for compatibility (the kernel floors |F| itself).
-    """
-    if F1 is None:
-        F1 = gradient(F, s)
-    return K.eq28_delta(F, F1, gradient(F1, s))
 
 
 def _complex(x, y):
@@ -166,11 +132,6 @@ def gravity_terms(c):
         return 0.0, 0.0
     dpg = getattr(c, 'dPg_ds', None)
     return pg, (0.0 if dpg is None else dpg)
-
-
-def mode_log_derivatives(rho, D, G, F, dF_ds, u, pg=0.0):
-    """d(ln xi_n)/dS and d(ln xi_p)/dS (complex, 1/m) at a point (pg: normal_form_u2)."""
-    return K.mode_log_derivatives(rho * D + pg, G, F, dF_ds, u)
 
 
 def fit_amplitudes(xi, dxi_ds, mode_n, mode_p, r_n, r_p):
@@ -257,24 +218,3 @@ def free_modes(r):
     """Return the free modes m_n = K0 y_n, m_p = K1 y_p (complex) of a WKBResult."""
     y_n, y_p = unit_modes(r)
     return r.K0 * y_n, r.K1 * y_p
-
-
-def eq43_amplitude_ratio(rho, k, D, M, G, printed=False):
-    """Eq. 43, E / E_vacuum in the exponential atmosphere (kernels.eq43_amplitude_ratio)."""
-    return K.eq43_amplitude_ratio(rho, k, D, M, G, K.kd_factor(printed))
-
-
-def vacuum_amplitude_ratio(result, c):
-    """
-    E / E_vacuum of each mode along a general path (the generalisation of Eq. 43).
-
-    E(S) / E_vac = exp(+1/2 Int_S^inf rho D dS) |F(S)|^(-1/4) / |G_vac / 2|^(-1/2)
-    (Magnus growth excluded, as in Eq. 43); the tail beyond the end of the path is the
-    exponential one, rho_end D_end / k_end.
-    """
-    tail = c.density[-1] * c.D[-1] / max(c.k[-1], 1e-12)
-    rest = result.int_rho_D[-1] + tail - result.int_rho_D
-    re, im = normal_form_u2(c.density, c.k, c.D, c.M, c.T, c.G, c.dD_ds, c.dG_ds)
-    mod_f = np.sqrt(re * re + im * im)
-    g_vac = abs(c.G[-1])
-    return np.exp(0.5 * rest) * (0.25 * g_vac ** 2 / np.maximum(mod_f, _TINY)) ** 0.25
