@@ -17,6 +17,7 @@ from yaw_predictor.analysis.dispersion.draws import BLOCK, draws
 from yaw_predictor.analysis.dispersion.samples import check_values, sample_values
 from yaw_predictor.analysis.dispersion.spec import key_error, parse_spec, path_model, Spec
 from yaw_predictor.errors import InputError
+from yaw_predictor.prediction.maps.coasts import atmosphere_table, spin_model
 
 CHUNK_BLOCKS = 4          # blocks per chunk (one task; ~70 MB of coast nodes)
 MAX_SAMPLES = 10**7       # result columns and drawn values ~250 B a sample
@@ -56,7 +57,6 @@ class Job:
 
 def make_job(case, samples, seed, workers=None):
     """Check the case's dispersion and the draws; return the Job and all draws (N, params)."""
-    from yaw_predictor.prediction.maps.coasts import atmosphere_table, spin_model
     spec = parse_spec(case)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or \
             not 1 <= samples <= MAX_SAMPLES:

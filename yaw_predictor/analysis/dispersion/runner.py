@@ -18,6 +18,8 @@ from yaw_predictor.analysis.dispersion.job import Job, make_job
 from yaw_predictor.analysis.dispersion.samples import sample_values
 from yaw_predictor.analysis.dispersion.statistics import summarise
 from yaw_predictor.errors import InputError
+from yaw_predictor.prediction.maps import compiled as C
+from yaw_predictor.prediction.maps.coasts import integrate_coasts
 from yaw_predictor.theory import kernels as K
 
 # Per-sample outputs (the table's columns after the drawn values, in this order;
@@ -44,8 +46,6 @@ def run_chunk(job, k):
 
     Also 'seconds': wall seconds of its draws, coasts and grid kernel (benchmarks).
     """
-    from yaw_predictor.prediction.maps import compiled as C
-    from yaw_predictor.prediction.maps.coasts import integrate_coasts
     first = k * job.chunk
     m = min(job.samples, first + job.chunk) - first
     t0 = time.perf_counter()
@@ -174,7 +174,6 @@ def run_job(job, draws_, scheduler=None, limit_deg=None, progress=None):
     t0 = time.perf_counter()
     note = getattr(progress, 'note', None)
     if note and scheduler is None:
-        from yaw_predictor.prediction.maps import compiled as C
         if C.needs_compile(('grid', 'coast') if job.coasts else ('grid',)):
             note('compiling the map kernels (first run only)...')
     timing = {}

@@ -15,6 +15,7 @@ import numpy as np
 
 from yaw_predictor.analysis.dispersion.spec import TRAJECTORY_KEYS, YAW_KEYS
 from yaw_predictor.errors import InputError
+from yaw_predictor.flight.case import check_start_state
 from yaw_predictor.flight.trajectory import BallisticCoast, StraightPath
 from yaw_predictor.flight.vehicle import AERO_KEYS, Coefficient, MASS_KEYS, Vehicle
 
@@ -74,7 +75,6 @@ def sample_values(job, d):
 
 def check_values(job, v, first):
     """Refuse draws the theory or the vehicle file would refuse; InputError naming the key."""
-    from yaw_predictor.flight.case import check_start_state
     keys = {f: f'trajectory.{k}' for k, f in TRAJECTORY_KEYS[job.model].items()}
     check_start_state(job.model, job.until_altitude,
                       {f: f'dispersion.{keys[f]}: a sample' for f in
