@@ -12,6 +12,7 @@ wkb.evaluate and the quadrature.
 
 import csv
 from dataclasses import replace
+import json
 import os
 from pathlib import Path
 import subprocess
@@ -431,6 +432,15 @@ def test_cli_map_writes_csv_and_plots(tmp_path):
         assert float(r['peak_yaw_rad']) < float(r['peak_yaw_all_rad'])
         assert float(r['beyond_theory_altitude_m']) > 0
     assert 'forced response on' in p.stdout
+    # map.json says what the map is of and which model made it.
+    summary = json.loads((out / 'map.json').read_text())
+    assert [sw['name'] for sw in summary['sweeps']] == ['roll_rate', 'CM_alpha']
+    assert summary['sweeps'][0] == {'name': 'roll_rate', 'start': 5.0, 'stop': 40.0,
+                                    'count': 5}
+    assert summary['cases'] == 20 and summary['points'] == 400
+    assert summary['model']['path_curvature'] is True
+    assert summary['beyond_theory'] == sum(r['beyond_theory'] == '1' for r in rows)
+    assert summary['trusted'] == sum(r['trusted'] == '1' for r in rows)
     for name in map_plots.PLOTS + ('overview',):
         png = out / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

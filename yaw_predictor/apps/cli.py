@@ -265,7 +265,7 @@ def cmd_map(args):
     spots = [_parse_index(e, len(grid.shape)) for e in args.exact or []]
     for index in spots:
         grid.flat(index)
-    names = ['map.csv'] + (['exact.csv'] if spots else [])
+    names = ['map.csv', 'map.json'] + (['exact.csv'] if spots else [])
     if not args.no_plots:
         names += [f'{n}.png' for n in map_plots.PLOTS + ('overview',)]
     outputs = Outputs(args.force)
@@ -275,7 +275,8 @@ def cmd_map(args):
     result = maps.evaluate_grid(case, sweeps, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     map_files.write_map_csv(out / 'map.csv', result)
-    written = [out / 'map.csv']
+    map_files.write_map_summary(out / 'map.json', result, case.points)
+    written = [out / 'map.csv', out / 'map.json']
     if spots:
         rows = maps.exact_spot_checks(case, result, spots)
         map_files.write_rows_csv(out / 'exact.csv', rows)

@@ -1,8 +1,9 @@
 # Copyright 2026 The yaw_predictor authors
 # SPDX-License-Identifier: Apache-2.0
-"""The files of a stability map: map.csv and the exact spot checks (docs/maps.md)."""
+"""The files of a stability map: map.csv, map.json and the exact spot checks (docs/maps.md)."""
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -49,6 +50,36 @@ def write_map_csv(path, result):
         w.writerow(header)
         for row in zip(*data):
             w.writerow([_cell(x) for x in row])
+
+
+def map_summary(result, points):
+    """
+    Return map.json's dict: what the map is of and the model that made it.
+
+    The case, the sweeps (name, first and last value, count), the points along each
+    path, the Model that applied (Model.record: gravity's share, the forcing, ...) and
+    the counts the command's summary line prints.
+    """
+    grid, cols = result.grid, result.columns
+    return {
+        'case': result.case_name,
+        'sweeps': [{'name': sw.name, 'start': float(sw.values[0]),
+                    'stop': float(sw.values[-1]), 'count': int(len(sw.values))}
+                   for sw in grid.sweeps],
+        'cases': int(grid.size), 'points': int(points), 'model': result.model,
+        'trusted': int(np.sum(cols['trusted'])),
+        'critical_altitude_found': int(np.isfinite(cols['critical_altitude_m']).sum()),
+        'non_oscillatory': int(np.sum(cols['non_oscillatory'])),
+        'beyond_theory': int(np.sum(cols['beyond_theory'])),
+        'seconds': float(result.seconds),
+    }
+
+
+def write_map_summary(path, result, points):
+    """Write map.json (`map_summary`), beside map.csv."""
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump(map_summary(result, points), f, indent=2)
+        f.write('\n')
 
 
 EXACT_COLUMNS = ('wkb_peak_amplification', 'exact_peak_amplification', 'peak_rel_diff',
