@@ -213,8 +213,11 @@ def test_node_sigkill_leaves_a_finished_recording(tmp_path):
     topics = {m.topic for m in messages}
     assert {'/altitude', '/velocity', '/roll_rate', NS + 'yaw_bounds'} <= topics
     assert _count(messages, NS + 'yaw_bounds') >= n
-    # What was on disk before the kill is the start of the finished file.
-    assert [(m.topic, bytes(m.data)) for m in messages[:len(synced)]] == \
-        [(m.topic, bytes(m.data)) for m in synced]
+    # What was on disk before the kill is in the finished file, unchanged and in the same
+    # order: a subsequence of it in log-time order. Not its first part: ~/forecast is
+    # logged at its snapshot's stamp when the worker finishes, so one written after the
+    # read can sort before the read's last messages.
+    rest = iter([(m.topic, bytes(m.data)) for m in messages])
+    assert all(any(x == y for y in rest) for x in [(m.topic, bytes(m.data)) for m in synced])
     with AnyReader([path]) as reader:   # rosbags needs the summary the writer wrote
         assert reader.message_count == len(messages)
